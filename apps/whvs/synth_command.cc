@@ -23,6 +23,8 @@ void setup_synth(CLI::App& app, SynthCommand& c) {
   app.add_option("--seed", c.seed, "override: random phases seed");
   app.add_option("--occlusion", c.occlusion, "override: occlusion pattern (none, localized, distributed)");
   app.add_option("--occlusion-ratio", c.occlusion_ratio, "override: occluded fraction of the region, 0..0.9");
+  app.add_flag("!--no-images", c.options.images,
+               "ground-truth surface only (gt/eta.nc, velocity.nc, spectrum.json): no rendering, fast");
   app.add_flag("!--no-rectified", c.options.rectified, "do not write the rectified pair");
   app.add_flag("!--no-ground-truth", c.options.ground_truth, "do not write ground truth");
   app.add_flag("!--no-velocity", c.options.velocity, "do not write velocity.nc");

@@ -56,6 +56,7 @@ void SynthOptions::Check() const {
   WHVS_CHECK(std::isfinite(t0), "--t0: must be finite");
   WHVS_CHECK(!out.empty(), "--out: an output folder is required");
   WHVS_CHECK(threads >= 0, "--threads: must be >= 0, got ", threads);
+  WHVS_CHECK(images || ground_truth, "--no-images together with --no-ground-truth leaves nothing to write");
   WHVS_CHECK(overwrite || !fs::exists(out), out.string(),
              ": output folder exists (choose another --out or pass --overwrite)");
   scene.Check();
@@ -226,7 +227,7 @@ SynthSummary RunSynth(const SynthOptions& o) {
       const double t = o.t0 + i / o.fps;
       if (sea) sea->SetTime(t);
       cv::Mat img[2];
-      for (int cam = 0; cam < 2; ++cam) {
+      for (int cam = 0; cam < 2 && o.images; ++cam) {
         img[cam] = renderer.Render(sea.get(), cam, i, t);
         if (occlude) {
           const cv::Mat mask = MakeOcclusionMask(img[cam].size(), region, scene.occlusion.pattern,
@@ -239,22 +240,24 @@ SynthSummary RunSynth(const SynthOptions& o) {
         jobs.push_back([=] { WriteImage(partial / (cam ? "cam1" : "cam0") / FrameName(i, "png"), raw); });
       }
       cv::Mat rect_img[2];
-      if (o.rectified || o.preview) {
+      if (o.images && (o.rectified || o.preview)) {
         cv::remap(img[0], rect_img[0], rect.map0x, rect.map0y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
         cv::remap(img[1], rect_img[1], rect.map1x, rect.map1y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
       }
-      if (o.rectified) {
+      if (o.images && o.rectified) {
         const cv::Mat r0 = rect_img[0], r1 = rect_img[1];
         jobs.push_back([=] { WriteImage(partial / "rectified/cam0" / FrameName(i, "png"), r0); });
         jobs.push_back([=] { WriteImage(partial / "rectified/cam1" / FrameName(i, "png"), r1); });
       }
       if (o.ground_truth) {
         cv::Mat disparity, valid;
-        renderer.GroundTruthDisparity(sea.get(), &disparity, &valid);
-        jobs.push_back([=] { WritePfm(partial / "gt/disparity" / FrameName(i, "pfm"), disparity); });
-        jobs.push_back([=] { WriteImage(partial / "gt/valid" / FrameName(i, "png"), valid); });
+        if (o.images) {
+          renderer.GroundTruthDisparity(sea.get(), &disparity, &valid);
+          jobs.push_back([=] { WritePfm(partial / "gt/disparity" / FrameName(i, "pfm"), disparity); });
+          jobs.push_back([=] { WriteImage(partial / "gt/valid" / FrameName(i, "png"), valid); });
+        }
         long nvalid = 0;
-        for (int v = region.y; v < region.y + region.height; ++v)
+        for (int v = region.y; v < region.y + region.height && o.images; ++v)
           for (int u = region.x; u < region.x + region.width; ++u) {
             const float d = disparity.at<float>(v, u);
             if (std::isfinite(d)) {
@@ -290,11 +293,13 @@ SynthSummary RunSynth(const SynthOptions& o) {
           }
         }
         if (i == 0 && o.preview) {
-          double lo = 0, hi = 0;
-          cv::minMaxLoc(disparity, &lo, &hi, nullptr, nullptr, valid);
-          cv::Mat small;
-          cv::resize(ColourMap(disparity, lo, hi), small, cv::Size(), 0.25, 0.25, cv::INTER_AREA);
-          WriteImage(partial / "preview/disparity_000000.png", small);
+          if (o.images) {
+            double lo = 0, hi = 0;
+            cv::minMaxLoc(disparity, &lo, &hi, nullptr, nullptr, valid);
+            cv::Mat small;
+            cv::resize(ColourMap(disparity, lo, hi), small, cv::Size(), 0.25, 0.25, cv::INTER_AREA);
+            WriteImage(partial / "preview/disparity_000000.png", small);
+          }
           cv::Mat eta_img(ny, nx, CV_32FC1, field.data());
           cv::Mat eta_show = eta_img.clone();
           for (int j = 0; j < ny; ++j)
@@ -308,7 +313,7 @@ SynthSummary RunSynth(const SynthOptions& o) {
           WriteImage(partial / "preview/eta_000000.png", eta_col);
         }
       }
-      if (i == 0 && o.preview) {
+      if (i == 0 && o.preview && o.images) {
         cv::Mat a, b, pair;
         cv::resize(img[0], a, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
         cv::resize(img[1], b, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
@@ -375,10 +380,13 @@ SynthSummary RunSynth(const SynthOptions& o) {
     fs::remove_all(partial, ec);
     throw;
   }
-  if (!occlude) {
+  if (!occlude || !o.images) {
     fs::remove_all(partial / "masks");
   }
-  if (!o.rectified) fs::remove_all(partial / "rectified");
+  if (!o.images) {
+    for (const char* d : {"cam0", "cam1", "gt/disparity", "gt/valid"}) fs::remove_all(partial / d);
+  }
+  if (!o.rectified || !o.images) fs::remove_all(partial / "rectified");
   if (!o.preview) fs::remove_all(partial / "preview");
   if (!o.ground_truth) fs::remove_all(partial / "gt");
   if (fs::exists(o.out)) fs::remove_all(o.out);

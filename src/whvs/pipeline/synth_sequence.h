@@ -29,6 +29,9 @@ struct SynthOptions {
   double t0 = 0.0;                  // time of frame 0, s
   std::filesystem::path out;        // output folder (must not exist unless overwrite)
   bool overwrite = false;           // replace an existing output folder
+  bool images = true;               // render the stereo pairs; false: ground-truth surface only
+                                    // (gt/eta.nc, gt/velocity.nc, gt/spectrum.json), fast, for
+                                    // long records (spectra, velocities)
   bool rectified = true;            // write the rectified pair
   bool ground_truth = true;         // write disparity, eta.nc, velocity.nc, spectrum.json
   bool velocity = true;             // write velocity.nc (needs ground_truth)

@@ -97,6 +97,38 @@ TEST(SynthSequence, WritesAConsistentDataSet) {
   fs::remove_all(o.out.parent_path());
 }
 
+// --no-images: the ground-truth surface alone (what long spectral/velocity records use) is the
+// same surface the rendered run writes, with no image, disparity or mask folder.
+TEST(SynthSequence, SurfaceOnlyRunWritesTheSameSurface) {
+  SynthOptions o;
+  o.scene = testing::ScaledScene("B1", 0.2);
+  o.scene.grid.dx = 0.25;
+  o.frames = 2;
+  o.fps = 2;
+  o.out = TempDir("full");
+  RunSynth(o);
+  SynthOptions s = o;
+  s.images = false;
+  s.frames = 3;
+  s.out = TempDir("surface_only");
+  RunSynth(s);
+  for (const char* f : {"gt/eta.nc", "gt/velocity.nc", "gt/spectrum.json", "scene.json", "config/ext_T.xml"})
+    EXPECT_TRUE(fs::exists(s.out / f)) << f;
+  for (const char* f : {"cam0", "cam1", "rectified", "gt/disparity", "gt/valid", "masks"})
+    EXPECT_FALSE(fs::exists(s.out / f)) << f;
+  NetcdfReader a(o.out / "gt/eta.nc"), b(s.out / "gt/eta.nc");
+  const auto ea = a.ReadFloat("eta"), eb = b.ReadFloat("eta");
+  ASSERT_EQ(eb.size(), ea.size() / 2 * 3);
+  for (size_t k = 0; k < ea.size(); ++k) ASSERT_EQ(ea[k], eb[k]) << k;
+  NetcdfReader va(o.out / "gt/velocity.nc"), vb(s.out / "gt/velocity.nc");
+  const auto wa = va.ReadFloat("w"), wb = vb.ReadFloat("w");
+  for (size_t k = 0; k < wa.size(); ++k) ASSERT_EQ(wa[k], wb[k]) << k;
+  s.ground_truth = false;
+  s.out = TempDir("nothing");
+  EXPECT_THROW(RunSynth(s), Error);
+  fs::remove_all(o.out.parent_path());
+}
+
 TEST(SynthSequence, BadOptionsWriteNothing) {
   SynthOptions o;
   o.scene = testing::ScaledScene("A1", 0.2);
