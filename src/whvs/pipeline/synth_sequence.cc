@@ -109,14 +109,20 @@ SeaGrid MakeSeaGrid(const Scene& scene, const SceneGeometry& geometry) {
 std::string SynthSummary::Format() const {
   std::ostringstream os;
   char buf[512];
+  const bool rendered = disparity_max >= disparity_min;
   std::snprintf(buf, sizeof(buf),
-                "frames rendered      %d stereo pairs in %.1f s (%.2f s per pair, %.2f pairs/s)\n"
-                "realized Hm0         %.3f m\n"
-                "GT disparity         %.1f .. %.1f px over the region, %.1f%% of region pixels valid\n"
-                "GT grid              %d x %d points, X %.1f .. %.1f m, Y %.1f .. %.1f m\n",
-                frames, seconds, seconds_per_pair, seconds_per_pair > 0 ? 1.0 / seconds_per_pair : 0.0,
-                realized_hm0, disparity_min, disparity_max, 100 * valid_fraction, grid_nx, grid_ny, grid_x_min,
-                grid_x_max, grid_y_min, grid_y_max);
+                "frames %-13s %d %s in %.1f s (%.2f s per frame, %.2f frames/s)\n"
+                "realized Hm0         %.3f m\n",
+                rendered ? "rendered" : "(surface)", frames, rendered ? "stereo pairs" : "surface frames", seconds,
+                seconds_per_pair, seconds_per_pair > 0 ? 1.0 / seconds_per_pair : 0.0, realized_hm0);
+  os << buf;
+  if (rendered) {
+    std::snprintf(buf, sizeof(buf), "GT disparity         %.1f .. %.1f px over the region, %.1f%% of region pixels valid\n",
+                  disparity_min, disparity_max, 100 * valid_fraction);
+    os << buf;
+  }
+  std::snprintf(buf, sizeof(buf), "GT grid              %d x %d points, X %.1f .. %.1f m, Y %.1f .. %.1f m\n",
+                grid_nx, grid_ny, grid_x_min, grid_x_max, grid_y_min, grid_y_max);
   os << buf;
   return os.str();
 }
