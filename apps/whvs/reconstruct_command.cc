@@ -23,6 +23,8 @@ void setup_reconstruct(CLI::App& app, ReconstructCommand& c) {
   app.add_option("--num-disparities", o.disparity.num_disparities,
                  "disparity search width, px (default: from sparse matches)");
   app.add_option("--block-size", o.disparity.block_size, "matching window, px")->capture_default_str();
+  app.add_flag("!--no-plane-prior", o.plane_prior, "search the full disparity range in every pixel (classical SGBM)");
+  app.add_flag("!--no-match-focus", o.match_focus, "do not blur the sharper view to the other's focus");
   app.add_flag("--clahe", o.disparity.clahe, "contrast-limited histogram equalization before matching");
   app.add_option("--plane", o.plane_mode, "sea plane: sequence (fixed platform, default), frame (moving platform: ship) or auto")
       ->capture_default_str();
@@ -35,6 +37,7 @@ void setup_reconstruct(CLI::App& app, ReconstructCommand& c) {
   app.add_option("--stride", o.triangulation.stride, "use every STRIDE-th pixel")->capture_default_str();
   app.add_flag("--write-disparity", o.write_disparity, "write per-frame PFM disparities");
   app.add_flag("--write-ply", o.write_ply, "write per-frame PLY point clouds (sea frame)");
+  app.add_flag("--write-rectified", o.write_rectified, "write the per-frame rectified pair (PNG, left = reference)");
   app.add_flag("--fail-on-bad-frame", o.fail_on_bad_frame, "stop at the first bad frame (default: NaN frame)");
   app.add_option("--threads", o.threads, "worker threads (0 = all cores)")->capture_default_str();
   app.add_flag("--quiet,-q", c.quiet, "no progress output");

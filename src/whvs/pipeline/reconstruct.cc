@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <mutex>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
@@ -19,6 +20,8 @@
 #include "whvs/io/image.h"
 #include "whvs/io/netcdf.h"
 #include "whvs/io/pfm.h"
+#include "whvs/stereo/photometric.h"
+#include "whvs/stereo/plane_prior.h"
 #include "whvs/stereo/rectified_pair.h"
 
 namespace whvs {
@@ -39,6 +42,7 @@ std::string FrameName(int i, const char* ext) {
 struct FrameData {
   PointCloud cloud;        // cam0 frame, after filters and outlier removal
   cv::Mat disparity;       // rectified left
+  cv::Mat left, right;     // the rectified pair (kept only with write_rectified)
 };
 
 double AngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
@@ -187,6 +191,8 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
 
   // ---- disparity estimator --------------------------------------------------------------
   DisparityOptions dopt = o.disparity;
+  std::mutex focus_mutex;
+  std::vector<double> focus_sigmas;  // per rectified pair: > 0 right blurred, < 0 left blurred
   auto rectify = [&](const StereoFrame& fr, cv::Mat* left, cv::Mat* right) {
     const cv::Mat a = ReadGrayImage(fr.cam0), b = ReadGrayImage(fr.cam1);
     WHVS_CHECK(a.size() == first.size() && b.size() == first.size(), fr.cam0.string(), ", ", fr.cam1.string(),
@@ -196,26 +202,66 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     if (a.depth() == CV_16U) a.convertTo(a8, CV_8U, 1.0 / 256); else a8 = a;
     if (b.depth() == CV_16U) b.convertTo(b8, CV_8U, 1.0 / 256); else b8 = b;
     RectifyPair(rect, a8, b8, left, right);  // swaps so that `left` is the left camera
+    if (o.match_focus) {
+      const FocusMatch fm = MatchFocus(left, right, tri.region);
+      std::lock_guard<std::mutex> lock(focus_mutex);
+      focus_sigmas.push_back(fm.blurred_left ? -fm.sigma : fm.sigma);
+    }
   };
-  if (dopt.num_disparities <= 0) {
+  // The search: around the sea plane's disparity (plane prior, see stereo/plane_prior.h)
+  // unless the user gave a range, which is then searched in full in every pixel.
+  const cv::Rect band(0, tri.region.y, W, tri.region.height);
+  const bool plane_prior = o.plane_prior && o.disparity.num_disparities <= 0;
+  auto sparse_plane = [&](const cv::Mat& l, const cv::Mat& r) {
+    DisparityRange sp = EstimateDisparityRange(l(band), r(band), 0.6);
+    for (auto& m : sp.sparse) m.y += float(band.y);
+    return FitDisparityPlane(sp.sparse);
+  };
+  // Percentiles of a dense disparity (or residual) over the region.
+  auto dense_percentiles = [&](const cv::Mat& d, double* lo, double* hi) {
+    std::vector<float> v;
+    for (int y = tri.region.y; y < tri.region.br().y; y += 2)
+      for (int x = tri.region.x; x < tri.region.br().x; x += 2)
+        if (std::isfinite(d.at<float>(y, x))) v.push_back(d.at<float>(y, x));
+    if (v.size() <= 1000) return false;
+    std::sort(v.begin(), v.end());
+    *lo = v[size_t(0.002 * v.size())], *hi = v[size_t(0.998 * v.size())];
+    return true;
+  };
+  if (plane_prior) {
+    cv::Mat l, r;
+    rectify(seq.frames[0], &l, &r);
+    const DisparityPlaneFit fit = sparse_plane(l, r);
+    // The residual range: the sparse residuals widened (the waves change it between frames,
+    // and the near field has few sparse matches), then checked against a dense residual.
+    const double pad = std::max(8.0, 0.5 * (fit.residual_high - fit.residual_low));
+    dopt.min_disparity = int(std::floor((fit.residual_low - pad) / 16)) * 16;
+    dopt.num_disparities = int(std::ceil((fit.residual_high + pad) / 16)) * 16 - dopt.min_disparity;
+    const cv::Mat res0 = DisparityEstimator::Create(dopt)->Compute(l, WarpRightByPlane(r, fit.plane));
+    double lo = 0, hi = 0;
+    if (dense_percentiles(res0, &lo, &hi)) {
+      const double dpad = 0.25 * (hi - lo) + 4;
+      dopt.min_disparity = std::min(dopt.min_disparity, int(std::floor((lo - dpad) / 16)) * 16);
+      const int end = std::max(dopt.min_disparity + dopt.num_disparities, int(std::ceil((hi + dpad) / 16)) * 16);
+      dopt.num_disparities = end - dopt.min_disparity;
+    }
+    WHVS_LOG_INFO("disparity: plane prior d = ", fit.plane.a, " u + ", fit.plane.b, " v + ", fit.plane.c, " (",
+                  fit.inliers, " of ", fit.matches, " sparse matches, rms ", fit.residual_rms,
+                  " px); residual search [", dopt.min_disparity, ", ", dopt.min_disparity + dopt.num_disparities,
+                  ") px about it, per frame");
+  } else if (dopt.num_disparities <= 0) {
     cv::Mat l, r;
     rectify(seq.frames[0], &l, &r);
     // 1. A generous range from sparse matches (they are fewer in the low-contrast near
     // field, so the percentiles underestimate the largest disparities)...
-    const cv::Rect band(0, tri.region.y, W, tri.region.height);
     const DisparityRange sparse = EstimateDisparityRange(l(band), r(band), 0.6);
     dopt.min_disparity = sparse.min_disparity;
     dopt.num_disparities = sparse.num_disparities;
     // 2. ...refined by the dense disparity of the first frame over the region: its 0.2 and
     // 99.8 percentiles widened by 15% of the span (waves change the range between frames).
     const cv::Mat d0 = DisparityEstimator::Create(dopt)->Compute(l, r);
-    std::vector<float> v;
-    for (int y = tri.region.y; y < tri.region.br().y; y += 2)
-      for (int x = tri.region.x; x < tri.region.br().x; x += 2)
-        if (std::isfinite(d0.at<float>(y, x))) v.push_back(d0.at<float>(y, x));
-    if (v.size() > 1000) {
-      std::sort(v.begin(), v.end());
-      const double lo = v[size_t(0.002 * v.size())], hi = v[size_t(0.998 * v.size())];
+    double lo = 0, hi = 0;
+    if (dense_percentiles(d0, &lo, &hi)) {
       const double pad = 0.15 * (hi - lo) + 4;
       int dmin = std::max(0, int(std::floor((lo - pad) / 16)) * 16);
       int dmax = int(std::ceil((hi + pad) / 16)) * 16;
@@ -229,6 +275,9 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
                   sparse.min_disparity + sparse.num_disparities, "), refined on frame 0: [", dopt.min_disparity, ", ",
                   dopt.min_disparity + dopt.num_disparities, ") px");
   }
+  if (!focus_sigmas.empty() && focus_sigmas[0] != 0)
+    WHVS_LOG_INFO("focus: the ", focus_sigmas[0] > 0 ? "right" : "left", " view is sharper; blurred by sigma ",
+                  std::fabs(focus_sigmas[0]), " px to match the other (--no-match-focus to keep it)");
   std::unique_ptr<DisparityEstimator> estimator = DisparityEstimator::Create(dopt);
   summary.method = estimator->name();
 
@@ -241,7 +290,16 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     rectify(seq.frames[size_t(i)], &left, &right);
     t_rect += Since(t0);
     t0 = Clock::now();
-    fd.disparity = estimator->Compute(left, right);
+    if (o.write_rectified) {
+      fd.left = left;
+      fd.right = right;
+    }
+    if (plane_prior) {
+      const DisparityPlaneFit fit = sparse_plane(left, right);
+      fd.disparity = AddPlaneDisparity(estimator->Compute(left, WarpRightByPlane(right, fit.plane)), fit.plane);
+    } else {
+      fd.disparity = estimator->Compute(left, right);
+    }
     t_disp += Since(t0);
     t0 = Clock::now();
     fd.cloud = TriangulateDisparity(fd.disparity, rect, left, inside, tri);
@@ -334,6 +392,10 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   fs::create_directories(partial / "config");
   if (o.write_disparity) fs::create_directories(partial / "disparity");
   if (o.write_ply) fs::create_directories(partial / "points");
+  if (o.write_rectified) {
+    fs::create_directories(partial / "rectified" / "left");
+    fs::create_directories(partial / "rectified" / "right");
+  }
   try {
     WriteWassCalibration(rig, partial / "config");
     NetcdfWriter nc(partial / "eta.nc");
@@ -378,6 +440,8 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     nc.SetAttribute("", "gridding", o.gridding.interpolator);
     nc.SetAttribute("", "sea_frame", "Z up along the plane normal, Z = 0 on the mean plane, origin below cam0, "
                                      "X along cam0's view");
+    nc.SetAttribute("", "disparity_search", plane_prior ? "residual about the per-frame sea-plane disparity (plane prior)"
+                                                         : "full range in every pixel");
     nc.SetAttribute("", "disparity_range", std::vector<double>{double(dopt.min_disparity),
                                                                double(dopt.min_disparity + dopt.num_disparities)});
     nc.EndDefine();
@@ -431,6 +495,10 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
         eta = gs.eta;
         t_grid += Since(t0);
         if (o.write_disparity) WritePfm(partial / "disparity" / FrameName(i, "pfm"), fd.disparity);
+        if (o.write_rectified) {
+          WriteImage(partial / "rectified" / "left" / FrameName(i, "png"), fd.left);
+          WriteImage(partial / "rectified" / "right" / FrameName(i, "png"), fd.right);
+        }
         if (o.write_ply) WritePly(partial / "points" / FrameName(i, "ply"), pts);
         long valid = 0;
         double s1 = 0, s2 = 0;
@@ -500,6 +568,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     j["self_calibrated"] = summary.self_calibrated;
     j["baseline"] = summary.baseline;
     j["length_unit"] = summary.length_unit;
+    j["disparity_search"] = plane_prior ? "plane_prior" : "full";
     j["disparity_range"] = {dopt.min_disparity, dopt.min_disparity + dopt.num_disparities};
     j["region"] = {tri.region.x, tri.region.y, tri.region.width, tri.region.height};
     j["grid"] = {{"x0", grid.x0}, {"y0", grid.y0}, {"dx", grid.dx}, {"nx", grid.nx}, {"ny", grid.ny}};

@@ -23,6 +23,8 @@
 //   config/         the calibration used (self-calibrated extrinsics included)
 //   disparity/      per-frame PFM disparities of the rectified left image (--write-disparity)
 //   points/         per-frame PLY point clouds in the sea frame (--write-ply)
+//   rectified/      per-frame rectified pair, left/ and right/ (--write-rectified); left is
+//                   the reference image of the disparities (cam1 when cam1 is on the left)
 //   summary.json    timings per stage, valid fractions, planes, frame errors
 #pragma once
 
@@ -45,6 +47,9 @@ struct ReconstructOptions {
   bool overwrite = false;
   SequenceOptions sequence;             // frame selection, fps, config override
   DisparityOptions disparity;           // method and its settings (range: auto when unset)
+  bool plane_prior = true;              // search disparities about the sea plane's (stereo/plane_prior.h);
+                                        // off, or an explicit disparity range: full search
+  bool match_focus = true;              // blur the sharper view to the focus of the other (MatchFocus)
   TriangulationOptions triangulation;   // region (empty: paper region scaled to the image), filters
   OutlierOptions outliers;
   PlaneFitOptions plane_fit;
@@ -63,6 +68,7 @@ struct ReconstructOptions {
   std::filesystem::path mask;           // optional cam0 mask image (0 = not sea), raw geometry
   bool write_disparity = false;
   bool write_ply = false;
+  bool write_rectified = false;         // rectified/left, rectified/right PNGs (left = reference camera)
   bool fail_on_bad_frame = false;       // default: a bad frame becomes a NaN frame + warning
   int threads = 0;
   void Check() const;

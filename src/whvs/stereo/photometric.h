@@ -1,0 +1,45 @@
+// Photometric preparation of a rectified pair before matching.
+//
+// Focus matching: real rigs are rarely focused alike (the arctic ship rig's cam1 is visibly
+// softer than cam0), and a window cost sees a sharp and a blurred view of the same texture
+// as different patterns. MatchFocus measures the relative blur of the two views and blurs
+// the sharper one with the Gaussian that makes their normalized sharpness equal.
+//
+// Sharpness here is the contrast-normalized gradient energy over a window of the image:
+//   s = mean(|grad I_b|^2) / var(I_b), I_b = I blurred by sigma_floor (0.7 px, so that sensor
+// noise and 8-bit quantization do not count as detail). It does not depend on gain or offset
+// and, for the same scene seen from two nearby views, differs only through the optics (a
+// Gaussian blur of sigma multiplies the energy at wavenumber k by exp(-sigma^2 k^2)).
+// The sigma is found by bisection on log(s_sharp(sigma) / s_soft) over [0, max_sigma].
+// Measured: synthetic pairs (equal focus) give sigma < 0.3 px, below the threshold
+// (min_sigma = 0.4 px) at which anything is changed; the arctic pairs give ~1.2-1.6 px on cam0.
+#pragma once
+
+#include <opencv2/core.hpp>
+
+namespace whvs {
+
+struct FocusMatch {
+  double sharpness_left = 0, sharpness_right = 0;  // before (1/px^2)
+  double sigma = 0;             // px of the Gaussian applied (0: nothing changed)
+  bool blurred_left = false;    // which image was blurred (the sharper one)
+};
+
+struct FocusMatchOptions {
+  double sigma_floor = 0.7;     // px, pre-blur of both images for the measurement only
+  double min_sigma = 0.4;       // px; smaller differences are left alone
+  double max_sigma = 4.0;       // px
+  int max_side = 768;           // the measurement uses a centred window of at most this
+  void Check() const;
+};
+
+// Measures the relative focus of `left` and `right` (8-bit, same size) over `region` (empty:
+// the whole image; the central max_side x max_side window of it is used) and blurs the
+// sharper of the two in place. Throws whvs::Error on bad input.
+FocusMatch MatchFocus(cv::Mat* left, cv::Mat* right, const cv::Rect& region = {},
+                      const FocusMatchOptions& options = {});
+
+// The normalized sharpness s defined above, of `image` (8-bit) over `window`.
+double NormalizedSharpness(const cv::Mat& image, const cv::Rect& window, double sigma_floor = 0.7);
+
+}  // namespace whvs

@@ -1,0 +1,130 @@
+// Tests of the plane prior (search about the sea plane's disparity) and of focus matching,
+// on textures with a known disparity field.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <opencv2/imgproc.hpp>
+#include <random>
+
+#include "whvs/core/error.h"
+#include "whvs/stereo/disparity_estimator.h"
+#include "whvs/stereo/photometric.h"
+#include "whvs/stereo/plane_prior.h"
+
+namespace whvs {
+namespace {
+
+cv::Mat Texture(int w, int h, uint64_t seed, double blur = 1.2) {
+  cv::RNG rng(seed);
+  cv::Mat noise(h, w, CV_32F), out;
+  rng.fill(noise, cv::RNG::UNIFORM, 0, 255);
+  cv::GaussianBlur(noise, noise, cv::Size(0, 0), blur);
+  cv::normalize(noise, noise, 20, 235, cv::NORM_MINMAX);
+  noise.convertTo(out, CV_8U);
+  return out;
+}
+
+// The right view of `left` for the disparity field d = d_p(u, v) (left (u, v) shows the
+// point that the right view shows at u - d): right(x, v) = left(u(x), v) with
+// x = u - d_p(u, v), i.e. u = (x + b v + c) / (1 - a).
+cv::Mat RightView(const cv::Mat& left, const DisparityPlane& p) {
+  cv::Mat mx(left.size(), CV_32F), my(left.size(), CV_32F), right;
+  for (int v = 0; v < left.rows; ++v)
+    for (int x = 0; x < left.cols; ++x) {
+      mx.at<float>(v, x) = float((x + p.b * v + p.c) / (1 - p.a));
+      my.at<float>(v, x) = float(v);
+    }
+  cv::remap(left, right, mx, my, cv::INTER_CUBIC, cv::BORDER_CONSTANT, 0);
+  return right;
+}
+
+TEST(PlanePrior, FitsTheAffineDisparityDespiteOutliers) {
+  const DisparityPlane truth{0.012, 0.21, -30.0};
+  // std::mt19937 (consecutive cv::RNG uniform and gaussian draws are visibly correlated:
+  // they bias a least-squares plane by ~1.5 px here).
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> U(0, 2400), V(300, 2000), D(0, 500);
+  std::normal_distribution<double> waves(0, 2.0);
+  std::vector<cv::Point3f> m;
+  for (int k = 0; k < 2000; ++k) {
+    const float u = U(rng), v = V(rng);
+    float d = float(truth.At(u, v) + waves(rng));            // waves: +-2 px about the plane
+    if (k % 10 < 3) d = D(rng);                              // 30 % gross mismatches
+    m.push_back({u, v, d});
+  }
+  const DisparityPlaneFit fit = FitDisparityPlane(m);
+  std::printf("[ plane    ] a %.5f b %.5f c %.3f, %d inliers of %d, rms %.3f px\n", fit.plane.a, fit.plane.b,
+              fit.plane.c, fit.inliers, fit.matches, fit.residual_rms);
+  // The disparity of the fit over the image is within 0.5 px of the truth (2000 matches of
+  // sigma 2 px: the standard error of the plane is ~0.1 px).
+  for (double u : {0.0, 1200.0, 2400.0})
+    for (double v : {300.0, 2000.0}) EXPECT_NEAR(fit.plane.At(u, v), truth.At(u, v), 0.5) << u << " " << v;
+  EXPECT_NEAR(fit.residual_rms, 2.0, 0.3);                   // the inliers' scatter is the waves'
+  EXPECT_GE(fit.inliers, 1300);
+  EXPECT_LE(fit.inliers, 1450);                              // 1400 true, a few mismatches by chance
+  EXPECT_THROW(FitDisparityPlane(std::vector<cv::Point3f>(10, {1, 2, 3})), Error);
+  EXPECT_THROW(FitDisparityPlane(std::vector<cv::Point3f>(50, {1, 2, 3})), Error);  // degenerate
+}
+
+TEST(PlanePrior, WarpAndResidualSearchRecoverTheDisparity) {
+  // A slanted plane whose disparity runs from 20 to ~190 px down the image: a full search
+  // would need [0, 208); about the prior the residual is zero.
+  const DisparityPlane p{0.02, 0.35, 20.0};
+  const cv::Mat left = Texture(640, 480, 3);
+  const cv::Mat right = RightView(left, p);
+  // The warped right view is the left view wherever it is defined.
+  const cv::Mat warped = WarpRightByPlane(right, p);
+  cv::Mat diff;
+  cv::absdiff(left, warped, diff);
+  const cv::Rect inner(240, 20, 380, 440);
+  EXPECT_LT(cv::mean(diff(inner))[0], 3.0);  // interpolation only (DN)
+  // An exact prior offset by a known residual: shift the prior's c by 5 px; the search
+  // finds r = 5 / (1 - a), and AddPlaneDisparity gives back d_p.
+  DisparityPlane shifted = p;
+  shifted.c -= 5;
+  DisparityOptions o;
+  o.min_disparity = -16;
+  o.num_disparities = 32;
+  const cv::Mat r = DisparityEstimator::Create(o)->Compute(left, WarpRightByPlane(right, shifted));
+  const cv::Mat d = AddPlaneDisparity(r, shifted);
+  long n = 0, good = 0;
+  for (int v = inner.y; v < inner.br().y; ++v)
+    for (int u = inner.x; u < inner.br().x; ++u) {
+      const float x = d.at<float>(v, u);
+      ++n;
+      good += std::isfinite(x) && std::fabs(x - p.At(u, v)) < 0.25;
+    }
+  std::printf("[ plane    ] residual search: %.4f of the pixels within 0.25 px of d_p\n", double(good) / n);
+  EXPECT_GT(double(good) / n, 0.97);
+}
+
+TEST(FocusMatch, FindsTheBlurOfTheSofterView) {
+  const cv::Mat sharp = Texture(900, 700, 11, 0.8);
+  for (double sigma : {1.0, 2.0}) {
+    cv::Mat soft;
+    cv::GaussianBlur(sharp, soft, cv::Size(0, 0), sigma);
+    cv::Mat l = soft.clone(), r = sharp.clone();
+    const FocusMatch m = MatchFocus(&l, &r);
+    std::printf("[ focus    ] true sigma %.2f: estimated %.3f px (left %.4f, right %.4f)\n", sigma, m.sigma,
+                m.sharpness_left, m.sharpness_right);
+    EXPECT_FALSE(m.blurred_left);
+    EXPECT_NEAR(m.sigma, sigma, 0.15 * sigma);
+    // After matching, the two views are equally sharp within 5 %.
+    const cv::Rect w(100, 100, 700, 500);
+    EXPECT_NEAR(NormalizedSharpness(l, w) / NormalizedSharpness(r, w), 1.0, 0.05);
+    EXPECT_EQ(cv::norm(l, soft, cv::NORM_INF), 0);  // the softer view is untouched
+  }
+  // Equal focus: nothing changes.
+  cv::Mat a = sharp.clone(), b = sharp.clone();
+  const FocusMatch same = MatchFocus(&a, &b);
+  EXPECT_EQ(same.sigma, 0);
+  EXPECT_EQ(cv::norm(a, sharp, cv::NORM_INF), 0);
+  EXPECT_EQ(cv::norm(b, sharp, cv::NORM_INF), 0);
+  cv::Mat small(10, 10, CV_8U, cv::Scalar(0));
+  cv::Mat small2 = small.clone();
+  EXPECT_THROW(MatchFocus(&small, &small2), Error);
+}
+
+}  // namespace
+}  // namespace whvs
