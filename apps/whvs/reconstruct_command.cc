@@ -33,7 +33,8 @@ void setup_reconstruct(CLI::App& app, ReconstructCommand& c) {
       ->expected(4);
   app.add_option("--grid-like", o.grid_like, "take the grid from this eta.nc (e.g. synthetic ground truth)");
   app.add_option("--interpolator", o.gridding.interpolator, "gridding: mean, idw or linear")->capture_default_str();
-  app.add_option("--mask", o.mask, "cam0 mask image (0 = not sea: ship, railing), raw geometry");
+  app.add_option("--mask,--mask0", o.mask, "cam0 mask image (0 = not sea: ship, railing), raw geometry");
+  app.add_option("--mask1", o.mask1, "cam1 mask image (0 = not sea), raw geometry");
   app.add_option("--stride", o.triangulation.stride, "use every STRIDE-th pixel")->capture_default_str();
   app.add_flag("--write-disparity", o.write_disparity, "write per-frame PFM disparities");
   app.add_flag("--write-ply", o.write_ply, "write per-frame PLY point clouds (sea frame)");

@@ -2,6 +2,7 @@
 
 #include <omp.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -99,10 +100,23 @@ std::string ReconstructSummary::Format() const {
                 baseline, ok, frames.size(), seconds, t_rectify, t_disparity, t_triangulate, t_plane, t_grid,
                 ok ? pts / ok : 0.0, ok ? 100 * valid / ok : 0.0);
   os << buf;
+  double s_min = 1e300, s_max = 0, s_sum = 0;
+  for (const auto& f : frames)
+    if (f.ok) s_min = std::min(s_min, f.eta_std), s_max = std::max(s_max, f.eta_std), s_sum += f.eta_std;
+  if (ok > 0) {
+    const double mean = s_sum / ok;
+    std::snprintf(buf, sizeof(buf), "std(eta) per frame   mean %.4f %s, %.4f .. %.4f (%+.1f%% .. %+.1f%% of the mean)\n",
+                  mean, length_unit.c_str(), s_min, s_max, 100 * (s_min / mean - 1), 100 * (s_max / mean - 1));
+    os << buf;
+  }
   for (const auto& f : frames) {
     if (f.ok) {
-      std::snprintf(buf, sizeof(buf), "  frame %4d t=%8.3f s  normal (%+.5f %+.5f %+.5f) d %.4f  rms %.4f  std(eta) %.4f\n",
-                    f.index, f.time, f.plane.n.x(), f.plane.n.y(), f.plane.n.z(), f.plane.d, f.plane_rms, f.eta_std);
+      const double tilt = std::acos(std::clamp(f.plane.n.dot(mean_plane.n), -1.0, 1.0)) * 180 / M_PI;
+      std::snprintf(buf, sizeof(buf),
+                    "  frame %4d t=%8.3f s  normal (%+.5f %+.5f %+.5f) d %.4f, %.2f deg from the mean; "
+                    "points %zu (%zu off-plane dropped), valid cells %.1f%%, std(eta) %.4f\n",
+                    f.index, f.time, f.plane.n.x(), f.plane.n.y(), f.plane.n.z(), f.plane.d, tilt, f.points,
+                    f.off_plane_points, 100 * f.valid_grid_fraction, f.eta_std);
     } else {
       std::snprintf(buf, sizeof(buf), "  frame %4d t=%8.3f s  FAILED: %s\n", f.index, f.time, f.error.c_str());
     }
@@ -130,11 +144,16 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   const int W = first.cols, H = first.rows;
   bool has_ext = false;
   StereoRig rig = ReadWassCalibration(seq.config_dir, W, H, &has_ext);
-  cv::Mat user_mask;
-  if (!o.mask.empty()) {
-    user_mask = ReadGrayImage(o.mask);
-    WHVS_CHECK(user_mask.cols == W && user_mask.rows == H, o.mask.string(), ": mask is ", user_mask.cols, "x",
-               user_mask.rows, ", expected the image size ", W, "x", H);
+  // User masks (raw geometry, 0 = not sea: ship, railing, dark lens corners), per camera.
+  cv::Mat user_mask[2];
+  for (int c = 0; c < 2; ++c) {
+    const fs::path& path = c == 0 ? o.mask : o.mask1;
+    if (path.empty()) continue;
+    user_mask[c] = ReadGrayImage(path);
+    WHVS_CHECK(user_mask[c].cols == W && user_mask[c].rows == H, path.string(), ": mask of cam", c, " is ",
+               user_mask[c].cols, "x", user_mask[c].rows, ", expected the image size ", W, "x", H);
+    WHVS_CHECK(cv::countNonZero(user_mask[c]) > 0, path.string(), ": the mask of cam", c,
+               " excludes every pixel (0 = not sea; expected sea pixels > 0)");
   }
   if (!has_ext) {
     WHVS_LOG_INFO("no ext_R.xml/ext_T.xml in ", seq.config_dir.string(), ": self-calibrating the extrinsics");
@@ -144,7 +163,8 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
       const auto& fr = seq.frames[size_t(k) * seq.frames.size() / n];
       c0.push_back(ReadGrayImage(fr.cam0));
       c1.push_back(ReadGrayImage(fr.cam1));
-      if (!user_mask.empty()) m0.push_back(user_mask);
+      m0.push_back(user_mask[0]);
+      m1.push_back(user_mask[1]);
     }
     SelfCalibrationOptions sc = o.self_calibration;
     sc.baseline = o.baseline;
@@ -166,11 +186,13 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
 
   const Rectification rect = ComputeRectification(rig, 0.0);
   const bool swap = !rect.cam0_is_left;  // the left (reference) camera is cam1
-  cv::Mat mask_rect;
-  if (!user_mask.empty()) {
-    WHVS_CHECK(!swap, "--mask: the mask is for cam0, but cam1 is the left camera of this rig");
-    cv::remap(user_mask, mask_rect, rect.map0x, rect.map0y, cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
-  }
+  // The masks in rectified geometry, as left (reference) and right views.
+  cv::Mat mask_rect[2];
+  for (int c = 0; c < 2; ++c)
+    if (!user_mask[c].empty())
+      cv::remap(user_mask[c], mask_rect[c], c == 0 ? rect.map0x : rect.map1x, c == 0 ? rect.map0y : rect.map1y,
+                cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
+  const cv::Mat mask_left = mask_rect[swap ? 1 : 0], mask_right = mask_rect[swap ? 0 : 1];
   // Pixels of the rectified left image that come from inside the raw image.
   cv::Mat inside;
   {
@@ -178,7 +200,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     cv::remap(ones, inside, swap ? rect.map1x : rect.map0x, swap ? rect.map1y : rect.map0y, cv::INTER_NEAREST,
               cv::BORDER_CONSTANT, 0);
     cv::erode(inside, inside, cv::Mat(), cv::Point(-1, -1), 2);
-    if (!mask_rect.empty()) inside &= mask_rect;
+    if (!mask_left.empty()) inside &= mask_left;
   }
   TriangulationOptions tri = o.triangulation;
   if (tri.region.area() == 0) {
@@ -300,6 +322,18 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     } else {
       fd.disparity = estimator->Compute(left, right);
     }
+    if (!mask_right.empty()) {
+      // A left pixel whose match lands on a masked pixel of the right view is not sea.
+      for (int v = 0; v < fd.disparity.rows; ++v) {
+        float* d = fd.disparity.ptr<float>(v);
+        const uint8_t* m = mask_right.ptr<uint8_t>(v);
+        for (int u = 0; u < fd.disparity.cols; ++u) {
+          if (!std::isfinite(d[u])) continue;
+          const long ur = std::lround(u - d[u]);
+          if (ur < 0 || ur >= fd.disparity.cols || !m[ur]) d[u] = std::numeric_limits<float>::quiet_NaN();
+        }
+      }
+    }
     t_disp += Since(t0);
     t0 = Clock::now();
     fd.cloud = TriangulateDisparity(fd.disparity, rect, left, inside, tri);
@@ -357,6 +391,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   std::string mode = o.plane_mode;
   if (mode == "auto") mode = spread <= o.plane_agreement_deg ? "sequence" : "frame";
   summary.plane_mode = mode;
+  summary.mean_plane = mean_plane;
   WHVS_LOG_INFO("sea plane: ", pass_planes.size(), " frames, normals within ", spread, " deg of their mean -> '",
                 mode, "' plane");
 
@@ -489,6 +524,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
           size_t m = 0;
           for (const auto& p : pts)
             if (std::fabs(p.z()) < limit) pts[m++] = p;
+          rep.off_plane_points = pts.size() - m;
           pts.resize(m);
         }
         const GriddedSurface gs = GridPoints(pts, grid, o.gridding);
@@ -579,6 +615,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     for (const auto& f : summary.frames) {
       nlohmann::json fj = {{"index", f.index}, {"time", f.time}, {"ok", f.ok}, {"points", f.points},
                            {"valid_grid_fraction", f.valid_grid_fraction}, {"eta_std", f.eta_std},
+                           {"off_plane_points", f.off_plane_points},
                            {"plane", {f.plane.n.x(), f.plane.n.y(), f.plane.n.z(), f.plane.d}},
                            {"plane_rms", f.plane_rms}};
       if (!f.ok) fj["error"] = f.error;

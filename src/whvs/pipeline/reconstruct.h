@@ -66,6 +66,8 @@ struct ReconstructOptions {
   std::filesystem::path grid_like;
   GriddingOptions gridding;
   std::filesystem::path mask;           // optional cam0 mask image (0 = not sea), raw geometry
+  std::filesystem::path mask1;          // optional cam1 mask image, raw geometry: a left pixel whose
+                                        // match lands there is dropped (and no features there)
   bool write_disparity = false;
   bool write_ply = false;
   bool write_rectified = false;         // rectified/left, rectified/right PNGs (left = reference camera)
@@ -82,6 +84,7 @@ struct FrameReport {
   Plane plane;                          // fitted plane (cam0 frame)
   double plane_rms = 0, inlier_fraction = 0;
   size_t points = 0;                    // after filters and outlier removal
+  size_t off_plane_points = 0;          // dropped as not sea: |Z| > 8 robust sigma (ship, mismatches)
   double valid_grid_fraction = 0;       // finite cells / all cells
   double eta_std = 0;                   // over valid cells
 };
@@ -91,6 +94,7 @@ struct ReconstructSummary {
   bool self_calibrated = false;
   double baseline = 0;                  // |T| used
   std::string length_unit;              // "m" or "baseline"
+  Plane mean_plane;                     // mean of the trusted calibration-pass planes (cam0 frame)
   std::vector<FrameReport> frames;
   // Mean seconds per frame of each stage (t_rectify includes reading the images).
   double t_rectify = 0, t_disparity = 0, t_triangulate = 0, t_plane = 0, t_grid = 0;
