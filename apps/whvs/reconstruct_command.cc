@@ -25,6 +25,10 @@ void setup_reconstruct(CLI::App& app, ReconstructCommand& c) {
   app.add_option("--block-size", o.disparity.block_size, "matching window, px")->capture_default_str();
   app.add_flag("!--no-plane-prior", o.plane_prior, "search the full disparity range in every pixel (classical SGBM)");
   app.add_flag("!--no-match-focus", o.match_focus, "do not blur the sharper view to the other's focus");
+  app.add_option("--lr-check", o.disparity.disp12_max_diff,
+                 "left-right consistency tolerance, px (SGBM/BM disp12MaxDiff; < 0 off)")->capture_default_str();
+  app.add_option("--speckle-window", o.disparity.speckle_window, "speckle filter window, px (0 off)")
+      ->capture_default_str();
   app.add_flag("--clahe", o.disparity.clahe, "contrast-limited histogram equalization before matching");
   app.add_option("--plane", o.plane_mode, "sea plane: sequence (fixed platform, default), frame (moving platform: ship) or auto")
       ->capture_default_str();
