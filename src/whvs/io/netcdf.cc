@@ -30,6 +30,10 @@ nc_type ToNcType(NcType type) {
       return NC_INT;
     case NcType::kUByte:
       return NC_UBYTE;
+    case NcType::kUInt:
+      return NC_UINT;
+    case NcType::kUInt64:
+      return NC_UINT64;
   }
   WHVS_THROW("NcType: invalid value ", static_cast<int>(type));
 }
@@ -39,8 +43,9 @@ std::string Quoted(const std::string& kind, const std::string& name) {
 }
 
 std::string AttWhat(const std::string& var, const std::string& name) {
-  return var.empty() ? Quoted("global attribute", name)
-                     : Quoted("attribute", name) + " of " + Quoted("variable", var);
+  if (var.empty()) return Quoted("global attribute", name);
+  if (var.back() == '/') return Quoted("attribute", name) + " of " + Quoted("group", var.substr(0, var.size() - 1));
+  return Quoted("attribute", name) + " of " + Quoted("variable", var);
 }
 
 size_t Product(const std::vector<size_t>& v) {
@@ -77,7 +82,87 @@ int GetVara(int ncid, int varid, const size_t* s, const size_t* c, float* d) {
   return nc_get_vara_float(ncid, varid, s, c, d);
 }
 
+// "meta/intr0" -> group "meta", leaf "intr0"; "intr0" -> group "", leaf "intr0";
+// "meta/" -> group "meta", leaf "" (the group itself).
+void SplitPath(const std::string& qualified, std::string* group, std::string* leaf) {
+  const size_t slash = qualified.rfind('/');
+  if (slash == std::string::npos) {
+    group->clear();
+    *leaf = qualified;
+  } else {
+    *group = qualified.substr(0, slash);
+    *leaf = qualified.substr(slash + 1);
+  }
+  while (!group->empty() && group->front() == '/') group->erase(0, 1);
+}
+
+// The id of group `group` ("a/b", "" = root) below `root`, or a netCDF status < 0.
+int FindGroup(int root, const std::string& group, int* grpid) {
+  int g = root;
+  size_t begin = 0;
+  while (begin < group.size()) {
+    size_t end = group.find('/', begin);
+    if (end == std::string::npos) end = group.size();
+    const std::string part = group.substr(begin, end - begin);
+    if (!part.empty()) {
+      int child = -1;
+      const int status = nc_inq_ncid(g, part.c_str(), &child);
+      if (status != NC_NOERR) return status;
+      g = child;
+    }
+    begin = end + 1;
+  }
+  *grpid = g;
+  return NC_NOERR;
+}
+
+std::string TypeName(nc_type type) {
+  switch (type) {
+    case NC_BYTE: return "byte";
+    case NC_CHAR: return "char";
+    case NC_SHORT: return "short";
+    case NC_INT: return "int";
+    case NC_FLOAT: return "float";
+    case NC_DOUBLE: return "double";
+    case NC_UBYTE: return "ubyte";
+    case NC_USHORT: return "ushort";
+    case NC_UINT: return "uint";
+    case NC_INT64: return "int64";
+    case NC_UINT64: return "uint64";
+    case NC_STRING: return "string";
+    default: return "user";
+  }
+}
+
 }  // namespace
+
+// Resolves a (possibly group-qualified) name to its group id (and, for variables, varid).
+static int NcGroupId(int root, const std::filesystem::path& file, const std::string& group) {
+  int g = -1;
+  const int status = FindGroup(root, group, &g);
+  if (status != NC_NOERR) {
+    WHVS_THROW(file.string(), ": no ", Quoted("group", group), " (", nc_strerror(status), ")");
+  }
+  return g;
+}
+
+static NcRef NcVar(int root, const std::filesystem::path& file, const std::string& var) {
+  std::string group, leaf;
+  SplitPath(var, &group, &leaf);
+  NcRef ref;
+  ref.grp = NcGroupId(root, file, group);
+  const int status = nc_inq_varid(ref.grp, leaf.c_str(), &ref.id);
+  if (status != NC_NOERR) {
+    WHVS_THROW(file.string(), ": no ", Quoted("variable", var), " (", nc_strerror(status), ")");
+  }
+  return ref;
+}
+
+static NcRef NcAtt(int root, const std::filesystem::path& file, const std::string& var) {
+  if (var.empty()) return {root, NC_GLOBAL};
+  if (var.back() == '/') return {NcGroupId(root, file, var.substr(0, var.size() - 1)), NC_GLOBAL};
+  return NcVar(root, file, var);
+}
 
 // ============================================================================================
 // NetcdfWriter
@@ -116,25 +201,28 @@ void NetcdfWriter::RequireState(State state, const std::string& op) const {
   WHVS_THROW(path_.string(), ": ", op, " before EndDefine()");
 }
 
-int NetcdfWriter::VarId(const std::string& var) const {
-  int varid = -1;
-  const int status = nc_inq_varid(ncid_, var.c_str(), &varid);
-  if (status != NC_NOERR) {
-    WHVS_THROW(path_.string(), ": no ", Quoted("variable", var), " (", nc_strerror(status), ")");
-  }
-  return varid;
-}
+NcRef NetcdfWriter::Var(const std::string& var) const { return NcVar(ncid_, path_, var); }
+NcRef NetcdfWriter::Att(const std::string& var) const { return NcAtt(ncid_, path_, var); }
 
-int NetcdfWriter::AttVarId(const std::string& var) const {
-  return var.empty() ? NC_GLOBAL : VarId(var);
+void NetcdfWriter::AddGroup(const std::string& path) {
+  Lock lock(NcMutex());
+  RequireState(State::kDefine, "AddGroup");
+  std::string parent, leaf;
+  SplitPath(path, &parent, &leaf);
+  WHVS_CHECK(!leaf.empty(), path_.string(), ": AddGroup: empty group name in '", path, "'");
+  const int g = NcGroupId(ncid_, path_, parent);
+  int child = -1;
+  Check(nc_def_grp(g, leaf.c_str(), &child), "nc_def_grp", Quoted("group", path));
 }
 
 void NetcdfWriter::AddDimension(const std::string& name, size_t size) {
   Lock lock(NcMutex());
   RequireState(State::kDefine, "AddDimension");
   int dimid = -1;
-  Check(nc_def_dim(ncid_, name.c_str(), size == 0 ? NC_UNLIMITED : size, &dimid), "nc_def_dim",
-        Quoted("dimension", name));
+  std::string group, leaf;
+  SplitPath(name, &group, &leaf);
+  Check(nc_def_dim(NcGroupId(ncid_, path_, group), leaf.c_str(), size == 0 ? NC_UNLIMITED : size, &dimid),
+        "nc_def_dim", Quoted("dimension", name));
 }
 
 void NetcdfWriter::AddVariable(const std::string& name, NcType type,
@@ -143,10 +231,13 @@ void NetcdfWriter::AddVariable(const std::string& name, NcType type,
   RequireState(State::kDefine, "AddVariable");
   WHVS_CHECK(deflate >= 0 && deflate <= 9, path_.string(), ": ", Quoted("variable", name),
              ": deflate level must be in 0..9, got ", deflate);
+  std::string group, leaf;
+  SplitPath(name, &group, &leaf);
+  const int g = NcGroupId(ncid_, path_, group);
   std::vector<int> dimids;
   for (const auto& d : dims) {
-    int dimid = -1;
-    const int status = nc_inq_dimid(ncid_, d.c_str(), &dimid);
+    int dimid = -1;  // netCDF-4 finds dimensions of the group and of its ancestors
+    const int status = nc_inq_dimid(g, d.c_str(), &dimid);
     if (status != NC_NOERR) {
       WHVS_THROW(path_.string(), ": ", Quoted("variable", name), ": unknown ",
                  Quoted("dimension", d), " (", nc_strerror(status), ")");
@@ -154,11 +245,11 @@ void NetcdfWriter::AddVariable(const std::string& name, NcType type,
     dimids.push_back(dimid);
   }
   int varid = -1;
-  Check(nc_def_var(ncid_, name.c_str(), ToNcType(type), static_cast<int>(dimids.size()),
+  Check(nc_def_var(g, leaf.c_str(), ToNcType(type), static_cast<int>(dimids.size()),
                    dimids.empty() ? nullptr : dimids.data(), &varid),
         "nc_def_var", Quoted("variable", name));
   if (deflate > 0 && !dimids.empty()) {
-    Check(nc_def_var_deflate(ncid_, varid, /*shuffle=*/1, /*deflate=*/1, deflate),
+    Check(nc_def_var_deflate(g, varid, /*shuffle=*/1, /*deflate=*/1, deflate),
           "nc_def_var_deflate", Quoted("variable", name));
   }
 }
@@ -167,7 +258,8 @@ void NetcdfWriter::SetAttribute(const std::string& var, const std::string& name,
                                 const std::string& value) {
   Lock lock(NcMutex());
   WHVS_CHECK(state_ != State::kClosed, path_.string(), ": SetAttribute after Close()");
-  Check(nc_put_att_text(ncid_, AttVarId(var), name.c_str(), value.size(), value.data()),
+  const NcRef ref = Att(var);
+  Check(nc_put_att_text(ref.grp, ref.id, name.c_str(), value.size(), value.data()),
         "nc_put_att_text", AttWhat(var, name));
 }
 
@@ -187,14 +279,15 @@ void NetcdfWriter::SetAttribute(const std::string& var, const std::string& name,
     PutFill(var, values[0]);
     return;
   }
-  const int varid = AttVarId(var);
+  const NcRef ref = Att(var);
+  const int varid = ref.id, g = ref.grp;
   nc_type type = NC_DOUBLE;
   // CF: these attributes must have the type of the variable they describe.
   if (!var.empty() && (name == "valid_min" || name == "valid_max" || name == "valid_range" ||
                        name == "missing_value")) {
-    Check(nc_inq_vartype(ncid_, varid, &type), "nc_inq_vartype", Quoted("variable", var));
+    Check(nc_inq_vartype(g, varid, &type), "nc_inq_vartype", Quoted("variable", var));
   }
-  Check(nc_put_att_double(ncid_, varid, name.c_str(), type, values.size(), values.data()),
+  Check(nc_put_att_double(g, varid, name.c_str(), type, values.size(), values.data()),
         "nc_put_att_double", AttWhat(var, name));
 }
 
@@ -207,19 +300,20 @@ void NetcdfWriter::SetFillValue(const std::string& var, double value) { PutFill(
 void NetcdfWriter::PutFill(const std::string& var, double value) {
   Lock lock(NcMutex());
   RequireState(State::kDefine, "SetFillValue");
-  const int varid = VarId(var);
+  const NcRef ref = Var(var);
+  const int varid = ref.id, g = ref.grp;
   nc_type type = NC_NAT;
-  Check(nc_inq_vartype(ncid_, varid, &type), "nc_inq_vartype", Quoted("variable", var));
+  Check(nc_inq_vartype(g, varid, &type), "nc_inq_vartype", Quoted("variable", var));
   const std::string what = Quoted("variable", var);
   int status = NC_NOERR;
   switch (type) {
     case NC_FLOAT: {
       const float v = static_cast<float>(value);
-      status = nc_def_var_fill(ncid_, varid, NC_FILL, &v);
+      status = nc_def_var_fill(g, varid, NC_FILL, &v);
       break;
     }
     case NC_DOUBLE:
-      status = nc_def_var_fill(ncid_, varid, NC_FILL, &value);
+      status = nc_def_var_fill(g, varid, NC_FILL, &value);
       break;
     case NC_INT: {
       WHVS_CHECK(std::isfinite(value) && value == std::floor(value) &&
@@ -227,7 +321,7 @@ void NetcdfWriter::PutFill(const std::string& var, double value) {
                      value <= std::numeric_limits<int>::max(),
                  path_.string(), ": ", what, ": fill value ", value, " is not a 32-bit integer");
       const int v = static_cast<int>(value);
-      status = nc_def_var_fill(ncid_, varid, NC_FILL, &v);
+      status = nc_def_var_fill(g, varid, NC_FILL, &v);
       break;
     }
     case NC_UBYTE: {
@@ -235,7 +329,7 @@ void NetcdfWriter::PutFill(const std::string& var, double value) {
                      value <= 255,
                  path_.string(), ": ", what, ": fill value ", value, " is not in 0..255");
       const unsigned char v = static_cast<unsigned char>(value);
-      status = nc_def_var_fill(ncid_, varid, NC_FILL, &v);
+      status = nc_def_var_fill(g, varid, NC_FILL, &v);
       break;
     }
     default:
@@ -251,18 +345,27 @@ void NetcdfWriter::EndDefine() {
   state_ = State::kData;
 }
 
-void NetcdfWriter::WholeVariableExtent(const std::string& var, int varid, size_t n,
+void NetcdfWriter::WholeVariableExtent(const std::string& var, const NcRef& ref, size_t n,
                                        std::vector<size_t>* start,
                                        std::vector<size_t>* count) const {
   const std::string what = Quoted("variable", var);
+  const int g = ref.grp, varid = ref.id;
   int ndims = 0;
-  Check(nc_inq_varndims(ncid_, varid, &ndims), "nc_inq_varndims", what);
+  Check(nc_inq_varndims(g, varid, &ndims), "nc_inq_varndims", what);
   std::vector<int> dimids(ndims);
-  if (ndims > 0) Check(nc_inq_vardimid(ncid_, varid, dimids.data()), "nc_inq_vardimid", what);
-  int nunlim = 0;
-  Check(nc_inq_unlimdims(ncid_, &nunlim, nullptr), "nc_inq_unlimdims", what);
-  std::vector<int> unlim(nunlim);
-  if (nunlim > 0) Check(nc_inq_unlimdims(ncid_, &nunlim, unlim.data()), "nc_inq_unlimdims", what);
+  if (ndims > 0) Check(nc_inq_vardimid(g, varid, dimids.data()), "nc_inq_vardimid", what);
+  // Unlimited dimensions of the variable's group and of its ancestors.
+  std::vector<int> unlim;
+  for (int grp = g;;) {
+    int nunlim = 0;
+    Check(nc_inq_unlimdims(grp, &nunlim, nullptr), "nc_inq_unlimdims", what);
+    std::vector<int> u(nunlim);
+    if (nunlim > 0) Check(nc_inq_unlimdims(grp, &nunlim, u.data()), "nc_inq_unlimdims", what);
+    unlim.insert(unlim.end(), u.begin(), u.end());
+    int parent = -1;
+    if (nc_inq_grp_parent(grp, &parent) != NC_NOERR) break;
+    grp = parent;
+  }
 
   start->assign(ndims, 0);
   count->assign(ndims, 0);
@@ -278,7 +381,7 @@ void NetcdfWriter::WholeVariableExtent(const std::string& var, int varid, size_t
       continue;
     }
     size_t len = 0;
-    Check(nc_inq_dimlen(ncid_, dimids[i], &len), "nc_inq_dimlen", what);
+    Check(nc_inq_dimlen(g, dimids[i], &len), "nc_inq_dimlen", what);
     (*count)[i] = len;
     fixed *= len;
   }
@@ -297,14 +400,15 @@ template <typename T>
 void NetcdfWriter::WriteAll(const std::string& var, const std::vector<T>& data) {
   Lock lock(NcMutex());
   RequireState(State::kData, "Write");
-  const int varid = VarId(var);
+  const NcRef ref = Var(var);
+  const int varid = ref.id, g = ref.grp;
   std::vector<size_t> start, count;
-  WholeVariableExtent(var, varid, data.size(), &start, &count);
+  WholeVariableExtent(var, ref, data.size(), &start, &count);
   if (data.empty()) return;
   if (start.empty()) {
-    Check(PutVar(ncid_, varid, data.data()), "nc_put_var", Quoted("variable", var));
+    Check(PutVar(g, varid, data.data()), "nc_put_var", Quoted("variable", var));
   } else {
-    Check(PutVara(ncid_, varid, start.data(), count.data(), data.data()), "nc_put_vara",
+    Check(PutVara(g, varid, start.data(), count.data(), data.data()), "nc_put_vara",
           Quoted("variable", var));
   }
 }
@@ -327,10 +431,11 @@ void NetcdfWriter::WriteHyperslab(const std::string& var, const std::vector<size
                                   const std::vector<size_t>& count, const T* data) {
   Lock lock(NcMutex());
   RequireState(State::kData, "WriteSlab");
-  const int varid = VarId(var);
+  const NcRef ref = Var(var);
+  const int varid = ref.id, g = ref.grp;
   const std::string what = Quoted("variable", var);
   int ndims = 0;
-  Check(nc_inq_varndims(ncid_, varid, &ndims), "nc_inq_varndims", what);
+  Check(nc_inq_varndims(g, varid, &ndims), "nc_inq_varndims", what);
   WHVS_CHECK(start.size() == static_cast<size_t>(ndims) &&
                  count.size() == static_cast<size_t>(ndims),
              path_.string(), ": WriteSlab ", what, ": start/count have ", start.size(), "/",
@@ -338,9 +443,9 @@ void NetcdfWriter::WriteHyperslab(const std::string& var, const std::vector<size
   if (Product(count) == 0) return;
   WHVS_CHECK(data != nullptr, path_.string(), ": WriteSlab ", what, ": null data");
   if (ndims == 0) {
-    Check(PutVar(ncid_, varid, data), "nc_put_var", what);
+    Check(PutVar(g, varid, data), "nc_put_var", what);
   } else {
-    Check(PutVara(ncid_, varid, start.data(), count.data(), data), "nc_put_vara", what);
+    Check(PutVara(g, varid, start.data(), count.data(), data), "nc_put_vara", what);
   }
 }
 
@@ -359,6 +464,141 @@ void NetcdfWriter::WriteSlab(const std::string& var, const std::vector<size_t>& 
 void NetcdfWriter::WriteSlab(const std::string& var, const std::vector<size_t>& start,
                              const std::vector<size_t>& count, const uint8_t* data) {
   WriteHyperslab(var, start, count, data);
+}
+
+void NetcdfWriter::SetIntAttribute(const std::string& var, const std::string& name, long long value) {
+  Lock lock(NcMutex());
+  WHVS_CHECK(state_ != State::kClosed, path_.string(), ": SetAttribute after Close()");
+  const NcRef ref = Att(var);
+  Check(nc_put_att_longlong(ref.grp, ref.id, name.c_str(), NC_INT64, 1, &value), "nc_put_att_longlong",
+        AttWhat(var, name));
+}
+
+void NetcdfWriter::AddVlenBytesVariable(const std::string& name, const std::string& dim) {
+  Lock lock(NcMutex());
+  RequireState(State::kDefine, "AddVlenBytesVariable");
+  if (vlen_type_ < 0) {
+    Check(nc_def_vlen(ncid_, "vlenu8", NC_UBYTE, &vlen_type_), "nc_def_vlen", Quoted("type", "vlenu8"));
+  }
+  std::string group, leaf;
+  SplitPath(name, &group, &leaf);
+  const int g = NcGroupId(ncid_, path_, group);
+  int dimid = -1;
+  const int status = nc_inq_dimid(g, dim.c_str(), &dimid);
+  if (status != NC_NOERR) {
+    WHVS_THROW(path_.string(), ": ", Quoted("variable", name), ": unknown ", Quoted("dimension", dim), " (",
+               nc_strerror(status), ")");
+  }
+  int varid = -1;
+  Check(nc_def_var(g, leaf.c_str(), vlen_type_, 1, &dimid, &varid), "nc_def_var", Quoted("variable", name));
+}
+
+void NetcdfWriter::WriteVlenBytes(const std::string& var, size_t index, const std::vector<uint8_t>& bytes) {
+  Lock lock(NcMutex());
+  RequireState(State::kData, "WriteVlenBytes");
+  const NcRef ref = Var(var);
+  nc_vlen_t v;
+  v.len = bytes.size();
+  v.p = const_cast<uint8_t*>(bytes.data());
+  const size_t start[1] = {index}, count[1] = {1};
+  Check(nc_put_vara(ref.grp, ref.id, start, count, &v), "nc_put_vara (vlen)", Quoted("variable", var));
+}
+
+void NetcdfWriter::CopyDefinitions(const NetcdfReader& src) {
+  Lock lock(NcMutex());
+  RequireState(State::kDefine, "CopyDefinitions");
+  const int in = src.ncid_;
+  const std::string from = " (copying from " + src.path().string() + ")";
+  int ndims = 0, nvars = 0, natts = 0, unlimdim = -1;
+  Check(nc_inq(in, &ndims, &nvars, &natts, &unlimdim), "nc_inq", from);
+  std::vector<int> dimids(ndims);
+  if (ndims > 0) Check(nc_inq_dimids(in, &ndims, dimids.data(), 0), "nc_inq_dimids", from);
+  int nunlim = 0;
+  Check(nc_inq_unlimdims(in, &nunlim, nullptr), "nc_inq_unlimdims", from);
+  std::vector<int> unlim(nunlim);
+  if (nunlim > 0) Check(nc_inq_unlimdims(in, &nunlim, unlim.data()), "nc_inq_unlimdims", from);
+  for (int d : dimids) {
+    char name[NC_MAX_NAME + 1] = {};
+    size_t len = 0;
+    Check(nc_inq_dim(in, d, name, &len), "nc_inq_dim", from);
+    bool is_unlimited = false;
+    for (int u : unlim) is_unlimited = is_unlimited || u == d;
+    int out = -1;
+    Check(nc_def_dim(ncid_, name, is_unlimited ? NC_UNLIMITED : len, &out), "nc_def_dim",
+          Quoted("dimension", name) + from);
+  }
+  for (int a = 0; a < natts; ++a) {
+    char name[NC_MAX_NAME + 1] = {};
+    Check(nc_inq_attname(in, NC_GLOBAL, a, name), "nc_inq_attname", from);
+    Check(nc_copy_att(in, NC_GLOBAL, name, ncid_, NC_GLOBAL), "nc_copy_att", AttWhat("", name) + from);
+  }
+  for (int v = 0; v < nvars; ++v) {
+    char name[NC_MAX_NAME + 1] = {};
+    nc_type type = NC_NAT;
+    int vndims = 0, vnatts = 0;
+    int vdims[NC_MAX_VAR_DIMS];
+    Check(nc_inq_var(in, v, name, &type, &vndims, vdims, &vnatts), "nc_inq_var", from);
+    const std::string what = Quoted("variable", name) + from;
+    WHVS_CHECK(type > 0 && type <= NC_UINT64 && type != NC_STRING, path_.string(), ": ", what,
+               ": only numeric and char variables can be copied");
+    std::vector<int> out_dims(vndims);
+    for (int i = 0; i < vndims; ++i) {
+      char dname[NC_MAX_NAME + 1] = {};
+      Check(nc_inq_dimname(in, vdims[i], dname), "nc_inq_dimname", what);
+      Check(nc_inq_dimid(ncid_, dname, &out_dims[i]), "nc_inq_dimid", what);
+    }
+    int out = -1;
+    Check(nc_def_var(ncid_, name, type, vndims, vndims > 0 ? out_dims.data() : nullptr, &out), "nc_def_var", what);
+    int shuffle = 0, deflate = 0, level = 0;
+    if (vndims > 0 && nc_inq_var_deflate(in, v, &shuffle, &deflate, &level) == NC_NOERR && deflate) {
+      Check(nc_def_var_deflate(ncid_, out, shuffle, 1, level), "nc_def_var_deflate", what);
+    }
+    for (int a = 0; a < vnatts; ++a) {
+      char aname[NC_MAX_NAME + 1] = {};
+      Check(nc_inq_attname(in, v, a, aname), "nc_inq_attname", what);
+      Check(nc_copy_att(in, v, aname, ncid_, out), "nc_copy_att", Quoted("attribute", aname) + " of " + what);
+    }
+  }
+}
+
+void NetcdfWriter::CopyData(const NetcdfReader& src) {
+  Lock lock(NcMutex());
+  RequireState(State::kData, "CopyData");
+  const int in = src.ncid_;
+  const std::string from = " (copying from " + src.path().string() + ")";
+  int nvars = 0;
+  Check(nc_inq_nvars(in, &nvars), "nc_inq_nvars", from);
+  for (int v = 0; v < nvars; ++v) {
+    char name[NC_MAX_NAME + 1] = {};
+    nc_type type = NC_NAT;
+    int ndims = 0;
+    int dims[NC_MAX_VAR_DIMS];
+    Check(nc_inq_var(in, v, name, &type, &ndims, dims, nullptr), "nc_inq_var", from);
+    const std::string what = Quoted("variable", name) + from;
+    const NcRef out = Var(name);
+    size_t type_size = 0;
+    Check(nc_inq_type(in, type, nullptr, &type_size), "nc_inq_type", what);
+    std::vector<size_t> shape(ndims);
+    for (int i = 0; i < ndims; ++i) Check(nc_inq_dimlen(in, dims[i], &shape[i]), "nc_inq_dimlen", what);
+    // One slice along the first dimension at a time (a record of an unlimited time axis).
+    const size_t n0 = ndims > 0 ? shape[0] : 1;
+    size_t per = 1;
+    for (int i = 1; i < ndims; ++i) per *= shape[i];
+    std::vector<unsigned char> buffer(per * type_size);
+    for (size_t k = 0; k < n0; ++k) {
+      if (ndims == 0) {
+        Check(nc_get_var(in, v, buffer.data()), "nc_get_var", what);
+        Check(nc_put_var(out.grp, out.id, buffer.data()), "nc_put_var", what);
+        continue;
+      }
+      if (per == 0) break;
+      std::vector<size_t> start(ndims, 0), count = shape;
+      start[0] = k;
+      count[0] = 1;
+      Check(nc_get_vara(in, v, start.data(), count.data(), buffer.data()), "nc_get_vara", what);
+      Check(nc_put_vara(out.grp, out.id, start.data(), count.data(), buffer.data()), "nc_put_vara", what);
+    }
+  }
 }
 
 void NetcdfWriter::Close() {
@@ -406,49 +646,50 @@ void NetcdfReader::Check(int status, const std::string& op, const std::string& w
   }
 }
 
-int NetcdfReader::VarId(const std::string& var) const {
-  int varid = -1;
-  const int status = nc_inq_varid(ncid_, var.c_str(), &varid);
-  if (status != NC_NOERR) {
-    WHVS_THROW(path_.string(), ": no ", Quoted("variable", var), " (", nc_strerror(status), ")");
-  }
-  return varid;
-}
-
-int NetcdfReader::AttVarId(const std::string& var) const {
-  return var.empty() ? NC_GLOBAL : VarId(var);
-}
+NcRef NetcdfReader::Var(const std::string& var) const { return NcVar(ncid_, path_, var); }
+NcRef NetcdfReader::Att(const std::string& var) const { return NcAtt(ncid_, path_, var); }
 
 bool NetcdfReader::HasVariable(const std::string& name) const {
   Lock lock(NcMutex());
-  int varid = -1;
-  return nc_inq_varid(ncid_, name.c_str(), &varid) == NC_NOERR;
+  std::string group, leaf;
+  SplitPath(name, &group, &leaf);
+  int g = -1, varid = -1;
+  return FindGroup(ncid_, group, &g) == NC_NOERR && nc_inq_varid(g, leaf.c_str(), &varid) == NC_NOERR;
 }
 
 bool NetcdfReader::HasDimension(const std::string& name) const {
   Lock lock(NcMutex());
-  int dimid = -1;
-  return nc_inq_dimid(ncid_, name.c_str(), &dimid) == NC_NOERR;
+  std::string group, leaf;
+  SplitPath(name, &group, &leaf);
+  int g = -1, dimid = -1;
+  return FindGroup(ncid_, group, &g) == NC_NOERR && nc_inq_dimid(g, leaf.c_str(), &dimid) == NC_NOERR;
 }
 
 bool NetcdfReader::HasAttribute(const std::string& var, const std::string& name) const {
   Lock lock(NcMutex());
-  int varid = NC_GLOBAL;
-  if (!var.empty() && nc_inq_varid(ncid_, var.c_str(), &varid) != NC_NOERR) return false;
+  int g = ncid_, varid = NC_GLOBAL;
+  if (!var.empty()) {
+    std::string group, leaf;
+    SplitPath(var, &group, &leaf);
+    if (FindGroup(ncid_, group, &g) != NC_NOERR) return false;
+    if (!leaf.empty() && nc_inq_varid(g, leaf.c_str(), &varid) != NC_NOERR) return false;
+  }
   int attid = -1;
-  return nc_inq_attid(ncid_, varid, name.c_str(), &attid) == NC_NOERR;
+  return nc_inq_attid(g, varid, name.c_str(), &attid) == NC_NOERR;
 }
 
-std::vector<std::string> NetcdfReader::VariableNames() const {
+std::vector<std::string> NetcdfReader::VariableNames(const std::string& group) const {
   Lock lock(NcMutex());
+  const int g = NcGroupId(ncid_, path_, group);
+  const std::string what = Quoted("group", group.empty() ? "/" : group);
   int nvars = 0;
-  Check(nc_inq_varids(ncid_, &nvars, nullptr), "nc_inq_varids", "(root group)");
+  Check(nc_inq_varids(g, &nvars, nullptr), "nc_inq_varids", what);
   std::vector<int> ids(nvars);
-  if (nvars > 0) Check(nc_inq_varids(ncid_, &nvars, ids.data()), "nc_inq_varids", "(root group)");
+  if (nvars > 0) Check(nc_inq_varids(g, &nvars, ids.data()), "nc_inq_varids", what);
   std::vector<std::string> names;
   for (int id : ids) {
     char name[NC_MAX_NAME + 1] = {};
-    Check(nc_inq_varname(ncid_, id, name), "nc_inq_varname", "(root group)");
+    Check(nc_inq_varname(g, id, name), "nc_inq_varname", what);
     names.emplace_back(name);
   }
   return names;
@@ -456,44 +697,49 @@ std::vector<std::string> NetcdfReader::VariableNames() const {
 
 size_t NetcdfReader::DimensionLength(const std::string& name) const {
   Lock lock(NcMutex());
+  std::string group, leaf;
+  SplitPath(name, &group, &leaf);
+  const int g = NcGroupId(ncid_, path_, group);
   int dimid = -1;
-  const int status = nc_inq_dimid(ncid_, name.c_str(), &dimid);
+  const int status = nc_inq_dimid(g, leaf.c_str(), &dimid);
   if (status != NC_NOERR) {
     WHVS_THROW(path_.string(), ": no ", Quoted("dimension", name), " (", nc_strerror(status),
                ")");
   }
   size_t len = 0;
-  Check(nc_inq_dimlen(ncid_, dimid, &len), "nc_inq_dimlen", Quoted("dimension", name));
+  Check(nc_inq_dimlen(g, dimid, &len), "nc_inq_dimlen", Quoted("dimension", name));
   return len;
 }
 
 std::vector<size_t> NetcdfReader::Shape(const std::string& var) const {
   Lock lock(NcMutex());
-  const int varid = VarId(var);
+  const NcRef ref = Var(var);
+  const int varid = ref.id, g = ref.grp;
   const std::string what = Quoted("variable", var);
   int ndims = 0;
-  Check(nc_inq_varndims(ncid_, varid, &ndims), "nc_inq_varndims", what);
+  Check(nc_inq_varndims(g, varid, &ndims), "nc_inq_varndims", what);
   std::vector<int> dimids(ndims);
-  if (ndims > 0) Check(nc_inq_vardimid(ncid_, varid, dimids.data()), "nc_inq_vardimid", what);
+  if (ndims > 0) Check(nc_inq_vardimid(g, varid, dimids.data()), "nc_inq_vardimid", what);
   std::vector<size_t> shape(ndims);
   for (int i = 0; i < ndims; ++i) {
-    Check(nc_inq_dimlen(ncid_, dimids[i], &shape[i]), "nc_inq_dimlen", what);
+    Check(nc_inq_dimlen(g, dimids[i], &shape[i]), "nc_inq_dimlen", what);
   }
   return shape;
 }
 
 std::vector<std::string> NetcdfReader::Dimensions(const std::string& var) const {
   Lock lock(NcMutex());
-  const int varid = VarId(var);
+  const NcRef ref = Var(var);
+  const int varid = ref.id, g = ref.grp;
   const std::string what = Quoted("variable", var);
   int ndims = 0;
-  Check(nc_inq_varndims(ncid_, varid, &ndims), "nc_inq_varndims", what);
+  Check(nc_inq_varndims(g, varid, &ndims), "nc_inq_varndims", what);
   std::vector<int> dimids(ndims);
-  if (ndims > 0) Check(nc_inq_vardimid(ncid_, varid, dimids.data()), "nc_inq_vardimid", what);
+  if (ndims > 0) Check(nc_inq_vardimid(g, varid, dimids.data()), "nc_inq_vardimid", what);
   std::vector<std::string> names;
   for (int id : dimids) {
     char name[NC_MAX_NAME + 1] = {};
-    Check(nc_inq_dimname(ncid_, id, name), "nc_inq_dimname", what);
+    Check(nc_inq_dimname(g, id, name), "nc_inq_dimname", what);
     names.emplace_back(name);
   }
   return names;
@@ -503,30 +749,33 @@ size_t NetcdfReader::Size(const std::string& var) const { return Product(Shape(v
 
 std::vector<double> NetcdfReader::ReadDouble(const std::string& var) const {
   Lock lock(NcMutex());
-  const int varid = VarId(var);
+  const NcRef ref = Var(var);
+  const int varid = ref.id, g = ref.grp;
   std::vector<double> data(Size(var));
   if (!data.empty()) {
-    Check(GetVar(ncid_, varid, data.data()), "nc_get_var_double", Quoted("variable", var));
+    Check(GetVar(g, varid, data.data()), "nc_get_var_double", Quoted("variable", var));
   }
   return data;
 }
 
 std::vector<float> NetcdfReader::ReadFloat(const std::string& var) const {
   Lock lock(NcMutex());
-  const int varid = VarId(var);
+  const NcRef ref = Var(var);
+  const int varid = ref.id, g = ref.grp;
   std::vector<float> data(Size(var));
   if (!data.empty()) {
-    Check(GetVar(ncid_, varid, data.data()), "nc_get_var_float", Quoted("variable", var));
+    Check(GetVar(g, varid, data.data()), "nc_get_var_float", Quoted("variable", var));
   }
   return data;
 }
 
 std::vector<int> NetcdfReader::ReadInt(const std::string& var) const {
   Lock lock(NcMutex());
-  const int varid = VarId(var);
+  const NcRef ref = Var(var);
+  const int varid = ref.id, g = ref.grp;
   std::vector<int> data(Size(var));
   if (!data.empty()) {
-    Check(GetVar(ncid_, varid, data.data()), "nc_get_var_int", Quoted("variable", var));
+    Check(GetVar(g, varid, data.data()), "nc_get_var_int", Quoted("variable", var));
   }
   return data;
 }
@@ -543,12 +792,13 @@ std::vector<double> NetcdfReader::ReadSlabDouble(const std::string& var,
                                                  const std::vector<size_t>& start,
                                                  const std::vector<size_t>& count) const {
   Lock lock(NcMutex());
-  const int varid = VarId(var);
+  const NcRef ref = Var(var);
+  const int varid = ref.id, g = ref.grp;
   CheckSlab(var, start, count);
   std::vector<double> data(Product(count));
   if (!data.empty()) {
-    Check(start.empty() ? GetVar(ncid_, varid, data.data())
-                        : GetVara(ncid_, varid, start.data(), count.data(), data.data()),
+    Check(start.empty() ? GetVar(g, varid, data.data())
+                        : GetVara(g, varid, start.data(), count.data(), data.data()),
           "nc_get_vara_double", Quoted("variable", var));
   }
   return data;
@@ -558,12 +808,13 @@ std::vector<float> NetcdfReader::ReadSlabFloat(const std::string& var,
                                                const std::vector<size_t>& start,
                                                const std::vector<size_t>& count) const {
   Lock lock(NcMutex());
-  const int varid = VarId(var);
+  const NcRef ref = Var(var);
+  const int varid = ref.id, g = ref.grp;
   CheckSlab(var, start, count);
   std::vector<float> data(Product(count));
   if (!data.empty()) {
-    Check(start.empty() ? GetVar(ncid_, varid, data.data())
-                        : GetVara(ncid_, varid, start.data(), count.data(), data.data()),
+    Check(start.empty() ? GetVar(g, varid, data.data())
+                        : GetVara(g, varid, start.data(), count.data(), data.data()),
           "nc_get_vara_float", Quoted("variable", var));
   }
   return data;
@@ -572,14 +823,15 @@ std::vector<float> NetcdfReader::ReadSlabFloat(const std::string& var,
 std::string NetcdfReader::AttributeString(const std::string& var,
                                           const std::string& name) const {
   Lock lock(NcMutex());
-  const int varid = AttVarId(var);
+  const NcRef ref = Att(var);
+  const int varid = ref.id, g = ref.grp;
   const std::string what = AttWhat(var, name);
   nc_type type = NC_NAT;
   size_t len = 0;
-  Check(nc_inq_att(ncid_, varid, name.c_str(), &type, &len), "nc_inq_att", what);
+  Check(nc_inq_att(g, varid, name.c_str(), &type, &len), "nc_inq_att", what);
   if (type == NC_CHAR) {
     std::string text(len, '\0');
-    if (len > 0) Check(nc_get_att_text(ncid_, varid, name.c_str(), &text[0]), "nc_get_att_text",
+    if (len > 0) Check(nc_get_att_text(g, varid, name.c_str(), &text[0]), "nc_get_att_text",
                        what);
     while (!text.empty() && text.back() == '\0') text.pop_back();  // C writers may add a NUL
     return text;
@@ -587,7 +839,7 @@ std::string NetcdfReader::AttributeString(const std::string& var,
   if (type == NC_STRING) {
     WHVS_CHECK(len == 1, path_.string(), ": ", what, ": expected one string, found ", len);
     char* value = nullptr;
-    Check(nc_get_att_string(ncid_, varid, name.c_str(), &value), "nc_get_att_string", what);
+    Check(nc_get_att_string(g, varid, name.c_str(), &value), "nc_get_att_string", what);
     std::string text = value != nullptr ? value : "";
     nc_free_string(1, &value);
     return text;
@@ -598,16 +850,17 @@ std::string NetcdfReader::AttributeString(const std::string& var,
 std::vector<double> NetcdfReader::AttributeDoubles(const std::string& var,
                                                    const std::string& name) const {
   Lock lock(NcMutex());
-  const int varid = AttVarId(var);
+  const NcRef ref = Att(var);
+  const int varid = ref.id, g = ref.grp;
   const std::string what = AttWhat(var, name);
   nc_type type = NC_NAT;
   size_t len = 0;
-  Check(nc_inq_att(ncid_, varid, name.c_str(), &type, &len), "nc_inq_att", what);
+  Check(nc_inq_att(g, varid, name.c_str(), &type, &len), "nc_inq_att", what);
   WHVS_CHECK(type != NC_CHAR && type != NC_STRING, path_.string(), ": ", what,
              ": expected a numeric attribute, found text");
   std::vector<double> values(len);
   if (len > 0) {
-    Check(nc_get_att_double(ncid_, varid, name.c_str(), values.data()), "nc_get_att_double",
+    Check(nc_get_att_double(g, varid, name.c_str(), values.data()), "nc_get_att_double",
           what);
   }
   return values;
@@ -618,6 +871,58 @@ double NetcdfReader::AttributeDouble(const std::string& var, const std::string& 
   WHVS_CHECK(values.size() == 1, path_.string(), ": ", AttWhat(var, name),
              ": expected one value, found ", values.size());
   return values[0];
+}
+
+bool NetcdfReader::HasGroup(const std::string& group) const {
+  Lock lock(NcMutex());
+  int g = -1;
+  return FindGroup(ncid_, group, &g) == NC_NOERR;
+}
+
+std::vector<std::string> NetcdfReader::GroupNames(const std::string& group) const {
+  Lock lock(NcMutex());
+  const int g = NcGroupId(ncid_, path_, group);
+  const std::string what = Quoted("group", group.empty() ? "/" : group);
+  int n = 0;
+  Check(nc_inq_grps(g, &n, nullptr), "nc_inq_grps", what);
+  std::vector<int> ids(n);
+  if (n > 0) Check(nc_inq_grps(g, &n, ids.data()), "nc_inq_grps", what);
+  std::vector<std::string> names;
+  for (int id : ids) {
+    char name[NC_MAX_NAME + 1] = {};
+    Check(nc_inq_grpname(id, name), "nc_inq_grpname", what);
+    names.emplace_back(name);
+  }
+  return names;
+}
+
+std::string NetcdfReader::VariableType(const std::string& var) const {
+  Lock lock(NcMutex());
+  const NcRef ref = Var(var);
+  nc_type type = NC_NAT;
+  Check(nc_inq_vartype(ref.grp, ref.id, &type), "nc_inq_vartype", Quoted("variable", var));
+  if (type <= NC_MAX_ATOMIC_TYPE) return TypeName(type);
+  int klass = 0;
+  nc_type base = NC_NAT;
+  Check(nc_inq_user_type(ref.grp, type, nullptr, nullptr, &base, nullptr, &klass), "nc_inq_user_type",
+        Quoted("variable", var));
+  return klass == NC_VLEN ? "vlen " + TypeName(base) : "user";
+}
+
+std::vector<uint8_t> NetcdfReader::ReadVlenBytes(const std::string& var, size_t index) const {
+  Lock lock(NcMutex());
+  const NcRef ref = Var(var);
+  const std::string what = Quoted("variable", var);
+  WHVS_CHECK(VariableType(var) == "vlen ubyte", path_.string(), ": ", what, ": expected a vlen of ubyte, found ",
+             VariableType(var));
+  const auto shape = Shape(var);
+  WHVS_CHECK(shape.size() == 1 && index < shape[0], path_.string(), ": ", what, ": no element ", index);
+  nc_vlen_t v{};
+  const size_t start[1] = {index}, count[1] = {1};
+  Check(nc_get_vara(ref.grp, ref.id, start, count, &v), "nc_get_vara (vlen)", what);
+  std::vector<uint8_t> bytes(static_cast<uint8_t*>(v.p), static_cast<uint8_t*>(v.p) + v.len);
+  nc_free_vlen(&v);
+  return bytes;
 }
 
 }  // namespace whvs

@@ -8,6 +8,12 @@
 // the variable/dimension/attribute concerned and nc_strerror(), e.g.
 //   "out/eta.nc: nc_put_vara variable 'eta': NetCDF: Start+count exceeds dimension bound".
 //
+// Groups (NetCDF-4): names of dimensions, variables and attribute owners may be qualified by a
+// group path, e.g. "meta/intr0" (variable intr0 of group meta), "meta/V3" (a dimension of
+// meta). For attributes, `var` is "" for the root group's (global) attributes, "meta/" (with
+// the trailing slash) for the attributes of group meta, and "meta/intr0" for a variable's.
+// A variable's dimensions are looked up in its group and then its ancestors (netCDF-4 rule).
+//
 // Thread safety: the HDF5 library underneath is built without thread safety, so every
 // netCDF call made through these classes is serialized by one process-wide mutex. Objects
 // themselves are not meant to be shared between threads without external locking.
@@ -27,6 +33,16 @@ enum class NcType {
   kDouble,  // NC_DOUBLE (64-bit IEEE)
   kInt,     // NC_INT    (32-bit signed)
   kUByte,   // NC_UBYTE  (uint8)
+  kUInt,    // NC_UINT   (32-bit unsigned)
+  kUInt64,  // NC_UINT64 (64-bit unsigned)
+};
+
+class NetcdfReader;
+
+// A group id and a variable id (NC_GLOBAL for a group's attributes); internal to netcdf.cc.
+struct NcRef {
+  int grp = -1;
+  int id = -1;
 };
 
 // Builder for a NetCDF-4 file written atomically: the data go to "<path>.tmp.<pid>", which
@@ -53,6 +69,8 @@ class NetcdfWriter {
   const std::filesystem::path& temporary_path() const { return tmp_; }
 
   // --- define mode ---------------------------------------------------------------------
+  // Adds a group ("meta", or "a/b" below an existing group "a").
+  void AddGroup(const std::string& path);
   // Adds a dimension; size 0 means unlimited (several unlimited dimensions are allowed).
   void AddDimension(const std::string& name, size_t size);
   // Adds a variable over previously added dimensions (names, slowest-varying first; an empty
@@ -69,6 +87,16 @@ class NetcdfWriter {
   void SetAttribute(const std::string& var, const std::string& name, double value);
   void SetAttribute(const std::string& var, const std::string& name,
                     const std::vector<double>& values);
+  // A 64-bit integer attribute (NC_INT64), e.g. an image size that readers use as an integer.
+  void SetIntAttribute(const std::string& var, const std::string& name, long long value);
+  // A variable of variable-length byte strings (netCDF-4 VLEN of NC_UBYTE, type "vlenu8" in
+  // the root group) over one dimension: one blob (e.g. an encoded JPEG) per index.
+  void AddVlenBytesVariable(const std::string& name, const std::string& dim);
+  // Defines every dimension, global attribute and variable (with its attributes and
+  // compression) of src's root group here; the data follow with CopyData() after
+  // EndDefine(). Root group only; variables must be numeric or char (no strings, no user
+  // types). Used to rewrite a finished file with more content (write a new file, rename).
+  void CopyDefinitions(const NetcdfReader& src);
   // Sets the variable's _FillValue (converted to the variable's type; NaN is allowed for
   // float/double variables). Only before EndDefine().
   void SetFillValue(const std::string& var, float value);
@@ -97,6 +125,12 @@ class NetcdfWriter {
   void WriteSlab(const std::string& var, const std::vector<size_t>& start,
                  const std::vector<size_t>& count, const uint8_t* data);
 
+  // One element of a AddVlenBytesVariable() variable.
+  void WriteVlenBytes(const std::string& var, size_t index, const std::vector<uint8_t>& bytes);
+  // Copies the data of every root variable of src (defined by CopyDefinitions), one slice
+  // along the first dimension at a time.
+  void CopyData(const NetcdfReader& src);
+
   // nc_close, then renames the temporary file to path(). On failure the temporary file is
   // removed and a whvs::Error thrown. Calling Close() twice is an error.
   void Close();
@@ -104,12 +138,12 @@ class NetcdfWriter {
  private:
   enum class State { kDefine, kData, kClosed };
 
-  int VarId(const std::string& var) const;
-  int AttVarId(const std::string& var) const;
+  NcRef Var(const std::string& var) const;
+  NcRef Att(const std::string& var) const;
   void RequireState(State state, const std::string& op) const;
   void Check(int status, const std::string& op, const std::string& what) const;
   // Start/count covering the whole variable for `n` values (see Write()).
-  void WholeVariableExtent(const std::string& var, int varid, size_t n,
+  void WholeVariableExtent(const std::string& var, const NcRef& ref, size_t n,
                            std::vector<size_t>* start, std::vector<size_t>* count) const;
   template <typename T>
   void WriteAll(const std::string& var, const std::vector<T>& data);
@@ -121,6 +155,7 @@ class NetcdfWriter {
   std::filesystem::path path_;
   std::filesystem::path tmp_;
   int ncid_ = -1;
+  int vlen_type_ = -1;  // the "vlenu8" type once defined
   State state_ = State::kDefine;
 };
 
@@ -143,8 +178,15 @@ class NetcdfReader {
   bool HasDimension(const std::string& name) const;
   // Attribute presence on a variable, or a global attribute when var is "".
   bool HasAttribute(const std::string& var, const std::string& name) const;
-  // Names of all variables of the root group, in definition order.
-  std::vector<std::string> VariableNames() const;
+  // Names of all variables of a group ("" = root), in definition order.
+  std::vector<std::string> VariableNames(const std::string& group = "") const;
+  // Groups: existence of a group path ("meta", "a/b"), and the subgroups of a group.
+  bool HasGroup(const std::string& group) const;
+  std::vector<std::string> GroupNames(const std::string& group = "") const;
+  // Stored type: "float", "double", "int", "uint", "uint64", "ubyte", ..., or "vlen ubyte".
+  std::string VariableType(const std::string& var) const;
+  // One element of a 1-D vlen-of-ubyte variable (e.g. an encoded image).
+  std::vector<uint8_t> ReadVlenBytes(const std::string& var, size_t index) const;
   // Current length of a dimension (for an unlimited one, the number of records written).
   size_t DimensionLength(const std::string& name) const;
 
@@ -170,8 +212,9 @@ class NetcdfReader {
   std::vector<double> AttributeDoubles(const std::string& var, const std::string& name) const;
 
  private:
-  int VarId(const std::string& var) const;
-  int AttVarId(const std::string& var) const;
+  friend class NetcdfWriter;  // CopyDefinitions / CopyData read through ncid_
+  NcRef Var(const std::string& var) const;
+  NcRef Att(const std::string& var) const;
   void Check(int status, const std::string& op, const std::string& what) const;
   void CheckSlab(const std::string& var, const std::vector<size_t>& start,
                  const std::vector<size_t>& count) const;

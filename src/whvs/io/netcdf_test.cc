@@ -298,6 +298,129 @@ TEST(Netcdf, WriterErrorsNameFileAndVariable) {
   EXPECT_NE(msg.find("twice"), std::string::npos) << msg;
 }
 
+TEST(Netcdf, GroupsVariablesAttributesAndVlenRoundTrip) {
+  const fs::path file = TestDir() / "groups.nc";
+  {
+    NetcdfWriter w(file);
+    w.AddDimension("count", 0);
+    w.AddGroup("meta");
+    w.AddGroup("meta/inner");
+    w.AddDimension("meta/V3", 3);
+    w.AddVariable("meta/K", NcType::kDouble, {"V3", "V3"});
+    // A dimension of the root group is visible from the subgroup.
+    w.AddVariable("meta/inner/n", NcType::kUInt, {"count"});
+    w.AddVariable("frame", NcType::kUInt64, {"count"});
+    w.AddVlenBytesVariable("blobs", "count");
+    w.SetAttribute("meta/", "info", "made by a test");
+    w.SetAttribute("meta/", "fps", 8.0);
+    w.SetIntAttribute("meta/", "image_width", 2456);
+    w.SetAttribute("meta/K", "units", "px");
+    w.EndDefine();
+    w.Write("meta/K", std::vector<double>{1, 2, 3, 4, 5, 6, 7, 8, 9});
+    w.Write("meta/inner/n", std::vector<int>{4, 5});
+    w.Write("frame", std::vector<int>{10, 11});
+    w.WriteVlenBytes("blobs", 0, {1, 2, 3});
+    w.WriteVlenBytes("blobs", 1, {});
+    w.Close();
+  }
+  NetcdfReader r(file);
+  EXPECT_TRUE(r.HasGroup("meta"));
+  EXPECT_TRUE(r.HasGroup("meta/inner"));
+  EXPECT_FALSE(r.HasGroup("nope"));
+  EXPECT_EQ(r.GroupNames(), std::vector<std::string>{"meta"});
+  EXPECT_EQ(r.GroupNames("meta"), std::vector<std::string>{"inner"});
+  EXPECT_EQ(r.VariableNames("meta"), std::vector<std::string>{"K"});
+  EXPECT_EQ(r.VariableNames(), (std::vector<std::string>{"frame", "blobs"}));
+  EXPECT_TRUE(r.HasVariable("meta/K"));
+  EXPECT_FALSE(r.HasVariable("K"));
+  EXPECT_TRUE(r.HasDimension("meta/V3"));
+  EXPECT_FALSE(r.HasDimension("V3"));
+  EXPECT_EQ(r.DimensionLength("meta/V3"), 3u);
+  EXPECT_EQ(r.Shape("meta/K"), (std::vector<size_t>{3, 3}));
+  EXPECT_EQ(r.Dimensions("meta/inner/n"), std::vector<std::string>{"count"});
+  EXPECT_EQ(r.ReadDouble("meta/K")[5], 6.0);
+  EXPECT_EQ(r.ReadInt("meta/inner/n"), (std::vector<int>{4, 5}));
+  EXPECT_EQ(r.VariableType("meta/inner/n"), "uint");
+  EXPECT_EQ(r.VariableType("frame"), "uint64");
+  EXPECT_EQ(r.VariableType("blobs"), "vlen ubyte");
+  EXPECT_EQ(r.ReadInt("frame"), (std::vector<int>{10, 11}));
+  EXPECT_EQ(r.ReadVlenBytes("blobs", 0), (std::vector<uint8_t>{1, 2, 3}));
+  EXPECT_TRUE(r.ReadVlenBytes("blobs", 1).empty());
+  EXPECT_EQ(r.AttributeString("meta/", "info"), "made by a test");
+  EXPECT_EQ(r.AttributeDouble("meta/", "fps"), 8.0);
+  EXPECT_EQ(r.AttributeDouble("meta/", "image_width"), 2456.0);
+  EXPECT_EQ(r.AttributeString("meta/K", "units"), "px");
+  EXPECT_TRUE(r.HasAttribute("meta/", "fps"));
+  EXPECT_FALSE(r.HasAttribute("", "fps"));  // group attributes are not global ones
+  EXPECT_FALSE(r.HasAttribute("nope/", "fps"));
+  // Errors name the file and the missing group.
+  const std::string e = ErrorOf([&] { r.ReadDouble("nope/K"); });
+  EXPECT_NE(e.find("groups.nc"), std::string::npos) << e;
+  EXPECT_NE(e.find("group 'nope'"), std::string::npos) << e;
+  EXPECT_NE(ErrorOf([&] { r.ReadVlenBytes("blobs", 2); }).find("no element 2"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { r.ReadVlenBytes("frame", 0); }).find("expected a vlen"), std::string::npos);
+}
+
+TEST(Netcdf, GroupWriterErrorsNameTheGroup) {
+  NetcdfWriter w(TestDir() / "bad.nc");
+  const std::string e = ErrorOf([&] { w.AddVariable("meta/K", NcType::kDouble, {}); });
+  EXPECT_NE(e.find("group 'meta'"), std::string::npos) << e;
+  const std::string e2 = ErrorOf([&] { w.AddGroup("a/b"); });
+  EXPECT_NE(e2.find("group 'a'"), std::string::npos) << e2;
+}
+
+TEST(Netcdf, CopyDefinitionsAndDataReproduceTheFile) {
+  const fs::path dir = TestDir();
+  const fs::path a = dir / "a.nc", b = dir / "b.nc";
+  {
+    NetcdfWriter w(a);
+    w.AddDimension("time", 0);
+    w.AddDimension("x", 3);
+    w.AddVariable("time", NcType::kDouble, {"time"});
+    w.AddVariable("eta", NcType::kFloat, {"time", "x"}, 4);
+    w.AddVariable("scalar", NcType::kInt, {});
+    w.SetFillValue("eta", std::numeric_limits<float>::quiet_NaN());
+    w.SetAttribute("eta", "units", "m");
+    w.SetAttribute("", "Conventions", "CF-1.8");
+    w.SetAttribute("", "matrix", std::vector<double>{1, 2, 3});
+    w.EndDefine();
+    w.Write("time", std::vector<double>{0.0, 0.125});
+    w.Write("eta", std::vector<float>{1, 2, 3, 4, std::numeric_limits<float>::quiet_NaN(), 6});
+    w.Write("scalar", std::vector<int>{42});
+    w.Close();
+  }
+  {
+    NetcdfReader src(a);
+    NetcdfWriter w(b);
+    w.CopyDefinitions(src);
+    w.AddGroup("extra");
+    w.EndDefine();
+    w.CopyData(src);
+    // The unlimited dimension stays unlimited: a third record can be appended.
+    const float third[3] = {7, 8, 9};
+    w.WriteSlab("eta", {2, 0}, {1, 3}, third);
+    const double t2 = 0.25;
+    w.WriteSlab("time", {2}, {1}, &t2);
+    w.Close();
+  }
+  NetcdfReader r(b);
+  EXPECT_EQ(r.VariableNames(), (std::vector<std::string>{"time", "eta", "scalar"}));
+  EXPECT_EQ(r.ReadDouble("time"), (std::vector<double>{0.0, 0.125, 0.25}));
+  const auto eta = r.ReadFloat("eta");
+  ASSERT_EQ(eta.size(), 9u);
+  EXPECT_EQ(eta[3], 4.0f);
+  EXPECT_TRUE(std::isnan(eta[4]));
+  EXPECT_EQ(eta[8], 9.0f);
+  EXPECT_EQ(r.DimensionLength("time"), 3u);
+  EXPECT_EQ(r.ReadInt("scalar"), std::vector<int>{42});
+  EXPECT_EQ(r.VariableType("eta"), "float");
+  EXPECT_EQ(r.AttributeString("eta", "units"), "m");
+  EXPECT_TRUE(std::isnan(r.AttributeDouble("eta", "_FillValue")));
+  EXPECT_EQ(r.AttributeString("", "Conventions"), "CF-1.8");
+  EXPECT_EQ(r.AttributeDoubles("", "matrix"), (std::vector<double>{1, 2, 3}));
+  EXPECT_TRUE(r.HasGroup("extra"));
+}
+
 TEST(Netcdf, ReadingNonNetcdfFileThrowsWithName) {
   const fs::path dir = TestDir();
   const fs::path file = dir / "not_netcdf.nc";
