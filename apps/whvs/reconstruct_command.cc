@@ -35,6 +35,8 @@ void setup_reconstruct(CLI::App& app, ReconstructCommand& c) {
   app.add_option("--stride", o.triangulation.stride, "use every STRIDE-th pixel")->capture_default_str();
   app.add_flag("--write-disparity", o.write_disparity, "write per-frame PFM disparities");
   app.add_flag("--write-ply", o.write_ply, "write per-frame PLY point clouds (sea frame)");
+  app.add_flag("--wass-compat", o.wass_compat,
+               "eta.nc also follows WASS's gridded layout (X_grid, Y_grid, Z in mm, scale, meta group) for wassncplot/wasspost");
   app.add_flag("--fail-on-bad-frame", o.fail_on_bad_frame, "stop at the first bad frame (default: NaN frame)");
   app.add_option("--threads", o.threads, "worker threads (0 = all cores)")->capture_default_str();
   app.add_flag("--quiet,-q", c.quiet, "no progress output");

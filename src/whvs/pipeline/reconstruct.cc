@@ -19,6 +19,7 @@
 #include "whvs/io/image.h"
 #include "whvs/io/netcdf.h"
 #include "whvs/io/pfm.h"
+#include "whvs/pipeline/wass_compat.h"
 #include "whvs/stereo/rectified_pair.h"
 
 namespace whvs {
@@ -479,6 +480,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
       return v;
     }());
     nc.Close();
+    if (o.wass_compat) AddWassLayout(partial / "eta.nc", WassLayoutMetaFor(rig, seq, seq_options.fps));
 
     // planes.txt and summary.json
     {

@@ -23,6 +23,7 @@
 //   config/         the calibration used (self-calibrated extrinsics included)
 //   disparity/      per-frame PFM disparities of the rectified left image (--write-disparity)
 //   points/         per-frame PLY point clouds in the sea frame (--write-ply)
+//                   (--wass-compat: plus WASS's gridded.nc layout, pipeline/wass_compat.h)
 //   summary.json    timings per stage, valid fractions, planes, frame errors
 #pragma once
 
@@ -63,6 +64,8 @@ struct ReconstructOptions {
   std::filesystem::path mask;           // optional cam0 mask image (0 = not sea), raw geometry
   bool write_disparity = false;
   bool write_ply = false;
+  bool wass_compat = false;             // eta.nc also holds WASS's gridded layout (X_grid, Y_grid, Z in mm,
+                                        // scale, meta group; see wass_compat.h) for wassncplot/wasspost
   bool fail_on_bad_frame = false;       // default: a bad frame becomes a NaN frame + warning
   int threads = 0;
   void Check() const;
