@@ -49,3 +49,16 @@ def synth_run(whvs_bin, tmp_path_factory):
 def synth_run_50hz(whvs_bin, tmp_path_factory):
     """A 3-frame, 50 Hz run: fine enough in time for finite differences of eta."""
     return run_synth(whvs_bin, tmp_path_factory.mktemp("synth50"), 3, 50)
+
+
+@pytest.fixture(scope="session")
+def reconstruct_run(whvs_bin, synth_run, tmp_path_factory):
+    """`whvs reconstruct` of the 12-frame small run on its ground-truth grid, with every
+    optional output (PFM disparities, PLY clouds, the WASS layout). About 3 s on 2 cores."""
+    run, _ = synth_run
+    out = tmp_path_factory.mktemp("reconstruct") / "rec"
+    r = subprocess.run([whvs_bin, "reconstruct", str(run), "--out", str(out), "--grid-like",
+                        str(run / "gt" / "eta.nc"), "--write-disparity", "--write-ply", "--wass-compat",
+                        "--quiet"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return run, out

@@ -1,0 +1,100 @@
+"""Outputs of `whvs reconstruct` on the small synthetic run (conftest: 12 frames at 8 Hz, the
+default rig at a quarter of its resolution: 614 x 514 px, f = 615 px, baseline 2.03 m, sea
+10-32 m away), checked against the run's exact ground truth.
+
+Known answers and tolerances:
+- eta.nc is CF: coordinates time (s), x, y (m), eta in m, valid_fraction = the fraction of
+  finite cells (exactly, up to float rounding).
+- Disparity: SGBM on this sea reads a median |d - d_gt| of 0.61-0.68 px per frame here
+  (measured; SGBM's 5-path mode is about 0.6 px low on the tilted sea, see README), so the
+  test requires the median below 1 px, and at least 75% of the region's pixels with a value
+  in both (measured 82-83%).
+- Points (PLY, sea frame): they lie about Z = 0 (|median Z| < 0.06 m; the mean of eta over
+  a 22 m footprint moves by a few cm with the long waves, measured <= 0.032 m), and their
+  spread is the sea's plus the stereo noise: dZ = Z^2 dd / (f B) = 0.32 m per px of
+  disparity error at 20 m here, i.e. about 0.2 m for 0.6 px, so std(Z) should be
+  sqrt(0.09^2 + 0.2^2) = 0.22 m = 2.5 x the ground-truth eta std (measured 0.22-0.25 m vs
+  0.087-0.093 m). Required: between 1x (noise only adds variance; 0.9 for sampling) and 4x.
+"""
+import numpy as np
+import netCDF4
+import xarray as xr
+
+NFRAMES = 12
+
+
+def read_pfm(path):
+    """A PFM disparity: header 'Pf' (one channel), 'W H', scale (< 0: little endian),
+    rows stored bottom to top; returned top row first."""
+    with open(path, "rb") as f:
+        assert f.readline().strip() == b"Pf", path
+        w, h = map(int, f.readline().split())
+        scale = float(f.readline())
+        data = np.frombuffer(f.read(), dtype="<f4" if scale < 0 else ">f4")
+    assert data.size == w * h, path
+    return np.flipud(data.reshape(h, w))
+
+
+def read_ply(path):
+    """Vertices (x, y, z float32) of a binary little-endian PLY."""
+    with open(path, "rb") as f:
+        assert f.readline().strip() == b"ply", path
+        n, props = None, []
+        while True:
+            line = f.readline().strip()
+            if line.startswith(b"format"):
+                assert line.split()[1] == b"binary_little_endian", line
+            elif line.startswith(b"element vertex"):
+                n = int(line.split()[2])
+            elif line.startswith(b"property"):
+                props.append(line.split()[1:])
+            elif line == b"end_header":
+                break
+        assert props[:3] == [[b"float", b"x"], [b"float", b"y"], [b"float", b"z"]], props
+        data = np.frombuffer(f.read(n * 4 * len(props)), dtype="<f4").reshape(n, len(props))
+    return data[:, :3]
+
+
+def test_eta_nc_is_cf_with_units_and_valid_fraction(reconstruct_run):
+    _, out = reconstruct_run
+    with netCDF4.Dataset(out / "eta.nc") as nc:
+        assert nc["eta"].dimensions == ("time", "y", "x")
+        assert nc["eta"].units == "m"
+        assert nc["time"].units == "s" and nc["x"].units == "m" and nc["y"].units == "m"
+        assert nc.Conventions == "CF-1.8"
+    ds = xr.open_dataset(out / "eta.nc", decode_timedelta=False)
+    assert ds.sizes["time"] == NFRAMES
+    np.testing.assert_allclose(ds.time.values, np.arange(NFRAMES) / 8.0, atol=1e-9)
+    assert {"time", "x", "y"} <= set(ds.coords)
+    finite = np.isfinite(ds.eta.values).mean(axis=(1, 2))
+    np.testing.assert_allclose(ds.valid_fraction.values, finite, atol=1e-6)
+    assert (ds.status.values == 1).all()
+
+
+def test_disparities_agree_with_ground_truth(reconstruct_run):
+    run, out = reconstruct_run
+    for t in range(NFRAMES):
+        d = read_pfm(out / "disparity" / f"{t:06d}.pfm")
+        gt = read_pfm(run / "gt" / "disparity" / f"{t:06d}.pfm")
+        assert d.shape == gt.shape == (514, 614)
+        both = np.isfinite(d) & np.isfinite(gt)
+        assert both.sum() >= 0.75 * np.isfinite(gt).sum(), t
+        err = np.abs(d - gt)[both]
+        assert np.median(err) < 1.0, (t, np.median(err))
+
+
+def test_point_clouds_lie_on_the_sea(reconstruct_run):
+    run, out = reconstruct_run
+    gt = xr.open_dataset(run / "gt" / "eta.nc", decode_timedelta=False)
+    for t in range(NFRAMES):
+        p = read_ply(out / "points" / f"{t:06d}.ply")
+        assert len(p) > 50000, t
+        assert np.isfinite(p).all()
+        z = p[:, 2]
+        gt_std = float(np.nanstd(gt.eta.isel(time=t).where(gt.valid == 1).values))
+        assert abs(np.median(z)) < 0.06, (t, np.median(z))
+        ratio = z.std() / gt_std
+        assert 0.9 < ratio < 4.0, (t, z.std(), gt_std)
+        # Points are in the grid's footprint (sea frame: X 10-33 m ahead, |Y| < 12 m).
+        assert np.percentile(p[:, 0], 1) > 8 and np.percentile(p[:, 0], 99) < 36, t
+        assert np.abs(np.percentile(p[:, 1], [1, 99])).max() < 14, t
