@@ -34,6 +34,7 @@ demo: build
 
 bench: build
 	$(BUILD)/bench/whvs_bench_render
+	$(BUILD)/bench/whvs_bench_reconstruct
 
 clean:
 	rm -rf $(BUILD)
