@@ -163,6 +163,8 @@ void BM_GridPoints(benchmark::State& state) {
 // Console output as usual, then every benchmark's time as a ratio to the baseline's.
 class RatioReporter : public benchmark::ConsoleReporter {
  public:
+  // Colours only on a terminal (the table is meant to be pasted).
+  RatioReporter() : ConsoleReporter(::isatty(1) ? OO_ColorTabular : OO_Tabular) {}
   void ReportRuns(const std::vector<Run>& runs) override {
     ConsoleReporter::ReportRuns(runs);
     for (const auto& r : runs)
