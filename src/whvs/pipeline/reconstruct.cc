@@ -23,6 +23,7 @@
 #include "whvs/io/pfm.h"
 #include "whvs/stereo/photometric.h"
 #include "whvs/stereo/plane_prior.h"
+#include "whvs/pipeline/wass_compat.h"
 #include "whvs/stereo/rectified_pair.h"
 
 namespace whvs {
@@ -583,6 +584,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
       return v;
     }());
     nc.Close();
+    if (o.wass_compat) AddWassLayout(partial / "eta.nc", WassLayoutMetaFor(rig, seq, seq_options.fps));
 
     // planes.txt and summary.json
     {

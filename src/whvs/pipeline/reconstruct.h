@@ -18,7 +18,8 @@
 // Output folder OUT (written as OUT.partial, renamed when complete):
 //   eta.nc          eta(time, y, x) in m (or baseline units), CF-1.8; per-frame plane,
 //                   valid fraction and status; global attributes with method, fps, baseline,
-//                   calibration, sea_from_cam0
+//                   calibration, sea_from_cam0 (--wass-compat: plus WASS's gridded.nc layout,
+//                   pipeline/wass_compat.h)
 //   planes.txt      per-frame plane n . x + d = 0 in cam0 coordinates, and the one used
 //   config/         the calibration used (self-calibrated extrinsics included)
 //   disparity/      per-frame PFM disparities of the rectified left image (--write-disparity)
@@ -71,6 +72,8 @@ struct ReconstructOptions {
   bool write_disparity = false;
   bool write_ply = false;
   bool write_rectified = false;         // rectified/left, rectified/right PNGs (left = reference camera)
+  bool wass_compat = false;             // eta.nc also holds WASS's gridded layout (X_grid, Y_grid, Z in mm,
+                                        // scale, meta group; see wass_compat.h) for wassncplot/wasspost
   bool fail_on_bad_frame = false;       // default: a bad frame becomes a NaN frame + warning
   int threads = 0;
   void Check() const;
