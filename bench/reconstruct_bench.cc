@@ -4,7 +4,9 @@
 //   rectify      read both raw PNGs + RectifyPair (undistort + rectify, INTER_LINEAR)
 //   disparity    DisparityEstimator "sgbm" (WASS defaults: window 13, ...) and "bm", over
 //                the disparity range of the pair (ground truth 0.2/99.8 percentiles over the
-//                region, widened as RunReconstruct widens its own estimate, multiples of 16)
+//                region, widened as RunReconstruct widens its own estimate, multiples of 16):
+//                the classical full search (--no-plane-prior); and the default path, SGBM
+//                about the sea plane's disparity (focus match + sparse plane + warp + residual)
 //   triangulate  TriangulateDisparity over the paper's region + RemoveOutliers
 //   plane        FitPlane (RANSAC + IRLS, defaults)
 //   grid         GridPoints (mean binning) at dx = 0.1 m onto the points' extent, sea frame
@@ -37,6 +39,8 @@
 #include "whvs/io/pfm.h"
 #include "whvs/pipeline/synth_sequence.h"
 #include "whvs/stereo/disparity_estimator.h"
+#include "whvs/stereo/photometric.h"
+#include "whvs/stereo/plane_prior.h"
 #include "whvs/stereo/rectified_pair.h"
 #include "whvs/synth/scene.h"
 
@@ -135,6 +139,26 @@ void BM_DisparitySGBM(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(est->Compute(f.left, f.right));
 }
 
+// The default path of RunReconstruct: focus matching, sparse matches -> sea-plane disparity
+// (stereo/plane_prior.h), warp of the right view, SGBM over the residual range [-32, 32)
+// (what RunReconstruct derives for A1), back to disparity.
+void BM_DisparitySGBMPlanePrior(benchmark::State& state) {
+  auto& f = Fixture::Get();
+  whvs::DisparityOptions o = f.sgbm;
+  o.min_disparity = -32;
+  o.num_disparities = 64;
+  auto est = whvs::DisparityEstimator::Create(o);
+  const cv::Rect band(0, f.tri.region.y, f.left.cols, f.tri.region.height);
+  for (auto _ : state) {
+    cv::Mat l = f.left.clone(), r = f.right.clone();
+    whvs::MatchFocus(&l, &r, f.tri.region);
+    whvs::DisparityRange sp = whvs::EstimateDisparityRange(l(band), r(band), 0.6);
+    for (auto& m : sp.sparse) m.y += float(band.y);
+    const whvs::DisparityPlaneFit fit = whvs::FitDisparityPlane(sp.sparse);
+    benchmark::DoNotOptimize(whvs::AddPlaneDisparity(est->Compute(l, whvs::WarpRightByPlane(r, fit.plane)), fit.plane));
+  }
+}
+
 void BM_DisparityBM(benchmark::State& state) {
   auto& f = Fixture::Get();
   auto est = whvs::DisparityEstimator::Create(f.bm);
@@ -190,6 +214,7 @@ class RatioReporter : public benchmark::ConsoleReporter {
 BENCHMARK(BM_BaselineRemapPair)->Unit(benchmark::kMillisecond)->MinTime(1.0);
 BENCHMARK(BM_RectifyReadPair)->Unit(benchmark::kMillisecond)->MinTime(1.0);
 BENCHMARK(BM_DisparitySGBM)->Unit(benchmark::kMillisecond)->MinTime(4.0);
+BENCHMARK(BM_DisparitySGBMPlanePrior)->Unit(benchmark::kMillisecond)->MinTime(4.0);
 BENCHMARK(BM_DisparityBM)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 BENCHMARK(BM_TriangulateAndOutliers)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 BENCHMARK(BM_FitPlane)->Unit(benchmark::kMillisecond)->MinTime(2.0);

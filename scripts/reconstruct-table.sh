@@ -1,13 +1,18 @@
 #!/usr/bin/env bash
 # The README's table of the classical pipeline against exact ground truth: presets A1 and B1
-# (paper Table 1), held-out seeds (no test or demo uses them), 8 frames at 4 Hz at the full
+# (paper Table 1), held-out seeds (no test or demo uses them), 12 frames at 1 Hz at the full
 # 2456x2058 resolution; SGBM with the plane prior (default) and the classical full-range
 # search (--no-plane-prior). Prints a Markdown table; scratch data in a temporary folder.
-# Usage: scripts/reconstruct-table.sh [BUILD_DIR] [FRAMES]   (~2 min per preset and seed here)
+# The record spans 11 s (2-4 peak periods) because the mean sea plane is the average of the
+# per-frame planes: over a fraction of a period of B1's 5 s, 43 m swell (longer than the
+# 22 m footprint) the plane follows the swell and eta is biased by ~0.1 m (measured: 8 frames
+# at 4 Hz gave R2 -0.10 for B1 seed 9002 with a disparity EPE of 0.68 px).
+# Usage: scripts/reconstruct-table.sh [BUILD_DIR] [FRAMES] [FPS]   (~4 min per preset and seed here)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${1:-build}
-FRAMES=${2:-8}
+FRAMES=${2:-12}
+FPS=${3:-1}
 WHVS="$BUILD/apps/whvs/whvs"
 TMP=$(mktemp -d)
 trap 'rm -rf "$TMP"' EXIT
@@ -16,7 +21,7 @@ echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 for preset in A1 B1; do
   for seed in 9001 9002; do
     run="$TMP/${preset}_$seed"
-    "$WHVS" synth --preset "$preset" --seed "$seed" --frames "$FRAMES" --fps 4 --out "$run" --no-velocity --no-preview --quiet >/dev/null
+    "$WHVS" synth --preset "$preset" --seed "$seed" --frames "$FRAMES" --fps "$FPS" --out "$run" --no-velocity --no-preview --quiet >/dev/null
     for search in plane full; do
       flag=""; [ "$search" = full ] && flag="--no-plane-prior"
       "$WHVS" reconstruct "$run" --out "$run.$search" --grid-like "$run/gt/eta.nc" --write-disparity --quiet $flag >/dev/null 2>&1

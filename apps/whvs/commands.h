@@ -39,6 +39,7 @@ int run_calib(const CalibCommand& cmd);
 struct ReconstructCommand {
   ReconstructOptions options;
   std::vector<double> grid;   // --grid X_MIN X_MAX Y_MIN Y_MAX
+  std::vector<int> region;    // --region U0 V0 U1 V1 (rectified reference image, px)
   bool quiet = false;
 };
 void setup_reconstruct(CLI::App& app, ReconstructCommand& cmd);

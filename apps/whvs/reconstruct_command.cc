@@ -39,6 +39,9 @@ void setup_reconstruct(CLI::App& app, ReconstructCommand& c) {
   app.add_option("--interpolator", o.gridding.interpolator, "gridding: mean, idw or linear")->capture_default_str();
   app.add_option("--mask,--mask0", o.mask, "cam0 mask image (0 = not sea: ship, railing), raw geometry");
   app.add_option("--mask1", o.mask1, "cam1 mask image (0 = not sea), raw geometry");
+  app.add_option("--region", c.region,
+                 "reconstruction region U0 V0 U1 V1 of the rectified reference image, px (default: the paper's, scaled)")
+      ->expected(4);
   app.add_option("--stride", o.triangulation.stride, "use every STRIDE-th pixel")->capture_default_str();
   app.add_flag("--write-disparity", o.write_disparity, "write per-frame PFM disparities");
   app.add_flag("--write-ply", o.write_ply, "write per-frame PLY point clouds (sea frame)");
@@ -55,6 +58,9 @@ int run_reconstruct(ReconstructCommand& c) {
   if (c.grid.size() == 4) {
     c.options.grid_x_min = c.grid[0], c.options.grid_x_max = c.grid[1];
     c.options.grid_y_min = c.grid[2], c.options.grid_y_max = c.grid[3];
+  }
+  if (c.region.size() == 4) {
+    c.options.triangulation.region = cv::Rect(c.region[0], c.region[1], c.region[2] - c.region[0], c.region[3] - c.region[1]);
   }
   const ReconstructSummary s = RunReconstruct(c.options);
   std::printf("whvs reconstruct: %s -> %s\n%s", c.options.input.c_str(), c.options.out.c_str(), s.Format().c_str());

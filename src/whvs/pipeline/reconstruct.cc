@@ -143,6 +143,10 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   WHVS_CHECK(!seq.frames.empty(), o.input.string(), ": no frames selected");
   const cv::Mat first = ReadGrayImage(seq.frames[0].cam0);
   const int W = first.cols, H = first.rows;
+  if (const cv::Rect& r = o.triangulation.region; r.area() > 0)  // checked before any long work
+    WHVS_CHECK((r & cv::Rect(0, 0, W, H)) == r && r.width >= 32 && r.height >= 32, "--region: u ", r.x, "..",
+               r.br().x, ", v ", r.y, "..", r.br().y, " is not a region of at least 32 x 32 px inside the ", W, "x",
+               H, " image");
   bool has_ext = false;
   StereoRig rig = ReadWassCalibration(seq.config_dir, W, H, &has_ext);
   // User masks (raw geometry, 0 = not sea: ship, railing, dark lens corners), per camera.
@@ -350,6 +354,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   std::vector<std::vector<Eigen::Vector3f>> pass_samples;  // every 16th point, for the grid
   std::vector<int> pass_frames;
   for (int k = 0; k < std::min(12, nframes); ++k) pass_frames.push_back(int(size_t(k) * nframes / std::min(12, nframes)));
+  std::string last_pass_error;
   for (int i : pass_frames) {
     try {
       FrameData fd = process(i);
@@ -363,9 +368,11 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     } catch (const Error& e) {
       if (o.fail_on_bad_frame) throw;
       WHVS_LOG_WARN("frame ", i, ": ", e.what());
+      last_pass_error = e.what();
     }
   }
-  WHVS_CHECK(!pass_planes.empty(), o.input.string(), ": no frame gave a sea plane");
+  WHVS_CHECK(!pass_planes.empty(), o.input.string(), ": no frame gave a sea plane (last error: ", last_pass_error,
+             ")");
   // A robust mean plane: the planes within max_plane_tilt_deg of the component-wise median
   // normal (a frame whose plane fit locked onto a ship deck or a bank of mismatches is out).
   Eigen::Vector3d median_n;

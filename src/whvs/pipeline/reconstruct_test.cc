@@ -8,7 +8,10 @@
 #include <fstream>
 
 #include "whvs/core/error.h"
+#include "whvs/core/fs.h"
+#include "whvs/io/image.h"
 #include "whvs/io/netcdf.h"
+#include <opencv2/imgproc.hpp>
 #include "whvs/pipeline/synth_sequence.h"
 #include "whvs/synth/test_scenes.h"
 
@@ -86,9 +89,11 @@ TEST(Reconstruct, SgbmRecoversTheSyntheticSea) {
   EXPECT_EQ(s.plane_mode, "sequence");  // the default: a fixed rig
   const EtaComparison c = Compare(o.out / "eta.nc", SynthRun() / "gt" / "eta.nc");
   std::printf("[ info ] sgbm: eta rmse %.4f m (gt std %.4f m), coverage %.3f\n", c.rmse, c.std_gt, c.coverage);
-  // SGBM's ~1 px disparity errors give 0.04-0.18 m per point over 10-33 m, averaged over
+  // SGBM's ~0.7 px disparity errors give 0.03-0.13 m per point over 10-33 m, averaged over
   // the points of each 0.2 m cell (tens in the near field, a few in the far field).
-  EXPECT_LT(c.rmse, 0.6 * c.std_gt);
+  // Measured with the plane prior: rmse 0.045 m = 0.44 of the GT std (0.60 with the full
+  // range search before it).
+  EXPECT_LT(c.rmse, 0.52 * c.std_gt);
   EXPECT_GT(c.coverage, 0.8);
   EXPECT_TRUE(fs::exists(o.out / "disparity" / "000002.pfm"));
   EXPECT_TRUE(fs::exists(o.out / "summary.json"));
@@ -149,6 +154,95 @@ TEST(Reconstruct, BadInputIsReported) {
   o.out = TempRoot() / "missing_out2";
   EXPECT_THROW(RunReconstruct(o), Error);
   EXPECT_FALSE(fs::exists(o.out));
+}
+
+// A folder with the synthetic run's images and calibration, to be spoiled by a test.
+fs::path CopyOfRun(const std::string& name) {
+  const fs::path in = TempRoot() / name;
+  fs::remove_all(in);
+  fs::create_directories(in);
+  for (const char* d : {"cam0", "cam1", "config"}) fs::copy(SynthRun() / d, in / d, fs::copy_options::recursive);
+  fs::copy_file(SynthRun() / "run.json", in / "run.json");
+  return in;
+}
+
+// Runs and expects a whvs::Error whose message holds every fragment, and no output.
+void ExpectFailure(const ReconstructOptions& o, const std::vector<std::string>& fragments) {
+  try {
+    RunReconstruct(o);
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    for (const auto& f : fragments) EXPECT_NE(std::string(e.what()).find(f), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(o.out));
+  EXPECT_FALSE(fs::exists(fs::path(o.out.string() + ".partial")));
+}
+
+TEST(Reconstruct, EachBadInputGetsAClearError) {
+  ReconstructOptions o;
+  o.grid_like = SynthRun() / "gt" / "eta.nc";
+  // Images of different sizes: a frame whose cam1 image is smaller is a NaN frame naming
+  // both files and the sizes (fatal with fail_on_bad_frame).
+  {
+    const fs::path in = CopyOfRun("sizes");
+    const cv::Mat img = ReadGrayImage(in / "cam1" / "000002.png");
+    cv::Mat half;
+    cv::resize(img, half, cv::Size(), 0.5, 0.5);
+    WriteImage(in / "cam1" / "000002.png", half);
+    o.input = in;
+    o.out = TempRoot() / "sizes_out";
+    o.fail_on_bad_frame = true;
+    ExpectFailure(o, {"000002.png", "1228x1029", "differs"});
+    o.fail_on_bad_frame = false;
+    const ReconstructSummary s = RunReconstruct(o);
+    EXPECT_TRUE(s.frames[0].ok && s.frames[1].ok);
+    EXPECT_FALSE(s.frames[2].ok);
+    EXPECT_NE(s.frames[2].error.find("differs"), std::string::npos) << s.frames[2].error;
+    fs::remove_all(o.out);
+  }
+  // Malformed calibration: a non-finite intrinsic value, or a missing file.
+  {
+    const fs::path in = CopyOfRun("calib");
+    std::string text = ReadTextFile(in / "config" / "intrinsics_00.xml");
+    const size_t data = text.find("<data>");
+    ASSERT_NE(data, std::string::npos);
+    const size_t first = text.find_first_of("0123456789-", data + 6);
+    text.replace(first, text.find_first_of(" \n", first) - first, ".Nan");
+    { std::ofstream(in / "config" / "intrinsics_00.xml", std::ios::trunc) << text; }
+    o.input = in;
+    o.out = TempRoot() / "calib_out";
+    ExpectFailure(o, {"intrinsics_00.xml", "non-finite"});
+    fs::copy_file(SynthRun() / "config" / "intrinsics_00.xml", in / "config" / "intrinsics_00.xml",
+                  fs::copy_options::overwrite_existing);
+    fs::remove(in / "config" / "distortion_01.xml");
+    ExpectFailure(o, {"distortion_01.xml"});
+  }
+  // A region outside the image, caught before any work.
+  {
+    o.input = SynthRun();
+    o.out = TempRoot() / "region_out";
+    o.triangulation.region = cv::Rect(2000, 1500, 600, 400);
+    ExpectFailure(o, {"--region", "2456x2058"});
+    o.triangulation.region = cv::Rect();
+  }
+  // A plane fit that fails: a mask that leaves 8 x 8 px of sea gives too few points in every
+  // frame, so no frame has a sea plane.
+  {
+    cv::Mat mask(2058, 2456, CV_8UC1, cv::Scalar(0));
+    mask(cv::Rect(1200, 1000, 8, 8)).setTo(255);
+    const fs::path m = TempRoot() / "tiny_mask.png";
+    WriteImage(m, mask);
+    o.input = SynthRun();
+    o.out = TempRoot() / "plane_out";
+    o.mask = m;
+    ExpectFailure(o, {"no frame gave a sea plane", "plane fit", "at least 100"});
+    o.mask.clear();
+    // ...and a mask of the wrong size is refused by name.
+    cv::Mat small(100, 100, CV_8UC1, cv::Scalar(255));
+    WriteImage(m, small);
+    o.mask1 = m;
+    ExpectFailure(o, {"tiny_mask.png", "100x100", "2456x2058"});
+  }
 }
 
 }  // namespace
