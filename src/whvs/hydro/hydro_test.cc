@@ -1,0 +1,345 @@
+// Surface velocities (Eqs. 1-3) and the direct potential fit (Eqs. 4-5) against analytic
+// answers: a small-amplitude deep-water plane wave eta = a cos(kx X + ky Y - omega t), for
+// which linear theory gives u = a omega (kx/k) e^{kz} cos(theta), v = a omega (ky/k) e^{kz}
+// cos(theta), w = a omega e^{kz} sin(theta), omega^2 = g k. With k a = 0.005 the nonlinear terms
+// of Eqs. 1-3 are O(ka) = 0.5% of the linear ones, below every tolerance used here.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <complex>
+#include <cstdio>
+#include <random>
+
+#include "whvs/core/test_support.h"
+#include "whvs/hydro/derivatives.h"
+#include "whvs/hydro/direct_solver.h"
+#include "whvs/hydro/surface_velocity.h"
+
+namespace whvs {
+namespace {
+
+constexpr double kG = 9.81;
+
+struct Wave {
+  double a, kx, ky, phase;
+  double k() const { return std::hypot(kx, ky); }
+  double omega() const { return std::sqrt(kG * k()); }
+};
+
+GridRecord MakeSea(const std::vector<Wave>& waves, int nt, int ny, int nx, double dt, double dx,
+                   double offset = 0, double trend = 0) {
+  GridRecord r(nt, ny, nx, dt, dx, dx);
+  for (int t = 0; t < nt; ++t)
+    for (int j = 0; j < ny; ++j)
+      for (int i = 0; i < nx; ++i) {
+        double e = offset + trend * t * dt;
+        for (const Wave& w : waves) e += w.a * std::cos(w.kx * i * dx + w.ky * j * dx - w.omega() * t * dt + w.phase);
+        r.at(t, j, i) = float(e);
+      }
+  return r;
+}
+
+// Exact linear velocity component (0: u, 1: v, 2: w) at depth z.
+double Exact(const std::vector<Wave>& waves, int comp, double x, double y, double t, double z) {
+  double s = 0;
+  for (const Wave& w : waves) {
+    const double th = w.kx * x + w.ky * y - w.omega() * t + w.phase;
+    const double amp = w.a * w.omega() * std::exp(w.k() * z);
+    s += comp == 0 ? amp * w.kx / w.k() * std::cos(th) : comp == 1 ? amp * w.ky / w.k() * std::cos(th)
+                                                                    : amp * std::sin(th);
+  }
+  return s;
+}
+
+// Relative RMSE of a (t, y, x) field against the exact one, over frames [t0, nt - t0) and cells
+// at least `margin` from the grid edges.
+double RelRmse(const GridRecord& f, const std::vector<Wave>& waves, int comp, double z, int t0, int margin) {
+  double e2 = 0, r2 = 0;
+  for (int t = t0; t < f.nt - t0; ++t)
+    for (int j = margin; j < f.ny - margin; ++j)
+      for (int i = margin; i < f.nx - margin; ++i) {
+        const double ex = Exact(waves, comp, i * f.dx, j * f.dy, t * f.dt, z);
+        e2 += std::pow(f.at(t, j, i) - ex, 2), r2 += ex * ex;
+      }
+  return std::sqrt(e2 / r2);
+}
+
+const std::vector<Wave> kPlane = {{0.01, 0.45, 0.2, 0.3}};  // |k| = 0.49 rad/m: 0.35 Hz, like A1's peak
+
+// Amplitude error of the backward three-point difference for frequency omega at step dt:
+// |(3 - 4 e^{-i w dt} + e^{-2 i w dt}) / (2 i w dt) - 1| (the known truncation error).
+double Backward3Error(double w, double dt) {
+  using cd = std::complex<double>;
+  const cd z = std::exp(cd(0, -w * dt));
+  return std::abs((3.0 - 4.0 * z + z * z) / (cd(0, 2 * w * dt)) - 1.0);
+}
+
+// Error of the regularized time integral for a sinusoid of frequency f0 over a record of
+// length T with cut-off f_c: the high-pass removes the projection of the truncated wave on the
+// ~2 f_c T mirrored modes below f_c, each O(1 / (pi f0 T)) of its amplitude, so
+//   eps ~ sqrt(2 f_c T) / (pi f0 T).
+double LeakageEstimate(double f0, double T, double fc) { return std::sqrt(2 * fc * T) / (M_PI * f0 * T); }
+
+TEST(HydroDerivatives, TimeIntegralMatchesLeakageEstimate) {
+  const double dt = 0.25;
+  for (int nt : {256, 1024})
+    for (double fc : {0.035, 0.105}) {
+      double e2 = 0, r2 = 0;
+      for (double f0 : {0.3, 0.35, 0.41})
+        for (double ph : {0.3, 1.3, 2.5}) {
+          const double w = 2 * M_PI * f0;
+          GridRecord r(nt, 1, 1, dt, 1, 1);
+          for (int t = 0; t < nt; ++t) r.at(t, 0, 0) = float(std::cos(w * t * dt + ph));
+          const GridRecord I = IntegrateInTime(r, fc, 4);
+          for (int t = 0; t < nt; ++t) {
+            const double ex = std::sin(w * t * dt + ph) / w;
+            e2 += std::pow(I.at(t, 0, 0) - ex, 2), r2 += ex * ex;
+          }
+        }
+      const double e = std::sqrt(e2 / r2), est = LeakageEstimate(0.35, nt * dt, fc);
+      std::printf("integral: T %.0f s, fc %.3f Hz: error %.4f, estimate %.4f\n", nt * dt, fc, e, est);
+      EXPECT_GT(e, 0.5 * est);
+      EXPECT_LT(e, 1.5 * est);
+    }
+}
+
+TEST(HydroSurface, PlaneWaveSpectralScheme) {
+  const int nt = 1024;
+  const GridRecord eta = MakeSea(kPlane, nt, 24, 32, 0.25, 0.5);
+  SurfaceVelocityOptions o;  // default: spectral in time and space
+  const SurfaceVelocity s = ComputeSurfaceVelocity(eta, o);
+  const double f0 = kPlane[0].omega() / (2 * M_PI);
+  EXPECT_NEAR(s.peak_hz, f0, 0.01);
+  EXPECT_NEAR(s.cutoff_hz, std::max(2 / (nt * 0.25), o.cutoff_fraction * s.peak_hz), 1e-9);
+  const double leak = LeakageEstimate(f0, nt * 0.25, s.cutoff_hz);
+  // U_z = d eta/dt + O(ka): the spectral derivative is exact for the resolved wave away from the
+  // record ends (mirror kink, 8 frames) -> 1% (the O(ka) = 0.5% terms). U_x, U_y come from the
+  // time integral: its leakage error (above) + 1%.
+  const double tol[3] = {1.5 * leak + 0.01, 1.5 * leak + 0.01, 0.01};
+  for (int c = 0; c < 3; ++c) {
+    const GridRecord& f = c == 0 ? s.ux : c == 1 ? s.uy : s.uz;
+    const double e = RelRmse(f, kPlane, c, 0, 8, 4);
+    std::printf("spectral interior comp %d: %.4f (tol %.4f), all: %.4f\n", c, e, tol[c], RelRmse(f, kPlane, c, 0, 0, 0));
+    EXPECT_LT(e, tol[c]) << "component " << c;
+    // With the record ends and grid edges included the Gibbs ringing adds at most ~2%.
+    EXPECT_LT(RelRmse(f, kPlane, c, 0, 0, 0), tol[c] + 0.02) << "component " << c;
+  }
+}
+
+TEST(HydroSurface, PlaneWavePaperScheme) {
+  const int nt = 1024;
+  const GridRecord eta = MakeSea(kPlane, nt, 24, 32, 0.25, 0.5);
+  SurfaceVelocityOptions o;
+  o.SetScheme("paper");
+  const SurfaceVelocity s = ComputeSurfaceVelocity(eta, o);
+  // U_z = d eta/dt to first order: its error is the backward three-point error at this omega.
+  const double expected = Backward3Error(kPlane[0].omega(), 0.25);
+  const double ew = RelRmse(s.uz, kPlane, 2, 0, 8, 1);
+  const double leak = LeakageEstimate(kPlane[0].omega() / (2 * M_PI), nt * 0.25, s.cutoff_hz);
+  std::printf("paper: w %.4f (backward3 theory %.4f), u %.4f (leak %.4f)\n", ew, expected,
+              RelRmse(s.ux, kPlane, 0, 0, 8, 1), leak);
+  EXPECT_NEAR(ew, expected, 0.01);
+  EXPECT_GT(ew, 0.05);  // the 4 Hz record really is under-resolved for this scheme
+  // U_x, U_y: central differences in space ((k dx)^2/6 = 1%) and the time integral's leakage.
+  EXPECT_LT(RelRmse(s.ux, kPlane, 0, 0, 8, 1), 1.5 * leak + 0.015);
+  EXPECT_LT(RelRmse(s.uy, kPlane, 1, 0, 8, 1), 1.5 * leak + 0.015);
+}
+
+TEST(HydroSurface, ZeroSurfaceGivesZeroVelocity) {
+  const GridRecord eta(64, 12, 10, 0.25, 0.5, 0.5, 0.f);
+  SurfaceVelocityOptions o;
+  o.cutoff_hz = 0.05;  // no spectrum to measure a peak from
+  const SurfaceVelocity s = ComputeSurfaceVelocity(eta, o);
+  for (const GridRecord* f : {&s.ux, &s.uy, &s.uz})
+    for (float v : f->data) ASSERT_EQ(v, 0.f);
+  DirectPotentialSolver solver({});
+  solver.Fit(s);
+  std::vector<float> u, v, w;
+  solver.EvaluateFrame(10, {-0.5, -2}, &u, &v, &w);
+  for (size_t q = 0; q < u.size(); ++q) ASSERT_TRUE(u[q] == 0 && v[q] == 0 && w[q] == 0);
+}
+
+// A long record (1024 s at 4 Hz) with an offset and a slow trend of the mean level (e.g. a
+// drifting mean plane): the regularized integral has no mean and no secular trend, while a
+// plain cumulative integral of -g eta drifts by metres per second.
+TEST(HydroSurface, LongRecordHasNoDrift) {
+  const int nt = 4096;
+  const double dt = 0.25, offset = 0.05, trend = 2e-5;  // 2 cm over the record
+  const std::vector<Wave> waves = {{0.01, 0.49, 0, 0}};
+  const GridRecord eta = MakeSea(waves, nt, 16, 16, dt, 0.5, offset, trend);
+  const SurfaceVelocity s = ComputeSurfaceVelocity(eta, {});
+  const double amp = waves[0].a * waves[0].omega();
+  // least-squares line through U_x(t) at one cell
+  double st = 0, su = 0, stt = 0, stu = 0;
+  double naive = 0, naive_max = 0;
+  for (int t = 0; t < nt; ++t) {
+    const double tt = t * dt, u = s.ux.at(t, 8, 8);
+    st += tt, su += u, stt += tt * tt, stu += tt * u;
+    naive += -kG * eta.at(t, 8, 8) * dt;  // Phi^s by a running sum (no regularization)
+    naive_max = std::max(naive_max, std::abs(naive));
+  }
+  const double mean = su / nt;
+  const double slope = (stu - st * su / nt) / (stt - st * st / nt);
+  std::printf("drift: mean %.2e, slope*T %.2e, amplitude %.3f, naive |Phi| max %.1f\n", mean, slope * nt * dt, amp,
+              naive_max);
+  EXPECT_LT(std::abs(mean), 0.005 * amp);
+  EXPECT_LT(std::abs(slope * nt * dt), 0.005 * amp);
+  // and the waves themselves are intact in the middle of the record
+  EXPECT_LT(RelRmse(s.ux, waves, 0, 0, 64, 4), 1.5 * LeakageEstimate(waves[0].omega() / (2 * M_PI), nt * dt, s.cutoff_hz) + 0.01);
+  EXPECT_GT(naive_max, 100 * amp);  // what the regularization prevents
+}
+
+TEST(HydroSurface, GapsAreFilledNotPropagated) {
+  GridRecord eta = MakeSea(kPlane, 128, 40, 48, 0.25, 0.5);
+  const SurfaceVelocity ref = ComputeSurfaceVelocity(eta, {});
+  // a 6 x 6 hole in every frame, and a whole missing frame
+  for (int t = 0; t < eta.nt; ++t)
+    for (int j = 15; j < 21; ++j)
+      for (int i = 20; i < 26; ++i) eta.at(t, j, i) = NAN;
+  for (size_t c = 0; c < eta.frame_size(); ++c) eta.frame(60)[c] = NAN;
+  const SurfaceVelocity s = ComputeSurfaceVelocity(eta, {});
+  double e2 = 0, r2 = 0;
+  size_t nan = 0;
+  for (size_t q = 0; q < s.uz.data.size(); ++q) {
+    if (std::isnan(eta.data[q])) {
+      nan += std::isnan(s.uz.data[q]);
+      continue;
+    }
+    ASSERT_TRUE(std::isfinite(s.uz.data[q]) && std::isfinite(s.ux.data[q])) << "cell " << q;
+    e2 += std::pow(s.uz.data[q] - ref.uz.data[q], 2), r2 += std::pow(ref.uz.data[q], 2);
+  }
+  EXPECT_EQ(nan, size_t(eta.nt - 1) * 36 + eta.frame_size());
+  std::printf("gap: relative change outside the gaps %.4f\n", std::sqrt(e2 / r2));
+  // the fill is smooth but not the wave: the spectral derivatives see its error near the hole
+  // and in the neighbouring frames of the missing one; elsewhere the result is unchanged.
+  EXPECT_LT(std::sqrt(e2 / r2), 0.06);
+}
+
+// The solver alone: exact linear surface velocities (z = 0) of the plane wave on a 96 m x 64 m
+// window. The mirrored domain represents the truncated wave by a spread of modes whose decay
+// differs from e^{kz}; by the Poisson kernel of the half-space the error at a point d from the
+// edges is O(|z| / d), so cells 10 m or more from the edges are checked: 3% down to -1 m, 6% at
+// -2 m; the rms decay of w follows e^{kz} to 2%.
+SurfaceVelocity ExactSurface(const std::vector<Wave>& waves, const GridRecord& eta) {
+  SurfaceVelocity s;
+  s.eta_filled = eta;
+  s.missing.assign(eta.data.size(), 0);
+  s.ux = s.uy = s.uz = eta.SameShape();
+  for (int t = 0; t < eta.nt; ++t)
+    for (int j = 0; j < eta.ny; ++j)
+      for (int i = 0; i < eta.nx; ++i) {
+        s.ux.at(t, j, i) = float(Exact(waves, 0, i * eta.dx, j * eta.dy, t * eta.dt, 0));
+        s.uy.at(t, j, i) = float(Exact(waves, 1, i * eta.dx, j * eta.dy, t * eta.dt, 0));
+        s.uz.at(t, j, i) = float(Exact(waves, 2, i * eta.dx, j * eta.dy, t * eta.dt, 0));
+      }
+  return s;
+}
+
+TEST(HydroSubsurface, PlaneWaveAtDepthAndDecay) {
+  const GridRecord eta = MakeSea(kPlane, 16, 64, 96, 0.25, 1.0);
+  const SurfaceVelocity s = ExactSurface(kPlane, eta);
+  PotentialSolverOptions po;
+  po.fit_level = "mean";  // the exact data are linear-theory values at z = 0
+  auto solver = PotentialSolver::Create(po);
+  solver->Fit(s);
+  std::printf("lambda %.4f\n", solver->lambda());
+  EXPECT_GE(solver->lambda(), 0);
+  EXPECT_LT(solver->lambda(), 0.1);  // consistent data: GCV hardly shrinks
+  const std::vector<double> z = {-0.5, -1, -2};
+  double e2[3][3] = {}, r2[3][3] = {}, wr2[3] = {};
+  std::vector<float> u, v, w;
+  const int m = 10;
+  for (int t = 0; t < eta.nt; t += 3) {
+    solver->EvaluateFrame(t, z, &u, &v, &w);
+    for (size_t zi = 0; zi < z.size(); ++zi)
+      for (int j = m; j < eta.ny - m; ++j)
+        for (int i = m; i < eta.nx - m; ++i) {
+          const size_t q = zi * eta.frame_size() + size_t(j) * eta.nx + i;
+          const float got[3] = {u[q], v[q], w[q]};
+          for (int c = 0; c < 3; ++c) {
+            const double ex = Exact(kPlane, c, i * eta.dx, j * eta.dy, t * eta.dt, z[zi]);
+            e2[zi][c] += std::pow(got[c] - ex, 2), r2[zi][c] += ex * ex;
+          }
+          wr2[zi] += double(w[q]) * w[q];
+        }
+  }
+  for (int zi = 0; zi < 3; ++zi) {
+    for (int c = 0; c < 3; ++c) {
+      const double e = std::sqrt(e2[zi][c] / r2[zi][c]);
+      std::printf("z=%.1f comp %d: %.4f\n", z[zi], c, e);
+      EXPECT_LT(e, z[zi] < -1.5 ? 0.06 : 0.03) << " z " << z[zi] << " comp " << c;
+    }
+    const double ratio = std::sqrt(wr2[zi] / wr2[0]), expected = std::exp(kPlane[0].k() * (z[zi] + 0.5));
+    EXPECT_NEAR(ratio, expected, 0.02 * expected) << " z " << z[zi];
+  }
+}
+
+// With fit_level "eta" the data are taken at z = eta: for the same linear data (which belong
+// to z = 0) the fit then differs by the Taylor term, O(k a) = 0.5% here.
+TEST(HydroSubsurface, EtaLevelCorrectionIsSecondOrder) {
+  const GridRecord eta = MakeSea(kPlane, 8, 64, 96, 0.25, 1.0);
+  const SurfaceVelocity s = ExactSurface(kPlane, eta);
+  PotentialSolverOptions a, b;
+  a.fit_level = "mean";
+  b.fit_level = "eta";
+  auto sa = PotentialSolver::Create(a), sb = PotentialSolver::Create(b);
+  sa->Fit(s);
+  sb->Fit(s);
+  std::vector<float> u1, v1, w1, u2, v2, w2;
+  sa->EvaluateFrame(4, {-1}, &u1, &v1, &w1);
+  sb->EvaluateFrame(4, {-1}, &u2, &v2, &w2);
+  double d2 = 0, r2 = 0;
+  for (size_t q = 0; q < w1.size(); ++q) d2 += std::pow(w1[q] - w2[q], 2), r2 += double(w1[q]) * w1[q];
+  const double ka = kPlane[0].k() * kPlane[0].a;
+  std::printf("eta vs mean level: %.4f (ka %.4f)\n", std::sqrt(d2 / r2), ka);
+  EXPECT_GT(std::sqrt(d2 / r2), 0.2 * ka);  // the correction does something
+  EXPECT_LT(std::sqrt(d2 / r2), 2 * ka);    // of the expected order
+}
+
+// The fitted potential of a three-wave sea satisfies Laplace's equation: the second-order
+// finite-difference Laplacian at z = -1 m (h = dx = 0.25 m in all three directions) is zero to
+// the stencil's truncation, about (k h)^2 / 12 of Phi_zz for the waves present (k h <= 0.2).
+TEST(HydroSubsurface, FittedPotentialSatisfiesLaplace) {
+  const std::vector<Wave> waves = {{0.01, 0.45, 0.2, 0.3}, {0.006, -0.3, 0.6, 1.0}, {0.004, 0.8, -0.1, 2.0}};
+  const GridRecord eta = MakeSea(waves, 48, 48, 56, 0.25, 0.25);
+  const SurfaceVelocity s = ComputeSurfaceVelocity(eta, {});
+  DirectPotentialSolver solver({});
+  solver.Fit(s);
+  const double h = 0.25;
+  std::vector<float> phi;
+  solver.EvaluatePotential(24, {-1 + h, -1, -1 - h}, &phi);
+  const int nx = eta.nx, ny = eta.ny;
+  auto P = [&](int zi, int j, int i) { return double(phi[size_t(zi) * ny * nx + size_t(j) * nx + i]); };
+  double lap2 = 0, zz2 = 0;
+  for (int j = 8; j < ny - 8; ++j)
+    for (int i = 8; i < nx - 8; ++i) {
+      const double pxx = (P(1, j, i + 1) - 2 * P(1, j, i) + P(1, j, i - 1)) / (h * h);
+      const double pyy = (P(1, j + 1, i) - 2 * P(1, j, i) + P(1, j - 1, i)) / (h * h);
+      const double pzz = (P(0, j, i) - 2 * P(1, j, i) + P(2, j, i)) / (h * h);
+      lap2 += std::pow(pxx + pyy + pzz, 2), zz2 += pzz * pzz;
+    }
+  const double ratio = std::sqrt(lap2 / zz2);
+  std::printf("laplace: |lap Phi| / |Phi_zz| = %.2e\n", ratio);
+  EXPECT_LT(ratio, 0.01);
+}
+
+TEST(HydroSubsurface, FactoryAndErrors) {
+  EXPECT_EQ(PotentialSolver::Create({})->name(), "direct");
+  PotentialSolverOptions o;
+  o.solver = "network";
+  testing::ExpectError([&] { PotentialSolver::Create(o); }, {"network", "not built yet"});
+  o.solver = "magic";
+  testing::ExpectError([&] { PotentialSolver::Create(o); }, {"--solver", "magic"});
+  SurfaceVelocityOptions so;
+  testing::ExpectError([&] { so.SetScheme("fast"); }, {"--scheme", "fast"});
+  testing::ExpectError([&] { ComputeSurfaceVelocity(GridRecord(2, 8, 8, 0.25, 1, 1), so); }, {"3 frames"});
+}
+
+TEST(HydroDerivatives, HighPassGain) {
+  EXPECT_EQ(HighPassGain(0, 0.1, 4), 0.0);
+  EXPECT_NEAR(HighPassGain(0.1, 0.1, 4), 0.5, 1e-12);
+  EXPECT_GT(HighPassGain(0.2, 0.1, 4), 0.996);
+}
+
+}  // namespace
+}  // namespace whvs

@@ -1,0 +1,75 @@
+// The subsurface field: the velocity potential of WHVS-Net Eq. (4),
+//
+//   Phi(X, Y, Z, t) = sum_nm a_nm(t) e^{kappa_nm Z} e^{i (k_n X + k_m Y)},  kappa = |k|  (deep water)
+//
+// fitted so that grad Phi at z = eta matches the surface velocity U of Eqs. (1)-(2), with the
+// Tikhonov term of Eq. (5):  L = 1/2 || grad Phi|_{z=eta} - U ||^2 + lambda/2 sum ||kappa a||^2.
+// Every mode is harmonic, so the fitted Phi satisfies Laplace's equation exactly and decays
+// as e^{kappa Z} with depth (the bottom condition of deep water).
+//
+// PotentialSolver is the interface callers use; Create() picks the method by name:
+//   "direct"   per-time-step regularized least squares, FFT-based (hydro/direct_solver.h)
+//   "network"  the paper's fully connected network t -> a_nm(t) trained on L over the whole
+//              record (libtorch) — NOT BUILT YET: Create("network") throws saying so. It plugs in
+//              here (Fit trains, EvaluateFrame runs the network) without changing any caller.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "whvs/hydro/record.h"
+#include "whvs/hydro/surface_velocity.h"
+
+namespace whvs {
+
+struct PotentialSolverOptions {
+  std::string solver = "direct";  // direct (network: not built yet)
+  // Tikhonov weight of Eq. (5); < 0: chosen by generalized cross-validation (GCV, see
+  // direct_solver.h), otherwise used as given (dimensionless: the penalty and the misfit are
+  // both velocity energies).
+  double lambda = -1;
+  // Where the surface velocity is imposed: "eta" (z = eta, the paper: the linearized fit at
+  // z = 0 corrected by fixed-point iterations on the Taylor term eta d/dz) or "mean" (z = 0,
+  // linear theory).
+  std::string fit_level = "eta";
+  int eta_iterations = 3;         // fixed-point iterations of the z = eta correction
+  int gcv_frames = 32;            // frames (evenly spread) whose misfits GCV sums
+  // Weight of the horizontal components (U_x, U_y) in the misfit of Eq. (5), relative to U_z
+  // (1 = Eq. (5) as written; 0 = fit to U_z alone).
+  double horizontal_weight = 1.0;
+  // "potential": the velocity at depth is grad Phi of the fitted Eq. (4) everywhere.
+  // "blend": grad Phi in the interior; within `edge_band` of the grid edges it is blended
+  // (cosine ramp) into the per-component continuation, each of U_x, U_y, U_z continued downward
+  // on its own even mirror extension (each component of a potential flow is harmonic, and its
+  // even extension has no jump, whereas the parity-consistent extension that Phi needs makes
+  // U_x jump at the X edges and U_y at the Y edges). See direct_solver.h.
+  std::string edge_mode = "potential";
+  double edge_band = 4.0;  // m
+  void Check() const;             // throws whvs::Error naming the field
+};
+
+class PotentialSolver {
+ public:
+  virtual ~PotentialSolver() = default;
+  // Throws whvs::Error for an unknown solver, or "network" (not built yet).
+  static std::unique_ptr<PotentialSolver> Create(const PotentialSolverOptions& options);
+  static std::vector<std::string> Names();  // solvers that exist in this build
+
+  // Prepares the fit over the whole record (chooses lambda; a network would train here).
+  // `surface` must outlive the solver (it is read again by EvaluateFrame).
+  virtual void Fit(const SurfaceVelocity& surface) = 0;
+  // Velocity (m/s) at the levels `depths` (m, z <= 0, Z up from mean sea level) of frame t:
+  // u, v, w resized to depths.size() * ny * nx, (z, y, x). Cells where the surface was missing
+  // in this frame are NaN at all depths.
+  virtual void EvaluateFrame(int t, const std::vector<double>& depths, std::vector<float>* u,
+                             std::vector<float>* v, std::vector<float>* w) const = 0;
+  // The potential Phi (m^2/s) at the levels, same layout (for checks such as Laplace's equation).
+  virtual void EvaluatePotential(int t, const std::vector<double>& depths, std::vector<float>* phi) const = 0;
+  // True if EvaluateFrame/EvaluatePotential may be called from several threads at once.
+  virtual bool thread_safe() const = 0;
+  virtual double lambda() const = 0;
+  virtual std::string name() const = 0;
+};
+
+}  // namespace whvs
