@@ -8,6 +8,7 @@
 #include "whvs/pipeline/synth_sequence.h"
 #include "whvs/pipeline/evaluate.h"
 #include "whvs/pipeline/reconstruct.h"
+#include "whvs/pipeline/velocity.h"
 
 namespace whvs::cli {
 
@@ -50,5 +51,13 @@ struct EvalCommand {
 };
 void setup_eval(CLI::App& app, EvalCommand& cmd);
 int run_eval(const EvalCommand& cmd);
+
+// whvs velocity
+struct VelocityCommand {
+  VelocityOptions options;
+  bool quiet = false;
+};
+void setup_velocity(CLI::App& app, VelocityCommand& cmd);
+int run_velocity(VelocityCommand& cmd);
 
 }  // namespace whvs::cli

@@ -25,6 +25,10 @@ int main(int argc, char** argv) {
   whvs::cli::EvalCommand eval;
   CLI::App* eval_app = app.add_subcommand("eval", "compare a reconstruction with synthetic ground truth");
   whvs::cli::setup_eval(*eval_app, eval);
+  whvs::cli::VelocityCommand velocity;
+  CLI::App* velocity_app =
+      app.add_subcommand("velocity", "eta(X, Y, t) -> surface and subsurface velocities (WHVS-Net Eqs. 1-5)");
+  whvs::cli::setup_velocity(*velocity_app, velocity);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -36,6 +40,7 @@ int main(int argc, char** argv) {
     if (*calib_app) return whvs::cli::run_calib(calib);
     if (*reconstruct_app) return whvs::cli::run_reconstruct(reconstruct);
     if (*eval_app) return whvs::cli::run_eval(eval);
+    if (*velocity_app) return whvs::cli::run_velocity(velocity);
   } catch (const whvs::Error& e) {
     std::fprintf(stderr, "whvs: error: %s\n", e.what());
     return 1;

@@ -1,0 +1,51 @@
+#include <cstdio>
+
+#include "commands.h"
+#include "whvs/core/logging.h"
+#include "whvs/pipeline/velocity.h"
+
+namespace whvs::cli {
+
+void setup_velocity(CLI::App& app, VelocityCommand& c) {
+  VelocityOptions& o = c.options;
+  app.add_option("eta", o.eta_file, "input eta.nc (from whvs synth gt/ or whvs reconstruct)")->required();
+  app.add_option("--out,-o", o.out, "output folder (must not exist unless --overwrite)")->required();
+  app.add_option("--depths", o.depths, "depth levels, m, <= 0 (Z up from mean sea level)")
+      ->delimiter(',')
+      ->capture_default_str();
+  app.add_option("--scheme", o.scheme, "derivatives: spectral (default, most accurate measured) or paper "
+                                       "(backward 3-point in time, central in space)")
+      ->capture_default_str();
+  app.add_option("--time-derivative", o.time_derivative, "override: backward3, central2 or spectral");
+  app.add_option("--space-derivative", o.space_derivative, "override: central2, central4 or spectral");
+  app.add_flag("--linear", o.linear, "linear theory (U_z = d eta/dt, U = grad ∫ -g eta dt) instead of Eqs. (1)-(3)");
+  app.add_option("--cutoff-hz", o.cutoff_hz, "time-integral high-pass cut-off, Hz (0 = max(2/T_record, 0.1 f_p))")
+      ->capture_default_str();
+  app.add_option("--solver", o.solver.solver, "subsurface solver: direct (network: not built yet)")->capture_default_str();
+  app.add_option("--lambda", o.solver.lambda, "Tikhonov weight of Eq. (5) (< 0: chosen by GCV)")->capture_default_str();
+  app.add_option("--fit-level", o.solver.fit_level, "where the surface velocity is imposed: eta or mean (z = 0)")
+      ->capture_default_str();
+  app.add_option("--edge-mode", o.solver.edge_mode, "potential (grad Phi everywhere) or blend (per-component "
+                                                     "continuation within --edge-band of the grid edges)")
+      ->capture_default_str();
+  app.add_option("--edge-band", o.solver.edge_band, "blend band width, m")->capture_default_str();
+  app.add_option("--truth", o.truth, "whvs synth folder (or its gt/velocity.nc): compare with the exact velocities");
+  app.add_option("--metrics-margin", o.metrics_margin, "interior metrics: cells at least this far from the edges, m")
+      ->capture_default_str();
+  app.add_flag("--vtk", o.vtk, "write vtk/ (structured grids + velocity.pvd for ParaView)");
+  app.add_option("--vtk-every", o.vtk_every, "VTK: every N-th frame")->capture_default_str();
+  app.add_option("--figures", o.figures, "number of U_z-over-eta PNGs (0 = none)")->capture_default_str();
+  app.add_option("--frames", o.frames, "frame range A:B (indices, B exclusive; default all)");
+  app.add_flag("--overwrite", o.overwrite, "replace an existing output folder");
+  app.add_flag("--quiet,-q", c.quiet, "no progress output");
+}
+
+int run_velocity(VelocityCommand& c) {
+  if (c.quiet) SetLogLevel(LogLevel::kWarning);
+  const nlohmann::json s = RunVelocity(c.options);
+  std::printf("whvs velocity: %s -> %s\n%s", c.options.eta_file.c_str(), c.options.out.c_str(),
+              FormatVelocitySummary(s).c_str());
+  return 0;
+}
+
+}  // namespace whvs::cli

@@ -1,0 +1,60 @@
+// `whvs velocity`: the 3D velocity field from a free-surface record eta(X, Y, t) (any eta.nc of
+// `whvs synth` or `whvs reconstruct`): nonlinear surface velocities (hydro/surface_velocity.h,
+// WHVS-Net Eqs. 1-3) and the subsurface potential fit (hydro/potential_solver.h, Eqs. 4-5).
+//
+// Output folder (written as <out>.partial, renamed when complete; nothing at <out> on error):
+//   velocity.nc   CF-1.8: u_s, v_s, w_s (time, y, x) at z = eta; u, v, w (time, z, y, x) at the
+//                 depth levels (z positive up, 0 = mean sea level), m s-1; NaN where eta was missing
+//   vtk/          with vtk = true: frame_NNNNNN.vts (structured grid: the free surface z = eta on
+//                 top, the depth levels below; point arrays velocity (vector), speed, valid) for
+//                 every vtk_every-th frame, and velocity.pvd (the time series for ParaView)
+//   figures/      uz_over_eta_NNNNNN.png: U_z colour-mapped over the grid with eta contours, at
+//                 `figures` instants spread over the record (paper Fig. 6a)
+//   summary.json  input, grid, schemes, cut-off, lambda, timings and, with a truth, the metrics
+//
+// With `truth` (a `whvs synth` folder or its gt/velocity.nc) the result is compared with the
+// exact linear velocities: relative RMSE sqrt(sum (a - a_true)^2 / sum a_true^2) of each
+// component, at the surface (against the truth's z = 0 level) and at each depth level the truth
+// has, over all selected frames and all cells (and, separately, cells at least
+// metrics_margin m from the grid edges); cells outside the truth's valid footprint (eta.nc
+// `valid`, when present next to it) or NaN in the result are left out.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "whvs/hydro/potential_solver.h"
+#include "whvs/hydro/surface_velocity.h"
+
+namespace whvs {
+
+struct VelocityOptions {
+  std::filesystem::path eta_file;               // input eta.nc (eta(time, y, x), x, y, time)
+  std::filesystem::path out;                    // output folder
+  std::vector<double> depths = {-0.5, -1.0, -2.0};  // m, < 0 or = 0, Z up
+  std::string scheme = "spectral";              // spectral | paper (derivative schemes)
+  std::string time_derivative;                  // override: backward3 | central2 | spectral
+  std::string space_derivative;                 // override: central2 | central4 | spectral
+  bool linear = false;                          // linear theory instead of Eqs. (1)-(3)
+  double cutoff_hz = 0;                         // time-integral cut-off; 0 = automatic rule
+  PotentialSolverOptions solver;                // --solver, --lambda, --fit-level, --edge-mode
+  std::filesystem::path truth;                  // synthetic run folder or its velocity.nc
+  double metrics_margin = 8.0;                  // m, interior metrics
+  bool vtk = false;                             // write vtk/
+  int vtk_every = 1;                            // every N-th frame
+  int figures = 4;                              // number of Fig. 6a-style PNGs (0 = none)
+  std::string frames;                           // "A:B" (frame indices, B exclusive); "" = all
+  bool overwrite = false;
+  void Check() const;                           // throws whvs::Error naming the option
+};
+
+// Runs everything and returns summary.json's content.
+nlohmann::json RunVelocity(const VelocityOptions& options);
+
+// A short human-readable report of a summary (the metrics table when present).
+std::string FormatVelocitySummary(const nlohmann::json& summary);
+
+}  // namespace whvs
