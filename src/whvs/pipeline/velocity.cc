@@ -294,7 +294,12 @@ nlohmann::json RunVelocity(const VelocityOptions& o) {
       eta_sd = std::sqrt(s2 / surface.eta_filled.data.size());
     }
     if (uz_lim <= 0) uz_lim = 0.1;
-    const double eta_step = eta_sd > 0 ? std::pow(10.0, std::round(std::log10(eta_sd))) * (eta_sd / std::pow(10.0, std::round(std::log10(eta_sd))) > 2 ? 1 : 0.5) : 0.1;
+    // contour step: eta's standard deviation rounded down to 1, 2 or 5 times a power of ten
+    double eta_step = 0.1;
+    if (eta_sd > 0) {
+      const double p = std::pow(10.0, std::floor(std::log10(eta_sd))), r = eta_sd / p;
+      eta_step = p * (r >= 5 ? 5 : r >= 2 ? 2 : 1);
+    }
 
     std::vector<PvdEntry> pvd;
     const int threads = solver->thread_safe() ? std::max(1, omp_get_max_threads()) : 1;
