@@ -3,8 +3,9 @@
 #   1. from ground-truth eta: a synthetic sea like A1 (whvs synth --preset A1 --no-images), 1024
 #      frames at 4 Hz (256 s), 0.5 m grid over 64 m x 64 m, waves up to k = 4 rad/m (what that grid
 #      and frame rate resolve), compared with the exact linear velocities, per scheme and theory;
-#   2. with --sgbm: the same sea rendered (32 frames at 4 Hz, full-resolution images), reconstructed
-#      by `whvs reconstruct` (SGBM) on the ground-truth grid, then `whvs velocity --truth`.
+#   2. with --sgbm: A1 rendered (32 frames at 4 Hz, full-resolution images, the full spectrum: the
+#      short-wave tail is the texture stereo matching needs), reconstructed by `whvs reconstruct`
+#      (SGBM) on the ground-truth grid (0.25 m over the footprint), then `whvs velocity --truth`.
 # Usage: scripts/velocity-table.sh [BUILD_DIR] [WORK_DIR] [--sgbm]
 # (about 8 min for part 1 and 6 min more for part 2 on the 2-vCPU development machine)
 set -eu
@@ -35,10 +36,12 @@ run gt_paper_nonlinear --scheme paper
 run gt_spectral_linear --linear --fit-level mean
 run gt_paper_linear --scheme paper --linear --fit-level mean
 run gt_spectral_linear_blend --linear --fit-level mean --edge-mode blend
+mkdir -p docs/images
+cp "$WORK/gt_spectral_nonlinear/figures/uz_over_eta_000341.png" docs/images/velocity_uz_A1.png  # README figure
 
 if [ "$SGBM" = "--sgbm" ]; then
   cat > "$WORK/a1_sgbm.json" <<'JSON'
-{"grid": {"dx": 0.25}, "sea": {"k_cutoff": 4.0}, "velocity_depths": [0.0, -0.5, -1.0, -2.0]}
+{"grid": {"dx": 0.25}, "velocity_depths": [0.0, -0.5, -1.0, -2.0]}
 JSON
   [ -f "$WORK/a1_img/gt/velocity.nc" ] || \
     $WHVS synth --preset A1 --scene "$WORK/a1_sgbm.json" --frames 32 --fps 4 --out "$WORK/a1_img" --quiet --overwrite
