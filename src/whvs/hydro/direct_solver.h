@@ -2,11 +2,15 @@
 // the Fourier domain (matrix-free, one set of 2D FFTs per frame).
 //
 // Domain. The (non-periodic) grid is extended by mirror images in X and Y to a 2nx x 2ny
-// periodic domain (each velocity component reflected evenly, so the extension is continuous);
-// the modes of Eq. (4) are the FFT modes of that domain, k = (pi n / (nx dx), pi m / (ny dy)).
-// Only the original quadrant is returned. Near the grid edges the even reflection of U_x
-// (in X) and U_y (in Y) is not the reflection of a potential flow, which costs accuracy within
-// about a dominant wavelength / (2 pi) of the edges (README: measured RMSE includes the edges).
+// periodic domain with the parity of the gradient of an even potential: U_z evenly, U_x oddly
+// across the X edges (evenly across Y), U_y oddly across the Y edges; the mean horizontal velocity
+// is taken out first. The modes of Eq. (4) are the FFT modes of that domain,
+// k = (pi n / (nx dx), pi m / (ny dy)). Only the original quadrant is returned. The odd
+// reflection makes U_x jump at the X edges (U_y at the Y edges) unless it vanishes there, and
+// the field below the edges depends on the unobserved surface outside the grid (weight ~|z|/(pi d)
+// at distance d, the half-space Poisson kernel): accuracy drops within a few |z| of the edges
+// (README table: "all" vs "interior"). PotentialSolverOptions::edge_mode "blend" replaces grad Phi
+// there by each component continued on its own even extension (no jump), which is more accurate.
 //
 // Per mode (kappa > 0), with G = (i kx, i ky, kappa) the gradient of one mode at z = 0 and
 // d = (Ux^, Uy^, Uz^) the transformed surface velocity, Eq. (5) linearized at z = 0 is

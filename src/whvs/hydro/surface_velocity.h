@@ -21,7 +21,7 @@
 // the record has no low-frequency junk between the two.
 //
 // Schemes (time derivative / space gradient): "paper" = backward3 / central2 as in the paper;
-// "spectral" = spectral / spectral (mirrored FFTs, see derivatives.h) — the default, because it
+// "spectral" = spectral / spectral (FFTs of odd extensions, see derivatives.h) — the default, because it
 // is the most accurate one measured (README table, hydro_test): on an A1-like 4 Hz record the
 // backward three-point difference costs about (omega dt)^2/3 of amplitude and a phase lag at the
 // peak (omega dt = 0.55 at 0.35 Hz).
