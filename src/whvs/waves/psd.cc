@@ -106,6 +106,7 @@ Psd WelchPsd(const std::vector<double>& x, double fs, const WelchOptions& option
 
   Psd psd;
   psd.segments = nseg;
+  psd.dof = WelchDof(nseg);
   psd.df = fs / L;
   psd.f.resize(nbin);
   psd.S.resize(nbin);
@@ -116,6 +117,39 @@ Psd WelchPsd(const std::vector<double>& x, double fs, const WelchOptions& option
     psd.S[k] = acc[k] * scale * ((k == 0 || k == nbin - 1) ? 1.0 : 2.0);
   }
   return psd;
+}
+
+double WelchDof(int segments) {
+  WHVS_CHECK(segments >= 1, "WelchDof: needs >= 1 segment, got ", segments);
+  const double c2 = 0.1667 * 0.1667, k = segments;
+  return 2 * k / (1 + 2 * c2 - 2 * c2 / k);
+}
+
+double NormalQuantile(double p) {
+  WHVS_CHECK(p > 0 && p < 1, "NormalQuantile: p must be in (0, 1), got ", p);
+  double lo = -40, hi = 40;  // Phi(z) = erfc(-z / sqrt 2) / 2 is increasing
+  for (int it = 0; it < 200 && hi - lo > 1e-13; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (0.5 * std::erfc(-mid / std::sqrt(2.0)) < p ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+double ChiSquareQuantile(double p, double nu) {
+  WHVS_CHECK(nu > 0, "ChiSquareQuantile: degrees of freedom must be > 0, got ", nu);
+  const double a = 2.0 / (9.0 * nu);
+  const double c = 1 - a + NormalQuantile(p) * std::sqrt(a);
+  return nu * std::max(c, 0.0) * std::max(c, 0.0) * std::max(c, 0.0);
+}
+
+ConfidenceFactors SpectralConfidence(double dof, double level) {
+  WHVS_CHECK(level > 0 && level < 1, "confidence level must be in (0, 1), got ", level);
+  const double alpha = 1 - level;
+  ConfidenceFactors c;
+  c.lo = dof / ChiSquareQuantile(1 - alpha / 2, dof);
+  const double q = ChiSquareQuantile(alpha / 2, dof);
+  c.hi = q > 0 ? dof / q : INFINITY;
+  return c;
 }
 
 double SpectralMoment(const Psd& psd, int n, double f_lo, double f_hi) {

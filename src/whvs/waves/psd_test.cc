@@ -139,3 +139,48 @@ TEST(WelchPsd, RejectsBadInput) {
 
 }  // namespace
 }  // namespace whvs
+
+namespace whvs {
+namespace {
+
+// Table values: chi^2_20 quantiles 0.025 -> 9.591, 0.975 -> 34.170; chi^2_100: 74.222,
+// 129.561; the normal 0.975 quantile 1.959964.
+TEST(SpectralConfidence, ChiSquareQuantiles) {
+  EXPECT_NEAR(NormalQuantile(0.975), 1.959964, 1e-6);
+  EXPECT_NEAR(ChiSquareQuantile(0.025, 20), 9.591, 0.01 * 9.591);
+  EXPECT_NEAR(ChiSquareQuantile(0.975, 20), 34.170, 0.002 * 34.170);
+  EXPECT_NEAR(ChiSquareQuantile(0.025, 100), 74.222, 0.001 * 74.222);
+  EXPECT_NEAR(ChiSquareQuantile(0.975, 100), 129.561, 0.001 * 129.561);
+  const ConfidenceFactors c = SpectralConfidence(20, 0.95);
+  EXPECT_NEAR(c.lo, 20 / 34.170, 0.003);
+  EXPECT_NEAR(c.hi, 20 / 9.591, 0.02);
+}
+
+// Hann, 50% overlap: nu = 36 K^2 / (19 K - 1) (Percival & Walden); one segment: 2.
+TEST(SpectralConfidence, WelchDof) {
+  EXPECT_NEAR(WelchDof(1), 2.0, 1e-9);
+  EXPECT_NEAR(WelchDof(10), 3600.0 / 189, 0.01);
+  const Psd psd = WelchPsd(std::vector<double>(1024, 0.0), 1.0, WelchOptions{});
+  EXPECT_NEAR(psd.dof, WelchDof(7), 1e-12);
+}
+
+// The interval is a real coverage statement: for white noise about 95% of the bins'
+// estimates lie within [S lo, S hi] of the true level (binomial sd of the fraction over 2000
+// bins ~ 0.5%, so [0.92, 0.98] is a 5-sigma band).
+TEST(SpectralConfidence, CoverageOnWhiteNoise) {
+  const double sigma = 1.0, fs = 1.0;
+  WelchOptions o;
+  o.segment_length = 4096;
+  const std::vector<double> x = WhiteNoise(4096 * 8, sigma, 99);
+  const Psd psd = WelchPsd(x, fs, o);
+  const ConfidenceFactors c = SpectralConfidence(psd.dof, 0.95);
+  const double level = 2 * sigma * sigma / fs;
+  int inside = 0, n = 0;
+  for (size_t k = 10; k + 10 < psd.S.size(); ++k, ++n)
+    inside += (level >= psd.S[k] * c.lo && level <= psd.S[k] * c.hi);
+  EXPECT_GT(double(inside) / n, 0.92);
+  EXPECT_LT(double(inside) / n, 0.98);
+}
+
+}  // namespace
+}  // namespace whvs
