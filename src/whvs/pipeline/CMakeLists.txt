@@ -3,3 +3,5 @@ whvs_library(pipeline
   DEPS whvs_synth whvs_stereo whvs_geometry whvs_eval whvs_io whvs_camera whvs_core OpenMP::OpenMP_CXX)
 whvs_test(synth_sequence_test synth_sequence_test.cc whvs_pipeline)
 whvs_test(reconstruct_test reconstruct_test.cc whvs_pipeline)
+# The spectral analysis against the synthetic sea (needs whvs_synth, so it lives here).
+whvs_test(spectrum_sea_test spectrum_sea_test.cc whvs_synth whvs_waves)
