@@ -8,6 +8,7 @@
 #include "whvs/pipeline/synth_sequence.h"
 #include "whvs/pipeline/evaluate.h"
 #include "whvs/pipeline/reconstruct.h"
+#include "whvs/pipeline/spectrum.h"
 
 namespace whvs::cli {
 
@@ -50,5 +51,14 @@ struct EvalCommand {
 };
 void setup_eval(CLI::App& app, EvalCommand& cmd);
 int run_eval(const EvalCommand& cmd);
+
+// whvs spectrum
+struct SpectrumCommand {
+  SpectrumOptions options;
+  std::vector<double> point;  // --point X Y
+  bool no_3d = false, no_figures = false, quiet = false;
+};
+void setup_spectrum(CLI::App& app, SpectrumCommand& cmd);
+int run_spectrum(SpectrumCommand& cmd);
 
 }  // namespace whvs::cli

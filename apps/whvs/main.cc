@@ -25,6 +25,10 @@ int main(int argc, char** argv) {
   whvs::cli::EvalCommand eval;
   CLI::App* eval_app = app.add_subcommand("eval", "compare a reconstruction with synthetic ground truth");
   whvs::cli::setup_eval(*eval_app, eval);
+  whvs::cli::SpectrumCommand spectrum;
+  CLI::App* spectrum_app =
+      app.add_subcommand("spectrum", "wave spectra of eta(X, Y, t): PSD, Hs, fp, tail, S(theta, f); --reference compares");
+  whvs::cli::setup_spectrum(*spectrum_app, spectrum);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -36,6 +40,7 @@ int main(int argc, char** argv) {
     if (*calib_app) return whvs::cli::run_calib(calib);
     if (*reconstruct_app) return whvs::cli::run_reconstruct(reconstruct);
     if (*eval_app) return whvs::cli::run_eval(eval);
+    if (*spectrum_app) return whvs::cli::run_spectrum(spectrum);
   } catch (const whvs::Error& e) {
     std::fprintf(stderr, "whvs: error: %s\n", e.what());
     return 1;

@@ -1,6 +1,6 @@
 whvs_library(pipeline
-  SOURCES synth_sequence.cc reconstruct.cc evaluate.cc
-  DEPS whvs_synth whvs_stereo whvs_geometry whvs_eval whvs_io whvs_camera whvs_core OpenMP::OpenMP_CXX)
+  SOURCES synth_sequence.cc reconstruct.cc evaluate.cc spectrum.cc
+  DEPS whvs_waves whvs_synth whvs_stereo whvs_geometry whvs_eval whvs_io whvs_camera whvs_core OpenMP::OpenMP_CXX)
 whvs_test(synth_sequence_test synth_sequence_test.cc whvs_pipeline)
 whvs_test(reconstruct_test reconstruct_test.cc whvs_pipeline)
 # The spectral analysis against the synthetic sea (needs whvs_synth, so it lives here).

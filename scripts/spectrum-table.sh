@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# The README table "Hs and fp from ground-truth eta": for each of the paper's six synthetic
+# conditions (Table 1 presets), a long ground-truth record from `whvs synth --no-images`
+# (FRAMES frames at FPS Hz, 0.5 m grid), analysed by `whvs spectrum` at the grid centre, and
+# compared with the preset's input spectrum (gt/spectrum.json: Hs, fp) and the realized Hm0
+# of the synthesized sea (4 sqrt of its discrete variance).
+#
+# Usage: scripts/spectrum-table.sh [OUT_DIR]   (env: WHVS_BIN, FRAMES=2400, FPS=4, SEGMENT=256,
+#                                                PRESETS="A1 A2 A3 B1 B2 B3", PYTHON=/usr/bin/python3)
+# Writes OUT_DIR/<preset>/ (synth), OUT_DIR/<preset>_spectrum/ and OUT_DIR/table.md.
+# Time: ~0.16 s per synthesized frame on the 2-vCPU dev machine, ~6.5 min per preset at 2400.
+set -euo pipefail
+ROOT="$(cd "$(dirname "$0")/.." && pwd)"
+BIN="${WHVS_BIN:-$ROOT/build/apps/whvs/whvs}"
+OUT="${1:-$ROOT/out/spectrum-table}"
+FRAMES="${FRAMES:-2400}"
+FPS="${FPS:-4}"
+SEGMENT="${SEGMENT:-256}"
+PRESETS="${PRESETS:-A1 A2 A3 B1 B2 B3}"
+PYTHON="${PYTHON:-/usr/bin/python3}"
+mkdir -p "$OUT"
+echo '{"grid": {"dx": 0.5}}' > "$OUT/grid.json"
+for p in $PRESETS; do
+  if [ ! -f "$OUT/$p/gt/eta.nc" ]; then
+    "$BIN" synth --preset "$p" --scene "$OUT/grid.json" --no-images --no-velocity \
+      --frames "$FRAMES" --fps "$FPS" --out "$OUT/$p" --overwrite --quiet
+  fi
+  "$BIN" spectrum "$OUT/$p/gt/eta.nc" --out "$OUT/${p}_spectrum" --segment "$SEGMENT" --overwrite --quiet
+done
+"$PYTHON" - "$OUT" $PRESETS <<'PY' | tee "$OUT/table.md"
+import json, sys, pathlib
+out = pathlib.Path(sys.argv[1])
+print("| preset | input Hs (m) | realized Hm0 (m) | Hm0 from PSD (m) | Hs error vs input | Hs error vs realized "
+      "| input fp (Hz) | fp from PSD (Hz) | fp error (Hz) | fp error | PSD bin (Hz) | tail exp. eq. / sat. |")
+print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+for p in sys.argv[2:]:
+    gt = json.load(open(out / p / "gt" / "spectrum.json"))
+    sp = json.load(open(out / f"{p}_spectrum" / "spectrum.json"))
+    hs_in, hs_real, fp_in = gt["hs_m"], gt["realized_hm0_m"], gt["fp_hz"]
+    pr = sp["parameters"]
+    hm0, fp = pr["hm0_m"], pr["fp_hz"]
+    eq, sat = pr["tail"]["equilibrium"]["exponent"], pr["tail"]["saturation"]["exponent"]
+    f = lambda v: "n/a" if v is None else f"{v:.2f}"
+    print(f"| {p} | {hs_in:.3f} | {hs_real:.3f} | {hm0:.3f} | {100*(hm0-hs_in)/hs_in:+.1f}% | "
+          f"{100*(hm0-hs_real)/hs_real:+.1f}% | {fp_in:.3f} | {fp:.4f} | {fp-fp_in:+.4f} | "
+          f"{100*(fp-fp_in)/fp_in:+.1f}% | {sp['welch']['df_hz']:.4f} | {f(eq)} / {f(sat)} |")
+PY
