@@ -1,3 +1,5 @@
 find_package(benchmark REQUIRED)
 add_executable(whvs_bench_render render_bench.cc)
 target_link_libraries(whvs_bench_render PRIVATE whvs_synth whvs_camera benchmark::benchmark)
+add_executable(whvs_bench_spectrum spectrum_bench.cc)
+target_link_libraries(whvs_bench_spectrum PRIVATE whvs_waves benchmark::benchmark)

@@ -5,3 +5,4 @@ whvs_test(synth_sequence_test synth_sequence_test.cc whvs_pipeline)
 whvs_test(reconstruct_test reconstruct_test.cc whvs_pipeline)
 # The spectral analysis against the synthetic sea (needs whvs_synth, so it lives here).
 whvs_test(spectrum_sea_test spectrum_sea_test.cc whvs_synth whvs_waves)
+whvs_test(spectrum_pipeline_test spectrum_test.cc whvs_pipeline)
