@@ -9,7 +9,35 @@
 #                                                PRESETS="A1 A2 A3 B1 B2 B3", PYTHON=/usr/bin/python3)
 # Writes OUT_DIR/<preset>/ (synth), OUT_DIR/<preset>_spectrum/ and OUT_DIR/table.md.
 # Time: ~0.16 s per synthesized frame on the 2-vCPU dev machine, ~6.5 min per preset at 2400.
+#
+#        scripts/spectrum-table.sh --sgbm PRESET FRAMES SEGMENT [OUT_DIR]
+# The SGBM-derived column for one preset: renders FRAMES stereo pairs at FPS, reconstructs
+# them with `whvs reconstruct` (SGBM, gridded like the ground truth) and runs `whvs spectrum`
+# on the result with the ground truth as --reference. At the paper's 2456x2058 this costs
+# ~2.5 s (render) + ~3 s (SGBM) per frame on a quiet machine, ~40 s under load: the script
+# therefore uses the preset's rig at a quarter of its resolution (614x514 px, same angles and
+# footprint; set QUARTER=0 for full resolution), which makes the stereo noise larger.
+# Writes OUT_DIR/sgbm_<preset>/ (synth), OUT_DIR/sgbm_<preset>_eta/, OUT_DIR/sgbm_<preset>_spectrum/.
 set -euo pipefail
+if [ "${1:-}" = "--sgbm" ]; then
+  ROOT="$(cd "$(dirname "$0")/.." && pwd)"
+  BIN="${WHVS_BIN:-$ROOT/build/apps/whvs/whvs}"
+  P="$2"; N="$3"; SEG="$4"; OUT="${5:-$ROOT/out/spectrum-table}"
+  FPS="${FPS:-4}"
+  mkdir -p "$OUT"
+  if [ "${QUARTER:-1}" = 1 ]; then
+    echo '{"rig": {"width": 614, "height": 514, "focal_px": 615, "principal_offset_px": 1.5},
+           "region": {"u0": 103, "u1": 511, "v0": 97, "v1": 417}, "grid": {"dx": 0.5}}' > "$OUT/sgbm_scene.json"
+  else
+    echo '{"grid": {"dx": 0.5}}' > "$OUT/sgbm_scene.json"
+  fi
+  S="$OUT/sgbm_$P"
+  [ -f "$S/gt/eta.nc" ] || "$BIN" synth --preset "$P" --scene "$OUT/sgbm_scene.json" --no-velocity --frames "$N" \
+      --fps "$FPS" --out "$S" --overwrite --quiet
+  [ -f "${S}_eta/eta.nc" ] || "$BIN" reconstruct "$S" --out "${S}_eta" --grid-like "$S/gt/eta.nc" --overwrite --quiet
+  "$BIN" spectrum "${S}_eta/eta.nc" --reference "$S/gt/eta.nc" --out "${S}_spectrum" --segment "$SEG" --overwrite
+  exit 0
+fi
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 BIN="${WHVS_BIN:-$ROOT/build/apps/whvs/whvs}"
 OUT="${1:-$ROOT/out/spectrum-table}"
@@ -31,8 +59,9 @@ done
 import json, sys, pathlib
 out = pathlib.Path(sys.argv[1])
 print("| preset | input Hs (m) | realized Hm0 (m) | Hm0 from PSD (m) | Hs error vs input | Hs error vs realized "
-      "| input fp (Hz) | fp from PSD (Hz) | fp error (Hz) | fp error | PSD bin (Hz) | tail exp. eq. / sat. |")
-print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+      "| input fp (Hz) | fp from PSD (Hz) | fp error (Hz) | fp error | fp S^4-weighted (Hz) | PSD bin (Hz) "
+      "| tail exp. eq. / sat. |")
+print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 for p in sys.argv[2:]:
     gt = json.load(open(out / p / "gt" / "spectrum.json"))
     sp = json.load(open(out / f"{p}_spectrum" / "spectrum.json"))
@@ -43,5 +72,5 @@ for p in sys.argv[2:]:
     f = lambda v: "n/a" if v is None else f"{v:.2f}"
     print(f"| {p} | {hs_in:.3f} | {hs_real:.3f} | {hm0:.3f} | {100*(hm0-hs_in)/hs_in:+.1f}% | "
           f"{100*(hm0-hs_real)/hs_real:+.1f}% | {fp_in:.3f} | {fp:.4f} | {fp-fp_in:+.4f} | "
-          f"{100*(fp-fp_in)/fp_in:+.1f}% | {sp['welch']['df_hz']:.4f} | {f(eq)} / {f(sat)} |")
+          f"{100*(fp-fp_in)/fp_in:+.1f}% | {pr['fp_weighted_hz']:.4f} | {sp['welch']['df_hz']:.4f} | {f(eq)} / {f(sat)} |")
 PY

@@ -131,7 +131,7 @@ nlohmann::json AnalysisJson(const EtaVolume& v, const Analysis& a, const Spectru
                 {"dof", a.psd.dof}, {"confidence_level", o.confidence}, {"ci_factor_lo", a.ci.lo},
                 {"ci_factor_hi", a.ci.hi}};
   const WaveParameters& p = a.params;
-  j["parameters"] = {{"hm0_m", p.hm0}, {"fp_hz", p.fp}, {"tp_s", p.tp}, {"tm01_s", p.tm01}, {"tm02_s", p.tm02},
+  j["parameters"] = {{"hm0_m", p.hm0}, {"fp_hz", p.fp}, {"tp_s", p.tp}, {"fp_weighted_hz", Num(p.fp_weighted)}, {"tm01_s", p.tm01}, {"tm02_s", p.tm02},
                      {"tm_10_s", p.tm_10}, {"m0_m2", p.m0}, {"m1_m2_hz", p.m1}, {"m2_m2_hz2", p.m2},
                      {"series_std_m", std::sqrt(p.m0)},
                      {"tail", {{"equilibrium", TailJson(p.equilibrium, o.tail.equilibrium_lo, o.tail.equilibrium_hi)},

@@ -16,6 +16,7 @@ void TailOptions::Check() const {
   WHVS_CHECK(max_fraction_nyquist > 0 && max_fraction_nyquist <= 1, "tail.max_fraction_nyquist: must be in (0, 1], got ",
              max_fraction_nyquist);
   WHVS_CHECK(min_bins >= 2, "tail.min_bins: must be >= 2, got ", min_bins);
+  WHVS_CHECK(min_band_ratio >= 1, "tail.min_band_ratio: must be >= 1, got ", min_band_ratio);
 }
 
 PowerLawFit FitPowerLaw(const Psd& psd, double f_lo, double f_hi, int min_bins) {
@@ -56,14 +57,22 @@ WaveParameters ComputeWaveParameters(const Psd& psd, double fs, const TailOption
   w.tm01 = w.m0 / w.m1;
   w.tm02 = std::sqrt(w.m0 / w.m2);
   w.tm_10 = w.m_1 / w.m0;
+  double s4 = 0, fs4 = 0;
+  for (size_t k = 1; k < psd.f.size(); ++k) {
+    const double q = std::pow(psd.S[k], 4);
+    s4 += q, fs4 += psd.f[k] * q;
+  }
+  w.fp_weighted = s4 > 0 ? fs4 / s4 : NAN;
   const double f_clip = tail.max_fraction_nyquist * 0.5 * fs;
   auto band = [&](double lo, double hi) {
     const double a = lo * w.fp, b = std::min(hi * w.fp, f_clip);
-    if (!(b > a)) {
+    if (!(b >= a * tail.min_band_ratio)) {
       PowerLawFit fit;
       fit.f_lo = a, fit.f_hi = b;
       fit.exponent = fit.amplitude = fit.r2 = NAN;
-      fit.status = "not fitted: band above " + std::to_string(tail.max_fraction_nyquist) + " of the Nyquist frequency";
+      fit.status = b > a ? "not fitted: band narrower than f_hi/f_lo = " + std::to_string(tail.min_band_ratio) +
+                               " below " + std::to_string(tail.max_fraction_nyquist) + " fs/2"
+                         : "not fitted: band above " + std::to_string(tail.max_fraction_nyquist) + " fs/2";
       return fit;
     }
     PowerLawFit fit = FitPowerLaw(psd, a, b, tail.min_bins);

@@ -61,6 +61,16 @@ TEST(WaveParameters, BandAboveNyquistNotFitted) {
   const WaveParameters w = ComputeWaveParameters(p, 2.0);  // 0.6 fN = 0.6 Hz < 3 fp
   EXPECT_TRUE(std::isnan(w.saturation.exponent));
   EXPECT_NE(w.saturation.status.find("not fitted"), std::string::npos);
+  // A band clipped to a sliver (here [3 fp, 0.6 fN] = [1.2, 1.26] Hz at fs = 4.2 Hz) is not fitted either.
+  const WaveParameters n = ComputeWaveParameters(p, 4.2);
+  EXPECT_TRUE(std::isnan(n.saturation.exponent));
+  EXPECT_NE(n.saturation.status.find("narrower"), std::string::npos);
+}
+
+// The S^4-weighted peak frequency of a symmetric peak is its centre.
+TEST(WaveParameters, WeightedPeakFrequency) {
+  const Psd p = Analytic(0.01, 101, [](double f) { return std::exp(-std::pow((f - 0.4) / 0.05, 2)); });
+  EXPECT_NEAR(ComputeWaveParameters(p, 2.0).fp_weighted, 0.4, 1e-6);
 }
 
 }  // namespace
