@@ -296,7 +296,10 @@ cv::Mat RenderLinePlot(const PlotOptions& o, const std::vector<PlotSeries>& seri
     if (!items.empty()) {
       int wmax = 0, base = 0;
       for (const auto* s : items) wmax = std::max(wmax, cv::getTextSize(s->label, kFont, 0.45, 1, &base).width);
-      const cv::Rect box(fr.area.x + fr.area.width - wmax - 70, fr.area.y + 8, wmax + 62, 22 * int(items.size()) + 8);
+      const int bw = wmax + 62, bh = 22 * int(items.size()) + 8;
+      const bool left = o.legend_corner == 1 || o.legend_corner == 2, bottom = o.legend_corner >= 2;
+      const cv::Rect box(left ? fr.area.x + 8 : fr.area.x + fr.area.width - bw - 8,
+                         bottom ? fr.area.y + fr.area.height - bh - 8 : fr.area.y + 8, bw, bh);
       cv::rectangle(img, box, cv::Scalar(255, 255, 255), cv::FILLED);
       cv::rectangle(img, box, kAxisGrey, 1);
       for (size_t i = 0; i < items.size(); ++i) {
@@ -342,7 +345,7 @@ cv::Mat RenderPolarHeatmap(const PolarHeatmapOptions& o, const std::vector<doubl
   const int H = o.size, W = o.size + 170;
   cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
   PolarFrame fr;
-  const int top = o.title.empty() ? 20 : 50;
+  const int top = o.title.empty() ? 40 : 75;  // room for the 90-degree label (and the title)
   fr.radius_px = (H - top - 60) / 2.0;
   fr.centre = cv::Point2d(fr.radius_px + 60, top + fr.radius_px + 10);
   const double dr = r[1] - r[0], dth = 2 * kPi / theta.size();

@@ -42,6 +42,7 @@ struct PlotOptions {
   std::string title;
   PlotAxis x, y;
   bool legend = true;
+  int legend_corner = 0;  // 0 top-right, 1 top-left, 2 bottom-left, 3 bottom-right
 };
 
 // Where the data go: the plot area in pixels and the axis limits (after auto-scaling).

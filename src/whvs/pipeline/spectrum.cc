@@ -337,6 +337,7 @@ void WriteFigures(const fs::path& dir, const EtaVolume& v, const Analysis& a, co
     o.x.max = 0.5 * v.fs();
     o.y.max = std::pow(10, std::ceil(std::log10(3 * smax)));
     o.y.min = o.y.max * 1e-7;
+    o.legend_corner = 2;  // bottom-left: clear of the peak and the tail
     WriteImage(dir / "psd.png", RenderLinePlot(o, series));
   }
   // ---- time series overlay (the first 2 minutes) ----
