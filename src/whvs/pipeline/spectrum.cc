@@ -281,7 +281,7 @@ void WriteNetcdf(const fs::path& path, const EtaVolume& v, const Analysis& a, co
   w.Close();
 }
 
-void WriteFigures(const fs::path& dir, const EtaVolume& v, const Analysis& a, const Analysis* ref) {
+void WriteFigures(const fs::path& dir, const EtaVolume& v, const Analysis& a, const Analysis* ref, double level) {
   const cv::Scalar blue(180, 90, 20), red(40, 40, 200), grey(130, 130, 130), black(30, 30, 30);
   // ---- PSD, log-log, with CI, reference and f^-4 / f^-5 guides ----
   {
@@ -295,7 +295,7 @@ void WriteFigures(const fs::path& dir, const EtaVolume& v, const Analysis& a, co
     s.color = blue;
     char label[96];
     std::snprintf(label, sizeof(label), "S(f), Hm0 %.3f m, fp %.3f Hz (%.0f%% CI)", a.params.hm0, a.params.fp,
-                  100 * 0.95);
+                  100 * level);
     s.label = label;
     std::vector<PlotSeries> series = {s};
     if (ref) {
@@ -514,7 +514,7 @@ nlohmann::json RunSpectrum(const SpectrumOptions& o) {
     WriteJson(partial / "spectrum.json", result);
     WriteCsv(partial / "psd.csv", a, has_ref ? &ra : nullptr);
     WriteNetcdf(partial / "spectrum.nc", v, a, has_ref ? &ra : nullptr, result);
-    if (o.figures) WriteFigures(partial, v, a, has_ref ? &ra : nullptr);
+    if (o.figures) WriteFigures(partial, v, a, has_ref ? &ra : nullptr, o.confidence);
   } catch (...) {
     std::error_code ec;
     fs::remove_all(partial, ec);
