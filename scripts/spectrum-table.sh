@@ -74,3 +74,14 @@ for p in sys.argv[2:]:
           f"{100*(hm0-hs_real)/hs_real:+.1f}% | {fp_in:.3f} | {fp:.4f} | {fp-fp_in:+.4f} | "
           f"{100*(fp-fp_in)/fp_in:+.1f}% | {pr['fp_weighted_hz']:.4f} | {sp['welch']['df_hz']:.4f} | {f(eq)} / {f(sat)} |")
 PY
+# The spread of Hm0 over points of one record (A1 ground truth, Y = 0, X = 14..30 m): how much
+# of the table's Hs error is the sampling variability of a single 10-minute point record.
+if [ -f "$OUT/A1/gt/eta.nc" ]; then
+  for x in 14 18 22 26 30; do
+    "$BIN" spectrum "$OUT/A1/gt/eta.nc" --out "$OUT/A1_point_$x" --point "$x" 0 --segment "$SEGMENT" --no-3d \
+      --no-figures --overwrite --quiet
+    "$PYTHON" -c "import json,sys; j=json.load(open(sys.argv[1])); r=json.load(open(sys.argv[2]))['realized_hm0_m']; \
+p=j['parameters']; print(f'A1 point X={sys.argv[3]} m: Hm0 {p[\"hm0_m\"]:.3f} m ({100*(p[\"hm0_m\"]-r)/r:+.1f}% vs realized), fp {p[\"fp_hz\"]:.4f} Hz')" \
+      "$OUT/A1_point_$x/spectrum.json" "$OUT/A1/gt/spectrum.json" "$x" | tee -a "$OUT/table.md"
+  done
+fi
