@@ -9,6 +9,7 @@
 #include "whvs/pipeline/evaluate.h"
 #include "whvs/pipeline/reconstruct.h"
 #include "whvs/pipeline/velocity.h"
+#include "whvs/pipeline/spectrum.h"
 
 namespace whvs::cli {
 
@@ -60,5 +61,13 @@ struct VelocityCommand {
 };
 void setup_velocity(CLI::App& app, VelocityCommand& cmd);
 int run_velocity(VelocityCommand& cmd);
+// whvs spectrum
+struct SpectrumCommand {
+  SpectrumOptions options;
+  std::vector<double> point;  // --point X Y
+  bool no_3d = false, no_figures = false, quiet = false;
+};
+void setup_spectrum(CLI::App& app, SpectrumCommand& cmd);
+int run_spectrum(SpectrumCommand& cmd);
 
 }  // namespace whvs::cli

@@ -29,6 +29,10 @@ int main(int argc, char** argv) {
   CLI::App* velocity_app =
       app.add_subcommand("velocity", "eta(X, Y, t) -> surface and subsurface velocities (WHVS-Net Eqs. 1-5)");
   whvs::cli::setup_velocity(*velocity_app, velocity);
+  whvs::cli::SpectrumCommand spectrum;
+  CLI::App* spectrum_app =
+      app.add_subcommand("spectrum", "wave spectra of eta(X, Y, t): PSD, Hs, fp, tail, S(theta, f); --reference compares");
+  whvs::cli::setup_spectrum(*spectrum_app, spectrum);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -41,6 +45,7 @@ int main(int argc, char** argv) {
     if (*reconstruct_app) return whvs::cli::run_reconstruct(reconstruct);
     if (*eval_app) return whvs::cli::run_eval(eval);
     if (*velocity_app) return whvs::cli::run_velocity(velocity);
+    if (*spectrum_app) return whvs::cli::run_spectrum(spectrum);
   } catch (const whvs::Error& e) {
     std::fprintf(stderr, "whvs: error: %s\n", e.what());
     return 1;
