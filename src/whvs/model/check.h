@@ -1,0 +1,29 @@
+// Shape checks for the WHVS-Net modules: every public forward() validates its inputs with
+// these, so that a wrong tensor is a whvs::Error naming the tensor and the expected shape
+// instead of a libtorch stack trace from deep inside a matmul.
+#pragma once
+
+#include <string>
+
+#include <torch/torch.h>
+
+#include "whvs/core/error.h"
+
+namespace whvs::model {
+
+// Throws whvs::Error unless `t` is defined and has `dim` dimensions; `name` and `expected`
+// (e.g. "[B, C, H, W]") go into the message.
+inline void CheckDim(const torch::Tensor& t, int64_t dim, const std::string& name,
+                     const std::string& expected) {
+  WHVS_CHECK(t.defined(), name, ": tensor is undefined, expected ", expected);
+  WHVS_CHECK(t.dim() == dim, name, ": expected shape ", expected, ", got ", t.sizes());
+}
+
+// Throws unless dimension `d` of `t` equals `size`.
+inline void CheckSize(const torch::Tensor& t, int64_t d, int64_t size, const std::string& name,
+                      const std::string& expected) {
+  WHVS_CHECK(t.size(d) == size, name, ": expected shape ", expected, " with size ", size,
+             " in dimension ", d, ", got ", t.sizes());
+}
+
+}  // namespace whvs::model

@@ -1,0 +1,39 @@
+#include "whvs/model/correlation.h"
+
+#include <cmath>
+#include <limits>
+
+#include "whvs/core/error.h"
+#include "whvs/model/check.h"
+
+namespace whvs::model {
+
+CorrelationOutput CorrelationImpl::forward(const torch::Tensor& left, const torch::Tensor& right) {
+  CheckDim(left, 4, "Correlation left", "[B, D, H, W]");
+  CheckDim(right, 4, "Correlation right", "[B, D, H, W]");
+  WHVS_CHECK(left.sizes() == right.sizes(), "Correlation right: expected the shape of left ",
+             left.sizes(), ", got ", right.sizes());
+  const int64_t d = left.size(1), w = left.size(3);
+  // [B, H, W, D] x [B, H, D, W] -> [B, H, W(j), W(k)]
+  auto fl = left.permute({0, 2, 3, 1});
+  auto fr = right.permute({0, 2, 1, 3});
+  auto scores = torch::matmul(fl, fr).div_(std::sqrt(static_cast<double>(d)));
+
+  auto opts = torch::TensorOptions().device(left.device());
+  auto j = torch::arange(w, opts.dtype(torch::kLong)).view({w, 1});
+  auto k = torch::arange(w, opts.dtype(torch::kLong)).view({1, w});
+  auto invalid = k > j;
+  if (options.max_disparity() > 0) invalid = invalid | (k < j - options.max_disparity());
+  scores.masked_fill_(invalid, -std::numeric_limits<float>::infinity());
+  auto weights = torch::softmax(scores, -1);
+
+  auto pos = torch::arange(w, opts.dtype(weights.dtype()));
+  auto coor = torch::matmul(weights, pos);  // [B, H, W]
+  CorrelationOutput out;
+  out.coor_right = coor.unsqueeze(1);
+  out.disparity = (pos.view({1, 1, w}) - coor).unsqueeze(1);
+  if (options.return_weights()) out.weights = weights;
+  return out;
+}
+
+}  // namespace whvs::model

@@ -1,0 +1,97 @@
+#include "whvs/model/decoder.h"
+
+#include <string>
+
+#include "whvs/core/error.h"
+#include "whvs/model/check.h"
+
+namespace whvs::model {
+
+namespace nn = torch::nn;
+namespace F = torch::nn::functional;
+
+torch::Tensor ConvexUpsample(const torch::Tensor& d, const torch::Tensor& mask, int64_t f) {
+  CheckDim(d, 4, "ConvexUpsample d", "[B, 1, h, w]");
+  CheckSize(d, 1, 1, "ConvexUpsample d", "[B, 1, h, w]");
+  CheckDim(mask, 4, "ConvexUpsample mask", "[B, 9*f*f, h, w]");
+  WHVS_CHECK(mask.size(0) == d.size(0) && mask.size(1) == 9 * f * f && mask.size(2) == d.size(2) &&
+                 mask.size(3) == d.size(3),
+             "ConvexUpsample mask: expected [", d.size(0), ", ", 9 * f * f, ", ", d.size(2), ", ",
+             d.size(3), "], got ", mask.sizes());
+  const int64_t b = d.size(0), h = d.size(2), w = d.size(3);
+  auto m = torch::softmax(mask.view({b, 1, 9, f, f, h, w}), 2);
+  // Replicate-pad (not zero-pad) so that border pixels stay convex combinations of real values.
+  auto padded = F::pad(d * static_cast<double>(f), F::PadFuncOptions({1, 1, 1, 1}).mode(torch::kReplicate));
+  auto u = F::unfold(padded, F::UnfoldFuncOptions({3, 3}));  // [B, 9, h*w]
+  u = u.view({b, 1, 9, 1, 1, h, w});
+  auto out = (m * u).sum(2);                       // [B, 1, f, f, h, w]
+  return out.permute({0, 1, 4, 2, 5, 3}).reshape({b, 1, h * f, w * f});
+}
+
+DecoderImpl::DecoderImpl(const DecoderOptions& o) : options(o) {
+  WHVS_CHECK(o.num_scales() >= 1 && o.num_scales() <= 3, "DecoderOptions.num_scales: expected 1..3, got ",
+             o.num_scales());
+  WHVS_CHECK(static_cast<int64_t>(o.context_channels().size()) >= o.num_scales(),
+             "DecoderOptions.context_channels: expected at least ", o.num_scales(), " entries");
+  for (int64_t s = 0; s < o.num_scales(); ++s) {
+    const bool coarsest = s == o.num_scales() - 1;
+    const int64_t in = o.context_channels()[s] + 2 + (coarsest ? 0 : 1);
+    auto head = nn::Sequential(
+        nn::Conv2d(nn::Conv2dOptions(in, o.hidden(), 3).padding(1)), nn::ReLU(nn::ReLUOptions(true)),
+        nn::Conv2d(nn::Conv2dOptions(o.hidden(), o.hidden(), 3).padding(1)), nn::ReLU(nn::ReLUOptions(true)));
+    heads_.push_back(register_module("head" + std::to_string(s), head));
+    auto res = nn::Conv2d(nn::Conv2dOptions(o.hidden(), 1, 3).padding(1));
+    {
+      // Start as "take the base estimate": zero residual.
+      torch::NoGradGuard ng;
+      res->weight.zero_();
+      res->bias.zero_();
+    }
+    residual_.push_back(register_module("residual" + std::to_string(s), res));
+  }
+  const int64_t f = o.upsample_factor();
+  mask_ = register_module("mask", nn::Sequential(nn::Conv2d(nn::Conv2dOptions(o.hidden(), 2 * o.hidden(), 3).padding(1)),
+                                                 nn::ReLU(nn::ReLUOptions(true)),
+                                                 nn::Conv2d(nn::Conv2dOptions(2 * o.hidden(), 9 * f * f, 1))));
+}
+
+DecoderOutput DecoderImpl::forward(const std::vector<torch::Tensor>& context,
+                                   const std::vector<torch::Tensor>& d_scale,
+                                   const std::vector<torch::Tensor>& d_match) {
+  const auto ns = static_cast<size_t>(options.num_scales());
+  WHVS_CHECK(context.size() == ns && d_scale.size() == ns && d_match.size() == ns,
+             "Decoder inputs: expected ", ns, " scales of context, d_scale, d_match; got ", context.size(),
+             ", ", d_scale.size(), ", ", d_match.size());
+  const double k = options.disparity_input_scale();
+  DecoderOutput out;
+  out.per_scale.resize(ns);
+  torch::Tensor prev, hidden;
+  for (int64_t s = options.num_scales() - 1; s >= 0; --s) {
+    CheckDim(context[s], 4, "Decoder context[" + std::to_string(s) + "]", "[B, C, h, w]");
+    CheckSize(context[s], 1, options.context_channels()[s], "Decoder context[" + std::to_string(s) + "]",
+              "[B, C, h, w]");
+    const auto sz = context[s].sizes();
+    for (const auto* t : {&d_scale[s], &d_match[s]}) {
+      CheckDim(*t, 4, "Decoder disparity[" + std::to_string(s) + "]", "[B, 1, h, w]");
+      WHVS_CHECK(t->size(0) == sz[0] && t->size(1) == 1 && t->size(2) == sz[2] && t->size(3) == sz[3],
+                 "Decoder disparity[", s, "]: expected [", sz[0], ", 1, ", sz[2], ", ", sz[3], "], got ",
+                 t->sizes());
+    }
+    std::vector<torch::Tensor> in{context[s], d_scale[s] * k, d_match[s] * k};
+    torch::Tensor base = d_scale[s];
+    if (prev.defined()) {
+      base = 2.0 * F::interpolate(prev, F::InterpolateFuncOptions()
+                                            .size(std::vector<int64_t>{sz[2], sz[3]})
+                                            .mode(torch::kBilinear)
+                                            .align_corners(false));
+      in.push_back(base * k);
+    }
+    hidden = heads_[s]->forward(torch::cat(in, 1));
+    prev = base + residual_[s]->forward(hidden);
+    out.per_scale[s] = prev;
+  }
+  out.full = ConvexUpsample(prev, mask_->forward(hidden), options.upsample_factor());
+  return out;
+}
+
+}  // namespace whvs::model

@@ -1,0 +1,90 @@
+// WHVS-Net feature encoders (paper §4.1, Eqs. 6-7).
+//
+//  * ResidualBlock: two 3x3 convolutions, each followed by GroupNorm (and ReLU), with an identity (or
+//    1x1 strided projection) shortcut, the ResNet basic block [He et al. 2016].
+//  * SharedEncoder (Eq. 6): the same weights applied to the left and the right image; a
+//    stride-2 7x7 stem and three residual stages give F_L, F_R at 1/8 resolution with
+//    `out_channels` (= D of the correlation, Eq. 9) channels.
+//  * ReferenceEncoder (Eq. 7): a separate, multi-scale residual network on the left image
+//    only; it returns the reference features F'_s at 1/8, 1/16 and 1/32 (s = 0, 1, 2; fewer
+//    with num_scales < 3), which drive the attention (Eq. 14) and the decoder.
+//
+// Normalisation: GroupNorm (8 groups) rather than BatchNorm, so that training with batch 1-2
+// on 1632x1280 crops behaves the same as inference; the choice can be revisited with the
+// training loop. Inputs are [B, C, H, W] images in [-1, 1] with H, W multiples of 8 (32 for
+// the reference encoder at 3 scales).
+#pragma once
+
+#include <vector>
+
+#include <torch/torch.h>
+
+namespace whvs::model {
+
+struct ResidualBlockOptions {
+  ResidualBlockOptions(int64_t in, int64_t out, int64_t stride = 1)
+      : in_channels_(in), out_channels_(out), stride_(stride) {}
+  TORCH_ARG(int64_t, in_channels);
+  TORCH_ARG(int64_t, out_channels);
+  TORCH_ARG(int64_t, stride);  // 1 or 2
+};
+
+class ResidualBlockImpl : public torch::nn::Module {
+ public:
+  explicit ResidualBlockImpl(const ResidualBlockOptions& options);
+  torch::Tensor forward(const torch::Tensor& x);
+
+  ResidualBlockOptions options;
+
+ private:
+  torch::nn::Conv2d conv1_{nullptr}, conv2_{nullptr}, shortcut_{nullptr};
+  torch::nn::GroupNorm norm1_{nullptr}, norm2_{nullptr}, norm_shortcut_{nullptr};
+};
+TORCH_MODULE(ResidualBlock);
+
+struct SharedEncoderOptions {
+  TORCH_ARG(int64_t, in_channels) = 1;     // 1 (grayscale) or 3
+  TORCH_ARG(int64_t, stem_channels) = 32;  // at 1/2
+  TORCH_ARG(int64_t, mid_channels) = 64;   // at 1/4
+  TORCH_ARG(int64_t, out_channels) = 128;  // at 1/8: D of the correlation (Eq. 9)
+  TORCH_ARG(int64_t, blocks_per_stage) = 2;
+};
+
+// F = SharedEncoder(I) in R^{B x D x H/8 x W/8}. Call once per image (or once on the
+// concatenated batch [left; right], which is what WhvsNet does).
+class SharedEncoderImpl : public torch::nn::Module {
+ public:
+  explicit SharedEncoderImpl(const SharedEncoderOptions& options = {});
+  torch::Tensor forward(const torch::Tensor& image);
+
+  SharedEncoderOptions options;
+
+ private:
+  torch::nn::Sequential net_{nullptr};
+};
+TORCH_MODULE(SharedEncoder);
+
+struct ReferenceEncoderOptions {
+  TORCH_ARG(int64_t, in_channels) = 1;
+  TORCH_ARG(int64_t, stem_channels) = 32;          // at 1/2
+  TORCH_ARG(int64_t, mid_channels) = 64;           // at 1/4
+  TORCH_ARG(std::vector<int64_t>, scale_channels) = std::vector<int64_t>{128, 160, 192};  // at 1/8, 1/16, 1/32
+  TORCH_ARG(int64_t, num_scales) = 3;              // 1..3 (Table 3 "MS depth")
+  TORCH_ARG(int64_t, blocks_per_stage) = 2;
+};
+
+// F'_s = ReferenceEncoder(I_L), s = 0..num_scales-1 at 1/8 * 2^-s.
+class ReferenceEncoderImpl : public torch::nn::Module {
+ public:
+  explicit ReferenceEncoderImpl(const ReferenceEncoderOptions& options = {});
+  std::vector<torch::Tensor> forward(const torch::Tensor& left);
+
+  ReferenceEncoderOptions options;
+
+ private:
+  torch::nn::Sequential stem_{nullptr};               // to 1/8
+  std::vector<torch::nn::Sequential> down_;           // 1/8 -> 1/16 -> 1/32
+};
+TORCH_MODULE(ReferenceEncoder);
+
+}  // namespace whvs::model

@@ -1,0 +1,313 @@
+// Tests of the WHVS-Net modules: every test checks numbers against a known answer.
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include "whvs/core/error.h"
+#include "whvs/model/attention.h"
+#include "whvs/model/correlation.h"
+#include "whvs/model/decoder.h"
+#include "whvs/model/film.h"
+#include "whvs/model/loss.h"
+#include "whvs/model/temporal_fusion.h"
+#include "whvs/model/whvs_net.h"
+
+namespace whvs::model {
+namespace {
+
+class ModelTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    torch::manual_seed(1234);
+    at::set_num_threads(2);
+  }
+};
+
+double MaxAbs(const torch::Tensor& a) { return a.abs().max().item<double>(); }
+
+// Gaussian-bump features: channel c of F_R peaks at k = c, of F_L at j = c + s, so the
+// correlation (Eq. 9) is a Gaussian in k centred at j - s and the soft argmax (Eqs. 11-13)
+// must return d = s to within the discretisation error (~3e-3 px for these widths).
+TEST_F(ModelTest, CorrelationRecoversSubpixelShift) {
+  const int64_t w = 64, d = 64, h = 2;
+  const double amp = 4.25, sigma = 3.0;
+  for (double shift : {5.3, 11.75}) {
+    auto c = torch::arange(d, torch::kDouble).view({1, d, 1, 1});
+    auto x = torch::arange(w, torch::kDouble).view({1, 1, 1, w});
+    auto fr = (amp * torch::exp(-(x - c).pow(2) / (2 * sigma * sigma))).expand({1, d, h, w}).to(torch::kFloat);
+    auto fl = (amp * torch::exp(-(x - shift - c).pow(2) / (2 * sigma * sigma))).expand({1, d, h, w}).to(torch::kFloat);
+    Correlation corr;
+    auto out = corr(fl, fr);
+    ASSERT_EQ(out.disparity.sizes(), (std::vector<int64_t>{1, 1, h, w}));
+    // Interior pixels: the distribution is neither cut by the k <= j mask nor by the border.
+    const int64_t j0 = static_cast<int64_t>(shift) + 12, j1 = w - 12;
+    auto interior = out.disparity.narrow(3, j0, j1 - j0);
+    EXPECT_NEAR(interior.min().item<double>(), shift, 0.01) << "shift " << shift;
+    EXPECT_NEAR(interior.max().item<double>(), shift, 0.01) << "shift " << shift;
+    // Coor_R = j - d (Eq. 13).
+    auto j = torch::arange(w, torch::kFloat).view({1, 1, 1, w});
+    EXPECT_LT(MaxAbs(out.coor_right + out.disparity - j), 1e-4);
+  }
+}
+
+// Eq. 10: candidates k > j get exactly zero weight, whatever the features prefer; the
+// remaining weights are the softmax over k <= j computed by hand.
+TEST_F(ModelTest, CorrelationCausalMask) {
+  const int64_t w = 20, d = 8;
+  auto fr = torch::randn({1, d, 3, w});
+  // Left features match the right ones 3 px to the RIGHT (k = j + 3, physically invalid).
+  auto fl = torch::roll(fr, {-3}, {3}) * 3.0;
+  Correlation corr(CorrelationOptions().return_weights(true));
+  auto out = corr(fl, fr);
+  auto wts = out.weights;  // [1, 3, W, W]
+  auto upper = torch::triu(torch::ones({w, w}), 1).to(torch::kBool);
+  EXPECT_EQ(wts.masked_select(upper.expand_as(wts)).abs().max().item<float>(), 0.0f);
+  EXPECT_LT(MaxAbs(wts.sum(-1) - 1), 1e-5);
+  EXPECT_GE(out.disparity.min().item<float>(), -1e-5);
+  EXPECT_LT(MaxAbs(out.disparity.select(3, 0)), 1e-6);  // j = 0: only k = 0 is allowed
+  // Hand-computed row i = 1, j = 7.
+  const int64_t i = 1, jj = 7;
+  auto a = fl[0].select(1, i).select(1, jj);                  // [D]
+  auto b = fr[0].select(1, i).narrow(1, 0, jj + 1);           // [D, j+1]
+  auto s = torch::matmul(a, b) / std::sqrt(static_cast<double>(d));
+  auto p = torch::softmax(s, 0);
+  EXPECT_LT(MaxAbs(wts[0][i][jj].narrow(0, 0, jj + 1) - p), 1e-5);
+  const double dexp = jj - (p * torch::arange(jj + 1, torch::kFloat)).sum().item<double>();
+  EXPECT_NEAR(out.disparity[0][0][i][jj].item<double>(), dexp, 1e-4);
+}
+
+TEST_F(ModelTest, FilmIdentityAndAffine) {
+  Film film(FilmOptions(16));
+  auto f = torch::randn({2, 16, 5, 7});
+  auto e = torch::randn({2, 12});
+  // Freshly built: zero MLP output, exactly the identity.
+  EXPECT_EQ(MaxAbs(film(f, e) - f), 0.0);
+  // Known (γ, β) through the last layer's bias: F (1 + γ) + β.
+  auto last = film->mlp[4]->as<torch::nn::Linear>();
+  ASSERT_NE(last, nullptr);
+  auto gamma = torch::linspace(-0.5, 0.5, 16), beta = torch::linspace(1.0, 2.0, 16);
+  {
+    torch::NoGradGuard ng;
+    last->bias.copy_(torch::cat({gamma, beta}));
+  }
+  auto expected = f * (1 + gamma.view({1, 16, 1, 1})) + beta.view({1, 16, 1, 1});
+  EXPECT_LT(MaxAbs(film(f, e) - expected), 1e-6);
+  EXPECT_THROW(film(f, torch::randn({2, 11})), whvs::Error);
+  EXPECT_THROW(film(torch::randn({2, 15, 5, 7}), e), whvs::Error);
+}
+
+TEST_F(ModelTest, BlockedAttentionEqualsNaive) {
+  auto q = torch::randn({2, 300, 16}), k = torch::randn({2, 300, 16}), v = torch::randn({2, 300, 3});
+  const double scale = 0.25;
+  auto ref = NaiveAttention(q, k, v, scale);
+  for (int64_t block : {1, 64, 299, 300, 1000}) {
+    auto got = BlockedAttention(q, k, v, scale, block);
+    EXPECT_LT(MaxAbs(got - ref), 2e-5) << "block " << block;
+  }
+  // Large scores (sharp softmax): the max subtraction keeps it finite and equal.
+  auto got = BlockedAttention(q * 10, k * 10, v, scale, 37);
+  EXPECT_LT(MaxAbs(got - NaiveAttention(q * 10, k * 10, v, scale)), 2e-5);
+  // The module: inference (blocked) equals training (naive) path.
+  Attention attn(AttentionOptions(24).key_dim(8).block_size(10));
+  auto refmap = torch::randn({1, 24, 6, 9}), vals = torch::randn({1, 1, 6, 9});
+  auto train = attn(refmap, vals);
+  torch::Tensor infer;
+  {
+    torch::InferenceMode im;
+    infer = attn(refmap, vals);
+  }
+  EXPECT_LT(MaxAbs(infer - train.detach()), 1e-5);
+  // Softmax weights sum to 1: a constant value field is reproduced exactly.
+  auto c = BlockedAttention(q, k, torch::full({2, 300, 1}, 3.5), scale, 64);
+  EXPECT_LT(MaxAbs(c - 3.5), 1e-5);
+  // Linear attention also averages: constant in, constant out.
+  EXPECT_LT(MaxAbs(LinearAttention(q, k, torch::full({2, 300, 1}, 3.5)) - 3.5), 1e-4);
+}
+
+// ω = α + (1-α)(1-r)^β with α = 0.3, β = 2 on 5 rows: r = 0, .25, .5, .75, 1.
+TEST_F(ModelTest, LossWeights) {
+  auto w = RowWeights(5, 0.3, 2.0, true);
+  const double expected[5] = {1.0, 0.69375, 0.475, 0.34375, 0.3};
+  for (int i = 0; i < 5; ++i) EXPECT_NEAR(w[i].item<double>(), expected[i], 1e-6);
+  auto gt = torch::arange(5, torch::kFloat).view({1, 1, 5, 1}).expand({1, 1, 5, 4}).contiguous();  // small at top
+  auto pred = gt + 1.0;
+  const double mean_all = (1.0 + 0.69375 + 0.475 + 0.34375 + 0.3) / 5;  // 0.5625
+  EXPECT_NEAR(DisparityLoss(pred, gt, {}).item<double>(), mean_all, 1e-6);
+  // Error 2 px: the loss is linear in |error|.
+  EXPECT_NEAR(DisparityLoss(gt + 2.0, gt, {}).item<double>(), 2 * mean_all, 1e-6);
+  // Invalid pixels (mask, NaN GT) are out of Ω.
+  auto valid = torch::ones_like(gt);
+  valid.select(2, 0).zero_();
+  EXPECT_NEAR(DisparityLoss(pred, gt, valid).item<double>(), (0.69375 + 0.475 + 0.34375 + 0.3) / 4, 1e-6);
+  auto gt_nan = gt.clone();
+  gt_nan.select(2, 0).fill_(std::nan(""));
+  EXPECT_NEAR(DisparityLoss(pred, gt_nan, {}).item<double>(), (0.69375 + 0.475 + 0.34375 + 0.3) / 4, 1e-6);
+  // Far edge at the bottom: weights flipped.
+  auto bottom = DisparityLossOptions().far_edge(FarEdge::kBottom);
+  auto err_top_row = torch::zeros_like(gt);
+  err_top_row.select(2, 0).fill_(1.0);
+  EXPECT_NEAR(DisparityLoss(gt + err_top_row, gt, {}).item<double>(), 1.0 / 5, 1e-6);
+  EXPECT_NEAR(DisparityLoss(gt + err_top_row, gt, {}, bottom).item<double>(), 0.3 / 5, 1e-6);
+  // From the truth: GT grows downwards, so the top is far (= kTop); flipped GT -> kBottom.
+  auto from_truth = DisparityLossOptions().far_edge(FarEdge::kFromTruth);
+  EXPECT_NEAR(DisparityLoss(gt + err_top_row, gt, {}, from_truth).item<double>(), 1.0 / 5, 1e-6);
+  auto gt_flip = gt.flip(2);
+  EXPECT_NEAR(DisparityLoss(gt_flip + err_top_row, gt_flip, {}, from_truth).item<double>(), 0.3 / 5, 1e-6);
+  // Gradient reaches pred only through valid pixels.
+  auto p = pred.clone().requires_grad_(true);
+  DisparityLoss(p, gt, valid).backward();
+  EXPECT_EQ(MaxAbs(p.grad().select(2, 0)), 0.0);
+  EXPECT_NEAR(p.grad()[0][0][1][0].item<double>(), 0.69375 / 16, 1e-7);
+}
+
+TEST_F(ModelTest, TemporalFusionEquations) {
+  TemporalFusion tf(TemporalFusionOptions().sigma_d(1.0).tau_prev(0.25).tau_next(0.5));
+  auto dt = torch::zeros({1, 1, 1, 2});
+  auto prev = torch::tensor({1.0f, 0.0f}).view({1, 1, 1, 2});
+  auto next = torch::tensor({-10.0f, 2.0f}).view({1, 1, 1, 2});
+  auto out = tf(prev, dt, next);
+  EXPECT_NEAR(out[0][0][0][0].item<double>(), 0.25 * std::exp(-1.0) * 1.0 + 0.5 * std::exp(-10.0) * -10.0, 1e-6);
+  EXPECT_NEAR(out[0][0][0][1].item<double>(), 0.5 * std::exp(-2.0) * 2.0, 1e-6);
+  EXPECT_LT(MaxAbs(tf(torch::Tensor(), dt, torch::Tensor()) - dt), 1e-12);  // missing neighbours: no-op
+  TemporalFusion learn(TemporalFusionOptions().sigma_d(1.0).tau_prev(0.25).tau_next(0.5).learnable(true));
+  EXPECT_NEAR(learn->sigma_d(), 1.0, 1e-6);
+  EXPECT_NEAR(learn->tau_next(), 0.5, 1e-6);
+  EXPECT_LT(MaxAbs(learn(prev, dt, next) - out), 1e-6);
+}
+
+TEST_F(ModelTest, ConvexUpsampleKeepsConstantsAndScales) {
+  auto d = torch::full({1, 1, 3, 4}, 2.5);
+  auto mask = torch::randn({1, 9 * 64, 3, 4});
+  auto up = ConvexUpsample(d, mask, 8);
+  ASSERT_EQ(up.sizes(), (std::vector<int64_t>{1, 1, 24, 32}));
+  EXPECT_LT(MaxAbs(up - 20.0), 1e-5);  // 8 x 2.5 everywhere, borders included
+  // Zero mask logits: plain 3x3 mean of 8 d at every sub-pixel.
+  auto ramp = torch::arange(12, torch::kFloat).view({1, 1, 3, 4});
+  auto up2 = ConvexUpsample(ramp, torch::zeros({1, 9 * 64, 3, 4}), 8);
+  EXPECT_NEAR(up2[0][0][8 + 3][8 + 5].item<double>(), 8.0 * 5.0, 1e-4);  // centre cell (1,1): mean of ramp 3x3 = 5
+}
+
+TEST_F(ModelTest, ShapesAndDisparityScaling) {
+  WhvsNet net(WhvsNetOptions{});
+  auto left = torch::rand({1, 1, 64, 96}) * 2 - 1, right = torch::rand({1, 1, 64, 96}) * 2 - 1;
+  auto ext = torch::randn({1, 12});
+  WhvsNetOutput out;
+  {
+    torch::InferenceMode im;
+    out = net(left, right, ext);
+  }
+  ASSERT_EQ(out.disparity.sizes(), (std::vector<int64_t>{1, 1, 64, 96}));
+  ASSERT_EQ(out.d_match.size(), 3u);
+  for (int s = 0; s < 3; ++s) {
+    const int64_t h = 8 >> s, w = 12 >> s;
+    EXPECT_EQ(out.d_match[s].sizes(), (std::vector<int64_t>{1, 1, h, w})) << s;
+    EXPECT_EQ(out.d_scale[s].sizes(), (std::vector<int64_t>{1, 1, h, w})) << s;
+    EXPECT_EQ(out.d_decoded[s].sizes(), (std::vector<int64_t>{1, 1, h, w})) << s;
+    // d_match in pixels of its scale: within [0, j].
+    auto j = torch::arange(w, torch::kFloat).view({1, 1, 1, w});
+    EXPECT_GE(out.d_match[s].min().item<float>(), -1e-4);
+    EXPECT_LE((out.d_match[s] - j).max().item<float>(), 1e-4);
+  }
+  // Fresh decoder (zero residual heads): each finer scale is exactly 2 x the bilinear
+  // upsampling of the coarser one, and the full resolution is a convex combination of 8 x d_0.
+  namespace F = torch::nn::functional;
+  for (int s = 1; s >= 0; --s) {
+    auto up = 2.0 * F::interpolate(out.d_decoded[s + 1], F::InterpolateFuncOptions()
+                                                             .size(std::vector<int64_t>{8 >> s, 12 >> s})
+                                                             .mode(torch::kBilinear)
+                                                             .align_corners(false));
+    EXPECT_LT(MaxAbs(out.d_decoded[s] - up), 1e-4) << s;
+  }
+  EXPECT_LT(MaxAbs(out.d_decoded[2] - out.d_scale[2]), 1e-6);
+  auto d0 = out.d_decoded[0];
+  EXPECT_GE(out.disparity.min().item<float>(), 8 * d0.min().item<float>() - 1e-3);
+  EXPECT_LE(out.disparity.max().item<float>(), 8 * d0.max().item<float>() + 1e-3);
+  // Bad input names the tensor.
+  EXPECT_THROW(net(torch::rand({1, 1, 60, 96}), torch::rand({1, 1, 60, 96}), ext), whvs::Error);
+  EXPECT_THROW(net(left, right, torch::randn({1, 9})), whvs::Error);
+  // Three channels are accepted (averaged to gray).
+  {
+    torch::InferenceMode im;
+    auto out3 = net(left.expand({1, 3, 64, 96}), right.expand({1, 3, 64, 96}), ext);
+    EXPECT_LT(MaxAbs(out3.disparity - out.disparity), 1e-4);
+  }
+}
+
+TEST_F(ModelTest, ParameterCountAndAblations) {
+  WhvsNet full(WhvsNetOptions{});
+  const int64_t n = CountParameters(*full);
+  std::printf("WHVS-Net parameters (default options): %lld (%.2f M)\n", static_cast<long long>(n), n / 1e6);
+  EXPECT_LE(n, 8'000'000);
+  EXPECT_GE(n, 1'000'000);
+  for (auto [name, o] : {std::pair<const char*, WhvsNetOptions>{"MS depth 2", WhvsNetOptions().num_scales(2)},
+                         {"MS depth 1", WhvsNetOptions().num_scales(1)},
+                         {"w/o attn.+ref.", WhvsNetOptions().use_attention(false)}}) {
+    WhvsNet net(o);
+    const int64_t m = CountParameters(*net);
+    std::printf("  ablation %-15s %lld (%.2f M)\n", name, static_cast<long long>(m), m / 1e6);
+    EXPECT_LT(m, n);
+    torch::InferenceMode im;
+    auto out = net(torch::rand({1, 1, 64, 64}), torch::rand({1, 1, 64, 64}), torch::zeros({12}));
+    EXPECT_EQ(out.disparity.sizes(), (std::vector<int64_t>{1, 1, 64, 64}));
+    EXPECT_EQ(static_cast<int64_t>(out.d_match.size()), o.num_scales());
+  }
+  WhvsNet no_temporal(WhvsNetOptions().use_temporal(false));
+  auto d = torch::rand({1, 1, 4, 4});
+  EXPECT_EQ(MaxAbs(no_temporal->fuse(d + 0.5, d, d - 0.5) - d), 0.0);
+  EXPECT_GT(MaxAbs(full->fuse(d + 0.5, d, d + 0.5) - d), 0.1);
+}
+
+// A textured pair with a known 2 px shift; one AdamW step must lower the loss. The learning
+// rate is 1e-5: Adam's first step moves every weight by ~lr regardless of its gradient's size,
+// and at 1e-4 that overshoots on this fresh network (loss 0.34 -> 6.6, measured), so the
+// training loop will need a warm-up.
+TEST_F(ModelTest, AdamWStepLowersLoss) {
+  WhvsNet net(WhvsNetOptions().reference_channels({64, 80, 96}).decoder_hidden(32));
+  auto tex = torch::nn::functional::avg_pool2d(torch::rand({2, 1, 68, 68}) * 2 - 1,
+                                                torch::nn::functional::AvgPool2dFuncOptions(3).stride(1));
+  auto left = tex.narrow(3, 0, 64).narrow(2, 0, 64).contiguous();
+  // Left pixel j matches right pixel k = j - d, i.e. right(k) = left(k + d): d = 2 px.
+  auto right = tex.narrow(3, 2, 64).narrow(2, 0, 64).contiguous();
+  auto gt = torch::full({2, 1, 64, 64}, 2.0);
+  auto ext = torch::randn({2, 12});
+  torch::optim::AdamW opt(net->parameters(), torch::optim::AdamWOptions(1e-5).weight_decay(1e-4));
+  auto loss0 = DisparityLoss(net(left, right, ext).disparity, gt, {});
+  opt.zero_grad();
+  loss0.backward();
+  opt.step();
+  auto loss1 = DisparityLoss(net(left, right, ext).disparity, gt, {});
+  std::printf("loss before %.5f after one AdamW step %.5f\n", loss0.item<double>(), loss1.item<double>());
+  EXPECT_LT(loss1.item<double>(), loss0.item<double>() - 1e-3);  // measured drop 0.011
+}
+
+TEST_F(ModelTest, SaveLoadRoundTrip) {
+  auto o = WhvsNetOptions().num_scales(2).attention_key_dim(16).reference_channels({64, 96}).decoder_hidden(48)
+               .temporal(TemporalFusionOptions().sigma_d(0.7).tau_prev(0.1).tau_next(0.2));
+  WhvsNet net(o);
+  {
+    // Move the zero-initialised layers away from zero so that the comparison means something.
+    torch::NoGradGuard ng;
+    for (auto& p : net->parameters()) p.add_(torch::randn_like(p) * 0.01);
+  }
+  const auto path = (std::filesystem::temp_directory_path() / "whvs_model_test_ckpt.pt").string();
+  SaveWhvsNet(net, path);
+  auto loaded = LoadWhvsNet(path);
+  std::filesystem::remove(path);
+  EXPECT_EQ(loaded->options.num_scales(), 2);
+  EXPECT_EQ(loaded->options.attention_key_dim(), 16);
+  EXPECT_EQ(loaded->options.reference_channels(), (std::vector<int64_t>{64, 96}));
+  EXPECT_DOUBLE_EQ(loaded->options.temporal().sigma_d(), 0.7);
+  torch::InferenceMode im;
+  auto l = torch::rand({1, 1, 32, 48}), r = torch::rand({1, 1, 32, 48}), e = torch::randn({1, 12});
+  auto a = net(l, r, e).disparity, b = loaded(l, r, e).disparity;
+  EXPECT_GT(MaxAbs(a), 0.0);
+  EXPECT_EQ(MaxAbs(a - b), 0.0);
+  EXPECT_THROW(LoadWhvsNet("/nonexistent/whvs.pt"), whvs::Error);
+}
+
+}  // namespace
+}  // namespace whvs::model

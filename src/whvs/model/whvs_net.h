@@ -1,0 +1,103 @@
+// WHVS-Net, the composed stereo network (paper §2.2, Fig. 2; §4.1-4.3).
+//
+//   left, right [B, C, H, W] in [-1, 1]  (C = 1 grayscale; C = 3 is averaged to gray when
+//                                          in_channels = 1), H, W multiples of 8 * 2^(num_scales-1)
+//   extrinsics  [B, 12] = [vec(R) row-major, T] (cam0 -> cam1, OpenCV/WASS convention)
+//
+//   F_L, F_R   = SharedEncoder(left), SharedEncoder(right)         1/8, D = feature_dim  (Eq. 6)
+//   F_L, F_R  <- Film(F, extrinsics)                                (Eq. 8, shared FiLM)
+//   F'_s       = ReferenceEncoder(left), s = 0..num_scales-1        1/8, 1/16, 1/32       (Eq. 7)
+//   d_match,s  = Correlation(pool_{2^s} F_L, pool_{2^s} F_R)       (Eqs. 9-13; features of
+//                the coarser scales are 2^s x 2^s average pools of the 1/8 features)
+//   d_scale,s  = Attention_s(F'_s, d_match,s)                       (Eq. 14)
+//   d_pred     = Decoder(F'_s, d_scale,s, d_match,s)                coarse-to-fine + convex x8
+//   d_t        = TemporalFusion(d_{t-1}, d_t, d_{t+1})              (Eqs. 15-16; fuse(), used by
+//                the sequence pipeline at inference, not inside forward())
+//
+// Ablations of Table 3: use_temporal = false ("w/o temporal": fuse() returns d_t);
+// num_scales = 2 / 1 ("MS depth 2 / 1"); use_attention = false ("w/o attn. + ref.": no
+// reference encoder and no attention: d_scale,s = d_match,s and the decoder's context is the
+// pooled left features).
+//
+// Design choices (measured, see attention.h and STATUS.md): feature_dim D = 128 for the
+// correlation (cheap: 1/8 correlation is ~0.85 GFLOP), attention key_dim D_a = 32; exact
+// global attention at 1/16 and 1/32, linear global attention at 1/8 (attention_kind_eighth).
+// Parameter count with the defaults: see STATUS.md (target <= 8 M; the paper's is 7.9 M).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <torch/torch.h>
+
+#include "whvs/model/attention.h"
+#include "whvs/model/correlation.h"
+#include "whvs/model/decoder.h"
+#include "whvs/model/encoders.h"
+#include "whvs/model/film.h"
+#include "whvs/model/temporal_fusion.h"
+
+namespace whvs::model {
+
+struct WhvsNetOptions {
+  TORCH_ARG(int64_t, in_channels) = 1;
+  TORCH_ARG(int64_t, feature_dim) = 128;  // D of F_L, F_R (correlation, Eq. 9)
+  TORCH_ARG(std::vector<int64_t>, reference_channels) = std::vector<int64_t>{128, 160, 192};  // F'_s
+  TORCH_ARG(int64_t, num_scales) = 3;     // 3 (full), 2, 1: Table 3 "MS depth"
+  TORCH_ARG(bool, use_attention) = true;  // false: Table 3 "w/o attn. + ref."
+  TORCH_ARG(bool, use_temporal) = true;   // false: Table 3 "w/o temporal"
+  TORCH_ARG(int64_t, attention_key_dim) = 32;     // D_a
+  TORCH_ARG(int64_t, attention_block_size) = 512; // queries per block (exact attention)
+  TORCH_ARG(AttentionKind, attention_kind_eighth) = AttentionKind::kLinear;  // at 1/8
+  TORCH_ARG(AttentionKind, attention_kind_coarse) = AttentionKind::kExact;   // at 1/16, 1/32
+  TORCH_ARG(int64_t, decoder_hidden) = 96;
+  TORCH_ARG(int64_t, max_disparity) = 0;  // full-resolution px; 0 = no limit besides k <= j
+  TORCH_ARG(bool, channels_last) = true;  // run the convolutions in channels_last (CPU: faster)
+  TORCH_ARG(TemporalFusionOptions, temporal) = TemporalFusionOptions();
+
+
+ public:  // (TORCH_ARG leaves the section private)
+  // Throws whvs::Error naming the field if a value is out of range.
+  void Check() const;
+};
+
+struct WhvsNetOutput {
+  torch::Tensor disparity;               // d_pred [B, 1, H, W], full-resolution pixels
+  std::vector<torch::Tensor> d_match;    // per scale s (0 = 1/8), pixels of that scale
+  std::vector<torch::Tensor> d_scale;    // after attention (= d_match without attention)
+  std::vector<torch::Tensor> d_decoded;  // decoder estimate per scale, pixels of that scale
+};
+
+class WhvsNetImpl : public torch::nn::Module {
+ public:
+  explicit WhvsNetImpl(const WhvsNetOptions& options = {});
+
+  WhvsNetOutput forward(const torch::Tensor& left, const torch::Tensor& right, const torch::Tensor& extrinsics);
+
+  // Temporal fusion of the disparities of t-1, t, t+1 (either neighbour may be undefined);
+  // returns d_t unchanged when use_temporal is false.
+  torch::Tensor fuse(const torch::Tensor& d_prev, const torch::Tensor& d_t, const torch::Tensor& d_next);
+
+  // Multiple of which H and W must be.
+  int64_t size_multiple() const { return 8 << (options.num_scales() - 1); }
+
+  WhvsNetOptions options;
+  SharedEncoder encoder{nullptr};
+  Film film{nullptr};
+  ReferenceEncoder reference{nullptr};  // null when !use_attention
+  std::vector<Attention> attention;     // per scale; empty when !use_attention
+  std::vector<Correlation> correlation; // per scale
+  Decoder decoder{nullptr};
+  TemporalFusion temporal{nullptr};
+};
+TORCH_MODULE(WhvsNet);
+
+// Number of trainable scalars.
+int64_t CountParameters(const torch::nn::Module& module);
+
+// Checkpoint: options + weights (+ buffers) in one torch::save archive; load builds the
+// network from the stored options and moves it to `device`.
+void SaveWhvsNet(const WhvsNet& net, const std::string& path);
+WhvsNet LoadWhvsNet(const std::string& path, const torch::Device& device = torch::kCPU);
+
+}  // namespace whvs::model
