@@ -1,0 +1,138 @@
+// WHVS-Net forward-pass benchmark at the paper's reconstruction region, 1632x1280, batch 1,
+// grayscale, fp32 CPU, with RANDOMLY INITIALISED weights (no trained model exists yet; the
+// cost does not depend on the weight values). torch::InferenceMode, channels_last for the
+// convolutions, at::set_num_threads(WHVS_THREADS or 2).
+//
+// Run with and without jemalloc (first touch of fresh buffers is slow on these VMs):
+//   build-net/bench/whvs_bench_whvsnet
+//   LD_PRELOAD=libjemalloc.so.2 MALLOC_CONF=retain:true,dirty_decay_ms:-1,muzzy_decay_ms:-1 \
+//     build-net/bench/whvs_bench_whvsnet
+// Each benchmark runs one untimed warm-up call, then fixed iterations; peak_rss_MB is the
+// process's peak resident size so far (cumulative over the benchmarks run before).
+#include <sys/resource.h>
+
+#include <cmath>
+#include <cstdlib>
+
+#include <benchmark/benchmark.h>
+#include <torch/torch.h>
+
+#include "whvs/model/attention.h"
+#include "whvs/model/correlation.h"
+#include "whvs/model/encoders.h"
+#include "whvs/model/whvs_net.h"
+
+namespace {
+
+using namespace whvs::model;
+
+constexpr int64_t kH = 1280, kW = 1632;
+
+void Setup() {
+  static bool done = false;
+  if (done) return;
+  const char* t = std::getenv("WHVS_THREADS");
+  at::set_num_threads(t ? std::atoi(t) : 2);
+  torch::manual_seed(0);
+  done = true;
+}
+
+double PeakRssMb() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_maxrss / 1024.0;
+}
+
+WhvsNetOptions VariantOptions(int variant) {
+  WhvsNetOptions o;
+  switch (variant) {
+    case 0: break;  // default: linear attention at 1/8, exact at 1/16, 1/32, D_a = 32
+    case 1: o.attention_kind_eighth(AttentionKind::kExact); break;  // exact global everywhere
+    case 2: o.use_attention(false); break;                         // Table 3 w/o attn.+ref.
+    case 3: o.channels_last(false); break;                          // default, NCHW
+  }
+  return o;
+}
+
+const char* VariantName(int v) {
+  static const char* names[] = {"default(linear@1/8,exact@1/16,1/32,Da=32)", "exact_global_all_scales(Da=32)",
+                                "no_attention_no_reference", "default_NCHW"};
+  return names[v];
+}
+
+void BM_WhvsNetForward(benchmark::State& state) {
+  Setup();
+  const int v = static_cast<int>(state.range(0));
+  state.SetLabel(VariantName(v));
+  WhvsNet net(VariantOptions(v));
+  net->eval();
+  torch::InferenceMode im;
+  auto left = torch::rand({1, 1, kH, kW}) * 2 - 1, right = torch::rand({1, 1, kH, kW}) * 2 - 1;
+  auto ext = torch::zeros({1, 12});
+  benchmark::DoNotOptimize(net(left, right, ext).disparity);  // warm-up
+  for (auto _ : state) benchmark::DoNotOptimize(net(left, right, ext).disparity);
+  state.counters["params_M"] = CountParameters(*net) / 1e6;
+  state.counters["peak_rss_MB"] = PeakRssMb();
+}
+BENCHMARK(BM_WhvsNetForward)->DenseRange(0, 3)->Iterations(2)->Unit(benchmark::kMillisecond);
+
+// The parts of the default forward at full size: shared encoder on the pair, reference
+// encoder, correlation at 1/8.
+void BM_SharedEncoderPair(benchmark::State& state) {
+  Setup();
+  SharedEncoder enc;
+  torch::InferenceMode im;
+  auto pair = (torch::rand({2, 1, kH, kW}) * 2 - 1).contiguous(torch::MemoryFormat::ChannelsLast);
+  benchmark::DoNotOptimize(enc(pair));
+  for (auto _ : state) benchmark::DoNotOptimize(enc(pair));
+  state.counters["peak_rss_MB"] = PeakRssMb();
+}
+BENCHMARK(BM_SharedEncoderPair)->Iterations(3)->Unit(benchmark::kMillisecond);
+
+void BM_ReferenceEncoder(benchmark::State& state) {
+  Setup();
+  ReferenceEncoder enc;
+  torch::InferenceMode im;
+  auto left = (torch::rand({1, 1, kH, kW}) * 2 - 1).contiguous(torch::MemoryFormat::ChannelsLast);
+  benchmark::DoNotOptimize(enc(left));
+  for (auto _ : state) benchmark::DoNotOptimize(enc(left));
+}
+BENCHMARK(BM_ReferenceEncoder)->Iterations(3)->Unit(benchmark::kMillisecond);
+
+void BM_Correlation8(benchmark::State& state) {
+  Setup();
+  Correlation corr;
+  torch::InferenceMode im;
+  auto fl = torch::randn({1, 128, kH / 8, kW / 8}), fr = torch::randn({1, 128, kH / 8, kW / 8});
+  benchmark::DoNotOptimize(corr(fl, fr).disparity);
+  for (auto _ : state) benchmark::DoNotOptimize(corr(fl, fr).disparity);
+}
+BENCHMARK(BM_Correlation8)->Iterations(3)->Unit(benchmark::kMillisecond);
+
+// Attention alone (projections from a 128-channel F'_s included) at 1/8 (N = 160 x 204 =
+// 32,640 tokens) and 1/16 (N = 8,160). Args: {scale divisor, D_a, kind (0 exact, 1 linear)}.
+void BM_Attention(benchmark::State& state) {
+  Setup();
+  const int64_t div = state.range(0), da = state.range(1);
+  const auto kind = static_cast<AttentionKind>(state.range(2));
+  Attention attn(AttentionOptions(128).key_dim(da).block_size(512).kind(kind));
+  torch::InferenceMode im;
+  auto ref = torch::randn({1, 128, kH / div, kW / div}), v = torch::randn({1, 1, kH / div, kW / div});
+  benchmark::DoNotOptimize(attn(ref, v));
+  for (auto _ : state) benchmark::DoNotOptimize(attn(ref, v));
+  state.counters["tokens"] = static_cast<double>((kH / div) * (kW / div));
+  state.counters["peak_rss_MB"] = PeakRssMb();
+}
+BENCHMARK(BM_Attention)
+    ->Args({8, 32, 0})
+    ->Args({8, 64, 0})
+    ->Args({8, 128, 0})
+    ->Args({8, 32, 1})
+    ->Args({16, 32, 0})
+    ->Args({32, 32, 0})
+    ->Iterations(2)
+    ->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
