@@ -109,15 +109,15 @@ void BM_Correlation8(benchmark::State& state) {
 }
 BENCHMARK(BM_Correlation8)->Iterations(3)->Unit(benchmark::kMillisecond);
 
-// Attention alone (projections from a 128-channel F'_s included) at 1/8 (N = 160 x 204 =
+// Attention alone (projections from a 96-channel F'_s included) at 1/8 (N = 160 x 204 =
 // 32,640 tokens) and 1/16 (N = 8,160). Args: {scale divisor, D_a, kind (0 exact, 1 linear)}.
 void BM_Attention(benchmark::State& state) {
   Setup();
   const int64_t div = state.range(0), da = state.range(1);
   const auto kind = static_cast<AttentionKind>(state.range(2));
-  Attention attn(AttentionOptions(128).key_dim(da).block_size(512).kind(kind));
+  Attention attn(AttentionOptions(96).key_dim(da).block_size(512).kind(kind));
   torch::InferenceMode im;
-  auto ref = torch::randn({1, 128, kH / div, kW / div}), v = torch::randn({1, 1, kH / div, kW / div});
+  auto ref = torch::randn({1, 96, kH / div, kW / div}), v = torch::randn({1, 1, kH / div, kW / div});
   benchmark::DoNotOptimize(attn(ref, v));
   for (auto _ : state) benchmark::DoNotOptimize(attn(ref, v));
   state.counters["tokens"] = static_cast<double>((kH / div) * (kW / div));

@@ -22,7 +22,7 @@
 namespace whvs::model {
 
 struct DecoderOptions {
-  TORCH_ARG(std::vector<int64_t>, context_channels) = std::vector<int64_t>{128, 160, 192};  // C of ctx_s
+  TORCH_ARG(std::vector<int64_t>, context_channels) = std::vector<int64_t>{96, 128, 160};  // C of ctx_s
   TORCH_ARG(int64_t, num_scales) = 3;
   TORCH_ARG(int64_t, hidden) = 96;
   TORCH_ARG(int64_t, upsample_factor) = 8;

@@ -25,14 +25,17 @@ void AddStage(nn::Sequential& seq, int64_t in, int64_t out, int64_t blocks) {
   for (int64_t b = 1; b < blocks; ++b) seq->push_back(ResidualBlock(ResidualBlockOptions(out, out, 1)));
 }
 
-nn::Sequential Stem(int64_t in_channels, int64_t stem, int64_t mid, int64_t out, int64_t blocks) {
+// 7x7 stride-2 stem (1/2), `half` blocks at 1/2, a stage of `quarter` blocks to 1/4 and one
+// of `eighth` blocks to 1/8 (each stage's first block strides; a stage has at least one).
+nn::Sequential Stem(int64_t in_channels, int64_t stem, int64_t half, int64_t mid, int64_t quarter, int64_t out,
+                    int64_t eighth) {
   nn::Sequential seq;
   seq->push_back(nn::Conv2d(nn::Conv2dOptions(in_channels, stem, 7).stride(2).padding(3).bias(false)));
   seq->push_back(Norm(stem));
   seq->push_back(nn::ReLU(nn::ReLUOptions(true)));
-  for (int64_t b = 0; b < blocks; ++b) seq->push_back(ResidualBlock(ResidualBlockOptions(stem, stem, 1)));
-  AddStage(seq, stem, mid, blocks);  // 1/4
-  AddStage(seq, mid, out, blocks);   // 1/8
+  for (int64_t b = 0; b < half; ++b) seq->push_back(ResidualBlock(ResidualBlockOptions(stem, stem, 1)));
+  AddStage(seq, stem, mid, quarter);  // 1/4
+  AddStage(seq, mid, out, eighth);    // 1/8
   return seq;
 }
 
@@ -68,8 +71,12 @@ torch::Tensor ResidualBlockImpl::forward(const torch::Tensor& x) {
 SharedEncoderImpl::SharedEncoderImpl(const SharedEncoderOptions& o) : options(o) {
   WHVS_CHECK(o.in_channels() == 1 || o.in_channels() == 3,
              "SharedEncoderOptions.in_channels: expected 1 or 3, got ", o.in_channels());
-  net_ = register_module("net", Stem(o.in_channels(), o.stem_channels(), o.mid_channels(),
-                                     o.out_channels(), o.blocks_per_stage()));
+  WHVS_CHECK(o.half_blocks() >= 0 && o.quarter_blocks() >= 1 && o.eighth_blocks() >= 1,
+             "SharedEncoderOptions: expected half_blocks >= 0, quarter_blocks >= 1, eighth_blocks >= 1");
+  auto seq = Stem(o.in_channels(), o.stem_channels(), o.half_blocks(), o.mid_channels(), o.quarter_blocks(),
+                  o.eighth_channels(), o.eighth_blocks());
+  seq->push_back(nn::Conv2d(nn::Conv2dOptions(o.eighth_channels(), o.out_channels(), 1)));
+  net_ = register_module("net", seq);
 }
 
 torch::Tensor SharedEncoderImpl::forward(const torch::Tensor& image) {
@@ -84,7 +91,9 @@ ReferenceEncoderImpl::ReferenceEncoderImpl(const ReferenceEncoderOptions& o) : o
              "ReferenceEncoderOptions.scale_channels: expected at least num_scales = ",
              o.num_scales(), " entries, got ", o.scale_channels().size());
   const auto& c = o.scale_channels();
-  stem_ = register_module("stem", Stem(o.in_channels(), o.stem_channels(), o.mid_channels(), c[0],
+  WHVS_CHECK(o.blocks_per_stage() >= 1, "ReferenceEncoderOptions.blocks_per_stage: expected >= 1, got ",
+             o.blocks_per_stage());
+  stem_ = register_module("stem", Stem(o.in_channels(), o.stem_channels(), 0, o.mid_channels(), 1, c[0],
                                        o.blocks_per_stage()));
   for (int64_t s = 1; s < o.num_scales(); ++s) {
     nn::Sequential seq;

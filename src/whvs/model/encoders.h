@@ -3,7 +3,7 @@
 //  * ResidualBlock: two 3x3 convolutions, each followed by GroupNorm (and ReLU), with an identity (or
 //    1x1 strided projection) shortcut, the ResNet basic block [He et al. 2016].
 //  * SharedEncoder (Eq. 6): the same weights applied to the left and the right image; a
-//    stride-2 7x7 stem and three residual stages give F_L, F_R at 1/8 resolution with
+//    stride-2 7x7 stem, residual stages to 1/4 and 1/8 and a 1x1 projection give F_L, F_R at 1/8 with
 //    `out_channels` (= D of the correlation, Eq. 9) channels.
 //  * ReferenceEncoder (Eq. 7): a separate, multi-scale residual network on the left image
 //    only; it returns the reference features F'_s at 1/8, 1/16 and 1/32 (s = 0, 1, 2; fewer
@@ -42,12 +42,19 @@ class ResidualBlockImpl : public torch::nn::Module {
 };
 TORCH_MODULE(ResidualBlock);
 
+// Widths and depths are set by cost: at 1632x1280 one 3x3 32->32 conv at 1/2 resolution is
+// 4.8 GMAC, so a RAFT-like encoder with residual blocks at 1/2 costs ~100 GFLOP per image and
+// ~2 s for the three encoder passes on 2 cores (measured, first version). The defaults put
+// no residual block at 1/2, one at 1/4 and two at 1/8 (~29 GFLOP per image).
 struct SharedEncoderOptions {
-  TORCH_ARG(int64_t, in_channels) = 1;     // 1 (grayscale) or 3
-  TORCH_ARG(int64_t, stem_channels) = 32;  // at 1/2
-  TORCH_ARG(int64_t, mid_channels) = 64;   // at 1/4
-  TORCH_ARG(int64_t, out_channels) = 128;  // at 1/8: D of the correlation (Eq. 9)
-  TORCH_ARG(int64_t, blocks_per_stage) = 2;
+  TORCH_ARG(int64_t, in_channels) = 1;      // 1 (grayscale) or 3
+  TORCH_ARG(int64_t, stem_channels) = 24;   // 7x7 stride-2 stem, at 1/2
+  TORCH_ARG(int64_t, half_blocks) = 0;      // residual blocks at 1/2
+  TORCH_ARG(int64_t, mid_channels) = 48;    // at 1/4
+  TORCH_ARG(int64_t, quarter_blocks) = 1;   // residual blocks at 1/4 (the first one strides)
+  TORCH_ARG(int64_t, eighth_channels) = 96; // at 1/8, before the output projection
+  TORCH_ARG(int64_t, eighth_blocks) = 2;    // residual blocks at 1/8 (the first one strides)
+  TORCH_ARG(int64_t, out_channels) = 128;   // 1x1 projection at 1/8: D of the correlation (Eq. 9)
 };
 
 // F = SharedEncoder(I) in R^{B x D x H/8 x W/8}. Call once per image (or once on the
@@ -66,11 +73,11 @@ TORCH_MODULE(SharedEncoder);
 
 struct ReferenceEncoderOptions {
   TORCH_ARG(int64_t, in_channels) = 1;
-  TORCH_ARG(int64_t, stem_channels) = 32;          // at 1/2
-  TORCH_ARG(int64_t, mid_channels) = 64;           // at 1/4
-  TORCH_ARG(std::vector<int64_t>, scale_channels) = std::vector<int64_t>{128, 160, 192};  // at 1/8, 1/16, 1/32
+  TORCH_ARG(int64_t, stem_channels) = 24;          // at 1/2 (no residual block there)
+  TORCH_ARG(int64_t, mid_channels) = 48;           // at 1/4 (one block)
+  TORCH_ARG(std::vector<int64_t>, scale_channels) = std::vector<int64_t>{96, 128, 160};  // at 1/8, 1/16, 1/32
   TORCH_ARG(int64_t, num_scales) = 3;              // 1..3 (Table 3 "MS depth")
-  TORCH_ARG(int64_t, blocks_per_stage) = 2;
+  TORCH_ARG(int64_t, blocks_per_stage) = 2;        // at 1/8, 1/16, 1/32 (the first one strides)
 };
 
 // F'_s = ReferenceEncoder(I_L), s = 0..num_scales-1 at 1/8 * 2^-s.

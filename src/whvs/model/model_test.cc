@@ -263,7 +263,8 @@ TEST_F(ModelTest, ParameterCountAndAblations) {
 
 // A textured pair with a known 2 px shift; one AdamW step must lower the loss. The learning
 // rate is 1e-5: Adam's first step moves every weight by ~lr regardless of its gradient's size,
-// and at 1e-4 that overshoots on this fresh network (loss 0.34 -> 6.6, measured), so the
+// and at 1e-4 that overshot on a fresh network (loss 0.34 -> 6.6, measured with the first,
+// wider encoder; 2.67 -> 2.21 at 1e-5 with the current one), so the
 // training loop will need a warm-up.
 TEST_F(ModelTest, AdamWStepLowersLoss) {
   WhvsNet net(WhvsNetOptions().reference_channels({64, 80, 96}).decoder_hidden(32));
@@ -281,7 +282,7 @@ TEST_F(ModelTest, AdamWStepLowersLoss) {
   opt.step();
   auto loss1 = DisparityLoss(net(left, right, ext).disparity, gt, {});
   std::printf("loss before %.5f after one AdamW step %.5f\n", loss0.item<double>(), loss1.item<double>());
-  EXPECT_LT(loss1.item<double>(), loss0.item<double>() - 1e-3);  // measured drop 0.011
+  EXPECT_LT(loss1.item<double>(), loss0.item<double>() - 1e-3);  // measured drop 0.46 (earlier encoder: 0.011)
 }
 
 TEST_F(ModelTest, SaveLoadRoundTrip) {

@@ -42,7 +42,7 @@ namespace whvs::model {
 struct WhvsNetOptions {
   TORCH_ARG(int64_t, in_channels) = 1;
   TORCH_ARG(int64_t, feature_dim) = 128;  // D of F_L, F_R (correlation, Eq. 9)
-  TORCH_ARG(std::vector<int64_t>, reference_channels) = std::vector<int64_t>{128, 160, 192};  // F'_s
+  TORCH_ARG(std::vector<int64_t>, reference_channels) = std::vector<int64_t>{96, 128, 160};  // F'_s
   TORCH_ARG(int64_t, num_scales) = 3;     // 3 (full), 2, 1: Table 3 "MS depth"
   TORCH_ARG(bool, use_attention) = true;  // false: Table 3 "w/o attn. + ref."
   TORCH_ARG(bool, use_temporal) = true;   // false: Table 3 "w/o temporal"
