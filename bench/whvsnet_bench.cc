@@ -19,6 +19,7 @@
 
 #include "whvs/model/attention.h"
 #include "whvs/model/correlation.h"
+#include "whvs/model/decoder.h"
 #include "whvs/model/encoders.h"
 #include "whvs/model/whvs_net.h"
 
@@ -108,6 +109,26 @@ void BM_Correlation8(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(corr(fl, fr).disparity);
 }
 BENCHMARK(BM_Correlation8)->Iterations(3)->Unit(benchmark::kMillisecond);
+
+// Decoder at full size (3 scales, default widths) including convex upsampling x8.
+// Arg: 1 = channels_last context, 0 = NCHW.
+void BM_Decoder(benchmark::State& state) {
+  Setup();
+  Decoder dec;
+  torch::InferenceMode im;
+  const auto fmt = state.range(0) ? torch::MemoryFormat::ChannelsLast : torch::MemoryFormat::Contiguous;
+  std::vector<torch::Tensor> ctx, ds, dm;
+  const std::vector<int64_t> ch{96, 128, 160};
+  for (int s = 0; s < 3; ++s) {
+    const int64_t h = kH / (8 << s), w = kW / (8 << s);
+    ctx.push_back(torch::randn({1, ch[s], h, w}).contiguous(fmt));
+    ds.push_back(torch::rand({1, 1, h, w}) * 20);
+    dm.push_back(torch::rand({1, 1, h, w}) * 20);
+  }
+  benchmark::DoNotOptimize(dec(ctx, ds, dm).full);
+  for (auto _ : state) benchmark::DoNotOptimize(dec(ctx, ds, dm).full);
+}
+BENCHMARK(BM_Decoder)->Arg(1)->Arg(0)->Iterations(3)->Unit(benchmark::kMillisecond);
 
 // Attention alone (projections from a 96-channel F'_s included) at 1/8 (N = 160 x 204 =
 // 32,640 tokens) and 1/16 (N = 8,160). Args: {scale divisor, D_a, kind (0 exact, 1 linear)}.

@@ -19,11 +19,11 @@ torch::Tensor ConvexUpsample(const torch::Tensor& d, const torch::Tensor& mask, 
              "ConvexUpsample mask: expected [", d.size(0), ", ", 9 * f * f, ", ", d.size(2), ", ",
              d.size(3), "], got ", mask.sizes());
   const int64_t b = d.size(0), h = d.size(2), w = d.size(3);
-  auto m = torch::softmax(mask.view({b, 1, 9, f, f, h, w}), 2);
+  auto m = torch::softmax(mask.reshape({b, 1, 9, f, f, h, w}), 2);  // reshape: mask may be channels_last
   // Replicate-pad (not zero-pad) so that border pixels stay convex combinations of real values.
   auto padded = F::pad(d * static_cast<double>(f), F::PadFuncOptions({1, 1, 1, 1}).mode(torch::kReplicate));
   auto u = F::unfold(padded, F::UnfoldFuncOptions({3, 3}));  // [B, 9, h*w]
-  u = u.view({b, 1, 9, 1, 1, h, w});
+  u = u.reshape({b, 1, 9, 1, 1, h, w});
   auto out = (m * u).sum(2);                       // [B, 1, f, f, h, w]
   return out.permute({0, 1, 4, 2, 5, 3}).reshape({b, 1, h * f, w * f});
 }

@@ -1,5 +1,7 @@
 #include "whvs/model/loss.h"
 
+#include <algorithm>
+
 #include "whvs/core/error.h"
 #include "whvs/model/check.h"
 
@@ -32,7 +34,7 @@ torch::Tensor DisparityLoss(const torch::Tensor& pred, const torch::Tensor& gt, 
   torch::Tensor w = top.expand({b, 1, h, 1});
   if (o.far_edge() == FarEdge::kBottom) {
     w = top.flip(2).expand({b, 1, h, 1});
-  } else if (o.far_edge() == FarEdge::kFromTruth) {
+  } else if (o.far_edge() == FarEdge::kFromTruth && h >= 2) {
     // Per sample: compare the mean valid GT disparity of the top and the bottom half.
     torch::NoGradGuard ng;
     auto g = torch::where(valid, gt, torch::zeros_like(gt)).to(torch::kFloat);
@@ -41,7 +43,7 @@ torch::Tensor DisparityLoss(const torch::Tensor& pred, const torch::Tensor& gt, 
     auto mean = [&](int64_t s, int64_t len) {
       return g.narrow(2, s, len).sum({1, 2, 3}) / vf.narrow(2, s, len).sum({1, 2, 3}).clamp_min(1);
     };
-    auto top_far = (mean(0, std::max<int64_t>(half, 1)) <= mean(h - half, std::max<int64_t>(half, 1)))
+    auto top_far = (mean(0, half) <= mean(h - half, half))
                        .view({b, 1, 1, 1});
     w = torch::where(top_far, top, top.flip(2)).expand({b, 1, h, 1});
   }

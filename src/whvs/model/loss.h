@@ -5,7 +5,7 @@
 // weight 1) to the near-field edge (r = 1, weight α). Which edge is far depends on the rig:
 // for a camera looking down at the sea towards the horizon it is the top row (FarEdge::kTop,
 // the default); FarEdge::kFromTruth picks, per sample, the edge whose row-mean GT disparity
-// (over valid pixels) is smaller. With H rows, r(v) = v / (H-1) for kTop, 1 - v/(H-1) for
+// (over valid pixels) is smaller (the top for a single-row image). With H rows, r(v) = v / (H-1) for kTop, 1 - v/(H-1) for
 // kBottom. Ω = valid GT pixels (valid mask > 0.5 and finite GT); an empty Ω gives loss 0.
 #pragma once
 

@@ -1,5 +1,7 @@
 #include "whvs/model/whvs_net.h"
 
+#include <algorithm>
+#include <cstdio>
 #include <string>
 
 #include "whvs/core/error.h"
