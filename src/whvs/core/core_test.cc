@@ -36,5 +36,30 @@ TEST(Fs, WriteAtomicallyLeavesNothingOnFailure) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(Fs, WriteFolderAtomicallyReplacesOnlyWhenComplete) {
+  namespace fs = std::filesystem;
+  const auto dir = fs::temp_directory_path() / "whvs_core_test_folder";
+  fs::remove_all(dir);
+  const auto out = dir / "run";
+  fs::create_directories(out);
+  std::ofstream(out / "old.txt") << "previous run";
+  // A failing fill leaves the previous folder as it was and no partial folder.
+  EXPECT_THROW(WriteFolderAtomically(out,
+                                     [](const fs::path& partial) {
+                                       EXPECT_TRUE(fs::is_empty(partial));
+                                       std::ofstream(partial / "eta.nc") << "half";
+                                       WHVS_THROW("disk full");
+                                     }),
+               Error);
+  EXPECT_EQ(ReadTextFile(out / "old.txt"), "previous run");
+  EXPECT_FALSE(fs::exists(dir / "run.partial"));
+  // A complete fill replaces it.
+  WriteFolderAtomically(out, [](const fs::path& partial) { std::ofstream(partial / "eta.nc") << "whole"; });
+  EXPECT_EQ(ReadTextFile(out / "eta.nc"), "whole");
+  EXPECT_FALSE(fs::exists(out / "old.txt"));
+  EXPECT_FALSE(fs::exists(dir / "run.partial"));
+  fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace whvs

@@ -28,6 +28,23 @@ void WriteAtomically(const std::filesystem::path& path,
   }
 }
 
+void WriteFolderAtomically(const std::filesystem::path& out,
+                           const std::function<void(const std::filesystem::path& partial)>& fill) {
+  std::filesystem::path partial = out;
+  partial += ".partial";
+  try {
+    std::filesystem::remove_all(partial);
+    std::filesystem::create_directories(partial);
+    fill(partial);
+    if (std::filesystem::exists(out)) std::filesystem::remove_all(out);
+    std::filesystem::rename(partial, out);
+  } catch (...) {
+    std::error_code ec;
+    std::filesystem::remove_all(partial, ec);
+    throw;
+  }
+}
+
 std::string ReadTextFile(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
   WHVS_CHECK(in.good(), path.string(), ": cannot open file for reading");

@@ -15,6 +15,13 @@ std::filesystem::path TemporaryPathFor(const std::filesystem::path& path);
 void WriteAtomically(const std::filesystem::path& path,
                      const std::function<void(const std::filesystem::path& tmp)>& write);
 
+// An output folder written whole: fill(partial) writes everything into "<out>.partial" (made
+// fresh, empty), which then replaces `out` (an existing `out` is removed first: callers check
+// overwrite permission before). On any exception the partial folder is removed and the
+// exception rethrown, so `out` is never half-written.
+void WriteFolderAtomically(const std::filesystem::path& out,
+                           const std::function<void(const std::filesystem::path& partial)>& fill);
+
 // Reads a whole text file; throws whvs::Error naming the file if it cannot be read.
 std::string ReadTextFile(const std::filesystem::path& path);
 

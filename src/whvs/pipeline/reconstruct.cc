@@ -429,17 +429,14 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   grid.Check();
 
   // ---- output ----------------------------------------------------------------------------
-  fs::path partial = o.out;
-  partial += ".partial";
-  fs::remove_all(partial);
-  fs::create_directories(partial / "config");
-  if (o.write_disparity) fs::create_directories(partial / "disparity");
-  if (o.write_ply) fs::create_directories(partial / "points");
-  if (o.write_rectified) {
-    fs::create_directories(partial / "rectified" / "left");
-    fs::create_directories(partial / "rectified" / "right");
-  }
-  try {
+  WriteFolderAtomically(o.out, [&](const fs::path& partial) {
+    fs::create_directories(partial / "config");
+    if (o.write_disparity) fs::create_directories(partial / "disparity");
+    if (o.write_ply) fs::create_directories(partial / "points");
+    if (o.write_rectified) {
+      fs::create_directories(partial / "rectified" / "left");
+      fs::create_directories(partial / "rectified" / "right");
+    }
     WriteWassCalibration(rig, partial / "config");
     NetcdfWriter nc(partial / "eta.nc");
     nc.AddDimension("time", 0);
@@ -631,13 +628,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
       j["frames"].push_back(fj);
     }
     WriteJson(partial / "summary.json", j);
-  } catch (...) {
-    std::error_code ec;
-    fs::remove_all(partial, ec);
-    throw;
-  }
-  if (fs::exists(o.out)) fs::remove_all(o.out);
-  fs::rename(partial, o.out);
+  });
   return summary;
 }
 

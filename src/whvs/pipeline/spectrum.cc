@@ -506,22 +506,12 @@ nlohmann::json RunSpectrum(const SpectrumOptions& o) {
     result["comparison"] = c;
   }
 
-  fs::path partial = o.out;
-  partial += ".partial";
-  fs::remove_all(partial);
-  fs::create_directories(partial);
-  try {
+  WriteFolderAtomically(o.out, [&](const fs::path& partial) {
     WriteJson(partial / "spectrum.json", result);
     WriteCsv(partial / "psd.csv", a, has_ref ? &ra : nullptr);
     WriteNetcdf(partial / "spectrum.nc", v, a, has_ref ? &ra : nullptr, result);
     if (o.figures) WriteFigures(partial, v, a, has_ref ? &ra : nullptr, o.confidence);
-  } catch (...) {
-    std::error_code ec;
-    fs::remove_all(partial, ec);
-    throw;
-  }
-  if (fs::exists(o.out)) fs::remove_all(o.out);
-  fs::rename(partial, o.out);
+  });
   return result;
 }
 

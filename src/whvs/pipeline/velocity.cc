@@ -10,6 +10,7 @@
 #include <map>
 
 #include "whvs/core/error.h"
+#include "whvs/core/fs.h"
 #include "whvs/core/progress.h"
 #include "whvs/core/version.h"
 #include "whvs/io/image.h"
@@ -175,15 +176,11 @@ nlohmann::json RunVelocity(const VelocityOptions& o) {
   const double t_fit = Seconds(t0);
 
   // --- outputs ------------------------------------------------------------------------------
-  fs::path partial = o.out;
-  partial += ".partial";
-  fs::remove_all(partial);
-  fs::create_directories(partial);
   const int nz = int(o.depths.size());
   const size_t cells = size_t(nx) * ny;
   double t_subsurface = 0, t_vtk = 0, t_fig = 0;
-  nlohmann::json metrics;
-  try {
+  nlohmann::json metrics, s;
+  WriteFolderAtomically(o.out, [&](const fs::path& partial) {
     if (o.vtk) fs::create_directories(partial / "vtk");
     if (o.figures > 0) fs::create_directories(partial / "figures");
     NetcdfWriter nc(partial / "velocity.nc");
@@ -399,12 +396,6 @@ nlohmann::json RunVelocity(const VelocityOptions& o) {
         metrics["levels"][level_names[level]] = l;
       }
     }
-  } catch (...) {
-    std::error_code ec;
-    fs::remove_all(partial, ec);
-    throw;
-  }
-  nlohmann::json s;
   s["input"] = fs::absolute(o.eta_file).string();
   s["frames"] = {{"first", f0}, {"end", f1}, {"count", nt}, {"dt_s", dt}};
   s["grid"] = {{"nx", nx}, {"ny", ny}, {"dx_m", dx}, {"dy_m", dy}, {"missing_fraction", double(missing) / eta.data.size()}};
@@ -426,8 +417,7 @@ nlohmann::json RunVelocity(const VelocityOptions& o) {
   s["threads"] = omp_get_max_threads();
   if (!metrics.is_null()) s["metrics"] = metrics;
   WriteJson(partial / "summary.json", s);
-  if (fs::exists(o.out)) fs::remove_all(o.out);
-  fs::rename(partial, o.out);
+  });
   return s;
 }
 
