@@ -152,9 +152,7 @@ void BM_DisparitySGBMPlanePrior(benchmark::State& state) {
   for (auto _ : state) {
     cv::Mat l = f.left.clone(), r = f.right.clone();
     whvs::MatchFocus(&l, &r, f.tri.region);
-    whvs::DisparityRange sp = whvs::EstimateDisparityRange(l(band), r(band), 0.6);
-    for (auto& m : sp.sparse) m.y += float(band.y);
-    const whvs::DisparityPlaneFit fit = whvs::FitDisparityPlane(sp.sparse);
+    const whvs::DisparityPlaneFit fit = whvs::EstimateDisparityPlane(l, r, band);
     benchmark::DoNotOptimize(whvs::AddPlaneDisparity(est->Compute(l, whvs::WarpRightByPlane(r, fit.plane)), fit.plane));
   }
 }

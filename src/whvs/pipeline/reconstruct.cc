@@ -239,11 +239,6 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   // unless the user gave a range, which is then searched in full in every pixel.
   const cv::Rect band(0, tri.region.y, W, tri.region.height);
   const bool plane_prior = o.plane_prior && o.disparity.num_disparities <= 0;
-  auto sparse_plane = [&](const cv::Mat& l, const cv::Mat& r) {
-    DisparityRange sp = EstimateDisparityRange(l(band), r(band), 0.6);
-    for (auto& m : sp.sparse) m.y += float(band.y);
-    return FitDisparityPlane(sp.sparse);
-  };
   // Percentiles of a dense disparity (or residual) over the region.
   auto dense_percentiles = [&](const cv::Mat& d, double* lo, double* hi) {
     std::vector<float> v;
@@ -258,7 +253,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   if (plane_prior) {
     cv::Mat l, r;
     rectify(seq.frames[0], &l, &r);
-    const DisparityPlaneFit fit = sparse_plane(l, r);
+    const DisparityPlaneFit fit = EstimateDisparityPlane(l, r, band);
     // The residual range: the sparse residuals widened (the waves change it between frames,
     // and the near field has few sparse matches), then checked against a dense residual.
     const double pad = std::max(8.0, 0.5 * (fit.residual_high - fit.residual_low));
@@ -322,7 +317,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
       fd.right = right;
     }
     if (plane_prior) {
-      const DisparityPlaneFit fit = sparse_plane(left, right);
+      const DisparityPlaneFit fit = EstimateDisparityPlane(left, right, band);
       fd.disparity = AddPlaneDisparity(estimator->Compute(left, WarpRightByPlane(right, fit.plane)), fit.plane);
     } else {
       fd.disparity = estimator->Compute(left, right);

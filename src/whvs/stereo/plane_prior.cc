@@ -7,6 +7,7 @@
 #include <random>
 
 #include "whvs/core/error.h"
+#include "whvs/stereo/disparity_estimator.h"
 
 namespace whvs {
 namespace {
@@ -102,6 +103,13 @@ DisparityPlaneFit FitDisparityPlane(const std::vector<cv::Point3f>& m, double mi
   fit.residual_low = res[size_t(0.01 * (res.size() - 1))];
   fit.residual_high = res[size_t(0.99 * (res.size() - 1))];
   return fit;
+}
+
+DisparityPlaneFit EstimateDisparityPlane(const cv::Mat& left, const cv::Mat& right, const cv::Rect& band) {
+  const cv::Rect b = band.area() > 0 ? band : cv::Rect(0, 0, left.cols, left.rows);
+  DisparityRange sparse = EstimateDisparityRange(left(b), right(b), 0.6);
+  for (auto& m : sparse.sparse) m.x += float(b.x), m.y += float(b.y);
+  return FitDisparityPlane(sparse.sparse);
 }
 
 cv::Mat WarpRightByPlane(const cv::Mat& right, const DisparityPlane& p) {

@@ -44,6 +44,11 @@ struct DisparityPlaneFit {
 DisparityPlaneFit FitDisparityPlane(const std::vector<cv::Point3f>& matches, double min_threshold_px = 3.0,
                                     uint64_t seed = 1);
 
+// Steps 1 of the recipe on a rectified pair: sparse matches (EstimateDisparityRange) between
+// the rows of `band` (empty: the whole image), in full-image pixels, and the plane fitted to them.
+// Throws whvs::Error when too few matches are found.
+DisparityPlaneFit EstimateDisparityPlane(const cv::Mat& left, const cv::Mat& right, const cv::Rect& band = {});
+
 // right'(u, v) = right(u - d_p(u, v), v), bilinear, 0 outside. Same size and type (8-bit).
 cv::Mat WarpRightByPlane(const cv::Mat& right, const DisparityPlane& plane);
 
