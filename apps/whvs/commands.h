@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 #include <string>
+#include <vector>
 
 #include "whvs/pipeline/synth_sequence.h"
 #include "whvs/pipeline/evaluate.h"
@@ -69,5 +70,13 @@ struct SpectrumCommand {
 };
 void setup_spectrum(CLI::App& app, SpectrumCommand& cmd);
 int run_spectrum(SpectrumCommand& cmd);
+
+// whvs report: the figure report of a run, made by the Python package (python -m whvs.report);
+// every argument after "report" is passed on unchanged.
+struct ReportCommand {
+  std::vector<std::string> args;
+};
+void setup_report(CLI::App& app, ReportCommand& cmd);
+int run_report(const ReportCommand& cmd);
 
 }  // namespace whvs::cli

@@ -33,6 +33,10 @@ int main(int argc, char** argv) {
   CLI::App* spectrum_app =
       app.add_subcommand("spectrum", "wave spectra of eta(X, Y, t): PSD, Hs, fp, tail, S(theta, f); --reference compares");
   whvs::cli::setup_spectrum(*spectrum_app, spectrum);
+  whvs::cli::ReportCommand report;
+  CLI::App* report_app =
+      app.add_subcommand("report", "the paper's figures (PNG) and index.html of a run (python -m whvs.report; report --help)");
+  whvs::cli::setup_report(*report_app, report);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -46,6 +50,7 @@ int main(int argc, char** argv) {
     if (*eval_app) return whvs::cli::run_eval(eval);
     if (*velocity_app) return whvs::cli::run_velocity(velocity);
     if (*spectrum_app) return whvs::cli::run_spectrum(spectrum);
+    if (*report_app) return whvs::cli::run_report(report);
   } catch (const whvs::Error& e) {
     std::fprintf(stderr, "whvs: error: %s\n", e.what());
     return 1;
