@@ -1,0 +1,828 @@
+"""The paper's figure set from WHVS run folders: ``whvs report RUN... [--truth SYNTH] [--out DIR]``
+(or ``python -m whvs.report ...``).
+
+Each RUN is recognised by its files:
+
+- a ``whvs reconstruct`` folder (``eta.nc`` + ``summary.json``) -> Fig. 3 (elevation against the
+  reference: time series, scatter with R2/RMSE/NRMSE, Hs error per condition, MAE map, radial MAE),
+  given its ground truth: ``--truth SYNTH`` (a ``whvs synth`` folder), else the ``truth`` recorded
+  in RUN/eval.json by ``whvs eval``, else RUN's input folder when it holds ``gt/eta.nc``.
+  Several such runs are several conditions (one bar each in the Hs panel); when their truths were
+  rendered with occlusions at different ratios, Fig. 5 (occlusion curves and maps) is made too;
+- a ``whvs spectrum`` folder (``spectrum.json`` + ``spectrum.nc``) -> Fig. 4 (PSD with f^-4 and
+  f^-5 guide lines, PSD scatter, fp errors, S(theta, f) truth / prediction / residual); the
+  "truth" is the ``--reference`` of that run, or, for a ground-truth record of ``whvs synth``,
+  its input spectrum (gt/spectrum.json) for the 1-D panels;
+- a ``whvs velocity`` folder (``velocity.nc`` + ``summary.json``) -> Fig. 6 (U_z over eta
+  snapshots, surface velocity field, a depth section, and the errors against the exact
+  velocities when the run had ``--truth``).
+
+A figure whose inputs are missing is skipped with a note (in the output and in index.html).
+Writes OUT (default: the first RUN's folder + "/report"): fig3_elevation.png, fig4_spectra.png,
+fig5_occlusion.png, fig6_velocity.png (those that apply), report.json (the numbers shown) and
+index.html. Needs numpy, xarray (netCDF4) and matplotlib (Agg backend); not the C++ extension.
+"""
+from __future__ import annotations
+
+import argparse
+import html
+import json
+import math
+import os
+import pathlib
+import sys
+
+import numpy as np
+
+FIGSIZE_WIDE = (15, 8.6)
+
+
+class ReportError(Exception):
+    """Bad input to the report (a missing folder, an unknown run type): exit code 1."""
+
+
+# ---------------------------------------------------------------------------------------------
+# inputs
+
+
+def _read_json(path):
+    with open(path) as f:
+        return json.load(f)
+
+
+def _open(path):
+    import xarray as xr
+
+    return xr.open_dataset(path, decode_timedelta=False)
+
+
+def classify(path: pathlib.Path) -> str:
+    """'reconstruct', 'spectrum', 'velocity' or 'synth' from the files in `path`."""
+    if not path.is_dir():
+        raise ReportError(f"{path}: not a folder")
+    if (path / "spectrum.json").exists() and (path / "spectrum.nc").exists():
+        return "spectrum"
+    if (path / "velocity.nc").exists() and (path / "summary.json").exists():
+        return "velocity"
+    if (path / "eta.nc").exists() and (path / "summary.json").exists():
+        return "reconstruct"
+    if (path / "gt" / "eta.nc").exists() and (path / "scene.json").exists():
+        return "synth"
+    raise ReportError(f"{path}: not a whvs run folder (expected eta.nc + summary.json of whvs reconstruct, "
+                      "spectrum.json + spectrum.nc of whvs spectrum, or velocity.nc + summary.json of whvs velocity)")
+
+
+def find_truth(run: pathlib.Path, truth_arg):
+    """The ground-truth synth folder of a reconstruct run, or None."""
+    if truth_arg:
+        t = pathlib.Path(truth_arg)
+        if t.name == "eta.nc":
+            t = t.parent.parent
+        if not (t / "gt" / "eta.nc").exists():
+            raise ReportError(f"--truth {truth_arg}: no gt/eta.nc there (expected a whvs synth folder)")
+        return t
+    ev = run / "eval.json"
+    if ev.exists():
+        t = _read_json(ev).get("truth")
+        if t and (pathlib.Path(t) / "gt" / "eta.nc").exists():
+            return pathlib.Path(t)
+    s = _read_json(run / "summary.json")
+    inp = s.get("input")
+    if inp and (pathlib.Path(inp) / "gt" / "eta.nc").exists():
+        return pathlib.Path(inp)
+    return None
+
+
+def condition_name(truth: pathlib.Path, run: pathlib.Path) -> str:
+    name = None
+    try:
+        name = _read_json(truth / "scene.json").get("name")
+    except (OSError, ValueError):
+        pass
+    return f"{name} ({run.name})" if name else run.name
+
+
+def occlusion_of(truth: pathlib.Path):
+    """(kind, ratio) of the synth run's occlusions, ("none", 0) without."""
+    try:
+        occ = _read_json(truth / "scene.json").get("occlusion", {}) or {}
+    except (OSError, ValueError):
+        return "none", 0.0
+    kind = occ.get("type") or occ.get("kind") or occ.get("mode") or "none"
+    ratio = float(occ.get("ratio", 0) or 0)
+    if kind in ("none", "", None) or ratio <= 0:
+        return "none", 0.0
+    return str(kind), ratio
+
+
+# ---------------------------------------------------------------------------------------------
+# numbers
+
+
+def eta_metrics(pred, gt):
+    """The metrics of whvs eval (eval/metrics.h) on the samples where both are finite."""
+    ok = np.isfinite(pred) & np.isfinite(gt)
+    p, g = pred[ok].astype(np.float64), gt[ok].astype(np.float64)
+    if p.size < 2:
+        raise ReportError("no sample where both the reconstruction and the truth have data")
+    err = p - g
+    ss_tot = float(((g - g.mean()) ** 2).sum())
+    rng = float(g.max() - g.min())
+    rmse = float(np.sqrt((err ** 2).mean()))
+    hs_p, hs_g = 4 * float(p.std()), 4 * float(g.std())
+    return {
+        "samples": int(p.size),
+        "r2": 1 - float((err ** 2).sum()) / ss_tot if ss_tot > 0 else float("nan"),
+        "rmse_m": rmse,
+        "nrmse": rmse / rng if rng > 0 else float("nan"),
+        "mae_m": float(np.abs(err).mean()),
+        "bias_m": float(err.mean()),
+        "hs_pred_m": hs_p,
+        "hs_gt_m": hs_g,
+        "hs_error_pct": 100 * (hs_p - hs_g) / hs_g if hs_g > 0 else float("nan"),
+    }
+
+
+def load_reconstruction(run, truth):
+    """(pred, gt, x, y, t) with gt NaN outside the truth's footprint, both cut to common frames."""
+    p = _open(run / "eta.nc")
+    g = _open(truth / "gt" / "eta.nc")
+    if p.sizes["x"] != g.sizes["x"] or p.sizes["y"] != g.sizes["y"] or \
+            not np.allclose(p.x.values, g.x.values, atol=1e-6) or not np.allclose(p.y.values, g.y.values, atol=1e-6):
+        raise ReportError(f"{run}/eta.nc: its grid differs from the truth's ({truth}/gt/eta.nc); reconstruct with "
+                          f"--grid-like {truth}/gt/eta.nc")
+    nt = min(p.sizes["time"], g.sizes["time"])
+    pred = p.eta.values[:nt].astype(np.float64)
+    gt = g.eta.values[:nt].astype(np.float64)
+    if "valid" in g:
+        gt = np.where(g.valid.values[None] > 0.5, gt, np.nan)
+    return pred, gt, p.x.values, p.y.values, p.time.values[:nt]
+
+
+def radial_mae(err_abs, x, y, ring=1.0):
+    """MAE in rings of width `ring` m about the grid centre: (r centres, mae, count)."""
+    cx, cy = 0.5 * (x[0] + x[-1]), 0.5 * (y[0] + y[-1])
+    xx, yy = np.meshgrid(x, y)
+    r = np.hypot(xx - cx, yy - cy)
+    ok = np.isfinite(err_abs)
+    rr = np.broadcast_to(r, err_abs.shape)[ok]
+    e = err_abs[ok]
+    k = np.floor(rr / ring).astype(int)
+    out_r, out_e, out_n = [], [], []
+    for i in range(k.max() + 1 if k.size else 0):
+        sel = k == i
+        if sel.sum() >= 10:
+            out_r.append(float(rr[sel].mean()))
+            out_e.append(float(e[sel].mean()))
+            out_n.append(int(sel.sum()))
+    return np.array(out_r), np.array(out_e), np.array(out_n)
+
+
+# ---------------------------------------------------------------------------------------------
+# figures
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.rcParams.update({"font.size": 10, "axes.titlesize": 11, "axes.titleweight": "bold",
+                         "figure.dpi": 100, "savefig.dpi": 110})
+    return plt
+
+
+def _label(ax, letter, title):
+    ax.set_title(f"({letter}) {title}", loc="left")
+
+
+def _field(ax, fig, x, y, z, cmap, label, vmin=None, vmax=None, contour=None):
+    """A map over the sea-frame grid, X up the page as the camera sees it would be unfamiliar in a
+    report: x to the right, y up, equal aspect, with a colour bar labelled with its unit."""
+    m = ax.pcolormesh(x, y, z, cmap=cmap, vmin=vmin, vmax=vmax, shading="nearest")
+    if contour is not None and np.isfinite(contour).any():
+        lv = np.nanpercentile(contour, [10, 30, 50, 70, 90])
+        lv = np.unique(np.round(lv, 4))
+        if lv.size >= 2:
+            cs = ax.contour(x, y, contour, levels=lv, colors="k", linewidths=0.6)
+            ax.clabel(cs, fmt="%.2f", fontsize=7)
+    ax.set_aspect("equal")
+    ax.set_xlabel("X (m)")
+    ax.set_ylabel("Y (m)")
+    cb = fig.colorbar(m, ax=ax, shrink=0.9)
+    cb.set_label(label)
+    return m
+
+
+def figure3(runs, out):
+    """runs: list of dicts {run, truth, name, pred, gt, x, y, t, metrics}. Returns notes."""
+    plt = _plt()
+    first = runs[0]
+    pred, gt, x, y, t = first["pred"], first["gt"], first["x"], first["y"], first["t"]
+    fig, axs = plt.subplots(2, 3, figsize=FIGSIZE_WIDE, constrained_layout=True)
+    fig.suptitle(f"Fig. 3  Surface elevation against the ground truth: {first['name']}", fontsize=13)
+
+    # (a) time series at the node nearest the grid centre that has data in most frames
+    cover = np.isfinite(pred).sum(0) * np.isfinite(gt[0])
+    xx, yy = np.meshgrid(x, y)
+    cx, cy = 0.5 * (x[0] + x[-1]), 0.5 * (y[0] + y[-1])
+    d = np.hypot(xx - cx, yy - cy)
+    d = np.where(cover == cover.max(), d, np.inf)
+    iy, ix = np.unravel_index(np.argmin(d), d.shape)
+    ax = axs[0, 0]
+    ax.plot(t, gt[:, iy, ix], "k-o", ms=4, label="ground truth")
+    ax.plot(t, pred[:, iy, ix], "C3--s", ms=4, label=f"reconstruction ({first['method']})")
+    ax.set_xlabel("time t (s)")
+    ax.set_ylabel("η (m)")
+    ax.legend(loc="best", fontsize=8)
+    ax.grid(alpha=0.3)
+    _label(ax, "a", f"η(t) at X = {x[ix]:.1f} m, Y = {y[iy]:.1f} m")
+    if t.size < 8:
+        ax.text(0.02, 0.03, f"{t.size} frames only", transform=ax.transAxes, fontsize=8, color="0.3")
+
+    # (b) scatter of all samples
+    ax = axs[0, 1]
+    ok = np.isfinite(pred) & np.isfinite(gt)
+    g, p = gt[ok], pred[ok]
+    rng = np.random.default_rng(0)
+    if g.size > 40000:
+        sel = rng.choice(g.size, 40000, replace=False)
+        g, p = g[sel], p[sel]
+    lim = float(np.nanpercentile(np.abs(np.concatenate([g, p])), 99.9)) * 1.05
+    hb = ax.hexbin(g, p, gridsize=70, bins="log", cmap="viridis", extent=(-lim, lim, -lim, lim), mincnt=1)
+    ax.plot([-lim, lim], [-lim, lim], "r-", lw=1, label="1:1")
+    ax.set_xlim(-lim, lim)
+    ax.set_ylim(-lim, lim)
+    ax.set_aspect("equal")
+    ax.set_xlabel("η ground truth (m)")
+    ax.set_ylabel("η reconstructed (m)")
+    cb = fig.colorbar(hb, ax=ax, shrink=0.9)
+    cb.set_label("samples per cell")
+    m = first["metrics"]
+    ax.text(0.03, 0.97, f"R² = {m['r2']:.3f}\nRMSE = {m['rmse_m']:.4f} m\nNRMSE = {m['nrmse']:.3f}\n"
+            f"n = {m['samples']:,}", transform=ax.transAxes, va="top", fontsize=9,
+            bbox=dict(facecolor="white", alpha=0.85, edgecolor="0.7"))
+    ax.legend(loc="lower right", fontsize=8)
+    _label(ax, "b", "all grid samples")
+
+    # (c) Hs error per condition
+    ax = axs[0, 2]
+    names = [r["name"] for r in runs]
+    errs = [r["metrics"]["hs_error_pct"] for r in runs]
+    colors = ["C3" if e > 0 else "C0" for e in errs]
+    bars = ax.bar(range(len(runs)), errs, color=colors)
+    for b, r in zip(bars, runs):
+        mm = r["metrics"]
+        ax.annotate(f"{mm['hs_error_pct']:+.1f}%\n{mm['hs_pred_m']:.3f} vs {mm['hs_gt_m']:.3f} m",
+                    (b.get_x() + b.get_width() / 2, b.get_height()), ha="center",
+                    va="bottom" if b.get_height() >= 0 else "top", fontsize=8)
+    ax.axhline(0, color="k", lw=0.8)
+    ax.set_xticks(range(len(runs)))
+    ax.set_xticklabels(names, rotation=15 if len(runs) > 2 else 0, fontsize=8)
+    top = max(5.0, max(abs(e) for e in errs) * 1.5)
+    ax.set_ylim(-top if min(errs) < 0 else -0.15 * top, top)
+    ax.set_ylabel("Hs error (%)   [Hs = 4 std(η)]")
+    ax.set_xlabel("condition (run)")
+    ax.grid(axis="y", alpha=0.3)
+    _label(ax, "c", "significant wave height error")
+
+    # (d) MAE map
+    ax = axs[1, 0]
+    mae = np.nanmean(np.abs(pred - gt), axis=0) if np.isfinite(pred - gt).any() else np.full(gt.shape[1:], np.nan)
+    with np.errstate(all="ignore"):
+        mae = np.where(np.isfinite(pred - gt).any(0), mae, np.nan)
+    _field(ax, fig, x, y, mae, "magma", "MAE |η − η_gt| (m)", vmin=0, vmax=float(np.nanpercentile(mae, 99)))
+    ax.plot([0], [0], alpha=0)
+    _label(ax, "d", f"mean absolute error over {pred.shape[0]} frames")
+
+    # (e) radial MAE
+    ax = axs[1, 1]
+    for r in runs:
+        rr, ee, _ = radial_mae(np.abs(r["pred"] - r["gt"]), r["x"], r["y"])
+        ax.plot(rr, ee, "-o", ms=3, label=r["name"])
+    ax.set_xlabel("distance from the grid centre r (m)")
+    ax.set_ylabel("MAE (m)")
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _label(ax, "e", "MAE in 1 m rings about the grid centre")
+
+    # (f) error distribution
+    ax = axs[1, 2]
+    e = (pred - gt)[ok]
+    lim_e = float(np.nanpercentile(np.abs(e), 99.5))
+    ax.hist(e, bins=80, range=(-lim_e, lim_e), color="0.4", density=True)
+    ax.axvline(m["bias_m"], color="C3", label=f"bias {m['bias_m']:+.4f} m")
+    ax.set_xlabel("η − η_gt (m)")
+    ax.set_ylabel("probability density (m⁻¹)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    _label(ax, "f", f"error distribution (MAE {m['mae_m']:.4f} m)")
+
+    path = out / "fig3_elevation.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def _guide_lines(ax, f, S, fp):
+    """f^-4 and f^-5 lines through the spectrum at 1.5 fp."""
+    if not (fp > 0) or not np.isfinite(fp):
+        return
+    f0 = 1.5 * fp
+    k = np.argmin(np.abs(f - f0))
+    if S[k] <= 0 or not np.isfinite(S[k]):
+        return
+    ff = np.linspace(f0, f[-1], 50)
+    ax.plot(ff, 2.5 * S[k] * (ff / f0) ** -4, "--", color="C2", lw=1.2, label="f⁻⁴ (equilibrium)")
+    ax.plot(ff, 2.5 * S[k] * (ff / f0) ** -5, ":", color="C4", lw=1.5, label="f⁻⁵ (saturation)")
+
+
+def _input_spectrum(spec_json):
+    """The JONSWAP input S(f) of a synth ground-truth record analysed by whvs spectrum, or None."""
+    src = pathlib.Path(spec_json.get("input", {}).get("file", ""))
+    cand = src.parent / "spectrum.json"
+    if src.name == "eta.nc" and cand.exists():
+        j = _read_json(cand)
+        if "frequency_hz" in j:
+            return j
+    return None
+
+
+def _polar(ax, fig, theta_deg, f, Z, fmax, title, cmap, vmin, vmax, label):
+    th = np.deg2rad(np.append(theta_deg, theta_deg[0] + 360))
+    Zc = np.vstack([Z, Z[:1]])
+    keep = f <= fmax
+    m = ax.pcolormesh(th, f[keep], Zc[:, keep].T, cmap=cmap, vmin=vmin, vmax=vmax, shading="nearest")
+    ax.set_ylim(0, fmax)
+    ax.set_theta_zero_location("E")
+    ax.set_theta_direction(1)
+    ax.set_rlabel_position(135)
+    ax.tick_params(axis="y", labelsize=7, colors="0.2")
+    ax.set_title(title, fontsize=10, pad=12)
+    cb = fig.colorbar(m, ax=ax, shrink=0.75, pad=0.1)
+    cb.set_label(label, fontsize=8)
+    ax.text(np.deg2rad(315), fmax * 1.32, "radius: f (Hz)\nθ: going to, from +X", fontsize=7, ha="center",
+            color="0.3")
+
+
+def figure4(specs, out):
+    """specs: list of dicts {path, json, ds, name}. Returns the path."""
+    plt = _plt()
+    first = specs[0]
+    sj, ds = first["json"], first["ds"]
+    has_ref = "psd_reference" in ds
+    inp = None if has_ref else _input_spectrum(sj)
+    fp = sj["parameters"]["fp_hz"]
+    fig = plt.figure(figsize=(15, 9.4), constrained_layout=True)
+    gs = fig.add_gridspec(2, 3)
+    fig.suptitle(f"Fig. 4  Wave spectra: {first['name']}", fontsize=13)
+
+    f = ds.f.values
+    S = ds.psd.values
+    ax = fig.add_subplot(gs[0, 0])
+    sel = f > 0
+    ax.fill_between(f[sel], ds.psd_ci_lo.values[sel], ds.psd_ci_hi.values[sel], color="C0", alpha=0.25,
+                    label=f"{100 * sj['welch']['confidence_level']:.0f}% confidence")
+    ax.loglog(f[sel], S[sel], "C0-", lw=1.5, label="measured PSD" if has_ref else "PSD of the record")
+    ref_label = None
+    if has_ref:
+        ax.loglog(f[sel], ds.psd_reference.values[sel], "k-", lw=1.2, label="reference (ground truth)")
+    elif inp is not None:
+        fi, si = np.array(inp["frequency_hz"]), np.array(inp["S_m2_per_hz"])
+        ax.loglog(fi, si, "k-", lw=1.2, label="input JONSWAP S(f)")
+        ref_label = "input JONSWAP"
+    _guide_lines(ax, f[sel], S[sel], fp)
+    ax.axvline(fp, color="0.5", lw=0.8, ls="-.")
+    ax.text(fp, ax.get_ylim()[0] * 3, f" fp = {fp:.3f} Hz", fontsize=8, color="0.3")
+    ax.set_xlim(f[sel][0], f[-1])
+    ymax = np.nanmax(ds.psd_ci_hi.values[sel]) * 3
+    ax.set_ylim(max(np.nanmin(S[sel][S[sel] > 0]) / 3, ymax * 1e-7), ymax)
+    ax.set_xlabel("frequency f (Hz)")
+    ax.set_ylabel("S(f) (m² Hz⁻¹)")
+    ax.legend(fontsize=8, loc="lower left")
+    ax.grid(alpha=0.3, which="both")
+    _label(ax, "a", "point spectrum")
+
+    # (b) PSD scatter
+    ax = fig.add_subplot(gs[0, 1])
+    if has_ref or inp is not None:
+        if has_ref:
+            ref = ds.psd_reference.values
+        else:
+            ref = np.interp(f, np.array(inp["frequency_hz"]), np.array(inp["S_m2_per_hz"]), left=np.nan, right=np.nan)
+        ok = sel & np.isfinite(ref) & (ref > 0) & (S > 0)
+        sc = ax.scatter(ref[ok], S[ok], c=f[ok], cmap="plasma", s=18)
+        lo = min(ref[ok].min(), S[ok].min())
+        hi = max(ref[ok].max(), S[ok].max())
+        ax.loglog([lo, hi], [lo, hi], "k-", lw=1, label="1:1")
+        cb = fig.colorbar(sc, ax=ax, shrink=0.9)
+        cb.set_label("f (Hz)")
+        ax.set_xlabel(f"S {'reference' if has_ref else ref_label} (m² Hz⁻¹)")
+        ax.set_ylabel("S measured (m² Hz⁻¹)")
+        r, s_ = ref[ok], S[ok]
+        r2 = 1 - ((s_ - r) ** 2).sum() / ((r - r.mean()) ** 2).sum()
+        rmse = math.sqrt(((s_ - r) ** 2).mean())
+        ax.text(0.03, 0.97, f"R² = {r2:.3f}\nRMSE = {rmse:.2e} m² Hz⁻¹\n(linear amplitudes, {ok.sum()} bins)",
+                transform=ax.transAxes, va="top", fontsize=9, bbox=dict(facecolor="white", alpha=0.85, edgecolor="0.7"))
+        ax.legend(fontsize=8, loc="lower right")
+        ax.grid(alpha=0.3, which="both")
+        first["psd_agreement"] = {"r2": float(r2), "rmse_m2_per_hz": float(rmse), "against": "reference" if has_ref
+                                  else "input JONSWAP"}
+    else:
+        ax.text(0.5, 0.5, "no reference spectrum\n(run whvs spectrum --reference)", ha="center", va="center",
+                transform=ax.transAxes)
+        ax.set_axis_off()
+    _label(ax, "b", "PSD agreement")
+
+    # (c) fp (and Hs) errors per record
+    ax = fig.add_subplot(gs[0, 2])
+    rows = []
+    for s in specs:
+        j = s["json"]
+        c = j.get("comparison")
+        if c:
+            rows.append((s["name"], c["fp_error_pct"], c["hs_error_pct"], "reference"))
+        else:
+            i2 = _input_spectrum(j)
+            if i2 is not None:
+                rows.append((s["name"], 100 * (j["parameters"]["fp_hz"] - i2["fp_hz"]) / i2["fp_hz"],
+                             100 * (j["parameters"]["hm0_m"] - i2["realized_hm0_m"]) / i2["realized_hm0_m"], "input"))
+    if rows:
+        xs = np.arange(len(rows))
+        ax.bar(xs - 0.2, [r[1] for r in rows], 0.4, color="C1", label="fp error (%)")
+        ax.bar(xs + 0.2, [r[2] for r in rows], 0.4, color="C0", label="Hm0 error (%)")
+        for xi, r in zip(xs, rows):
+            ax.annotate(f"{r[1]:+.1f}%", (xi - 0.2, r[1]), ha="center", va="bottom" if r[1] >= 0 else "top", fontsize=8)
+            ax.annotate(f"{r[2]:+.1f}%", (xi + 0.2, r[2]), ha="center", va="bottom" if r[2] >= 0 else "top", fontsize=8)
+        ax.axhline(0, color="k", lw=0.8)
+        ax.set_xticks(xs)
+        ax.set_xticklabels([r[0] for r in rows], fontsize=8)
+        top = max(5.0, 1.5 * max(max(abs(r[1]), abs(r[2])) for r in rows))
+        ax.set_ylim(-top, top)
+        ax.set_ylabel("error (%)")
+        ax.set_xlabel("record" + ("" if rows[0][3] == "reference" else "  (vs input fp, realized Hm0)"))
+        ax.legend(fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
+    else:
+        ax.text(0.5, 0.5, "no reference: no errors", ha="center", va="center", transform=ax.transAxes)
+        ax.set_axis_off()
+    _label(ax, "c", "peak frequency and Hm0 errors")
+
+    # (d-f) S(theta, f)
+    if "S_theta_f" in ds:
+        th = ds.theta.values
+        f3 = ds.f3d.values
+        fmax = min(3 * fp, f3[-1])
+        pred = ds.S_theta_f.values
+        panels = []
+        if "S_theta_f_reference" in ds:
+            refd = ds.S_theta_f_reference.values
+            vmax = float(np.nanmax(refd))
+            panels = [("d", "truth (reference)", refd, "viridis", 0, vmax),
+                      ("e", "prediction", pred, "viridis", 0, vmax)]
+            res = ds.S_theta_f_residual.values
+            rmax = float(np.nanmax(np.abs(res[:, f3 <= fmax]))) or 1.0
+            panels.append(("f", "residual (prediction − truth)", res, "RdBu_r", -rmax, rmax))
+        else:
+            panels = [("d", "S(θ, f) of the record", pred, "viridis", 0, float(np.nanmax(pred)))]
+        for k, (letter, title, Z, cmap, vmin, vmax) in enumerate(panels):
+            ax = fig.add_subplot(gs[1, k], projection="polar")
+            _polar(ax, fig, th, f3, Z, fmax, f"({letter}) S(θ, f): {title}", cmap, vmin, vmax, "m² Hz⁻¹ deg⁻¹")
+        if len(panels) == 1:
+            ax = fig.add_subplot(gs[1, 1:])
+            ax.set_axis_off()
+            d = sj.get("directional", {}).get("peak_band", {})
+            txt = "No reference S(θ, f): truth and residual panels need whvs spectrum --reference.\n\n"
+            if d:
+                txt += (f"peak band {d['band_hz'][0]:.3f}-{d['band_hz'][1]:.3f} Hz: mean direction "
+                        f"{d['mean_direction_deg']:.1f}°, spread {d['spread_deg']:.1f}°")
+            if inp is not None:
+                txt += (f"\ninput: mean direction {inp.get('mean_direction_deg', float('nan')):.1f}°, "
+                        f"cos-2s s = {inp.get('spreading_s', float('nan'))}")
+            ax.text(0.02, 0.6, txt, fontsize=10, va="center")
+    path = out / "fig4_spectra.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def figure5(runs, out):
+    """Occlusion curves (metrics against the occluded fraction, one line per kind) and maps."""
+    plt = _plt()
+    fig, axs = plt.subplots(1, 4, figsize=(17, 4.6), constrained_layout=True)
+    fig.suptitle("Fig. 5  Occlusions", fontsize=13)
+    kinds = sorted({r["occlusion"][0] for r in runs if r["occlusion"][0] != "none"})
+    for ax, key, label in ((axs[0], "r2", "η R²"), (axs[1], "rmse_m", "η RMSE (m)")):
+        for kind in kinds:
+            pts = sorted((r["occlusion"][1], r["metrics"][key]) for r in runs
+                         if r["occlusion"][0] in (kind, "none"))
+            ax.plot([100 * p[0] for p in pts], [p[1] for p in pts], "-o", label=kind)
+        ax.set_xlabel("occluded fraction of the region (%)")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, title="occlusion")
+    _label(axs[0], "a", "R² against occlusion")
+    _label(axs[1], "b", "RMSE against occlusion")
+    worst = max(runs, key=lambda r: r["occlusion"][1])
+    masks = sorted((worst["truth"] / "masks" / "cam0").glob("*.png"))
+    if masks:
+        import matplotlib.image as mpimg
+
+        axs[2].imshow(mpimg.imread(masks[0]), cmap="gray")
+        axs[2].set_xlabel("u (px)")
+        axs[2].set_ylabel("v (px)")
+    _label(axs[2], "c", f"cam0 mask, {worst['occlusion'][0]} {100 * worst['occlusion'][1]:.0f}%")
+    mae = np.nanmean(np.abs(worst["pred"] - worst["gt"]), axis=0)
+    _field(axs[3], fig, worst["x"], worst["y"], mae, "magma", "MAE (m)", vmin=0, vmax=float(np.nanpercentile(mae, 99)))
+    _label(axs[3], "d", "MAE map of that run")
+    path = out / "fig5_occlusion.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def figure6(vel, out):
+    """vel: {path, summary, ds, eta (xarray dataset of the input)}."""
+    plt = _plt()
+    ds, s = vel["ds"], vel["summary"]
+    eta = vel["eta"]
+    nt = ds.sizes["time"]
+    f0 = s["frames"]["first"]
+    e = eta.eta.values[f0:f0 + nt]
+    x, y, t = ds.x.values, ds.y.values, ds.time.values
+    fig = plt.figure(figsize=(16, 9.6), constrained_layout=True)
+    gs = fig.add_gridspec(2, 3)
+    fig.suptitle(f"Fig. 6  Velocities from η: {vel['name']}  ({s['surface']['theory']} surface velocities, "
+                 f"{s['surface']['time_derivative']}/{s['surface']['space_derivative']}, solver {s['subsurface']['solver']})",
+                 fontsize=12)
+    wmax = float(np.nanpercentile(np.abs(ds.w_s.values), 99.5))
+    snaps = [int(round(q * (nt - 1))) for q in (0.25, 0.5, 0.75)] if nt >= 3 else list(range(nt))
+    for k, it in enumerate(snaps[:2]):
+        ax = fig.add_subplot(gs[0, k])
+        _field(ax, fig, x, y, ds.w_s.values[it], "RdBu_r", "U_z at z = η (m s⁻¹)", -wmax, wmax, contour=e[it])
+        _label(ax, "a" if k == 0 else "b", f"U_z over η contours (m), t = {t[it]:.2f} s")
+    # (c) surface velocity field
+    it = snaps[-1]
+    ax = fig.add_subplot(gs[0, 2])
+    emax = float(np.nanpercentile(np.abs(e), 99.5))
+    _field(ax, fig, x, y, e[it], "coolwarm", "η (m)", -emax, emax)
+    step = max(1, int(round(max(len(x), len(y)) / 22)))
+    U, V = ds.u_s.values[it][::step, ::step], ds.v_s.values[it][::step, ::step]
+    q = ax.quiver(x[::step], y[::step], U, V, color="k", scale_units="xy",
+                  scale=float(np.nanpercentile(np.hypot(U, V), 95)) / (step * (x[1] - x[0])) or 1.0, width=0.003)
+    uref = float(np.nanpercentile(np.hypot(U, V), 95))
+    ax.quiverkey(q, 0.83, 1.02, uref, f"{uref:.2f} m s⁻¹", labelpos="W", coordinates="axes", fontproperties={"size": 8})
+    _label(ax, "c", f"(U_x, U_y) at z = η over η, t = {t[it]:.2f} s")
+    # (d) depth section at the middle row
+    ax = fig.add_subplot(gs[1, 0:2])
+    iy = len(y) // 2
+    z = ds.z.values
+    levels = np.concatenate([[0.0], z])
+    W = np.vstack([ds.w_s.values[it, iy], ds.w.values[it, :, iy, :]])
+    order = np.argsort(levels)
+    zl, Wl = levels[order], W[order]
+    m = ax.pcolormesh(x, zl, Wl, cmap="RdBu_r", vmin=-wmax, vmax=wmax, shading="nearest")
+    ax.plot(x, e[it, iy], "k-", lw=1.5, label="η (free surface)")
+    for zz in z:
+        ax.axhline(zz, color="0.5", lw=0.5, ls=":")
+    ax.set_xlabel("X (m)")
+    ax.set_ylabel("z (m, up; 0 = mean sea level)")
+    ax.legend(loc="lower right", fontsize=8)
+    cb = fig.colorbar(m, ax=ax, shrink=0.9)
+    cb.set_label("U_z (m s⁻¹)")
+    _label(ax, "d", f"depth section at Y = {y[iy]:.1f} m, t = {t[it]:.2f} s (rows: z = η, then the depth levels)")
+    # (e) metrics against the truth, or the decay with depth
+    ax = fig.add_subplot(gs[1, 2])
+    met = s.get("metrics")
+    if met and met.get("levels"):
+        names = list(met["levels"].keys())
+        xs = np.arange(len(names))
+        for c, (comp, col) in enumerate((("u", "C0"), ("v", "C1"), ("w", "C2"))):
+            vals = [100 * met["levels"][n][comp]["interior"] for n in names]
+            ax.bar(xs + (c - 1) * 0.27, vals, 0.27, color=col, label=f"{comp} (interior cells)")
+        ax.set_xticks(xs)
+        ax.set_xticklabels(names, fontsize=8)
+        ax.set_ylabel("relative RMSE against the exact velocities (%)")
+        ax.set_xlabel("level")
+        ax.legend(fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
+        _label(ax, "e", "velocity errors")
+    else:
+        rms = [float(np.sqrt(np.nanmean(ds.w_s.values ** 2)))] + \
+              [float(np.sqrt(np.nanmean(ds.w.values[:, k] ** 2))) for k in range(len(z))]
+        ax.plot(rms, np.concatenate([[0.0], z]), "-o")
+        ax.set_xlabel("rms U_z (m s⁻¹)")
+        ax.set_ylabel("z (m)")
+        ax.grid(alpha=0.3)
+        _label(ax, "e", "decay of U_z with depth")
+    path = out / "fig6_velocity.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+# ---------------------------------------------------------------------------------------------
+# html
+
+
+def _fmt(v, spec):
+    try:
+        return format(v, spec) if v is not None and np.isfinite(v) else "n/a"
+    except (TypeError, ValueError):
+        return str(v)
+
+
+def write_html(out, sections, notes, numbers):
+    parts = ["<!doctype html><html><head><meta charset='utf-8'><title>WHVS report</title>",
+             "<style>body{font-family:sans-serif;max-width:1400px;margin:auto;padding:1em}"
+             "table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #bbb;padding:2px 8px;"
+             "text-align:right}th{background:#eee}td:first-child{text-align:left}img{max-width:100%;"
+             "border:1px solid #ccc}.note{color:#555}</style></head><body>",
+             "<h1>WHVS report</h1>"]
+    parts.append("<p>Inputs: " + ", ".join(f"<code>{html.escape(str(p))}</code>" for p in numbers["inputs"]) + "</p>")
+    for title, table, img in sections:
+        parts.append(f"<h2>{html.escape(title)}</h2>")
+        if table:
+            parts.append("<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in table[0]) + "</tr>")
+            for row in table[1:]:
+                parts.append("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in row) + "</tr>")
+            parts.append("</table>")
+        if img:
+            parts.append(f"<p><a href='{img.name}'><img src='{img.name}' alt='{html.escape(title)}'></a></p>")
+    if notes:
+        parts.append("<h2>Not shown</h2><ul>" + "".join(f"<li class='note'>{html.escape(n)}</li>" for n in notes) + "</ul>")
+    parts.append("<p class='note'>Made by <code>whvs report</code> (python/whvs/report.py); the numbers are also in "
+                 "<a href='report.json'>report.json</a>.</p></body></html>")
+    (out / "index.html").write_text("\n".join(parts))
+
+
+# ---------------------------------------------------------------------------------------------
+# main
+
+
+def make_report(run_dirs, out=None, truth=None, quiet=False):
+    """Makes the report; returns {"figures": [paths], "notes": [...], "out": path}."""
+    run_dirs = [pathlib.Path(r) for r in run_dirs]
+    if not run_dirs:
+        raise ReportError("give at least one run folder")
+    for r in run_dirs:
+        if not r.exists():
+            raise ReportError(f"{r}: no such folder")
+    kinds = {r: classify(r) for r in run_dirs}
+    out = pathlib.Path(out) if out else run_dirs[0] / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    notes, sections, figures = [], [], []
+    numbers = {"inputs": [str(r) for r in run_dirs]}
+
+    # Fig. 3 (and 5)
+    recs = []
+    for r in run_dirs:
+        if kinds[r] != "reconstruct":
+            continue
+        t = find_truth(r, truth)
+        if t is None:
+            notes.append(f"Fig. 3 for {r}: no ground truth found (give --truth SYNTH, or run whvs eval first)")
+            continue
+        pred, gt, x, y, tt = load_reconstruction(r, t)
+        summ = _read_json(r / "summary.json")
+        recs.append({"run": r, "truth": t, "name": condition_name(t, r), "pred": pred, "gt": gt, "x": x, "y": y, "t": tt,
+                     "metrics": eta_metrics(pred, gt), "method": summ.get("method", "?"), "occlusion": occlusion_of(t),
+                     "eval": _read_json(r / "eval.json") if (r / "eval.json").exists() else None, "summary": summ})
+    if recs:
+        p = figure3(recs, out)
+        figures.append(p)
+        table = [["condition", "frames", "R²", "RMSE (m)", "NRMSE", "MAE (m)", "bias (m)", "Hs (m)", "Hs truth (m)",
+                  "Hs error", "disparity EPE (px)", "s per frame"]]
+        for rc in recs:
+            m = rc["metrics"]
+            ev = (rc["eval"] or {}).get("disparity", {})
+            sec = rc["summary"].get("timing_s_per_frame", rc["summary"].get("timings_s_per_frame"))
+            per_frame = sum(v for v in sec.values() if isinstance(v, (int, float))) if isinstance(sec, dict) else None
+            table.append([rc["name"], rc["pred"].shape[0], _fmt(m["r2"], ".3f"), _fmt(m["rmse_m"], ".4f"),
+                          _fmt(m["nrmse"], ".3f"), _fmt(m["mae_m"], ".4f"), _fmt(m["bias_m"], "+.4f"),
+                          _fmt(m["hs_pred_m"], ".3f"), _fmt(m["hs_gt_m"], ".3f"), _fmt(m["hs_error_pct"], "+.1f") + "%",
+                          _fmt(ev.get("epe_px"), ".3f"), _fmt(per_frame, ".2f")])
+        numbers["fig3"] = [{"run": str(rc["run"]), "truth": str(rc["truth"]), **rc["metrics"]} for rc in recs]
+        sections.append(("Fig. 3: surface elevation against the ground truth", table, p))
+        occ = {rc["occlusion"][1] for rc in recs}
+        if len(occ) >= 2 and any(o > 0 for o in occ):
+            p5 = figure5(recs, out)
+            figures.append(p5)
+            t5 = [["condition", "occlusion", "fraction", "R²", "RMSE (m)"]] + \
+                 [[rc["name"], rc["occlusion"][0], f"{100 * rc['occlusion'][1]:.0f}%", _fmt(rc["metrics"]["r2"], ".3f"),
+                   _fmt(rc["metrics"]["rmse_m"], ".4f")] for rc in recs]
+            sections.append(("Fig. 5: occlusions", t5, p5))
+        else:
+            notes.append("Fig. 5 (occlusions): needs reconstructions of synthetic runs with different occlusion ratios "
+                         "(whvs synth --occlusion ... --occlusion-ratio R); not in these inputs")
+    else:
+        notes.append("Fig. 3 (elevation against the truth): no whvs reconstruct run with a ground truth in the inputs")
+        notes.append("Fig. 5 (occlusions): no reconstruct runs in the inputs")
+
+    # Fig. 4
+    specs = []
+    for r in run_dirs:
+        if kinds[r] == "spectrum":
+            specs.append({"path": r, "json": _read_json(r / "spectrum.json"), "ds": _open(r / "spectrum.nc"), "name": r.name})
+    if specs:
+        p = figure4(specs, out)
+        figures.append(p)
+        table = [["record", "frames", "duration (s)", "Hm0 (m)", "fp (Hz)", "Tp (s)", "tail eq. exp.", "tail sat. exp.",
+                  "mean dir. (deg)", "Hs error", "fp error", "PSD R²"]]
+        for s in specs:
+            j = s["json"]
+            pa = j["parameters"]
+            c = j.get("comparison", {})
+            d = j.get("directional", {}).get("peak_band", {})
+            table.append([s["name"], j["input"]["frames"], _fmt(j["input"]["duration_s"], ".0f"), _fmt(pa["hm0_m"], ".3f"),
+                          _fmt(pa["fp_hz"], ".4f"), _fmt(pa["tp_s"], ".2f"),
+                          _fmt(pa["tail"]["equilibrium"]["exponent"], ".2f"), _fmt(pa["tail"]["saturation"]["exponent"], ".2f"),
+                          _fmt(d.get("mean_direction_deg"), ".1f"),
+                          (_fmt(c["hs_error_pct"], "+.1f") + "%") if c else "n/a",
+                          (_fmt(c["fp_error_pct"], "+.1f") + "%") if c else "n/a",
+                          _fmt(s.get("psd_agreement", {}).get("r2") if s is specs[0] else c.get("psd", {}).get("r2"), ".3f")])
+        numbers["fig4"] = [{"run": str(s["path"]), "parameters": {k: v for k, v in s["json"]["parameters"].items()
+                                                                   if k != "tail"},
+                            "comparison": s["json"].get("comparison"), "psd_agreement": s.get("psd_agreement")}
+                           for s in specs]
+        sections.append(("Fig. 4: wave spectra", table, p))
+    else:
+        notes.append("Fig. 4 (spectra): no whvs spectrum run in the inputs (whvs spectrum ETA.nc --out DIR "
+                     "[--reference GT.nc]; needs at least --segment frames)")
+
+    # Fig. 6
+    vels = [r for r in run_dirs if kinds[r] == "velocity"]
+    if vels:
+        r = vels[0]
+        s = _read_json(r / "summary.json")
+        eta_path = pathlib.Path(s["input"])
+        if not eta_path.exists():
+            notes.append(f"Fig. 6: the input of {r} ({eta_path}) is gone")
+        else:
+            vel = {"path": r, "summary": s, "ds": _open(r / "velocity.nc"), "eta": _open(eta_path), "name": r.name}
+            p = figure6(vel, out)
+            figures.append(p)
+            table = [["level", "u rel. RMSE (all / interior)", "v", "w", "rms w truth (m s⁻¹)"]]
+            for lvl, v in (s.get("metrics", {}) or {}).get("levels", {}).items():
+                table.append([lvl] + [f"{100 * v[c]['all']:.1f}% / {100 * v[c]['interior']:.1f}%" for c in "uvw"] +
+                             [_fmt(v["w"]["rms_truth"], ".4f")])
+            if len(table) == 1:
+                table = [["frames", "dt (s)", "f_c (Hz)", "lambda"],
+                         [s["frames"]["count"], s["frames"]["dt_s"], _fmt(s["surface"]["time_integral_cutoff_hz"], ".3f"),
+                          _fmt(s["subsurface"]["lambda"], ".3g")]]
+            numbers["fig6"] = {"run": str(r), "metrics": s.get("metrics"), "surface": s["surface"],
+                               "subsurface": s["subsurface"]}
+            sections.append(("Fig. 6: velocities", table, p))
+    else:
+        notes.append("Fig. 6 (velocities): no whvs velocity run in the inputs (whvs velocity ETA.nc --out DIR [--truth SYNTH])")
+
+    for r, k in kinds.items():
+        if k == "synth":
+            notes.append(f"{r}: a whvs synth folder is a ground truth; give it as --truth of a reconstruction")
+    numbers["notes"] = notes
+    numbers["figures"] = [p.name for p in figures]
+
+    def clean(o):
+        if isinstance(o, float) and not math.isfinite(o):
+            return None
+        if isinstance(o, dict):
+            return {k: clean(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [clean(v) for v in o]
+        if isinstance(o, (np.floating, np.integer)):
+            return clean(o.item())
+        return o
+
+    (out / "report.json").write_text(json.dumps(clean(numbers), indent=1))
+    write_html(out, sections, notes, numbers)
+    if not quiet:
+        for p in figures:
+            print(f"whvs report: {p}")
+        for n in notes:
+            print(f"whvs report: skipped: {n}")
+        print(f"whvs report: {out / 'index.html'}")
+    return {"figures": figures, "notes": notes, "out": out}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="whvs report", description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter,
+                                 epilog="\n\n".join(__doc__.split("\n\n")[1:]))
+    ap.add_argument("runs", nargs="+", help="run folders (whvs reconstruct, spectrum, velocity outputs)")
+    ap.add_argument("--truth", help="whvs synth folder: the ground truth of the reconstruct runs "
+                                    "(default: from RUN/eval.json)")
+    ap.add_argument("--out", "-o", help="report folder (default: FIRST_RUN/report)")
+    ap.add_argument("--quiet", "-q", action="store_true", help="print nothing on success")
+    a = ap.parse_args(argv)
+    try:
+        make_report(a.runs, a.out, a.truth, a.quiet)
+    except ReportError as e:
+        print(f"whvs report: error: {e}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
