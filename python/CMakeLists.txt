@@ -15,7 +15,7 @@ endforeach()
 add_custom_target(whvs_python_files ALL DEPENDS ${WHVS_PY_COPIES})
 
 if(WHVS_BUILD_PYTHON)
-  pybind11_add_module(_whvs src/bindings.cc)
+  pybind11_add_module(_whvs NO_EXTRAS src/bindings.cc)
   target_link_libraries(_whvs PRIVATE whvs_pipeline whvs_io whvs_camera whvs_core)
   target_compile_options(_whvs PRIVATE -Wall -Wextra)
   set_target_properties(_whvs PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${WHVS_PY_OUT})

@@ -31,6 +31,7 @@ import math
 import os
 import pathlib
 import sys
+import warnings
 
 import numpy as np
 
@@ -108,7 +109,7 @@ def occlusion_of(truth: pathlib.Path):
         occ = _read_json(truth / "scene.json").get("occlusion", {}) or {}
     except (OSError, ValueError):
         return "none", 0.0
-    kind = occ.get("type") or occ.get("kind") or occ.get("mode") or "none"
+    kind = occ.get("pattern") or "none"
     ratio = float(occ.get("ratio", 0) or 0)
     if kind in ("none", "", None) or ratio <= 0:
         return "none", 0.0
@@ -202,11 +203,11 @@ def _field(ax, fig, x, y, z, cmap, label, vmin=None, vmax=None, contour=None):
     report: x to the right, y up, equal aspect, with a colour bar labelled with its unit."""
     m = ax.pcolormesh(x, y, z, cmap=cmap, vmin=vmin, vmax=vmax, shading="nearest")
     if contour is not None and np.isfinite(contour).any():
-        lv = np.nanpercentile(contour, [10, 30, 50, 70, 90])
-        lv = np.unique(np.round(lv, 4))
-        if lv.size >= 2:
-            cs = ax.contour(x, y, contour, levels=lv, colors="k", linewidths=0.6)
-            ax.clabel(cs, fmt="%.2f", fontsize=7)
+        sd = float(np.nanstd(contour))
+        if sd > 0:
+            mean = float(np.nanmean(contour))
+            ax.contour(x, y, contour, levels=[mean - sd, mean, mean + sd], colors="k",
+                       linestyles=["dashed", "solid", "solid"], linewidths=[0.8, 0.5, 1.2])
     ax.set_aspect("equal")
     ax.set_xlabel("X (m)")
     ax.set_ylabel("Y (m)")
@@ -271,7 +272,8 @@ def figure3(runs, out):
     names = [r["name"] for r in runs]
     errs = [r["metrics"]["hs_error_pct"] for r in runs]
     colors = ["C3" if e > 0 else "C0" for e in errs]
-    bars = ax.bar(range(len(runs)), errs, color=colors)
+    bars = ax.bar(range(len(runs)), errs, color=colors, width=0.5)
+    ax.set_xlim(-0.75, len(runs) - 0.25)
     for b, r in zip(bars, runs):
         mm = r["metrics"]
         ax.annotate(f"{mm['hs_error_pct']:+.1f}%\n{mm['hs_pred_m']:.3f} vs {mm['hs_gt_m']:.3f} m",
@@ -289,11 +291,10 @@ def figure3(runs, out):
 
     # (d) MAE map
     ax = axs[1, 0]
-    mae = np.nanmean(np.abs(pred - gt), axis=0) if np.isfinite(pred - gt).any() else np.full(gt.shape[1:], np.nan)
-    with np.errstate(all="ignore"):
-        mae = np.where(np.isfinite(pred - gt).any(0), mae, np.nan)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # cells without any sample: NaN
+        mae = np.nanmean(np.abs(pred - gt), axis=0)
     _field(ax, fig, x, y, mae, "magma", "MAE |η − η_gt| (m)", vmin=0, vmax=float(np.nanpercentile(mae, 99)))
-    ax.plot([0], [0], alpha=0)
     _label(ax, "d", f"mean absolute error over {pred.shape[0]} frames")
 
     # (e) radial MAE
@@ -350,21 +351,28 @@ def _input_spectrum(spec_json):
     return None
 
 
-def _polar(ax, fig, theta_deg, f, Z, fmax, title, cmap, vmin, vmax, label):
-    th = np.deg2rad(np.append(theta_deg, theta_deg[0] + 360))
-    Zc = np.vstack([Z, Z[:1]])
-    keep = f <= fmax
-    m = ax.pcolormesh(th, f[keep], Zc[:, keep].T, cmap=cmap, vmin=vmin, vmax=vmax, shading="nearest")
-    ax.set_ylim(0, fmax)
-    ax.set_theta_zero_location("E")
-    ax.set_theta_direction(1)
-    ax.set_rlabel_position(135)
-    ax.tick_params(axis="y", labelsize=7, colors="0.2")
-    ax.set_title(title, fontsize=10, pad=12)
-    cb = fig.colorbar(m, ax=ax, shrink=0.75, pad=0.1)
-    cb.set_label(label, fontsize=8)
-    ax.text(np.deg2rad(315), fmax * 1.32, "radius: f (Hz)\nθ: going to, from +X", fontsize=7, ha="center",
-            color="0.3")
+def _theta_f(ax, fig, theta_deg, f, Z, fmax, title, cmap, vmin, vmax, label):
+    """S(theta, f) as a map: direction (going to, -180..180 deg from +X) across, frequency up."""
+    th = (np.asarray(theta_deg) + 180.0) % 360.0 - 180.0
+    order = np.argsort(th)
+    keep = (f > 0) & (f <= fmax)
+    from matplotlib.colors import LogNorm
+
+    if vmin == 0 and vmax > 0:  # energy: log scale over 3 decades, so that the spread is visible
+        norm = LogNorm(vmin=vmax * 1e-3, vmax=vmax)
+        Zp = np.where(Z > vmax * 1e-3, Z, np.nan)
+    else:
+        norm, Zp = None, Z
+    m = ax.pcolormesh(th[order], f[keep], Zp[order][:, keep].T, cmap=cmap, shading="nearest", norm=norm,
+                      **({} if norm else {"vmin": vmin, "vmax": vmax}))
+    ax.set_facecolor("0.92")
+    ax.set_xlim(-180, 180)
+    ax.set_xticks(np.arange(-180, 181, 60))
+    ax.set_xlabel("direction θ (deg, going to, from +X counter-clockwise)")
+    ax.set_ylabel("frequency f (Hz)")
+    ax.set_title(title, loc="left")
+    cb = fig.colorbar(m, ax=ax, shrink=0.9)
+    cb.set_label(label)
 
 
 def figure4(specs, out):
@@ -395,10 +403,10 @@ def figure4(specs, out):
         ref_label = "input JONSWAP"
     _guide_lines(ax, f[sel], S[sel], fp)
     ax.axvline(fp, color="0.5", lw=0.8, ls="-.")
-    ax.text(fp, ax.get_ylim()[0] * 3, f" fp = {fp:.3f} Hz", fontsize=8, color="0.3")
     ax.set_xlim(f[sel][0], f[-1])
     ymax = np.nanmax(ds.psd_ci_hi.values[sel]) * 3
-    ax.set_ylim(max(np.nanmin(S[sel][S[sel] > 0]) / 3, ymax * 1e-7), ymax)
+    ax.set_ylim(max(np.nanmin(S[sel][S[sel] > 0]) / 3, ymax * 1e-6), ymax)
+    ax.text(fp, 0.97, f" fp = {fp:.3f} Hz", fontsize=8, color="0.3", transform=ax.get_xaxis_transform(), va="top")
     ax.set_xlabel("frequency f (Hz)")
     ax.set_ylabel("S(f) (m² Hz⁻¹)")
     ax.legend(fontsize=8, loc="lower left")
@@ -412,7 +420,8 @@ def figure4(specs, out):
             ref = ds.psd_reference.values
         else:
             ref = np.interp(f, np.array(inp["frequency_hz"]), np.array(inp["S_m2_per_hz"]), left=np.nan, right=np.nan)
-        ok = sel & np.isfinite(ref) & (ref > 0) & (S > 0)
+        ok = sel & np.isfinite(ref) & (S > 0)
+        ok &= ref >= 1e-3 * np.nanmax(np.where(ok, ref, np.nan))  # the energetic bins (3 decades)
         sc = ax.scatter(ref[ok], S[ok], c=f[ok], cmap="plasma", s=18)
         lo = min(ref[ok].min(), S[ok].min())
         hi = max(ref[ok].max(), S[ok].max())
@@ -424,7 +433,7 @@ def figure4(specs, out):
         r, s_ = ref[ok], S[ok]
         r2 = 1 - ((s_ - r) ** 2).sum() / ((r - r.mean()) ** 2).sum()
         rmse = math.sqrt(((s_ - r) ** 2).mean())
-        ax.text(0.03, 0.97, f"R² = {r2:.3f}\nRMSE = {rmse:.2e} m² Hz⁻¹\n(linear amplitudes, {ok.sum()} bins)",
+        ax.text(0.03, 0.97, f"R² = {r2:.3f}\nRMSE = {rmse:.2e} m² Hz⁻¹\n({ok.sum()} bins within 3 decades\nof the peak)",
                 transform=ax.transAxes, va="top", fontsize=9, bbox=dict(facecolor="white", alpha=0.85, edgecolor="0.7"))
         ax.legend(fontsize=8, loc="lower right")
         ax.grid(alpha=0.3, which="both")
@@ -474,7 +483,7 @@ def figure4(specs, out):
     if "S_theta_f" in ds:
         th = ds.theta.values
         f3 = ds.f3d.values
-        fmax = min(3 * fp, f3[-1])
+        fmax = min(2.5 * fp, f3[-1])
         pred = ds.S_theta_f.values
         panels = []
         if "S_theta_f_reference" in ds:
@@ -488,12 +497,10 @@ def figure4(specs, out):
         else:
             panels = [("d", "S(θ, f) of the record", pred, "viridis", 0, float(np.nanmax(pred)))]
         for k, (letter, title, Z, cmap, vmin, vmax) in enumerate(panels):
-            ax = fig.add_subplot(gs[1, k], projection="polar")
-            _polar(ax, fig, th, f3, Z, fmax, f"({letter}) S(θ, f): {title}", cmap, vmin, vmax, "m² Hz⁻¹ deg⁻¹")
+            ax = fig.add_subplot(gs[1, k])
+            _theta_f(ax, fig, th, f3, Z, fmax, f"({letter}) S(θ, f): {title}", cmap, vmin, vmax, "S(θ, f) (m² Hz⁻¹ deg⁻¹)")
         if len(panels) == 1:
-            ax = fig.add_subplot(gs[1, 1:])
-            ax.set_axis_off()
-            d = sj.get("directional", {}).get("peak_band", {})
+            d = sj.get("spectrum_3d", {}).get("peak_band", {})
             txt = "No reference S(θ, f): truth and residual panels need whvs spectrum --reference.\n\n"
             if d:
                 txt += (f"peak band {d['band_hz'][0]:.3f}-{d['band_hz'][1]:.3f} Hz: mean direction "
@@ -501,7 +508,12 @@ def figure4(specs, out):
             if inp is not None:
                 txt += (f"\ninput: mean direction {inp.get('mean_direction_deg', float('nan')):.1f}°, "
                         f"cos-2s s = {inp.get('spreading_s', float('nan'))}")
-            ax.text(0.02, 0.6, txt, fontsize=10, va="center")
+            box = sj.get("spectrum_3d", {}).get("box", {})
+            if box:
+                txt += (f"\n\n3D box {box['nx']} x {box['ny']} nodes ({box['x_m'][1] - box['x_m'][0]:.0f} m x "
+                        f"{box['y_m'][1] - box['y_m'][0]:.0f} m): its wavenumber resolution\nsets the angular "
+                        "resolution (grey: below 10⁻³ of the peak)")
+            fig.text(0.38, 0.25, txt, fontsize=10, va="center")
     path = out / "fig4_spectra.png"
     fig.savefig(path)
     plt.close(fig)
@@ -562,7 +574,9 @@ def figure6(vel, out):
     for k, it in enumerate(snaps[:2]):
         ax = fig.add_subplot(gs[0, k])
         _field(ax, fig, x, y, ds.w_s.values[it], "RdBu_r", "U_z at z = η (m s⁻¹)", -wmax, wmax, contour=e[it])
-        _label(ax, "a" if k == 0 else "b", f"U_z over η contours (m), t = {t[it]:.2f} s")
+        _label(ax, "a" if k == 0 else "b", f"U_z at z = η, t = {t[it]:.2f} s")
+        ax.text(0.0, -0.2, "η contours: thick +1σ, thin mean, dashed −1σ (crests thick)", transform=ax.transAxes,
+                fontsize=8, color="0.25")
     # (c) surface velocity field
     it = snaps[-1]
     ax = fig.add_subplot(gs[0, 2])
@@ -573,26 +587,31 @@ def figure6(vel, out):
     q = ax.quiver(x[::step], y[::step], U, V, color="k", scale_units="xy",
                   scale=float(np.nanpercentile(np.hypot(U, V), 95)) / (step * (x[1] - x[0])) or 1.0, width=0.003)
     uref = float(np.nanpercentile(np.hypot(U, V), 95))
-    ax.quiverkey(q, 0.83, 1.02, uref, f"{uref:.2f} m s⁻¹", labelpos="W", coordinates="axes", fontproperties={"size": 8})
-    _label(ax, "c", f"(U_x, U_y) at z = η over η, t = {t[it]:.2f} s")
+    ax.quiverkey(q, 0.75, -0.15, uref, f"arrow: {uref:.2f} m s⁻¹", labelpos="E", coordinates="axes",
+                 fontproperties={"size": 8})
+    _label(ax, "c", f"(U_x, U_y) at z = η on η, t = {t[it]:.1f} s")
     # (d) depth section at the middle row
     ax = fig.add_subplot(gs[1, 0:2])
     iy = len(y) // 2
     z = ds.z.values
-    levels = np.concatenate([[0.0], z])
-    W = np.vstack([ds.w_s.values[it, iy], ds.w.values[it, :, iy, :]])
-    order = np.argsort(levels)
-    zl, Wl = levels[order], W[order]
-    m = ax.pcolormesh(x, zl, Wl, cmap="RdBu_r", vmin=-wmax, vmax=wmax, shading="nearest")
-    ax.plot(x, e[it, iy], "k-", lw=1.5, label="η (free surface)")
-    for zz in z:
-        ax.axhline(zz, color="0.5", lw=0.5, ls=":")
+    order = np.argsort(-z)
+    zs = z[order]
+    W = np.vstack([ds.w_s.values[it, iy], ds.w.values[it, order, iy, :]])
+    Z2 = np.vstack([e[it, iy], np.repeat(zs[:, None], len(x), axis=1)])
+    X2 = np.broadcast_to(x, Z2.shape)
+    ok = np.isfinite(W).all(0) & np.isfinite(Z2).all(0)
+    m = ax.pcolormesh(X2[:, ok], Z2[:, ok], W[:, ok], cmap="RdBu_r", vmin=-wmax, vmax=wmax, shading="gouraud")
+    ax.plot(x, e[it, iy], "k-", lw=1.5, label="η (free surface, velocities at z = η)")
+    for zz in zs:
+        ax.axhline(zz, color="0.4", lw=0.6, ls=":")
+    ax.plot([], [], color="0.4", lw=0.6, ls=":", label="depth levels (interpolated between)")
     ax.set_xlabel("X (m)")
     ax.set_ylabel("z (m, up; 0 = mean sea level)")
     ax.legend(loc="lower right", fontsize=8)
     cb = fig.colorbar(m, ax=ax, shrink=0.9)
     cb.set_label("U_z (m s⁻¹)")
-    _label(ax, "d", f"depth section at Y = {y[iy]:.1f} m, t = {t[it]:.2f} s (rows: z = η, then the depth levels)")
+    ax.set_ylim(min(zs[-1], 0) - 0.1, float(np.nanmax(e[it, iy])) + 0.15)
+    _label(ax, "d", f"U_z in a vertical section at Y = {y[iy]:.1f} m, t = {t[it]:.2f} s")
     # (e) metrics against the truth, or the decay with depth
     ax = fig.add_subplot(gs[1, 2])
     met = s.get("metrics")
@@ -603,12 +622,13 @@ def figure6(vel, out):
             vals = [100 * met["levels"][n][comp]["interior"] for n in names]
             ax.bar(xs + (c - 1) * 0.27, vals, 0.27, color=col, label=f"{comp} (interior cells)")
         ax.set_xticks(xs)
-        ax.set_xticklabels(names, fontsize=8)
-        ax.set_ylabel("relative RMSE against the exact velocities (%)")
+        ax.set_xticklabels(["z = η (truth at 0)" if n == "surface" else n.replace("z=", "z = ") + " m" for n in names],
+                           fontsize=8)
+        ax.set_ylabel("relative RMSE (%)")
         ax.set_xlabel("level")
         ax.legend(fontsize=8)
         ax.grid(axis="y", alpha=0.3)
-        _label(ax, "e", "velocity errors")
+        _label(ax, "e", "errors against the exact (linear) velocities")
     else:
         rms = [float(np.sqrt(np.nanmean(ds.w_s.values ** 2)))] + \
               [float(np.sqrt(np.nanmean(ds.w.values[:, k] ** 2))) for k in range(len(z))]
@@ -698,7 +718,7 @@ def make_report(run_dirs, out=None, truth=None, quiet=False):
         for rc in recs:
             m = rc["metrics"]
             ev = (rc["eval"] or {}).get("disparity", {})
-            sec = rc["summary"].get("timing_s_per_frame", rc["summary"].get("timings_s_per_frame"))
+            sec = rc["summary"].get("seconds_per_frame")
             per_frame = sum(v for v in sec.values() if isinstance(v, (int, float))) if isinstance(sec, dict) else None
             table.append([rc["name"], rc["pred"].shape[0], _fmt(m["r2"], ".3f"), _fmt(m["rmse_m"], ".4f"),
                           _fmt(m["nrmse"], ".3f"), _fmt(m["mae_m"], ".4f"), _fmt(m["bias_m"], "+.4f"),
@@ -735,7 +755,7 @@ def make_report(run_dirs, out=None, truth=None, quiet=False):
             j = s["json"]
             pa = j["parameters"]
             c = j.get("comparison", {})
-            d = j.get("directional", {}).get("peak_band", {})
+            d = j.get("spectrum_3d", {}).get("peak_band", {})
             table.append([s["name"], j["input"]["frames"], _fmt(j["input"]["duration_s"], ".0f"), _fmt(pa["hm0_m"], ".3f"),
                           _fmt(pa["fp_hz"], ".4f"), _fmt(pa["tp_s"], ".2f"),
                           _fmt(pa["tail"]["equilibrium"]["exponent"], ".2f"), _fmt(pa["tail"]["saturation"]["exponent"], ".2f"),
