@@ -3,10 +3,34 @@ import json
 import os
 import pathlib
 import subprocess
+import sys
 
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+def build_python_dir():
+    """BUILD/python (the package with its extension): $WHVS_PYTHON_DIR, else next to $WHVS_BIN
+    (BUILD/apps/whvs/whvs), else ROOT/build/python."""
+    if os.environ.get("WHVS_PYTHON_DIR"):
+        return pathlib.Path(os.environ["WHVS_PYTHON_DIR"])
+    if os.environ.get("WHVS_BIN"):
+        return pathlib.Path(os.environ["WHVS_BIN"]).resolve().parents[2] / "python"
+    return ROOT / "build" / "python"
+
+
+def import_whvs(require_extension=True):
+    """Imports the package whvs from the build tree (no pip install needed)."""
+    d = build_python_dir()
+    if str(d) not in sys.path:
+        sys.path.insert(0, str(d))
+    import whvs
+
+    if require_extension and not whvs.HAVE_EXTENSION:
+        pytest.fail(f"whvs imported from {whvs.__file__} without its extension _whvs: build it "
+                    f"(cmake with pybind11-dev, WHVS_BUILD_PYTHON=ON) into {d}")
+    return whvs
 
 
 @pytest.fixture(scope="session")
@@ -62,3 +86,42 @@ def reconstruct_run(whvs_bin, synth_run, tmp_path_factory):
                         "--quiet"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     return run, out
+
+
+def run_whvs(whvs_bin, *args):
+    r = subprocess.run([whvs_bin, *map(str, args)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return r
+
+
+@pytest.fixture(scope="session")
+def sea_record(whvs_bin, tmp_path_factory):
+    """A ground-truth-only record (no images): 48 frames at 4 Hz of A1 on a 1 m grid, waves up to
+    k = 4 rad/m (what the grid resolves), exact velocities at z = 0 and -1 m. A few seconds."""
+    d = tmp_path_factory.mktemp("sea")
+    scene = d / "scene.json"
+    scene.write_text(json.dumps({"grid": {"dx": 1.0, "x_min": 10, "x_max": 34, "y_min": -12, "y_max": 12},
+                                 "sea": {"k_cutoff": 4.0}, "velocity_depths": [0.0, -1.0]}))
+    out = d / "synth"
+    run_whvs(whvs_bin, "synth", "--preset", "A1", "--scene", scene, "--no-images", "--frames", 48, "--fps", 4,
+             "--out", out, "--quiet")
+    return out
+
+
+@pytest.fixture(scope="session")
+def sea_spectrum(whvs_bin, sea_record):
+    """`whvs spectrum` of the sea record, once alone and once against itself as the reference."""
+    eta = sea_record / "gt" / "eta.nc"
+    alone, ref = sea_record.parent / "spectrum", sea_record.parent / "spectrum_ref"
+    run_whvs(whvs_bin, "spectrum", eta, "--out", alone, "--segment", 16, "--no-figures", "--quiet")
+    run_whvs(whvs_bin, "spectrum", eta, "--out", ref, "--segment", 16, "--reference", eta, "--no-figures", "--quiet")
+    return alone, ref
+
+
+@pytest.fixture(scope="session")
+def sea_velocity(whvs_bin, sea_record):
+    """`whvs velocity --truth` of the sea record."""
+    out = sea_record.parent / "velocity"
+    run_whvs(whvs_bin, "velocity", sea_record / "gt" / "eta.nc", "--out", out, "--truth", sea_record, "--depths",
+             "-0.5,-1,-2", "--figures", 0, "--quiet")
+    return out

@@ -461,8 +461,12 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     nc.SetAttribute("valid_fraction", "units", "1");
     nc.AddVariable("plane", NcType::kDouble, {"time", "plane_coefficient"});
     nc.SetAttribute("plane", "long_name", "sea plane nx, ny, nz, d (n . x + d = 0) in cam0 coordinates");
+    nc.SetAttribute("plane", "units", "1");
+    nc.SetAttribute("plane", "comment", "nx, ny, nz: unit normal (dimensionless); d: in the length unit of x and y ("
+                    + summary.length_unit + ")");
     nc.AddVariable("status", NcType::kUByte, {"time"});
     nc.SetAttribute("status", "long_name", "1 = reconstructed, 0 = failed frame (NaN), see summary.json");
+    nc.SetAttribute("status", "units", "1");
     nc.SetAttribute("", "Conventions", "CF-1.8");
     nc.SetAttribute("", "title", "WHVS stereo reconstruction of the sea surface");
     nc.SetAttribute("", "source", std::string("whvs ") + WHVS_VERSION + " reconstruct");

@@ -192,6 +192,7 @@ SynthSummary RunSynth(const SynthOptions& o) {
       eta_nc->SetAttribute("eta", "standard_name", "sea_surface_height_above_mean_sea_level");
       eta_nc->AddVariable("valid", NcType::kUByte, {"y", "x"});
       eta_nc->SetAttribute("valid", "long_name", "1 where the point lies in the footprint of the reconstruction region");
+      eta_nc->SetAttribute("valid", "units", "1");
       eta_nc->SetAttribute("", "title", "WHVS synthetic sea: exact surface elevation");
       eta_nc->EndDefine();
       eta_nc->Write("x", grid.x);
