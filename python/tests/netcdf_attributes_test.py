@@ -21,7 +21,10 @@ def check_cf(path, dims, coords):
         assert d in ds.sizes, f"{path}: no dimension {d}"
     for c in coords:
         assert c in ds.coords, f"{path}: {c} is not a coordinate"
-    cf_vars = [n for n in ds.variables if not n.startswith(("X_grid", "Y_grid", "Z", "scale", "count"))]
+    # --wass-compat adds WASS's own gridded.nc layout (dimensions count, X, Y; scale), whose
+    # attributes are WASS's (pipeline/wass_compat.h); the CF variables are all the others
+    wass = {"count", "X", "Y"}
+    cf_vars = [n for n, v in ds.variables.items() if not (set(v.dims) & wass) and n != "scale"]
     for n in cf_vars:
         v = ds.variables[n]
         assert "long_name" in v.attrs and v.attrs["long_name"], f"{path}: {n} has no long_name"
