@@ -9,6 +9,7 @@ PACKAGES=(
   libcli11-dev nlohmann-json3-dev libgtest-dev libbenchmark-dev
   libopenblas0-openmp libjemalloc2
   python3 python3-numpy python3-netcdf4 python3-xarray python3-pytest python3-matplotlib python3-pil
+  python3-dev pybind11-dev python3-pybind11 python3-setuptools python3-pip python3-venv
 )
 
 missing=()
