@@ -78,3 +78,31 @@ def test_report_cli_errors_and_help(whvs_bin, tmp_path):
     assert r.returncode == 1 and "no such folder" in r.stderr
     r = subprocess.run([whvs_bin, "report", "--help"], capture_output=True, text=True)
     assert r.returncode == 0 and "--truth" in r.stdout and re.search(r"usage: whvs report", r.stdout)
+
+
+def test_report_fig5_from_occluded_runs(whvs_bin, tmp_path):
+    """Two conditions that differ only in their occlusions give Fig. 5 (and two bars in Fig. 3c)."""
+    from conftest import small_scene
+
+    runs = []
+    for ratio in (0.0, 0.1):
+        scene = dict(small_scene(), name=f"occ{ratio}")
+        if ratio:
+            scene["occlusion"] = {"pattern": "localized", "ratio": ratio}
+        (tmp_path / f"s{ratio}.json").write_text(json.dumps(scene))
+        synth, rec = tmp_path / f"synth{ratio}", tmp_path / f"rec{ratio}"
+        run_whvs(whvs_bin, "synth", "--scene", tmp_path / f"s{ratio}.json", "--frames", 2, "--fps", 4, "--out", synth,
+                 "--quiet")
+        run_whvs(whvs_bin, "reconstruct", synth, "--out", rec, "--fps", 4, "--grid-like", synth / "gt" / "eta.nc",
+                 "--quiet")
+        run_whvs(whvs_bin, "eval", rec, "--truth", synth)
+        runs.append(rec)
+    rep = whvs_report_module()
+    res = rep.make_report(runs, out=tmp_path / "r", quiet=True)
+    names = [p.name for p in res["figures"]]
+    assert names == ["fig3_elevation.png", "fig5_occlusion.png"]
+    numbers = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert [round(f["r2"], 6) for f in numbers["fig3"]] == [
+        round(json.loads((r / "eval.json").read_text())["eta"]["r2"], 6) for r in runs]
+    html = (tmp_path / "r" / "index.html").read_text()
+    assert "localized" in html and "10%" in html

@@ -160,6 +160,13 @@ def load_reconstruction(run, truth):
     return pred, gt, p.x.values, p.y.values, p.time.values[:nt]
 
 
+def mae_map(pred, gt):
+    """Mean over time of |pred - gt| per cell (NaN where no frame has both)."""
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # cells without any sample: NaN
+        return np.nanmean(np.abs(pred - gt), axis=0)
+
+
 def radial_mae(err_abs, x, y, ring=1.0):
     """MAE in rings of width `ring` m about the grid centre: (r centres, mae, count)."""
     cx, cy = 0.5 * (x[0] + x[-1]), 0.5 * (y[0] + y[-1])
@@ -291,9 +298,7 @@ def figure3(runs, out):
 
     # (d) MAE map
     ax = axs[1, 0]
-    with np.errstate(all="ignore"), warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # cells without any sample: NaN
-        mae = np.nanmean(np.abs(pred - gt), axis=0)
+    mae = mae_map(pred, gt)
     _field(ax, fig, x, y, mae, "magma", "MAE |η − η_gt| (m)", vmin=0, vmax=float(np.nanpercentile(mae, 99)))
     _label(ax, "d", f"mean absolute error over {pred.shape[0]} frames")
 
@@ -545,8 +550,8 @@ def figure5(runs, out):
         axs[2].imshow(mpimg.imread(masks[0]), cmap="gray")
         axs[2].set_xlabel("u (px)")
         axs[2].set_ylabel("v (px)")
-    _label(axs[2], "c", f"cam0 mask, {worst['occlusion'][0]} {100 * worst['occlusion'][1]:.0f}%")
-    mae = np.nanmean(np.abs(worst["pred"] - worst["gt"]), axis=0)
+    _label(axs[2], "c", f"cam0 occlusions (white), {worst['occlusion'][0]} {100 * worst['occlusion'][1]:.0f}%")
+    mae = mae_map(worst["pred"], worst["gt"])
     _field(axs[3], fig, worst["x"], worst["y"], mae, "magma", "MAE (m)", vmin=0, vmax=float(np.nanpercentile(mae, 99)))
     _label(axs[3], "d", "MAE map of that run")
     path = out / "fig5_occlusion.png"
@@ -589,7 +594,7 @@ def figure6(vel, out):
     uref = float(np.nanpercentile(np.hypot(U, V), 95))
     ax.quiverkey(q, 0.75, -0.15, uref, f"arrow: {uref:.2f} m s⁻¹", labelpos="E", coordinates="axes",
                  fontproperties={"size": 8})
-    _label(ax, "c", f"(U_x, U_y) at z = η on η, t = {t[it]:.1f} s")
+    _label(ax, "c", f"U_x, U_y at z = η on η, t = {t[it]:.2f} s")
     # (d) depth section at the middle row
     ax = fig.add_subplot(gs[1, 0:2])
     iy = len(y) // 2
