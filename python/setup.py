@@ -10,9 +10,11 @@ Environment:
                   (e.g. build, after `make build`: then the install only links/copies); default:
                   python/build-pip (configured on first use, Release, tests and benchmarks off)
   WHVS_JOBS       parallel build jobs (default: all cores)
+  WHVS_CMAKE_ARGS extra arguments of the first configure, e.g. "-DCMAKE_CXX_COMPILER_LAUNCHER=ccache"
 """
 import os
 import pathlib
+import shlex
 import shutil
 import subprocess
 import sys
@@ -37,7 +39,8 @@ class CMakeBuild(build_ext):
         if not (build / "CMakeCache.txt").exists():
             subprocess.check_call(["cmake", "-S", str(ROOT), "-B", str(build), "-DCMAKE_BUILD_TYPE=Release",
                                    "-DWHVS_BUILD_TESTS=OFF", "-DWHVS_BUILD_BENCH=OFF", "-DWHVS_BUILD_PYTHON=ON",
-                                   f"-DPython_EXECUTABLE={sys.executable}"])
+                                   f"-DPython_EXECUTABLE={sys.executable}",
+                                   *shlex.split(os.environ.get("WHVS_CMAKE_ARGS", ""))])
         jobs = os.environ.get("WHVS_JOBS") or str(os.cpu_count() or 2)
         subprocess.check_call(["cmake", "--build", str(build), "--target", "_whvs", "-j", jobs])
         built = sorted((build / "python" / "whvs").glob("_whvs*.so"))
