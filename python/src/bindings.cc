@@ -794,7 +794,8 @@ Sequence(root, fps=0, first=0, count=-1, step=1, config_dir=None, timestamp_unit
 len(seq) is the number of frames; seq.frames lists them as dicts (index, time in s, cam0, cam1 paths, ...);
 seq.read_pair(i) reads pair i as two uint8 arrays (raw; rectified=True: undistorted and rectified,
 (left, right) with left the reference camera of the disparity, see cam0_is_left).)doc")
-      .def(py::init<const fs::path&, const py::kwargs&>(), py::arg("root"))
+      .def(py::init<const fs::path&, const py::kwargs&>(), py::arg("root"),
+           "Opens ROOT; keywords fps, first, count, step, config_dir, timestamp_unit, max_skew (see the class).")
       .def("__len__", &PySequence::size)
       .def_property_readonly("frames", &PySequence::frames, "The frames: list of dicts (index, time s, cam0, cam1, ...).")
       .def_property_readonly("root", &PySequence::root)
