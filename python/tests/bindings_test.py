@@ -272,3 +272,34 @@ def test_reconstruct_end_to_end(synth_run, tmp_path):
     assert rmse < 0.25, rmse
     with pytest.raises(whvs.Error, match="exists|overwrite"):
         whvs.reconstruct(run, out, fps=8, count=1)
+
+
+def test_the_gil_is_released_during_computation():
+    """While disparity() runs in a thread, the main thread keeps running Python: it counts loop
+    iterations, against the rate of the same loop measured alone. With the GIL held the main thread
+    would be stopped for the whole call (a ratio near 0); released, it runs (near 1 on a free core)."""
+    import threading
+    import time
+
+    left, right = shifted_pair(7.0, h=480, w=960, seed=3)
+    times = {}
+
+    def work():
+        t0 = time.perf_counter()
+        whvs.disparity(left, right, num_disparities=64, full_dp=True, threads=1)
+        times["call"] = time.perf_counter() - t0
+
+    def spin(stop):
+        n = 0
+        while not stop():
+            n += 1
+        return n
+
+    t0 = time.perf_counter()
+    rate = spin(lambda: time.perf_counter() - t0 > 0.1) / (time.perf_counter() - t0)
+    th = threading.Thread(target=work)
+    th.start()
+    ticks = spin(lambda: not th.is_alive())
+    th.join()
+    assert times["call"] > 0.05
+    assert ticks / (rate * times["call"]) > 0.1, (ticks, rate, times["call"])
