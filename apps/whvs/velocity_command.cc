@@ -21,7 +21,24 @@ void setup_velocity(CLI::App& app, VelocityCommand& c) {
   app.add_flag("--linear", o.linear, "linear theory (U_z = d eta/dt, U = grad ∫ -g eta dt) instead of Eqs. (1)-(3)");
   app.add_option("--cutoff-hz", o.cutoff_hz, "time-integral high-pass cut-off, Hz (0 = max(2/T_record, 0.1 f_p))")
       ->capture_default_str();
-  app.add_option("--solver", o.solver.solver, "subsurface solver: direct (network: not built yet)")->capture_default_str();
+  std::string names;
+  for (const std::string& n : PotentialSolver::Names()) names += (names.empty() ? "" : ", ") + n;
+  app.add_option("--solver", o.solver.solver,
+                 "subsurface solver: direct (per-frame least squares) or network (t -> a_nm(t), libtorch); this "
+                 "build has: " + names)
+      ->capture_default_str();
+  NetworkSolverOptions& n = o.solver.network;
+  app.add_option("--net-epochs", n.epochs, "network: training epochs of the z = 0 fit")->capture_default_str();
+  app.add_option("--net-eta-epochs", n.eta_epochs, "network: fine-tuning epochs after each z = eta correction")
+      ->capture_default_str();
+  app.add_option("--net-lr", n.lr, "network: Adam learning rate (cosine decay to lr/100)")->capture_default_str();
+  app.add_option("--net-batch", n.batch_frames, "network: frames per minibatch")->capture_default_str();
+  app.add_option("--net-hidden", n.hidden, "network: hidden layer width")->capture_default_str();
+  app.add_option("--net-layers", n.hidden_layers, "network: number of hidden layers")->capture_default_str();
+  app.add_option("--net-mode-energy", n.mode_energy, "network: retained modes hold this fraction of the fitted energy")
+      ->capture_default_str();
+  app.add_option("--net-max-modes", n.max_modes, "network: at most this many modes")->capture_default_str();
+  app.add_option("--net-seed", n.seed, "network: random seed (initialization, minibatch order)")->capture_default_str();
   app.add_option("--lambda", o.solver.lambda, "Tikhonov weight of Eq. (5) (< 0: chosen by GCV)")->capture_default_str();
   app.add_option("--fit-level", o.solver.fit_level, "where the surface velocity is imposed: eta or mean (z = 0)")
       ->capture_default_str();

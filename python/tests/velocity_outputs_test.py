@@ -93,7 +93,7 @@ def test_bad_input_is_an_error(whvs_bin, velocity_run, tmp_path):
     r = subprocess.run([whvs_bin, "velocity", str(synth / "gt" / "eta.nc"), "--out", str(out), "--depths", "0.5"],
                        capture_output=True, text=True)
     assert r.returncode == 1 and "whvs: error:" in r.stderr and "--depths" in r.stderr
-    r = subprocess.run([whvs_bin, "velocity", str(synth / "gt" / "eta.nc"), "--out", str(out), "--solver", "network"],
+    r = subprocess.run([whvs_bin, "velocity", str(synth / "gt" / "eta.nc"), "--out", str(out), "--solver", "magic"],
                        capture_output=True, text=True)
-    assert r.returncode == 1 and "not built yet" in r.stderr
+    assert r.returncode == 1 and "--solver" in r.stderr and "magic" in r.stderr
     assert not out.exists() and not pathlib.Path(str(out) + ".partial").exists()

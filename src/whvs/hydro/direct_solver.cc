@@ -7,6 +7,7 @@
 #include <mutex>
 
 #include "whvs/core/error.h"
+#include "whvs/hydro/network_solver.h"
 
 namespace whvs {
 
@@ -42,9 +43,24 @@ struct DirectPotentialSolver::Plans {
   }
 };
 
+void NetworkSolverOptions::Check() const {
+  WHVS_CHECK(epochs >= 1, "--net-epochs: must be >= 1, got ", epochs);
+  WHVS_CHECK(eta_epochs >= 0, "--net-eta-epochs: must be >= 0, got ", eta_epochs);
+  WHVS_CHECK(lr > 0 && std::isfinite(lr), "--net-lr: must be > 0, got ", lr);
+  WHVS_CHECK(batch_frames >= 1, "--net-batch: must be >= 1 frame, got ", batch_frames);
+  WHVS_CHECK(hidden >= 1 && hidden_layers >= 0 && hidden_layers <= 8, "--net-hidden / hidden_layers: need hidden >= 1 and "
+             "0 <= hidden_layers <= 8, got ", hidden, " / ", hidden_layers);
+  WHVS_CHECK(mode_energy > 0 && mode_energy <= 1, "--net-mode-energy: must be in (0, 1], got ", mode_energy);
+  WHVS_CHECK(max_modes >= 1, "--net-max-modes: must be >= 1, got ", max_modes);
+  WHVS_CHECK(time_energy > 0 && time_energy <= 1, "network time_energy: must be in (0, 1], got ", time_energy);
+  WHVS_CHECK(max_time_features >= 1, "network max_time_features: must be >= 1, got ", max_time_features);
+  WHVS_CHECK(threads >= 0, "network threads: must be >= 0, got ", threads);
+}
+
 void PotentialSolverOptions::Check() const {
   WHVS_CHECK(solver == "direct" || solver == "network", "--solver: unknown solver '", solver,
-             "' (expected direct; network is planned)");
+             "' (expected direct or network)");
+  network.Check();
   WHVS_CHECK(fit_level == "eta" || fit_level == "mean", "--fit-level: expected eta or mean, got '", fit_level, "'");
   WHVS_CHECK(eta_iterations >= 0 && eta_iterations <= 20, "--eta-iterations: must be in [0, 20], got ",
              eta_iterations);
@@ -59,11 +75,22 @@ void PotentialSolverOptions::Check() const {
 std::unique_ptr<PotentialSolver> PotentialSolver::Create(const PotentialSolverOptions& options) {
   options.Check();
   if (options.solver == "direct") return std::make_unique<DirectPotentialSolver>(options);
+#ifdef WHVS_HAVE_NETWORK_SOLVER
+  return CreateNetworkPotentialSolver(options);
+#else
   WHVS_THROW("--solver ", options.solver,
-             ": the network solver (WHVS-Net's t -> a_nm(t) network, libtorch) is not built yet; use --solver direct");
+             ": the network solver (WHVS-Net's t -> a_nm(t) network) needs libtorch, and this build has none "
+             "(configure with -DWHVS_BUILD_MODEL=ON and libtorch-dev installed); use --solver direct");
+#endif
 }
 
-std::vector<std::string> PotentialSolver::Names() { return {"direct"}; }
+std::vector<std::string> PotentialSolver::Names() {
+#ifdef WHVS_HAVE_NETWORK_SOLVER
+  return {"direct", "network"};
+#else
+  return {"direct"};
+#endif
+}
 
 DirectPotentialSolver::DirectPotentialSolver(const PotentialSolverOptions& options) : options_(options) {
   options_.Check();

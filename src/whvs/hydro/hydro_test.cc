@@ -5,6 +5,7 @@
 // of Eqs. 1-3 are O(ka) = 0.5% of the linear ones, below every tolerance used here.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <complex>
 #include <cstdio>
@@ -327,7 +328,11 @@ TEST(HydroSubsurface, FactoryAndErrors) {
   EXPECT_EQ(PotentialSolver::Create({})->name(), "direct");
   PotentialSolverOptions o;
   o.solver = "network";
-  testing::ExpectError([&] { PotentialSolver::Create(o); }, {"network", "not built yet"});
+  const std::vector<std::string> names = PotentialSolver::Names();
+  if (std::find(names.begin(), names.end(), "network") != names.end())
+    EXPECT_EQ(PotentialSolver::Create(o)->name(), "network");  // a build with libtorch
+  else
+    testing::ExpectError([&] { PotentialSolver::Create(o); }, {"network", "libtorch"});
   o.solver = "magic";
   testing::ExpectError([&] { PotentialSolver::Create(o); }, {"--solver", "magic"});
   SurfaceVelocityOptions so;

@@ -10,21 +10,40 @@
 // PotentialSolver is the interface callers use; Create() picks the method by name:
 //   "direct"   per-time-step regularized least squares, FFT-based (hydro/direct_solver.h)
 //   "network"  the paper's fully connected network t -> a_nm(t) trained on L over the whole
-//              record (libtorch) — NOT BUILT YET: Create("network") throws saying so. It plugs in
-//              here (Fit trains, EvaluateFrame runs the network) without changing any caller.
+//              record (libtorch; hydro/network_solver.h). Built only with libtorch
+//              (WHVS_BUILD_MODEL=ON): without it Create("network") throws saying so.
 #pragma once
 
 #include <memory>
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "whvs/hydro/record.h"
 #include "whvs/hydro/surface_velocity.h"
 
 namespace whvs {
 
+// Training of the network solver (hydro/network_solver.h; ignored by "direct").
+struct NetworkSolverOptions {
+  int epochs = 150;                  // passes over the record's frames (first fit, z = 0)
+  int eta_epochs = 40;               // fine-tuning epochs after each z = eta correction
+  double lr = 1e-2;                  // Adam learning rate (cosine decay to lr / 100 per stage)
+  int batch_frames = 64;             // frames per minibatch
+  int hidden = 64;                   // width of the hidden layers
+  int hidden_layers = 2;             // number of hidden layers (SiLU)
+  double mode_energy = 0.9999;       // retained modes hold this fraction of the fitted energy
+  int max_modes = 6000;              // and are at most this many
+  double time_energy = 0.9999;       // retained temporal features hold this fraction
+  int max_time_features = 1024;      // and are at most this many
+  unsigned long long seed = 1;       // torch::manual_seed
+  int threads = 0;                   // torch intra-op threads; 0 = OpenMP's count
+  void Check() const;                // throws whvs::Error naming the field
+};
+
 struct PotentialSolverOptions {
-  std::string solver = "direct";  // direct (network: not built yet)
+  std::string solver = "direct";  // direct | network (network: only in builds with libtorch)
   // Tikhonov weight of Eq. (5); < 0: chosen by generalized cross-validation (GCV, see
   // direct_solver.h), otherwise used as given (dimensionless: the penalty and the misfit are
   // both velocity energies).
@@ -46,13 +65,14 @@ struct PotentialSolverOptions {
   // U_x jump at the X edges and U_y at the Y edges). See direct_solver.h.
   std::string edge_mode = "potential";
   double edge_band = 4.0;  // m
+  NetworkSolverOptions network;
   void Check() const;             // throws whvs::Error naming the field
 };
 
 class PotentialSolver {
  public:
   virtual ~PotentialSolver() = default;
-  // Throws whvs::Error for an unknown solver, or "network" (not built yet).
+  // Throws whvs::Error for an unknown solver, or "network" in a build without libtorch.
   static std::unique_ptr<PotentialSolver> Create(const PotentialSolverOptions& options);
   static std::vector<std::string> Names();  // solvers that exist in this build
 
@@ -70,6 +90,8 @@ class PotentialSolver {
   virtual bool thread_safe() const = 0;
   virtual double lambda() const = 0;
   virtual std::string name() const = 0;
+  // Solver-specific facts for summary.json (the network: seed, epochs, lr, layer sizes, ...).
+  virtual nlohmann::json Details() const { return nlohmann::json::object(); }
 };
 
 }  // namespace whvs

@@ -350,8 +350,10 @@ nlohmann::json RunVelocity(const VelocityOptions& o) {
                 const float w = top ? surface.uz.frame(t)[q] : bw[t - b0][src];
                 pts[3 * p] = float(x[i]), pts[3 * p + 1] = float(y[j]), pts[3 * p + 2] = zv;
                 const bool ok = std::isfinite(u) && std::isfinite(v) && std::isfinite(w);
-                vel[3 * p] = ok ? u : 0.f, vel[3 * p + 1] = ok ? v : 0.f, vel[3 * p + 2] = ok ? w : 0.f;
-                speed[p] = ok ? std::sqrt(u * u + v * v + w * w) : 0.f;
+                // gaps: NaN (ParaView leaves NaN points out of contours and colours them with the NaN
+                // colour; a 0 would look like still water), valid = 0
+                vel[3 * p] = ok ? u : NAN, vel[3 * p + 1] = ok ? v : NAN, vel[3 * p + 2] = ok ? w : NAN;
+                speed[p] = ok ? std::sqrt(u * u + v * v + w * w) : NAN;
                 valid[p] = ok ? 1.f : 0.f;
               }
           char name[64];
@@ -412,6 +414,7 @@ nlohmann::json RunVelocity(const VelocityOptions& o) {
                      {"fit_level", o.solver.fit_level},
                      {"edge_mode", o.solver.edge_mode},
                      {"depths_m", o.depths}};
+  if (!solver->Details().empty()) s["subsurface"]["network"] = solver->Details();
   s["timings_s"] = {{"read", t_read},          {"surface", t_surface}, {"fit", t_fit}, {"subsurface_and_write", t_subsurface},
                     {"vtk", t_vtk},            {"figures", t_fig},     {"total", Seconds(t_start)}};
   s["threads"] = omp_get_max_threads();

@@ -114,8 +114,8 @@ TEST(Velocity, BadInputIsAnErrorAndWritesNothing) {
   o.depths = {0.5};
   testing::ExpectError([&] { RunVelocity(o); }, {"--depths", "<= 0"});
   o.depths = {-1};
-  o.solver.solver = "network";
-  testing::ExpectError([&] { RunVelocity(o); }, {"network", "not built yet"});
+  o.solver.solver = "magic";
+  testing::ExpectError([&] { RunVelocity(o); }, {"--solver", "magic"});
   o.solver.solver = "direct";
   o.frames = "5:6";
   testing::ExpectError([&] { RunVelocity(o); }, {"--frames", "at least 3"});
