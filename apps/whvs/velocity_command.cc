@@ -23,6 +23,9 @@ void setup_velocity(CLI::App& app, VelocityCommand& c) {
       ->capture_default_str();
   std::string names;
   for (const std::string& n : PotentialSolver::Names()) names += (names.empty() ? "" : ", ") + n;
+  app.add_option("--denoise", o.denoise, "eta low-pass before the derivatives: off, or auto (Wiener gain in (k, omega), "
+                                         "noise floor from the high-wavenumber plateau)")
+      ->capture_default_str();
   app.add_option("--solver", o.solver.solver,
                  "subsurface solver: direct (per-frame least squares) or network (t -> a_nm(t), libtorch); this "
                  "build has: " + names)
@@ -38,6 +41,8 @@ void setup_velocity(CLI::App& app, VelocityCommand& c) {
   app.add_option("--net-mode-energy", n.mode_energy, "network: retained modes hold this fraction of the fitted energy")
       ->capture_default_str();
   app.add_option("--net-max-modes", n.max_modes, "network: at most this many modes")->capture_default_str();
+  app.add_option("--net-threads", n.threads, "network: torch threads for training (0 = OpenMP's count)")
+      ->capture_default_str();
   app.add_option("--net-seed", n.seed, "network: random seed (initialization, minibatch order)")->capture_default_str();
   app.add_option("--lambda", o.solver.lambda, "Tikhonov weight of Eq. (5) (< 0: chosen by GCV)")->capture_default_str();
   app.add_option("--fit-level", o.solver.fit_level, "where the surface velocity is imposed: eta or mean (z = 0)")

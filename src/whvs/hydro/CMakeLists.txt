@@ -2,7 +2,7 @@
 # and the subsurface potential fit (Eqs. 4-5). Depends on core and waves only; with libtorch
 # (WHVS_BUILD_MODEL) also the network solver, in its own library whvs_hydro_net.
 whvs_library(hydro
-  SOURCES derivatives.cc surface_velocity.cc direct_solver.cc
+  SOURCES derivatives.cc surface_velocity.cc direct_solver.cc denoise.cc
   DEPS whvs_waves whvs_core PkgConfig::FFTW3 OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json)
 
 if(WHVS_BUILD_MODEL)

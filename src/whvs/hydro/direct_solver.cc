@@ -54,7 +54,7 @@ void NetworkSolverOptions::Check() const {
   WHVS_CHECK(max_modes >= 1, "--net-max-modes: must be >= 1, got ", max_modes);
   WHVS_CHECK(time_energy > 0 && time_energy <= 1, "network time_energy: must be in (0, 1], got ", time_energy);
   WHVS_CHECK(max_time_features >= 1, "network max_time_features: must be >= 1, got ", max_time_features);
-  WHVS_CHECK(threads >= 0, "network threads: must be >= 0, got ", threads);
+  WHVS_CHECK(threads >= 0, "--net-threads: must be >= 0, got ", threads);
 }
 
 void PotentialSolverOptions::Check() const {

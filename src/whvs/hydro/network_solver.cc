@@ -257,8 +257,15 @@ void NetworkPotentialSolver::Fit(const SurfaceVelocity& s) {
   const size_t n = size_t(nx_) * ny_;
   tr_ = std::make_unique<Transforms>(ny_, nx_);
   torch::manual_seed(no.seed);
-  const int threads = no.threads > 0 ? no.threads : std::max(1, omp_get_max_threads());
-  at::set_num_threads(threads);
+  // torch's intra-op pool: `threads` (default 1; see NetworkSolverOptions::threads). It shares
+  // OpenMP with the rest of the program (at::set_num_threads sets OpenMP's count), so the
+  // caller's count is restored when Fit returns.
+  const int omp_threads = omp_get_max_threads();
+  const int threads = no.threads > 0 ? no.threads : omp_threads;
+  struct RestoreThreads {
+    int n;
+    ~RestoreThreads() { omp_set_num_threads(n); }
+  } restore{omp_threads};
 
   // lambda: the direct solver's GCV rule unless given
   if (options_.lambda >= 0) {
@@ -409,6 +416,7 @@ void NetworkPotentialSolver::Fit(const SurfaceVelocity& s) {
   details_["kappa_max_kept_rad_m"] = kap_max;
   details_["stages"] = nlohmann::json::array();
 
+  at::set_num_threads(threads);
   Train(targets, no.epochs, "z=0");
   auto predict = [&]() {
     torch::NoGradGuard ng;
@@ -418,7 +426,9 @@ void NetworkPotentialSolver::Fit(const SurfaceVelocity& s) {
   predict();
   if (options_.fit_level == "eta") {
     for (int it = 0; it < options_.eta_iterations; ++it) {
+      omp_set_num_threads(omp_threads);  // the correction passes run on OpenMP
       targets = targets_of(&coef_);
+      at::set_num_threads(threads);
       Train(targets, no.eta_epochs, "z=eta correction");
       predict();
     }

@@ -103,22 +103,23 @@ TEST(NetworkSolver, PlaneWaveAtDepthMatchesAnalyticAndDirect) {
 }
 
 // Every mode is harmonic, so the network's Phi satisfies Laplace's equation whatever the
-// weights: the second-order finite-difference Laplacian (h = dx = 0.5 m) is zero to the
-// stencil's truncation, (k h)^2 / 12 = 0.5% of Phi_zz for the dominant wave.
+// weights: the second-order finite-difference Laplacian (h = dx = 0.25 m) is zero to the
+// stencil's truncation, (k h)^2 / 12 = 0.13% of Phi_zz for the dominant wave (more for the
+// shorter modes that represent the truncated wave: 1% is the direct solver's bound).
 TEST(NetworkSolver, PotentialSatisfiesLaplace) {
-  const SurfaceVelocity s = PlaneWaveSurface(16, 32, 40, 0.25, 0.5);
+  const SurfaceVelocity s = PlaneWaveSurface(16, 48, 56, 0.25, 0.25);
   PotentialSolverOptions o = NetworkOptions();
   o.network.epochs = 10;
   auto net = PotentialSolver::Create(o);
   net->Fit(s);
-  const double h = 0.5;
+  const double h = 0.25;
   std::vector<float> phi;
   net->EvaluatePotential(8, {-1 + h, -1, -1 - h}, &phi);
   const int nx = s.ux.nx, ny = s.ux.ny;
   auto P = [&](int zi, int j, int i) { return double(phi[size_t(zi) * ny * nx + size_t(j) * nx + i]); };
   double lap2 = 0, zz2 = 0;
-  for (int j = 4; j < ny - 4; ++j)
-    for (int i = 4; i < nx - 4; ++i) {
+  for (int j = 8; j < ny - 8; ++j)
+    for (int i = 8; i < nx - 8; ++i) {
       const double pxx = (P(1, j, i + 1) - 2 * P(1, j, i) + P(1, j, i - 1)) / (h * h);
       const double pyy = (P(1, j + 1, i) - 2 * P(1, j, i) + P(1, j - 1, i)) / (h * h);
       const double pzz = (P(0, j, i) - 2 * P(1, j, i) + P(2, j, i)) / (h * h);

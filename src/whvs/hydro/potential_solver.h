@@ -38,7 +38,10 @@ struct NetworkSolverOptions {
   double time_energy = 0.9999;       // retained temporal features hold this fraction
   int max_time_features = 1024;      // and are at most this many
   unsigned long long seed = 1;       // torch::manual_seed
-  int threads = 0;                   // torch intra-op threads; 0 = OpenMP's count
+  // torch intra-op threads for training; 0 = OpenMP's count. Default 1: the minibatch
+  // products are small, and on a loaded 2-core machine the pool's spin-waits cost far more than
+  // they save (network_solver_test's plane wave: 0.45 s with 1 thread, 64 s with 2 at load 10).
+  int threads = 1;
   void Check() const;                // throws whvs::Error naming the field
 };
 

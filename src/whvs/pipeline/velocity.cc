@@ -119,6 +119,7 @@ void VelocityOptions::Check() const {
   if (!time_derivative.empty()) ParseTimeDerivative(time_derivative, "--time-derivative");
   if (!space_derivative.empty()) ParseSpaceDerivative(space_derivative, "--space-derivative");
   WHVS_CHECK(cutoff_hz >= 0, "--cutoff-hz: must be >= 0 (0 = automatic), got ", cutoff_hz);
+  WHVS_CHECK(denoise == "off" || denoise == "auto", "--denoise: expected off or auto, got '", denoise, "'");
   solver.Check();
   WHVS_CHECK(truth.empty() || fs::exists(truth), truth.string(), ": --truth not found");
   WHVS_CHECK(vtk_every >= 1, "--vtk-every: must be >= 1, got ", vtk_every);
@@ -166,6 +167,13 @@ nlohmann::json RunVelocity(const VelocityOptions& o) {
   if (!o.space_derivative.empty()) so.space_derivative = ParseSpaceDerivative(o.space_derivative, "--space-derivative");
   so.cutoff_hz = o.cutoff_hz;
   so.nonlinear = !o.linear;
+  DenoiseReport denoise;
+  double t_denoise = 0;
+  if (o.denoise == "auto") {
+    const auto td = std::chrono::steady_clock::now();
+    denoise = DenoiseEta(&eta, {});
+    t_denoise = Seconds(td);
+  }
   const SurfaceVelocity surface = ComputeSurfaceVelocity(eta, so);
   const double t_surface = Seconds(t0);
 
@@ -408,6 +416,13 @@ nlohmann::json RunVelocity(const VelocityOptions& o) {
                   {"peak_frequency_hz", surface.peak_hz},
                   {"cutoff_rule", o.cutoff_hz > 0 ? "given (--cutoff-hz)" : "max(2 / T_record, 0.1 f_p)"},
                   {"filter", "H(f) = r^8 / (1 + r^8), r = f / f_c"}};
+  s["denoise"] = {{"method", o.denoise}};
+  if (o.denoise == "auto")
+    s["denoise"].update({{"noise_sigma_m", denoise.noise_sigma_m},
+                         {"variance_removed", denoise.variance_removed},
+                         {"k_half_gain_rad_m", denoise.k_half_gain_rad_m},
+                         {"rule", "3D DCT, gain max(0, 1 - N/S) per (|k|, omega) bin, N from |k| >= 0.75 k_Nyquist"},
+                         {"seconds", t_denoise}});
   s["subsurface"] = {{"solver", solver->name()},
                      {"lambda", solver->lambda()},
                      {"lambda_rule", o.solver.lambda >= 0 ? "given (--lambda)" : "GCV"},
