@@ -1,5 +1,6 @@
 """`whvs velocity` outputs read the way users read them: velocity.nc with xarray/netCDF4 (dims,
 CF units), the VTK time series with an XML parser (what ParaView reads), and CLI errors."""
+import base64
 import json
 import math
 import pathlib
@@ -12,6 +13,15 @@ import pytest
 import xarray as xr
 
 FRAMES, EVERY, DEPTHS = 16, 5, [-0.5, -1.0, -2.0]
+
+
+def vtk_binary(text):
+    """A format="binary" VTK XML array: base64(UInt32 byte count) + base64(little-endian Float32)."""
+    t = text.strip()
+    n = int(np.frombuffer(base64.b64decode(t[:8]), dtype="<u4")[0])
+    v = np.frombuffer(base64.b64decode(t[8:]), dtype="<f4")
+    assert v.nbytes == n
+    return v
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +85,7 @@ def test_vtk_series_parses(velocity_run):
         pts = np.array(piece.find("Points/DataArray").text.split(), dtype=float).reshape(-1, 3)
         assert pts.shape == (npts, 3)
         arrays = {a.get("Name"): a for a in piece.find("PointData")}
-        vel = np.array(arrays["velocity"].text.split(), dtype=float)
+        vel = vtk_binary(arrays["velocity"].text)
         assert arrays["velocity"].get("NumberOfComponents") == "3" and vel.size == 3 * npts
         # z grows with k: depth levels from the deepest, the surface (z = eta) last
         z = pts[:, 2].reshape(len(DEPTHS) + 1, ny, nx)

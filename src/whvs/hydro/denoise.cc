@@ -15,6 +15,7 @@ namespace whvs {
 void DenoiseOptions::Check() const {
   WHVS_CHECK(plateau_fraction > 0 && plateau_fraction < 1, "denoise plateau_fraction: must be in (0, 1), got ",
              plateau_fraction);
+  WHVS_CHECK(shell_bins >= 0 && shell_fraction >= 0 && g > 0, "denoise: shell_bins, shell_fraction >= 0 and g > 0 needed");
 }
 
 DenoiseReport DenoiseEta(GridRecord* eta, const DenoiseOptions& o) {
@@ -72,8 +73,34 @@ DenoiseReport DenoiseEta(GridRecord* eta, const DenoiseOptions& o) {
     std::nth_element(plateau.begin(), plateau.begin() + plateau.size() / 2, plateau.end());
     N = plateau[plateau.size() / 2] / 0.4549;
   }
+  // Per-wavenumber floor from the cells off the linear dispersion shell (see header); the
+  // plateau value where a |k| bin has too few such cells.
+  std::vector<double> Nk(nkb, N);
+  std::vector<int> nk_source(nkb, 0);  // 1 = off-shell estimate
+  if (o.dispersion) {
+    const double dw = M_PI / (e.nt * e.dt);
+    std::vector<std::vector<double>> off(nkb);
+    for (int q = 0; q < e.nt; ++q)
+      for (size_t c = 0; c < cells; ++c) {
+        const double w = q * dw, w0 = std::sqrt(o.g * kval[c]);
+        if (std::abs(w - w0) > std::max(o.shell_bins * dw, o.shell_fraction * w0)) {
+          const double v = buf[size_t(q) * cells + c];
+          off[kbin[c]].push_back(v * v);
+        }
+      }
+    for (int kb = 0; kb < nkb; ++kb) {
+      std::vector<double>& v = off[kb];
+      if (v.size() < 32) continue;
+      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+      Nk[kb] = v[v.size() / 2] / 0.4549, nk_source[kb] = 1;
+    }
+  }
   std::vector<double> G(S.size(), 1.0);
-  for (size_t b = 0; b < S.size(); ++b) G[b] = S[b] > 0 ? std::max(0.0, 1 - N / S[b]) : 0.0;
+  for (int kb = 0; kb < nkb; ++kb)
+    for (int q = 0; q < e.nt; ++q) {
+      const size_t b = size_t(kb) * e.nt + q;
+      G[b] = S[b] > 0 ? std::max(0.0, 1 - Nk[kb] / S[b]) : 0.0;
+    }
   DenoiseReport r;
   r.noise_sigma_m = std::sqrt(N / (8.0 * double(n)));
   for (int kb = 0; kb < nkb && r.k_half_gain_rad_m == 0; ++kb) {

@@ -32,6 +32,10 @@ namespace whvs {
 
 struct DenoiseOptions {
   double plateau_fraction = 0.75;  // noise floor from |k| >= this fraction of k_Nyquist
+  // Per-|k| floor from the cells off the linear dispersion shell omega = sqrt(g |k|): those with
+  // |omega - sqrt(g k)| > max(shell_bins * d_omega, shell_fraction * sqrt(g k)).
+  bool dispersion = true;
+  double shell_bins = 3, shell_fraction = 0.3, g = 9.81;
   void Check() const;              // throws whvs::Error naming the field
 };
 

@@ -1,6 +1,7 @@
 #include "whvs/io/vtk.h"
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <fstream>
 
@@ -17,6 +18,32 @@ void WriteValues(std::ofstream& os, const std::vector<float>& v, int per_line) {
     std::snprintf(buf, sizeof buf, "%.9g", double(x));
     os << buf << ((i + 1) % per_line == 0 || i + 1 == v.size() ? "\n" : " ");
   }
+}
+
+// format="binary" (inline): base64 of a UInt32 byte count, then base64 of the little-endian
+// Float32 values, encoded as two separate streams (as vtkXMLWriter writes them). Bit-exact,
+// NaN included.
+void Base64(std::ofstream& os, const unsigned char* p, size_t n) {
+  static const char* tab = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  out.reserve((n + 2) / 3 * 4);
+  for (size_t i = 0; i < n; i += 3) {
+    const unsigned v = unsigned(p[i]) << 16 | (i + 1 < n ? unsigned(p[i + 1]) << 8 : 0u) | (i + 2 < n ? p[i + 2] : 0u);
+    out += tab[(v >> 18) & 63];
+    out += tab[(v >> 12) & 63];
+    out += i + 1 < n ? tab[(v >> 6) & 63] : '=';
+    out += i + 2 < n ? tab[v & 63] : '=';
+  }
+  os << out;
+}
+void WriteBinary(std::ofstream& os, const std::vector<float>& v) {
+  static_assert(sizeof(float) == 4, "Float32");
+  const uint32_t bytes = uint32_t(v.size() * sizeof(float));
+  unsigned char h[4] = {uint8_t(bytes), uint8_t(bytes >> 8), uint8_t(bytes >> 16), uint8_t(bytes >> 24)};
+  os << "          ";
+  Base64(os, h, 4);
+  Base64(os, reinterpret_cast<const unsigned char*>(v.data()), bytes);  // x86-64: little-endian
+  os << "\n";
 }
 
 std::string XmlEscape(const std::string& s) {
@@ -62,8 +89,8 @@ void WriteVtsStructuredGrid(const std::filesystem::path& path, int nx, int ny, i
     os << ">\n";
     for (const VtkArray& a : point_data) {
       os << "        <DataArray type=\"Float32\" Name=\"" << XmlEscape(a.name) << "\" NumberOfComponents=\""
-         << a.components << "\" format=\"ascii\">\n";
-      WriteValues(os, a.values, a.components == 3 ? 9 : 8);
+         << a.components << "\" format=\"binary\">\n";
+      WriteBinary(os, a.values);
       os << "        </DataArray>\n";
     }
     os << "      </PointData>\n"

@@ -1,10 +1,12 @@
 // VTK XML output for ParaView: structured grids (.vts) and a time-series collection (.pvd).
 //
 // Format: VTK XML "StructuredGrid" version 0.1 (the VTK file-format specification, section
-// "XML File Formats"), ASCII data arrays, so that the files are readable by any XML parser and
-// by ParaView >= 3. Points are listed with i (x) fastest, then j (y), then k (z); the extent is
-// "0 nx-1 0 ny-1 0 nz-1". Non-finite values are written as 0 (ASCII readers differ on "nan"):
-// callers add a "valid" array to say where data are. A .pvd file is a "Collection" of
+// "XML File Formats"), readable by ParaView >= 3. Points are ASCII (always finite: non-finite
+// coordinates are written as 0); point-data arrays are inline binary (format="binary": base64 of
+// a UInt32 byte count, then base64 of the little-endian Float32 values), so that NaN reaches
+// ParaView bit-exactly (ASCII readers differ on "nan": older VTK parsers stop at it). NaN marks
+// gaps; ParaView leaves NaN out of contours and colours it with the NaN colour. Points are
+// listed with i (x) fastest, then j (y), then k (z); the extent is "0 nx-1 0 ny-1 0 nz-1". A .pvd file is a "Collection" of
 // <DataSet timestep="t" file="relative/path.vts"/> entries; ParaView opens it as a time series.
 // Every file is written to a temporary name and renamed when complete (core/fs.h).
 #pragma once
