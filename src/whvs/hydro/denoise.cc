@@ -91,8 +91,10 @@ DenoiseReport DenoiseEta(GridRecord* eta, const DenoiseOptions& o) {
     for (int kb = 0; kb < nkb; ++kb) {
       std::vector<double>& v = off[kb];
       if (v.size() < 32) continue;
-      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-      Nk[kb] = v[v.size() / 2] / 0.4549, nk_source[kb] = 1;
+      // lower quartile: chi-square(1) has Q1 = 0.1015 times its mean; a quantile below the
+      // median keeps the wave energy that leaks off the shell (finite record) out of the floor
+      std::nth_element(v.begin(), v.begin() + v.size() / 4, v.end());
+      Nk[kb] = v[v.size() / 4] / 0.1015, nk_source[kb] = 1;
     }
   }
   std::vector<double> G(S.size(), 1.0);

@@ -12,6 +12,7 @@
 #include <random>
 
 #include "whvs/core/test_support.h"
+#include "whvs/hydro/denoise.h"
 #include "whvs/hydro/derivatives.h"
 #include "whvs/hydro/direct_solver.h"
 #include "whvs/hydro/surface_velocity.h"
@@ -338,6 +339,45 @@ TEST(HydroSubsurface, FactoryAndErrors) {
   SurfaceVelocityOptions so;
   testing::ExpectError([&] { so.SetScheme("fast"); }, {"--scheme", "fast"});
   testing::ExpectError([&] { ComputeSurfaceVelocity(GridRecord(2, 8, 8, 0.25, 1, 1), so); }, {"3 frames"});
+}
+
+// The noise-aware low-pass (hydro/denoise.h): a plane wave plus white noise of 3 mm (a third
+// of the wave amplitude, 1 cm). The floor estimate recovers the noise level (it is white, as
+// the estimator assumes) within 25%; the filter keeps the wave (the noise-free record changes
+// by < 1% of its rms) and removes most of the noise: eta's error drops by > 3x and U_z's (the
+// time derivative weights the noise by omega) by > 4x. Gaps stay NaN.
+TEST(HydroDenoise, RemovesWhiteNoiseKeepsWaves) {
+  const GridRecord clean = MakeSea(kPlane, 64, 48, 48, 0.25, 0.25);
+  GridRecord noisy = clean;
+  std::mt19937 rng(3);
+  std::normal_distribution<double> noise(0, 0.003);
+  for (float& e : noisy.data) e += float(noise(rng));
+  noisy.at(10, 20, 20) = NAN;
+  auto rel = [&](const GridRecord& a, const GridRecord& b) {
+    double e2 = 0, r2 = 0;
+    for (size_t q = 0; q < a.data.size(); ++q)
+      if (std::isfinite(a.data[q])) e2 += std::pow(a.data[q] - b.data[q], 2), r2 += double(b.data[q]) * b.data[q];
+    return std::sqrt(e2 / r2);
+  };
+  GridRecord filtered = noisy, same = clean;
+  const DenoiseReport r = DenoiseEta(&filtered);
+  const DenoiseReport rc = DenoiseEta(&same);
+  EXPECT_TRUE(std::isnan(filtered.at(10, 20, 20)));
+  filtered.at(10, 20, 20) = noisy.at(10, 20, 20) = clean.at(10, 20, 20);
+  const double before = rel(noisy, clean), after = rel(filtered, clean), change = rel(same, clean);
+  SurfaceVelocityOptions so;
+  so.cutoff_hz = 0.05;
+  so.nonlinear = false;
+  const SurfaceVelocity vc = ComputeSurfaceVelocity(clean, so), vn = ComputeSurfaceVelocity(noisy, so),
+                        vf = ComputeSurfaceVelocity(filtered, so);
+  const double uz_before = rel(vn.uz, vc.uz), uz_after = rel(vf.uz, vc.uz);
+  std::printf("denoise: sigma %.4f (true 0.003), eta error %.3f -> %.3f, U_z %.3f -> %.3f, clean changed %.4f (sigma %.2e)\n",
+              r.noise_sigma_m, before, after, uz_before, uz_after, change, rc.noise_sigma_m);
+  EXPECT_NEAR(r.noise_sigma_m, 0.003, 0.00075);
+  EXPECT_LT(after, before / 3);
+  EXPECT_LT(uz_after, uz_before / 4);
+  EXPECT_LT(change, 0.01);
+  testing::ExpectError([&] { GridRecord one(1, 4, 4, 1, 1, 1); DenoiseEta(&one); }, {"--denoise", "2 frames"});
 }
 
 TEST(HydroDerivatives, HighPassGain) {
