@@ -4,10 +4,12 @@
 // FFTW_ESTIMATE), the cheapest transform that touches every sample in the frequency domain.
 // The direct solve of the whole record takes minutes on 2 cores, so it is timed on the first
 // 64 frames (the cost per frame is the same for every frame) and extrapolated to 1024; the
-// counter "extrapolated_1024_s" says so.
+// counter "extrapolated_1024_s" says so. The network solver (BM_NetworkSolve) trains on the whole
+// record (timed in full) and evaluates 64 frames (extrapolated).
 #include <benchmark/benchmark.h>
 #include <fftw3.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <complex>
@@ -101,10 +103,44 @@ void BM_DirectSolve64Frames(benchmark::State& state) {
   state.counters["extrapolated_1024_s"] = per_frame * kT;
 }
 
+// The network solver (builds with libtorch): Fit = GCV + the two spectral passes + training
+// (defaults: z = eta, 150 + 3 x 40 epochs, 1 torch thread) over the whole 1024-frame record,
+// timed in full; then 64 frames evaluated at 3 depths, extrapolated to 1024 like the direct solve.
+void BM_NetworkSolve(benchmark::State& state) {
+  const std::vector<std::string> names = whvs::PotentialSolver::Names();
+  if (std::find(names.begin(), names.end(), "network") == names.end()) {
+    state.SkipWithError("this build has no libtorch (no network solver)");
+    return;
+  }
+  static const whvs::SurfaceVelocity s = whvs::ComputeSurfaceVelocity(Record(), {});
+  const int frames = 64;
+  double fit = 0, per_frame = 0;
+  whvs::PotentialSolverOptions o;
+  o.solver = "network";
+  for (auto _ : state) {
+    auto solver = whvs::PotentialSolver::Create(o);
+    auto t0 = std::chrono::steady_clock::now();
+    solver->Fit(s);
+    fit = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::vector<std::vector<float>> u(frames), v(frames), w(frames);
+    t0 = std::chrono::steady_clock::now();
+#pragma omp parallel for schedule(dynamic, 1)
+    for (int t = 0; t < frames; ++t) solver->EvaluateFrame(t, {-0.5, -1, -2}, &u[t], &v[t], &w[t]);
+    per_frame = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / frames;
+    benchmark::DoNotOptimize(w[0][0]);
+    state.counters["modes_kept"] = solver->Details()["modes_kept"].get<int>();
+    state.counters["time_features"] = solver->Details()["time_features"].get<int>();
+  }
+  state.counters["fit_s"] = fit;
+  state.counters["s_per_frame"] = per_frame;
+  state.counters["extrapolated_1024_s"] = fit + per_frame * kT;
+}
+
 BENCHMARK(BM_Baseline3dFft)->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_SurfaceVelocitySpectral)->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_SurfaceVelocityPaper)->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(BM_DirectSolve64Frames)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(BM_NetworkSolve)->Unit(benchmark::kMillisecond)->Iterations(1);
 
 }  // namespace
 
