@@ -5,9 +5,12 @@
 #      and frame rate resolve), compared with the exact linear velocities, per scheme and theory;
 #   2. with --sgbm: A1 rendered (32 frames at 4 Hz, full-resolution images, the full spectrum: the
 #      short-wave tail is the texture stereo matching needs), reconstructed by `whvs reconstruct`
-#      (SGBM) on the ground-truth grid (0.25 m over the footprint), then `whvs velocity --truth`.
+#      (SGBM) on the ground-truth grid (0.25 m over the footprint), then `whvs velocity --truth`,
+#      without and with --denoise auto.
+# Rows with the network solver are added when the build has it (libtorch).
 # Usage: scripts/velocity-table.sh [BUILD_DIR] [WORK_DIR] [--sgbm]
-# (about 8 min for part 1 and 6 min more for part 2 on the 2-vCPU development machine)
+# (about 8 min for part 1 without the network rows, ~15 min more with them; part 2: rendering
+# 23 s/pair and SGBM 4-8 s/frame under load, 17 min for the 32 frames on the 2-vCPU development machine)
 set -eu
 BUILD=${1:-build}
 WORK=${2:-runs/velocity-table}
@@ -36,6 +39,12 @@ run gt_paper_nonlinear --scheme paper
 run gt_spectral_linear --linear --fit-level mean
 run gt_paper_linear --scheme paper --linear --fit-level mean
 run gt_spectral_linear_blend --linear --fit-level mean --edge-mode blend
+run gt_spectral_linear_denoise --linear --fit-level mean --denoise auto
+# the network solver (builds with libtorch only; ~5 and ~8 min on the 2-vCPU machine)
+if $WHVS velocity --help | grep -q "this build has: direct, network"; then
+  run gt_spectral_linear_net --linear --fit-level mean --solver network
+  run gt_spectral_nonlinear_net --solver network
+fi
 mkdir -p docs/images
 cp "$WORK/gt_spectral_nonlinear/figures/uz_over_eta_000341.png" docs/images/velocity_uz_A1.png  # README figure
 
@@ -52,6 +61,11 @@ JSON
   ETA=$WORK/a1_sgbm/eta.nc
   run img_sgbm_spectral_linear --linear --fit-level mean
   run img_sgbm_spectral_nonlinear
+  ETA=$WORK/a1_img/gt/eta.nc
+  run img_gt_spectral_linear_denoise --linear --fit-level mean --denoise auto
+  ETA=$WORK/a1_sgbm/eta.nc
+  run img_sgbm_spectral_linear_denoise --linear --fit-level mean --denoise auto
+  run img_sgbm_spectral_nonlinear_denoise --denoise auto
 fi
 
 $PY - "$WORK" <<'PYEOF'
@@ -67,12 +81,12 @@ for p in sorted(work.glob("*/summary.json")):
         return f'{lv[level][c][k]:.3f}' if level in lv else "-"
     for k in ("all", "interior"):
         r = [p.parent.name, k, s["surface"]["theory"], s["surface"]["time_derivative"] + "/" + s["surface"]["space_derivative"],
-             str(s["frames"]["count"])]
+             s["subsurface"]["solver"], s.get("denoise", {}).get("method", "off"), str(s["frames"]["count"])]
         r += [cell("surface", c, k) for c in "uvw"]
         for z in ("z=-0.5", "z=-1", "z=-2"):
             r += [cell(z, c, k) for c in "uvw"]
         rows.append(r)
-hdr = ["run", "cells", "theory", "d/dt / grad", "frames", "U_x s", "U_y s", "U_z s",
+hdr = ["run", "cells", "theory", "d/dt / grad", "solver", "denoise", "frames", "U_x s", "U_y s", "U_z s",
        "u -0.5", "v -0.5", "w -0.5", "u -1", "v -1", "w -1", "u -2", "v -2", "w -2"]
 print("| " + " | ".join(hdr) + " |")
 print("|" + "---|" * len(hdr))
