@@ -39,7 +39,7 @@ run gt_paper_nonlinear --scheme paper
 run gt_spectral_linear --linear --fit-level mean
 run gt_paper_linear --scheme paper --linear --fit-level mean
 run gt_spectral_linear_blend --linear --fit-level mean --edge-mode blend
-run gt_spectral_linear_denoise --linear --fit-level mean --denoise auto
+run gt_spectral_linear_denoise_on --linear --fit-level mean --denoise on  # auto leaves ground-truth eta alone
 # the network solver (builds with libtorch only; ~5 and ~8 min on the 2-vCPU machine)
 if $WHVS velocity --help | grep -q "this build has: direct, network"; then
   run gt_spectral_linear_net --linear --fit-level mean --solver network
@@ -58,14 +58,12 @@ JSON
     $WHVS reconstruct "$WORK/a1_img" --out "$WORK/a1_sgbm" --grid-like "$WORK/a1_img/gt/eta.nc" --quiet --overwrite
   ETA=$WORK/a1_img/gt/eta.nc TRUTH=$WORK/a1_img
   run img_gt_spectral_linear --linear --fit-level mean
+  run img_gt_spectral_linear_denoise_on --linear --fit-level mean --denoise on
   ETA=$WORK/a1_sgbm/eta.nc
-  run img_sgbm_spectral_linear --linear --fit-level mean
-  run img_sgbm_spectral_nonlinear
-  ETA=$WORK/a1_img/gt/eta.nc
-  run img_gt_spectral_linear_denoise --linear --fit-level mean --denoise auto
-  ETA=$WORK/a1_sgbm/eta.nc
-  run img_sgbm_spectral_linear_denoise --linear --fit-level mean --denoise auto
-  run img_sgbm_spectral_nonlinear_denoise --denoise auto
+  run img_sgbm_spectral_linear --linear --fit-level mean --denoise off
+  run img_sgbm_spectral_nonlinear --denoise off
+  run img_sgbm_spectral_linear_denoise --linear --fit-level mean  # --denoise auto (the default): applied
+  run img_sgbm_spectral_nonlinear_denoise
 fi
 
 $PY - "$WORK" <<'PYEOF'
@@ -79,14 +77,16 @@ for p in sorted(work.glob("*/summary.json")):
     lv = s["metrics"]["levels"]
     def cell(level, c, k):
         return f'{lv[level][c][k]:.3f}' if level in lv else "-"
+    d = s.get("denoise", {})
+    dn = "Wiener" if d.get("applied") else "-"  # the eta filter, when --denoise auto/on applied it
     for k in ("all", "interior"):
         r = [p.parent.name, k, s["surface"]["theory"], s["surface"]["time_derivative"] + "/" + s["surface"]["space_derivative"],
-             s["subsurface"]["solver"], s.get("denoise", {}).get("method", "off"), str(s["frames"]["count"])]
+             s["subsurface"]["solver"], dn, str(s["frames"]["count"])]
         r += [cell("surface", c, k) for c in "uvw"]
         for z in ("z=-0.5", "z=-1", "z=-2"):
             r += [cell(z, c, k) for c in "uvw"]
         rows.append(r)
-hdr = ["run", "cells", "theory", "d/dt / grad", "solver", "denoise", "frames", "U_x s", "U_y s", "U_z s",
+hdr = ["run", "cells", "theory", "d/dt / grad", "solver", "eta filter", "frames", "U_x s", "U_y s", "U_z s",
        "u -0.5", "v -0.5", "w -0.5", "u -1", "v -1", "w -1", "u -2", "v -2", "w -2"]
 print("| " + " | ".join(hdr) + " |")
 print("|" + "---|" * len(hdr))

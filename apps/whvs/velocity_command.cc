@@ -23,8 +23,9 @@ void setup_velocity(CLI::App& app, VelocityCommand& c) {
       ->capture_default_str();
   std::string names;
   for (const std::string& n : PotentialSolver::Names()) names += (names.empty() ? "" : ", ") + n;
-  app.add_option("--denoise", o.denoise, "eta low-pass before the derivatives: off, or auto (Wiener gain in (k, omega), "
-                                         "noise floor from the high-wavenumber plateau)")
+  app.add_option("--denoise", o.denoise, "eta low-pass before the derivatives (Wiener gain in (k, omega), noise floor "
+                                         "measured off the dispersion shell): auto (applied if the noise is >= 5% of "
+                                         "std(eta)), on, off")
       ->capture_default_str();
   app.add_option("--solver", o.solver.solver,
                  "subsurface solver: direct (per-frame least squares) or network (t -> a_nm(t), libtorch); this "

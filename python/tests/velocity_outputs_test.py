@@ -107,3 +107,23 @@ def test_bad_input_is_an_error(whvs_bin, velocity_run, tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 1 and "--solver" in r.stderr and "magic" in r.stderr
     assert not out.exists() and not pathlib.Path(str(out) + ".partial").exists()
+
+
+def test_network_solver_or_clear_error(whvs_bin, velocity_run, tmp_path):
+    """`--solver network` trains (builds with libtorch, listed by --help) and records its training
+    facts in summary.json; without libtorch it is a clear error."""
+    synth, _, _ = velocity_run
+    help_text = subprocess.run([whvs_bin, "velocity", "--help"], capture_output=True, text=True).stdout
+    out = tmp_path / "net"
+    r = subprocess.run([whvs_bin, "velocity", str(synth / "gt" / "eta.nc"), "--out", str(out), "--solver", "network",
+                        "--net-epochs", "20", "--net-eta-epochs", "5", "--net-seed", "3", "--figures", "0", "--quiet"],
+                       capture_output=True, text=True)
+    if "this build has: direct, network" not in help_text:
+        assert r.returncode == 1 and "libtorch" in r.stderr and not out.exists()
+        return
+    assert r.returncode == 0, r.stderr
+    net = json.loads((out / "summary.json").read_text())["subsurface"]["network"]
+    assert net["seed"] == 3 and net["epochs"] == 20 and net["optimizer"] == "Adam"
+    assert net["layer_sizes"][-1] == net["modes_kept"] + 2 and len(net["stages"]) == 4  # z = 0 + 3 z = eta
+    ds = xr.open_dataset(out / "velocity.nc", decode_timedelta=False)
+    assert np.isfinite(ds.w.values).all() and float(np.abs(ds.w.values).max()) > 0

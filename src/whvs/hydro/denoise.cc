@@ -11,10 +11,17 @@
 #include "whvs/hydro/derivatives.h"
 
 namespace whvs {
+namespace {
+std::mutex& PlanMutex() {
+  static std::mutex m;
+  return m;
+}
+}  // namespace
 
 void DenoiseOptions::Check() const {
   WHVS_CHECK(plateau_fraction > 0 && plateau_fraction < 1, "denoise plateau_fraction: must be in (0, 1), got ",
              plateau_fraction);
+  WHVS_CHECK(min_relative_noise >= 0, "denoise min_relative_noise: must be >= 0, got ", min_relative_noise);
   WHVS_CHECK(shell_bins >= 0 && shell_fraction >= 0 && g > 0, "denoise: shell_bins, shell_fraction >= 0 and g > 0 needed");
 }
 
@@ -26,6 +33,7 @@ DenoiseReport DenoiseEta(GridRecord* eta, const DenoiseOptions& o) {
   const size_t n = e.data.size(), cells = e.frame_size();
   std::vector<uint8_t> missing(n);
   for (size_t q = 0; q < n; ++q) missing[q] = std::isnan(e.data[q]);
+  const std::vector<float> original = e.data;  // restored when the filter is not applied
   {
     std::vector<uint8_t> m = FillMissing(&e);  // fills in place (frame by frame, empty frames in time)
     (void)m;
@@ -39,8 +47,7 @@ DenoiseReport DenoiseEta(GridRecord* eta, const DenoiseOptions& o) {
   for (size_t q = 0; q < n; ++q) buf[q] = e.data[q] - mean, var_in += buf[q] * buf[q];
   fftw_plan fwd, inv;
   {
-    static std::mutex mu;
-    std::lock_guard<std::mutex> lock(mu);
+    std::lock_guard<std::mutex> lock(PlanMutex());
     fwd = fftw_plan_r2r_3d(e.nt, e.ny, e.nx, buf, buf, FFTW_REDFT10, FFTW_REDFT10, FFTW_REDFT10, FFTW_ESTIMATE);
     inv = fftw_plan_r2r_3d(e.nt, e.ny, e.nx, buf, buf, FFTW_REDFT01, FFTW_REDFT01, FFTW_REDFT01, FFTW_ESTIMATE);
   }
@@ -73,6 +80,18 @@ DenoiseReport DenoiseEta(GridRecord* eta, const DenoiseOptions& o) {
     std::nth_element(plateau.begin(), plateau.begin() + plateau.size() / 2, plateau.end());
     N = plateau[plateau.size() / 2] / 0.4549;
   }
+  DenoiseReport r;
+  r.noise_sigma_m = std::sqrt(N / (8.0 * double(n)));
+  r.eta_std_m = std::sqrt(var_in / double(n));
+  r.applied = r.noise_sigma_m >= o.min_relative_noise * r.eta_std_m;
+  if (!r.applied) {
+    e.data = original;
+    std::lock_guard<std::mutex> lock(PlanMutex());
+    fftw_destroy_plan(fwd);
+    fftw_destroy_plan(inv);
+    fftw_free(buf);
+    return r;
+  }
   // Per-wavenumber floor from the cells off the linear dispersion shell (see header); the
   // plateau value where a |k| bin has too few such cells.
   std::vector<double> Nk(nkb, N);
@@ -103,8 +122,6 @@ DenoiseReport DenoiseEta(GridRecord* eta, const DenoiseOptions& o) {
       const size_t b = size_t(kb) * e.nt + q;
       G[b] = S[b] > 0 ? std::max(0.0, 1 - Nk[kb] / S[b]) : 0.0;
     }
-  DenoiseReport r;
-  r.noise_sigma_m = std::sqrt(N / (8.0 * double(n)));
   for (int kb = 0; kb < nkb && r.k_half_gain_rad_m == 0; ++kb) {
     double gs = 0, ss = 0;
     for (int q = 0; q < e.nt; ++q) gs += G[size_t(kb) * e.nt + q] * S[size_t(kb) * e.nt + q], ss += S[size_t(kb) * e.nt + q];
@@ -122,8 +139,7 @@ DenoiseReport DenoiseEta(GridRecord* eta, const DenoiseOptions& o) {
   }
   r.variance_removed = var_in > 0 ? var_removed / var_in : 0.0;
   {
-    static std::mutex mu;
-    std::lock_guard<std::mutex> lock(mu);
+    std::lock_guard<std::mutex> lock(PlanMutex());
     fftw_destroy_plan(fwd);
     fftw_destroy_plan(inv);
   }

@@ -19,8 +19,10 @@
 //  4. Gain G = max(0, 1 - N / S) per bin (the Wiener gain S_signal / (S_signal + N) with
 //     S_signal = S - N), applied to every coefficient; inverse DCT; the cells missing in the
 //     input are NaN again.
-// On a noise-free record N is tiny (round-off, or the energy of the real short waves in the
-// plateau) and G = 1 wherever there is signal. The noise standard deviation it implies,
+// The filter is applied only when the plateau floor is a sizable noise (options below): on a
+// noise-free record N is tiny (round-off, or the energy of the real short waves in the
+// plateau), and even there the gain would remove the weak wave energy that a finite record
+// leaks off the dispersion shell (A1 from ground-truth eta, 256 s: U_z 0.9% -> 1.4% with --denoise on). The noise standard deviation it implies,
 // sigma = sqrt(N / (8 nt ny nx)) (the DCT-II scaling), and the variance removed are reported.
 #pragma once
 
@@ -35,11 +37,18 @@ struct DenoiseOptions {
   // Per-|k| floor from the cells off the linear dispersion shell omega = sqrt(g |k|): those with
   // |omega - sqrt(g k)| > max(shell_bins * d_omega, shell_fraction * sqrt(g k)).
   bool dispersion = true;
+  // Applied only if the plateau's white-noise sigma is at least this fraction of eta's standard
+  // deviation (`--denoise auto`; 0 = always, `--denoise on`). Stereo eta of the A1 scene: 0.19;
+  // ground-truth eta: 1e-7 (band-limited synthetic record) to 0.03 (the full spectrum's own
+  // short waves on the plateau), so those are left untouched.
+  double min_relative_noise = 0.05;
   double shell_bins = 3, shell_fraction = 0.3, g = 9.81;
   void Check() const;              // throws whvs::Error naming the field
 };
 
 struct DenoiseReport {
+  bool applied = false;           // false: the floor is below min_relative_noise, eta unchanged
+  double eta_std_m = 0;           // eta's standard deviation (gap-filled record)
   double noise_sigma_m = 0;       // white-noise standard deviation implied by the floor
   double variance_removed = 0;    // fraction of eta's variance (about its mean) the filter removed
   double k_half_gain_rad_m = 0;   // smallest |k| bin whose power-weighted mean gain over omega is < 0.5 (0: none)

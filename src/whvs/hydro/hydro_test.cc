@@ -359,9 +359,16 @@ TEST(HydroDenoise, RemovesWhiteNoiseKeepsWaves) {
       if (std::isfinite(a.data[q])) e2 += std::pow(a.data[q] - b.data[q], 2), r2 += double(b.data[q]) * b.data[q];
     return std::sqrt(e2 / r2);
   };
-  GridRecord filtered = noisy, same = clean;
-  const DenoiseReport r = DenoiseEta(&filtered);
-  const DenoiseReport rc = DenoiseEta(&same);
+  GridRecord filtered = noisy, same = clean, untouched = clean;
+  DenoiseOptions always;
+  always.min_relative_noise = 0;
+  const DenoiseReport r = DenoiseEta(&filtered);       // auto: noise 3 mm = 0.42 std(eta) -> applied
+  const DenoiseReport rc = DenoiseEta(&same, always);  // forced on the noise-free record
+  const DenoiseReport ru = DenoiseEta(&untouched);     // auto on the noise-free record: not applied
+  EXPECT_TRUE(r.applied);
+  EXPECT_TRUE(rc.applied);
+  EXPECT_FALSE(ru.applied);
+  EXPECT_EQ(untouched.data, clean.data);
   EXPECT_TRUE(std::isnan(filtered.at(10, 20, 20)));
   filtered.at(10, 20, 20) = noisy.at(10, 20, 20) = clean.at(10, 20, 20);
   const double before = rel(noisy, clean), after = rel(filtered, clean), change = rel(same, clean);

@@ -119,7 +119,8 @@ void VelocityOptions::Check() const {
   if (!time_derivative.empty()) ParseTimeDerivative(time_derivative, "--time-derivative");
   if (!space_derivative.empty()) ParseSpaceDerivative(space_derivative, "--space-derivative");
   WHVS_CHECK(cutoff_hz >= 0, "--cutoff-hz: must be >= 0 (0 = automatic), got ", cutoff_hz);
-  WHVS_CHECK(denoise == "off" || denoise == "auto", "--denoise: expected off or auto, got '", denoise, "'");
+  WHVS_CHECK(denoise == "off" || denoise == "auto" || denoise == "on", "--denoise: expected auto, on or off, got '",
+             denoise, "'");
   solver.Check();
   WHVS_CHECK(truth.empty() || fs::exists(truth), truth.string(), ": --truth not found");
   WHVS_CHECK(vtk_every >= 1, "--vtk-every: must be >= 1, got ", vtk_every);
@@ -169,9 +170,11 @@ nlohmann::json RunVelocity(const VelocityOptions& o) {
   so.nonlinear = !o.linear;
   DenoiseReport denoise;
   double t_denoise = 0;
-  if (o.denoise == "auto") {
+  if (o.denoise != "off") {
     const auto td = std::chrono::steady_clock::now();
-    denoise = DenoiseEta(&eta, {});
+    DenoiseOptions dn;
+    if (o.denoise == "on") dn.min_relative_noise = 0;
+    denoise = DenoiseEta(&eta, dn);
     t_denoise = Seconds(td);
   }
   const SurfaceVelocity surface = ComputeSurfaceVelocity(eta, so);
@@ -417,11 +420,15 @@ nlohmann::json RunVelocity(const VelocityOptions& o) {
                   {"cutoff_rule", o.cutoff_hz > 0 ? "given (--cutoff-hz)" : "max(2 / T_record, 0.1 f_p)"},
                   {"filter", "H(f) = r^8 / (1 + r^8), r = f / f_c"}};
   s["denoise"] = {{"method", o.denoise}};
-  if (o.denoise == "auto")
-    s["denoise"].update({{"noise_sigma_m", denoise.noise_sigma_m},
+  if (o.denoise != "off")
+    s["denoise"].update({{"applied", denoise.applied},
+                         {"applied_rule", "noise sigma >= 0.05 std(eta) (auto) or always (on)"},
+                         {"eta_std_m", denoise.eta_std_m},
+                         {"noise_sigma_m", denoise.noise_sigma_m},
                          {"variance_removed", denoise.variance_removed},
                          {"k_half_gain_rad_m", denoise.k_half_gain_rad_m},
-                         {"rule", "3D DCT, gain max(0, 1 - N/S) per (|k|, omega) bin, N from |k| >= 0.75 k_Nyquist"},
+                         {"rule", "3D DCT, gain max(0, 1 - N/S) per (|k|, omega) bin; N(|k|) from the cells off the "
+                                  "dispersion shell (lower quartile / 0.1015), else the |k| >= 0.75 k_Nyquist plateau"},
                          {"seconds", t_denoise}});
   s["subsurface"] = {{"solver", solver->name()},
                      {"lambda", solver->lambda()},

@@ -41,7 +41,9 @@ struct VelocityOptions {
   std::string space_derivative;                 // override: central2 | central4 | spectral
   bool linear = false;                          // linear theory instead of Eqs. (1)-(3)
   double cutoff_hz = 0;                         // time-integral cut-off; 0 = automatic rule
-  std::string denoise = "off";                  // off | auto: noise-aware Wiener low-pass of eta, floor estimated (hydro/denoise.h)
+  // Noise-aware Wiener low-pass of eta (hydro/denoise.h): auto (when the measured noise floor is
+  // >= 5% of std(eta)), on (always), off.
+  std::string denoise = "auto";
   PotentialSolverOptions solver;                // --solver, --lambda, --fit-level, --edge-mode
   std::filesystem::path truth;                  // synthetic run folder or its velocity.nc
   double metrics_margin = 8.0;                  // m, interior metrics
