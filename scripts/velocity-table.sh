@@ -64,6 +64,9 @@ JSON
   run img_sgbm_spectral_nonlinear --denoise off
   run img_sgbm_spectral_linear_denoise --linear --fit-level mean  # --denoise auto (the default): applied
   run img_sgbm_spectral_nonlinear_denoise
+  if $WHVS velocity --help | grep -q "this build has: direct, network"; then
+    run img_sgbm_spectral_linear_denoise_net --linear --fit-level mean --solver network
+  fi
 fi
 
 $PY - "$WORK" <<'PYEOF'

@@ -39,7 +39,7 @@ struct DenoiseOptions {
   bool dispersion = true;
   // Applied only if the plateau's white-noise sigma is at least this fraction of eta's standard
   // deviation (`--denoise auto`; 0 = always, `--denoise on`). Stereo eta of the A1 scene: 0.19;
-  // ground-truth eta: 1e-7 (band-limited synthetic record) to 0.03 (the full spectrum's own
+  // ground-truth eta: 6e-5 (band-limited synthetic record) to 0.027 (the full spectrum's own
   // short waves on the plateau), so those are left untouched.
   double min_relative_noise = 0.05;
   double shell_bins = 3, shell_fraction = 0.3, g = 9.81;
