@@ -1,5 +1,6 @@
 """`whvs velocity` outputs read the way users read them: velocity.nc with xarray/netCDF4 (dims,
 CF units), the VTK time series with an XML parser (what ParaView reads), and CLI errors."""
+import base64
 import json
 import math
 import pathlib
@@ -12,6 +13,15 @@ import pytest
 import xarray as xr
 
 FRAMES, EVERY, DEPTHS = 16, 5, [-0.5, -1.0, -2.0]
+
+
+def vtk_binary(text):
+    """A format="binary" VTK XML array: base64(UInt32 byte count) + base64(little-endian Float32)."""
+    t = text.strip()
+    n = int(np.frombuffer(base64.b64decode(t[:8]), dtype="<u4")[0])
+    v = np.frombuffer(base64.b64decode(t[8:]), dtype="<f4")
+    assert v.nbytes == n
+    return v
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +85,7 @@ def test_vtk_series_parses(velocity_run):
         pts = np.array(piece.find("Points/DataArray").text.split(), dtype=float).reshape(-1, 3)
         assert pts.shape == (npts, 3)
         arrays = {a.get("Name"): a for a in piece.find("PointData")}
-        vel = np.array(arrays["velocity"].text.split(), dtype=float)
+        vel = vtk_binary(arrays["velocity"].text)
         assert arrays["velocity"].get("NumberOfComponents") == "3" and vel.size == 3 * npts
         # z grows with k: depth levels from the deepest, the surface (z = eta) last
         z = pts[:, 2].reshape(len(DEPTHS) + 1, ny, nx)
@@ -93,7 +103,27 @@ def test_bad_input_is_an_error(whvs_bin, velocity_run, tmp_path):
     r = subprocess.run([whvs_bin, "velocity", str(synth / "gt" / "eta.nc"), "--out", str(out), "--depths", "0.5"],
                        capture_output=True, text=True)
     assert r.returncode == 1 and "whvs: error:" in r.stderr and "--depths" in r.stderr
-    r = subprocess.run([whvs_bin, "velocity", str(synth / "gt" / "eta.nc"), "--out", str(out), "--solver", "network"],
+    r = subprocess.run([whvs_bin, "velocity", str(synth / "gt" / "eta.nc"), "--out", str(out), "--solver", "magic"],
                        capture_output=True, text=True)
-    assert r.returncode == 1 and "not built yet" in r.stderr
+    assert r.returncode == 1 and "--solver" in r.stderr and "magic" in r.stderr
     assert not out.exists() and not pathlib.Path(str(out) + ".partial").exists()
+
+
+def test_network_solver_or_clear_error(whvs_bin, velocity_run, tmp_path):
+    """`--solver network` trains (builds with libtorch, listed by --help) and records its training
+    facts in summary.json; without libtorch it is a clear error."""
+    synth, _, _ = velocity_run
+    help_text = subprocess.run([whvs_bin, "velocity", "--help"], capture_output=True, text=True).stdout
+    out = tmp_path / "net"
+    r = subprocess.run([whvs_bin, "velocity", str(synth / "gt" / "eta.nc"), "--out", str(out), "--solver", "network",
+                        "--net-epochs", "20", "--net-eta-epochs", "5", "--net-seed", "3", "--figures", "0", "--quiet"],
+                       capture_output=True, text=True)
+    if "this build has: direct, network" not in help_text:
+        assert r.returncode == 1 and "libtorch" in r.stderr and not out.exists()
+        return
+    assert r.returncode == 0, r.stderr
+    net = json.loads((out / "summary.json").read_text())["subsurface"]["network"]
+    assert net["seed"] == 3 and net["epochs"] == 20 and net["optimizer"] == "Adam"
+    assert net["layer_sizes"][-1] == net["modes_kept"] + 2 and len(net["stages"]) == 4  # z = 0 + 3 z = eta
+    ds = xr.open_dataset(out / "velocity.nc", decode_timedelta=False)
+    assert np.isfinite(ds.w.values).all() and float(np.abs(ds.w.values).max()) > 0

@@ -5,12 +5,14 @@
 // of Eqs. 1-3 are O(ka) = 0.5% of the linear ones, below every tolerance used here.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <complex>
 #include <cstdio>
 #include <random>
 
 #include "whvs/core/test_support.h"
+#include "whvs/hydro/denoise.h"
 #include "whvs/hydro/derivatives.h"
 #include "whvs/hydro/direct_solver.h"
 #include "whvs/hydro/surface_velocity.h"
@@ -327,12 +329,62 @@ TEST(HydroSubsurface, FactoryAndErrors) {
   EXPECT_EQ(PotentialSolver::Create({})->name(), "direct");
   PotentialSolverOptions o;
   o.solver = "network";
-  testing::ExpectError([&] { PotentialSolver::Create(o); }, {"network", "not built yet"});
+  const std::vector<std::string> names = PotentialSolver::Names();
+  if (std::find(names.begin(), names.end(), "network") != names.end())
+    EXPECT_EQ(PotentialSolver::Create(o)->name(), "network");  // a build with libtorch
+  else
+    testing::ExpectError([&] { PotentialSolver::Create(o); }, {"network", "libtorch"});
   o.solver = "magic";
   testing::ExpectError([&] { PotentialSolver::Create(o); }, {"--solver", "magic"});
   SurfaceVelocityOptions so;
   testing::ExpectError([&] { so.SetScheme("fast"); }, {"--scheme", "fast"});
   testing::ExpectError([&] { ComputeSurfaceVelocity(GridRecord(2, 8, 8, 0.25, 1, 1), so); }, {"3 frames"});
+}
+
+// The noise-aware low-pass (hydro/denoise.h): a plane wave plus white noise of 3 mm (a third
+// of the wave amplitude, 1 cm). The floor estimate recovers the noise level (it is white, as
+// the estimator assumes) within 25%; the filter keeps the wave (the noise-free record changes
+// by < 1% of its rms) and removes most of the noise: eta's error drops by > 3x and U_z's (the
+// time derivative weights the noise by omega) by > 4x. Gaps stay NaN.
+TEST(HydroDenoise, RemovesWhiteNoiseKeepsWaves) {
+  const GridRecord clean = MakeSea(kPlane, 64, 48, 48, 0.25, 0.25);
+  GridRecord noisy = clean;
+  std::mt19937 rng(3);
+  std::normal_distribution<double> noise(0, 0.003);
+  for (float& e : noisy.data) e += float(noise(rng));
+  noisy.at(10, 20, 20) = NAN;
+  auto rel = [&](const GridRecord& a, const GridRecord& b) {
+    double e2 = 0, r2 = 0;
+    for (size_t q = 0; q < a.data.size(); ++q)
+      if (std::isfinite(a.data[q])) e2 += std::pow(a.data[q] - b.data[q], 2), r2 += double(b.data[q]) * b.data[q];
+    return std::sqrt(e2 / r2);
+  };
+  GridRecord filtered = noisy, same = clean, untouched = clean;
+  DenoiseOptions always;
+  always.min_relative_noise = 0;
+  const DenoiseReport r = DenoiseEta(&filtered);       // auto: noise 3 mm = 0.42 std(eta) -> applied
+  const DenoiseReport rc = DenoiseEta(&same, always);  // forced on the noise-free record
+  const DenoiseReport ru = DenoiseEta(&untouched);     // auto on the noise-free record: not applied
+  EXPECT_TRUE(r.applied);
+  EXPECT_TRUE(rc.applied);
+  EXPECT_FALSE(ru.applied);
+  EXPECT_EQ(untouched.data, clean.data);
+  EXPECT_TRUE(std::isnan(filtered.at(10, 20, 20)));
+  filtered.at(10, 20, 20) = noisy.at(10, 20, 20) = clean.at(10, 20, 20);
+  const double before = rel(noisy, clean), after = rel(filtered, clean), change = rel(same, clean);
+  SurfaceVelocityOptions so;
+  so.cutoff_hz = 0.05;
+  so.nonlinear = false;
+  const SurfaceVelocity vc = ComputeSurfaceVelocity(clean, so), vn = ComputeSurfaceVelocity(noisy, so),
+                        vf = ComputeSurfaceVelocity(filtered, so);
+  const double uz_before = rel(vn.uz, vc.uz), uz_after = rel(vf.uz, vc.uz);
+  std::printf("denoise: sigma %.4f (true 0.003), eta error %.3f -> %.3f, U_z %.3f -> %.3f, clean changed %.4f (sigma %.2e)\n",
+              r.noise_sigma_m, before, after, uz_before, uz_after, change, rc.noise_sigma_m);
+  EXPECT_NEAR(r.noise_sigma_m, 0.003, 0.00075);
+  EXPECT_LT(after, before / 3);
+  EXPECT_LT(uz_after, uz_before / 4);
+  EXPECT_LT(change, 0.01);
+  testing::ExpectError([&] { GridRecord one(1, 4, 4, 1, 1, 1); DenoiseEta(&one); }, {"--denoise", "2 frames"});
 }
 
 TEST(HydroDerivatives, HighPassGain) {

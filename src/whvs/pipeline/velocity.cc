@@ -119,6 +119,8 @@ void VelocityOptions::Check() const {
   if (!time_derivative.empty()) ParseTimeDerivative(time_derivative, "--time-derivative");
   if (!space_derivative.empty()) ParseSpaceDerivative(space_derivative, "--space-derivative");
   WHVS_CHECK(cutoff_hz >= 0, "--cutoff-hz: must be >= 0 (0 = automatic), got ", cutoff_hz);
+  WHVS_CHECK(denoise == "off" || denoise == "auto" || denoise == "on", "--denoise: expected auto, on or off, got '",
+             denoise, "'");
   solver.Check();
   WHVS_CHECK(truth.empty() || fs::exists(truth), truth.string(), ": --truth not found");
   WHVS_CHECK(vtk_every >= 1, "--vtk-every: must be >= 1, got ", vtk_every);
@@ -166,6 +168,15 @@ nlohmann::json RunVelocity(const VelocityOptions& o) {
   if (!o.space_derivative.empty()) so.space_derivative = ParseSpaceDerivative(o.space_derivative, "--space-derivative");
   so.cutoff_hz = o.cutoff_hz;
   so.nonlinear = !o.linear;
+  DenoiseReport denoise;
+  double t_denoise = 0;
+  if (o.denoise != "off") {
+    const auto td = std::chrono::steady_clock::now();
+    DenoiseOptions dn;
+    if (o.denoise == "on") dn.min_relative_noise = 0;
+    denoise = DenoiseEta(&eta, dn);
+    t_denoise = Seconds(td);
+  }
   const SurfaceVelocity surface = ComputeSurfaceVelocity(eta, so);
   const double t_surface = Seconds(t0);
 
@@ -350,8 +361,10 @@ nlohmann::json RunVelocity(const VelocityOptions& o) {
                 const float w = top ? surface.uz.frame(t)[q] : bw[t - b0][src];
                 pts[3 * p] = float(x[i]), pts[3 * p + 1] = float(y[j]), pts[3 * p + 2] = zv;
                 const bool ok = std::isfinite(u) && std::isfinite(v) && std::isfinite(w);
-                vel[3 * p] = ok ? u : 0.f, vel[3 * p + 1] = ok ? v : 0.f, vel[3 * p + 2] = ok ? w : 0.f;
-                speed[p] = ok ? std::sqrt(u * u + v * v + w * w) : 0.f;
+                // gaps: NaN (ParaView leaves NaN points out of contours and colours them with the NaN
+                // colour; a 0 would look like still water), valid = 0
+                vel[3 * p] = ok ? u : NAN, vel[3 * p + 1] = ok ? v : NAN, vel[3 * p + 2] = ok ? w : NAN;
+                speed[p] = ok ? std::sqrt(u * u + v * v + w * w) : NAN;
                 valid[p] = ok ? 1.f : 0.f;
               }
           char name[64];
@@ -406,12 +419,24 @@ nlohmann::json RunVelocity(const VelocityOptions& o) {
                   {"peak_frequency_hz", surface.peak_hz},
                   {"cutoff_rule", o.cutoff_hz > 0 ? "given (--cutoff-hz)" : "max(2 / T_record, 0.1 f_p)"},
                   {"filter", "H(f) = r^8 / (1 + r^8), r = f / f_c"}};
+  s["denoise"] = {{"method", o.denoise}};
+  if (o.denoise != "off")
+    s["denoise"].update({{"applied", denoise.applied},
+                         {"applied_rule", "noise sigma >= 0.05 std(eta) (auto) or always (on)"},
+                         {"eta_std_m", denoise.eta_std_m},
+                         {"noise_sigma_m", denoise.noise_sigma_m},
+                         {"variance_removed", denoise.variance_removed},
+                         {"k_half_gain_rad_m", denoise.k_half_gain_rad_m},
+                         {"rule", "3D DCT, gain max(0, 1 - N/S) per (|k|, omega) bin; N(|k|) from the cells off the "
+                                  "dispersion shell (lower quartile / 0.1015), else the |k| >= 0.75 k_Nyquist plateau"},
+                         {"seconds", t_denoise}});
   s["subsurface"] = {{"solver", solver->name()},
                      {"lambda", solver->lambda()},
                      {"lambda_rule", o.solver.lambda >= 0 ? "given (--lambda)" : "GCV"},
                      {"fit_level", o.solver.fit_level},
                      {"edge_mode", o.solver.edge_mode},
                      {"depths_m", o.depths}};
+  if (!solver->Details().empty()) s["subsurface"]["network"] = solver->Details();
   s["timings_s"] = {{"read", t_read},          {"surface", t_surface}, {"fit", t_fit}, {"subsurface_and_write", t_subsurface},
                     {"vtk", t_vtk},            {"figures", t_fig},     {"total", Seconds(t_start)}};
   s["threads"] = omp_get_max_threads();
