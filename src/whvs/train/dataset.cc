@@ -1,0 +1,229 @@
+#include "whvs/train/dataset.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "whvs/camera/wass_calibration.h"
+#include "whvs/core/error.h"
+#include "whvs/io/pfm.h"
+
+namespace whvs::train {
+namespace fs = std::filesystem;
+
+namespace {
+
+bool IsRun(const fs::path& p) { return fs::is_directory(p / "gt" / "disparity") && fs::is_directory(p / "rectified"); }
+
+cv::Mat ReadGray(const fs::path& p) {
+  cv::Mat m = cv::imread(p.string(), cv::IMREAD_GRAYSCALE);
+  if (m.empty()) WHVS_THROW(p.string(), ": cannot read the image (expected an 8-bit PNG)");
+  return m;
+}
+
+std::vector<float> ReadExtrinsics(const fs::path& config) {
+  const Eigen::MatrixXd R = ReadOpenCvMatrix(config / "ext_R.xml");
+  const Eigen::MatrixXd T = ReadOpenCvMatrix(config / "ext_T.xml");
+  if (R.rows() != 3 || R.cols() != 3) WHVS_THROW((config / "ext_R.xml").string(), ": expected a 3x3 matrix");
+  if (T.size() != 3) WHVS_THROW((config / "ext_T.xml").string(), ": expected 3 values");
+  std::vector<float> e;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) e.push_back(static_cast<float>(R(i, j)));
+  for (int i = 0; i < 3; ++i) e.push_back(static_cast<float>(T(i)));
+  return e;
+}
+
+void LoadRun(const fs::path& run, std::vector<StereoFrame>& out) {
+  const auto ext = ReadExtrinsics(run / "config");
+  std::vector<fs::path> pfms;
+  for (const auto& e : fs::directory_iterator(run / "gt" / "disparity"))
+    if (e.path().extension() == ".pfm") pfms.push_back(e.path());
+  std::sort(pfms.begin(), pfms.end());
+  for (const auto& pfm : pfms) {
+    const std::string stem = pfm.stem().string();
+    StereoFrame f;
+    f.name = run.filename().string() + "/" + stem;
+    f.left = ReadGray(run / "rectified" / "cam0" / (stem + ".png"));
+    f.right = ReadGray(run / "rectified" / "cam1" / (stem + ".png"));
+    f.disparity = ReadPfm(pfm);
+    f.valid = ReadGray(run / "gt" / "valid" / (stem + ".png"));
+    if (f.right.size() != f.left.size() || f.disparity.size() != f.left.size() || f.valid.size() != f.left.size())
+      WHVS_THROW(f.name, ": rectified images, disparity and valid mask differ in size");
+    if (f.disparity.type() != CV_32FC1) WHVS_THROW(pfm.string(), ": expected a one-channel float PFM");
+    f.extrinsics = ext;
+    float lo = 1e30f, hi = -1e30f;
+    for (int v = 0; v < f.disparity.rows; ++v) {
+      const float* d = f.disparity.ptr<float>(v);
+      uint8_t* m = f.valid.ptr<uint8_t>(v);
+      for (int u = 0; u < f.disparity.cols; ++u) {
+        if (!std::isfinite(d[u])) m[u] = 0;
+        if (!m[u]) continue;
+        lo = std::min(lo, d[u]);
+        hi = std::max(hi, d[u]);
+      }
+    }
+    if (hi < lo) WHVS_THROW(pfm.string(), ": no valid disparity");
+    f.disparity_min = lo;
+    f.disparity_max = hi;
+    out.push_back(std::move(f));
+  }
+}
+
+// Fills sample b of the batch tensors from the crop at (u0, v0) with `shift`.
+void FillSample(const StereoFrame& f, int u0, int v0, int shift, const CropOptions& o, Batch& batch, int b,
+                std::mt19937_64* rng) {
+  const int H = o.height, W = o.width;
+  // [B, 1, H, W] contiguous: sample b starts at b * H * W.
+  float* L = batch.left.data_ptr<float>() + static_cast<int64_t>(b) * H * W;
+  float* R = batch.right.data_ptr<float>() + static_cast<int64_t>(b) * H * W;
+  float* D = batch.disparity.data_ptr<float>() + static_cast<int64_t>(b) * H * W;
+  float* V = batch.valid.data_ptr<float>() + static_cast<int64_t>(b) * H * W;
+  // Photometric jitter per view: y = gain * x^gamma (x in [0, 1]) + noise.
+  float gain[2] = {1, 1}, gam[2] = {1, 1};
+  std::normal_distribution<float> noise(0.f, static_cast<float>(o.noise_dn / 255.0));
+  if (rng) {
+    std::uniform_real_distribution<double> u(-1, 1);
+    for (int k = 0; k < 2; ++k) {
+      gain[k] = static_cast<float>(1 + o.gain_jitter * u(*rng));
+      gam[k] = static_cast<float>(1 + o.gamma_jitter * u(*rng));
+    }
+  }
+  auto map = [&](uint8_t x, int k) {
+    float y = gain[k] * std::pow(x / 255.f, gam[k]);
+    if (rng && o.noise_dn > 0) y += noise(*rng);
+    return std::clamp(y, 0.f, 1.f) * 2.f - 1.f;
+  };
+  for (int y = 0; y < H; ++y) {
+    const uint8_t* l = f.left.ptr<uint8_t>(v0 + y);
+    const uint8_t* r = f.right.ptr<uint8_t>(v0 + y);
+    const float* d = f.disparity.ptr<float>(v0 + y);
+    const uint8_t* m = f.valid.ptr<uint8_t>(v0 + y);
+    for (int x = 0; x < W; ++x) {
+      const int64_t i = static_cast<int64_t>(y) * W + x;
+      L[i] = map(l[u0 + x], 0);
+      const int ur = std::clamp(u0 - shift + x, 0, f.right.cols - 1);
+      R[i] = map(r[ur], 1);
+      const bool ok = m[u0 + x] != 0 && d[u0 + x] - shift >= 0;
+      V[i] = ok ? 1.f : 0.f;
+      D[i] = ok ? d[u0 + x] - shift : 0.f;
+    }
+  }
+  float* E = batch.extrinsics.data_ptr<float>() + 12 * b;
+  for (int i = 0; i < 12; ++i) E[i] = f.extrinsics[i];
+  batch.shift[b] = shift;
+}
+
+Batch Allocate(int n, const CropOptions& o) {
+  Batch b;
+  b.left = torch::zeros({n, 1, o.height, o.width});
+  b.right = torch::zeros({n, 1, o.height, o.width});
+  b.disparity = torch::zeros({n, 1, o.height, o.width});
+  b.valid = torch::zeros({n, 1, o.height, o.width});
+  b.extrinsics = torch::zeros({n, 12});
+  b.shift.assign(n, 0);
+  return b;
+}
+
+// Min disparity and valid fraction of a crop.
+void CropStats(const StereoFrame& f, int u0, int v0, const CropOptions& o, float* dmin, double* valid) {
+  float lo = 1e30f;
+  long n = 0;
+  for (int y = 0; y < o.height; y += 2) {
+    const float* d = f.disparity.ptr<float>(v0 + y);
+    const uint8_t* m = f.valid.ptr<uint8_t>(v0 + y);
+    for (int x = 0; x < o.width; x += 2)
+      if (m[u0 + x]) {
+        lo = std::min(lo, d[u0 + x]);
+        ++n;
+      }
+  }
+  *dmin = lo;
+  *valid = n / (std::ceil(o.height / 2.0) * std::ceil(o.width / 2.0));
+}
+
+}  // namespace
+
+std::vector<StereoFrame> LoadStereoFrames(const std::vector<fs::path>& folders) {
+  std::vector<StereoFrame> frames;
+  for (const auto& folder : folders) {
+    if (!fs::is_directory(folder)) WHVS_THROW(folder.string(), ": not a folder (expected a whvs synth run or a folder of runs)");
+    if (IsRun(folder)) {
+      LoadRun(folder, frames);
+      continue;
+    }
+    std::vector<fs::path> runs;
+    for (const auto& e : fs::directory_iterator(folder))
+      if (e.is_directory() && IsRun(e.path())) runs.push_back(e.path());
+    std::sort(runs.begin(), runs.end());
+    if (runs.empty())
+      WHVS_THROW(folder.string(), ": no whvs synth run with rectified images and gt/disparity found (render one with "
+                 "whvs synth, or scripts/make-training-data.py)");
+    for (const auto& r : runs) LoadRun(r, frames);
+  }
+  if (frames.empty()) WHVS_THROW("no training frames found");
+  return frames;
+}
+
+torch::Tensor ImageToTensor(const cv::Mat& gray8) {
+  if (gray8.type() != CV_8UC1) WHVS_THROW("ImageToTensor: expected an 8-bit one-channel image");
+  cv::Mat c = gray8.isContinuous() ? gray8 : gray8.clone();
+  auto t = torch::from_blob(c.data, {1, 1, c.rows, c.cols}, torch::kUInt8).to(torch::kFloat32);
+  return t.div_(127.5).sub_(1.0);
+}
+
+Batch SampleBatch(const std::vector<StereoFrame>& frames, int n, const CropOptions& o, std::mt19937_64& rng) {
+  Batch batch = Allocate(n, o);
+  for (int b = 0; b < n; ++b) {
+    for (int attempt = 0;; ++attempt) {
+      const StereoFrame& f = frames[std::uniform_int_distribution<size_t>(0, frames.size() - 1)(rng)];
+      if (f.left.cols < o.width || f.left.rows < o.height)
+        WHVS_THROW(f.name, ": image ", f.left.cols, "x", f.left.rows, " smaller than the crop ", o.width, "x", o.height);
+      const int u0 = std::uniform_int_distribution<int>(0, f.left.cols - o.width)(rng);
+      const int v0 = std::uniform_int_distribution<int>(0, f.left.rows - o.height)(rng);
+      float dmin;
+      double valid;
+      CropStats(f, u0, v0, o, &dmin, &valid);
+      if (valid < o.min_valid && attempt < 100) continue;
+      if (valid <= 0) continue;
+      const int residual = std::uniform_int_distribution<int>(0, o.max_residual_min)(rng);
+      const int shift = std::max(0, static_cast<int>(std::floor(dmin)) - residual);
+      FillSample(f, u0, v0, shift, o, batch, b, &rng);
+      break;
+    }
+  }
+  return batch;
+}
+
+Batch FixedCrop(const StereoFrame& f, int u0, int v0, int shift, const CropOptions& o) {
+  if (u0 < 0 || v0 < 0 || u0 + o.width > f.left.cols || v0 + o.height > f.left.rows)
+    WHVS_THROW(f.name, ": crop ", o.width, "x", o.height, " at (", u0, ", ", v0, ") outside the image");
+  Batch batch = Allocate(1, o);
+  FillSample(f, u0, v0, shift, o, batch, 0, nullptr);
+  return batch;
+}
+
+std::vector<Batch> ValidationCrops(const std::vector<StereoFrame>& frames, int per_frame, const CropOptions& o) {
+  std::vector<Batch> out;
+  for (const auto& f : frames) {
+    const int nu = std::max(1, f.left.cols / o.width), nv = std::max(1, f.left.rows / o.height);
+    int made = 0;
+    // Crops on a regular grid, visited in a fixed scattered order, first `per_frame` that are valid enough.
+    for (int k = 0; k < nu * nv && made < per_frame; ++k) {
+      const int idx = (k * 7919) % (nu * nv);
+      const int u0 = (idx % nu) * (f.left.cols - o.width) / std::max(1, nu - 1);
+      const int v0 = (idx / nu) * (f.left.rows - o.height) / std::max(1, nv - 1);
+      float dmin;
+      double valid;
+      CropStats(f, u0, v0, o, &dmin, &valid);
+      if (valid < o.min_valid) continue;
+      const int shift = std::max(0, static_cast<int>(std::floor(dmin)) - o.max_residual_min / 2);
+      out.push_back(FixedCrop(f, u0, v0, shift, o));
+      ++made;
+    }
+  }
+  if (out.empty()) WHVS_THROW("validation: no crop with enough valid pixels");
+  return out;
+}
+
+}  // namespace whvs::train

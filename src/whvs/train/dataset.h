@@ -1,0 +1,71 @@
+// Training data for WHVS-Net: the rectified pairs and exact disparities of `whvs synth`
+// runs (scripts/make-training-data.py renders a randomized set), sampled as random crops.
+//
+// A data folder is a `whvs synth` output (rectified/cam0|cam1/NNNNNN.png, gt/disparity/
+// NNNNNN.pfm, gt/valid/NNNNNN.png, config/ext_R.xml, ext_T.xml) or a folder of such runs.
+// rectified/cam0 is the left (reference) image of the disparities.
+//
+// A crop (SampleCrop) is H x W pixels of the left image at (u0, v0) and the same rows of the
+// right image starting `shift` pixels further left, u0 - shift, so that the network sees the
+// disparity d - shift (>= 0 is kept: the causal mask k <= j of Eq. 10 still holds). The
+// shift is drawn per crop so that the crop's smallest true disparity lands uniformly in
+// [0, max_residual_min] px: the network sees residual disparities from 0 to
+// max_residual_min + (the crop's disparity span), and at inference the pipeline shifts
+// the right image by the minimum of its sparse disparity range (the same convention).
+// Pixels of the shifted right crop that fall left of the image are replicated edge pixels.
+#pragma once
+
+#include <filesystem>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+#include <torch/torch.h>
+
+namespace whvs::train {
+
+struct StereoFrame {
+  std::string name;            // run/NNNNNN, for messages
+  cv::Mat left, right;         // CV_8UC1 rectified
+  cv::Mat disparity;           // CV_32FC1, NaN invalid
+  cv::Mat valid;               // CV_8UC1, 255 = visible in both views
+  std::vector<float> extrinsics;  // [vec(R) row-major, T (m)], cam0 -> cam1
+  float disparity_min = 0, disparity_max = 0;  // over valid pixels
+};
+
+// Every frame of the runs under `folders`. Throws whvs::Error naming the file when something
+// is missing or inconsistent (sizes, a disparity without its images), or when no frame is found.
+std::vector<StereoFrame> LoadStereoFrames(const std::vector<std::filesystem::path>& folders);
+
+struct CropOptions {
+  int height = 256, width = 512;
+  int max_residual_min = 48;   // px, see above
+  double min_valid = 0.6;      // crops with fewer valid pixels are redrawn
+  // Photometric augmentation, drawn independently per view: gain, gamma, additive noise.
+  double gain_jitter = 0.15, gamma_jitter = 0.15, noise_dn = 2.0;
+};
+
+struct Batch {
+  torch::Tensor left, right;   // [B, 1, H, W] in [-1, 1]
+  torch::Tensor disparity;     // [B, 1, H, W] residual disparity (true - shift), 0 where invalid
+  torch::Tensor valid;         // [B, 1, H, W] float 0/1
+  torch::Tensor extrinsics;    // [B, 12]
+  std::vector<int> shift;      // per sample, px
+};
+
+// Random crops from random frames (uniform over frames).
+Batch SampleBatch(const std::vector<StereoFrame>& frames, int batch_size, const CropOptions& options,
+                  std::mt19937_64& rng);
+
+// One crop at a given place and shift, no augmentation (validation).
+Batch FixedCrop(const StereoFrame& frame, int u0, int v0, int shift, const CropOptions& options);
+
+// Deterministic validation crops: `per_frame` crops per frame on a regular layout inside the
+// valid area, each with shift = floor(crop's min disparity) - max_residual_min / 2.
+std::vector<Batch> ValidationCrops(const std::vector<StereoFrame>& frames, int per_frame, const CropOptions& options);
+
+// 8-bit image -> float tensor [1, 1, H, W] in [-1, 1].
+torch::Tensor ImageToTensor(const cv::Mat& gray8);
+
+}  // namespace whvs::train

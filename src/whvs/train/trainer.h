@@ -1,0 +1,80 @@
+// `whvs train`: trains WHVS-Net on synthetic stereo crops (train/dataset.h).
+//
+// Loss: the position-aware weighted L1 of Eqs. 17-18 (model/loss.h) on the full-resolution
+// d_pred, plus the same loss on the intermediate estimates (deep supervision):
+//   L = L(d_pred) + w_decoded Σ_s L(d_decoded,s) + w_match Σ_s L(d_match,s),
+// with the ground truth of scale s (1/8, 1/16, 1/32) its valid-masked average pool, divided by
+// the scale factor (disparities in pixels of that scale) and valid where the whole pooled
+// window was. The intermediate terms let the correlation features learn from the first
+// steps (a fresh decoder passes d_match through); set both weights to 0 for the paper's
+// final-output-only loss.
+// Optimizer: AdamW (weight decay 1e-4), linear warm-up from lr/100 over `warmup` steps, then
+// cosine decay to lr_final_fraction * lr at `steps`; gradient norm clipped at grad_clip.
+// The schedule is a function of the step alone, so a resumed run follows it exactly.
+//
+// Output folder OUT (created; must not exist unless resume or overwrite):
+//   checkpoint/   model.pt (SaveWhvsNet), optimizer.pt, state.json (step, RNG state, best
+//                 validation EPE, elapsed seconds): written as checkpoint.partial and
+//                 swapped in, every checkpoint_minutes and at the end; `--resume` continues
+//                 from it (same options required; --steps may grow)
+//   best.pt       the weights with the lowest validation EPE so far (SaveWhvsNet)
+//   log.csv       step, lr, loss, train EPE, validation EPE / Bad1 / far-field EPE, seconds
+//   train.json    every option, the data folders and frame counts, parameters, the seed
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "whvs/model/whvs_net.h"
+#include "whvs/train/dataset.h"
+
+namespace whvs::train {
+
+struct TrainOptions {
+  std::vector<std::filesystem::path> data;  // training runs (folders of whvs synth runs)
+  std::vector<std::filesystem::path> val;   // held-out runs for validation
+  std::filesystem::path out;
+  bool resume = false, overwrite = false;
+  int64_t steps = 20000;
+  int batch = 2;
+  CropOptions crop;
+  double lr = 2e-4, lr_final_fraction = 0.05, weight_decay = 1e-4, grad_clip = 1.0;
+  int64_t warmup = 300;
+  double w_decoded = 0.5, w_match = 0.25;  // deep supervision weights
+  double loss_alpha = 0.3, loss_beta = 2.0;
+  uint64_t seed = 1;
+  double checkpoint_minutes = 5;
+  int64_t val_every = 250;      // steps
+  int val_crops_per_frame = 4;
+  int64_t log_every = 10;
+  int threads = 0;              // 0: all cores
+  double max_minutes = 0;       // stop (with a checkpoint) after this long; 0 = no limit
+  int64_t stop_after = 0;       // stop (with a checkpoint) at this step, schedule unchanged; 0 = at `steps`
+  model::WhvsNetOptions net;
+  void Check() const;
+};
+
+struct ValidationMetrics {
+  double epe = 0, bad1 = 0, far_epe = 0;  // px, fraction, px (far = top third of each crop's rows)
+  long pixels = 0;
+};
+
+// Mean over the crops of the full-resolution disparity error (valid pixels).
+ValidationMetrics Validate(model::WhvsNet& net, const std::vector<Batch>& crops);
+
+struct TrainSummary {
+  int64_t first_step = 0, last_step = 0;
+  double seconds = 0, best_val_epe = 0, last_val_epe = 0;
+};
+
+TrainSummary RunTraining(const TrainOptions& options);
+
+// The learning rate at `step` (warm-up, cosine).
+double LearningRate(const TrainOptions& o, int64_t step);
+
+// The total loss of one batch and the EPE of d_pred (for tests and the loop).
+torch::Tensor TrainingLoss(const model::WhvsNetOutput& out, const Batch& batch, const TrainOptions& o,
+                           double* epe = nullptr);
+
+}  // namespace whvs::train
