@@ -70,4 +70,24 @@ struct SpectrumCommand {
 void setup_spectrum(CLI::App& app, SpectrumCommand& cmd);
 int run_spectrum(SpectrumCommand& cmd);
 
+// whvs train (WHVS-Net; needs the build with libtorch, WHVS_BUILD_MODEL)
+struct TrainCommand {
+  std::vector<std::string> data, val;
+  std::string out;
+  bool resume = false, overwrite = false, quiet = false;
+  long long steps = 20000, stop_after = 0, warmup = 300, val_every = 250;
+  int batch = 2, threads = 0, val_crops = 4;
+  std::vector<int> crop{256, 512};  // --crop H W
+  int max_residual_min = 48;
+  double lr = 2e-4, weight_decay = 1e-4, checkpoint_minutes = 5, max_minutes = 0;
+  double w_decoded = 0.5, w_match = 0.25;
+  unsigned long long seed = 1;
+  // Network (Table 3 ablations and attention design).
+  int scales = 3, key_dim = 32;
+  bool no_attention = false, no_temporal = false;
+  std::string attention_eighth = "linear";
+};
+void setup_train(CLI::App& app, TrainCommand& cmd);
+int run_train(const TrainCommand& cmd);
+
 }  // namespace whvs::cli

@@ -33,6 +33,9 @@ int main(int argc, char** argv) {
   CLI::App* spectrum_app =
       app.add_subcommand("spectrum", "wave spectra of eta(X, Y, t): PSD, Hs, fp, tail, S(theta, f); --reference compares");
   whvs::cli::setup_spectrum(*spectrum_app, spectrum);
+  whvs::cli::TrainCommand train;
+  CLI::App* train_app = app.add_subcommand("train", "train WHVS-Net on synthetic stereo crops (checkpoints, --resume)");
+  whvs::cli::setup_train(*train_app, train);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -46,6 +49,7 @@ int main(int argc, char** argv) {
     if (*eval_app) return whvs::cli::run_eval(eval);
     if (*velocity_app) return whvs::cli::run_velocity(velocity);
     if (*spectrum_app) return whvs::cli::run_spectrum(spectrum);
+    if (*train_app) return whvs::cli::run_train(train);
   } catch (const whvs::Error& e) {
     std::fprintf(stderr, "whvs: error: %s\n", e.what());
     return 1;

@@ -154,7 +154,8 @@ std::vector<StereoFrame> LoadStereoFrames(const std::vector<fs::path>& folders) 
     }
     std::vector<fs::path> runs;
     for (const auto& e : fs::directory_iterator(folder))
-      if (e.is_directory() && IsRun(e.path())) runs.push_back(e.path());
+      // (a run still being written, NAME.partial, is not a run yet)
+      if (e.is_directory() && IsRun(e.path()) && e.path().extension() != ".partial") runs.push_back(e.path());
     std::sort(runs.begin(), runs.end());
     if (runs.empty())
       WHVS_THROW(folder.string(), ": no whvs synth run with rectified images and gt/disparity found (render one with "
