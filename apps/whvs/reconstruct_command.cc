@@ -12,7 +12,13 @@ void setup_reconstruct(CLI::App& app, ReconstructCommand& c) {
       ->required();
   app.add_option("--out,-o", o.out, "output folder (must not exist)")->required();
   app.add_flag("--overwrite", o.overwrite, "replace an existing output folder");
-  app.add_option("--method", o.disparity.method, "disparity method (sgbm, bm)")->capture_default_str();
+  app.add_option("--method", o.disparity.method,
+                 "disparity method: sgbm, bm, whvs (WHVS-Net; builds with libtorch)")->capture_default_str();
+  app.add_option("--model", o.disparity.model, "whvs: weights file (default: $WHVS_MODEL or the shipped models/whvsnet.pt)");
+  app.add_option("--device", o.disparity.device, "whvs: cpu or cuda")->capture_default_str();
+  app.add_flag("!--no-temporal", o.disparity.temporal, "whvs: no temporal fusion of t-1, t, t+1 (Eqs. 15-16)");
+  app.add_option("--strip-rows", o.disparity.strip_rows, "whvs: rows per network pass (strips overlap by 64)")
+      ->capture_default_str();
   app.add_option("--fps", o.sequence.fps, "frame rate when file names carry no timestamps");
   app.add_option("--first", o.sequence.first, "first frame")->capture_default_str();
   app.add_option("--count", o.sequence.count, "number of frames (-1 = all)")->capture_default_str();

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <map>
 #include <mutex>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
@@ -238,7 +239,17 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   // The search: around the sea plane's disparity (plane prior, see stereo/plane_prior.h)
   // unless the user gave a range, which is then searched in full in every pixel.
   const cv::Rect band(0, tri.region.y, W, tri.region.height);
-  const bool plane_prior = o.plane_prior && o.disparity.num_disparities <= 0;
+  // WHVS-Net searches whole rows itself; the sea-plane disparity of each frame only sets the
+  // right image's shift per strip (stereo/whvs_estimator.h).
+  const bool whvs_net = dopt.method == "whvs";
+  const bool plane_prior = o.plane_prior && o.disparity.num_disparities <= 0 && !whvs_net;
+  if (whvs_net) {
+    dopt.roi = tri.region;
+    dopt.extrinsics.clear();
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) dopt.extrinsics.push_back(float(rig.cam1_from_cam0.R(a, b)));
+    for (int a = 0; a < 3; ++a) dopt.extrinsics.push_back(float(rig.cam1_from_cam0.t(a)));
+  }
   // Percentiles of a dense disparity (or residual) over the region.
   auto dense_percentiles = [&](const cv::Mat& d, double* lo, double* hi) {
     std::vector<float> v;
@@ -271,6 +282,15 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
                   fit.inliers, " of ", fit.matches, " sparse matches, rms ", fit.residual_rms,
                   " px); residual search [", dopt.min_disparity, ", ", dopt.min_disparity + dopt.num_disparities,
                   ") px about it, per frame");
+  } else if (whvs_net && dopt.num_disparities <= 0) {
+    cv::Mat l, r;
+    rectify(seq.frames[0], &l, &r);
+    const DisparityRange sparse = EstimateDisparityRange(l(band), r(band), 0.6);
+    dopt.min_disparity = sparse.min_disparity;
+    dopt.num_disparities = sparse.num_disparities;
+    WHVS_LOG_INFO("disparity: WHVS-Net on the region in ", dopt.strip_rows, "-row strips, right image shifted by "
+                  "the sea-plane disparity per strip (sparse range [", dopt.min_disparity, ", ",
+                  dopt.min_disparity + dopt.num_disparities, ") px where no plane fits)");
   } else if (dopt.num_disparities <= 0) {
     cv::Mat l, r;
     rectify(seq.frames[0], &l, &r);
@@ -305,6 +325,35 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
 
   const int nframes = int(seq.frames.size());
   double t_rect = 0, t_disp = 0, t_tri = 0, t_plane = 0, t_grid = 0;
+  // Raw network disparities of the frames around the current one (temporal fusion needs
+  // t-1 and t+1; frames are processed in order, so each is computed once).
+  std::map<int, cv::Mat> raw_cache;
+  auto raw_disparity = [&](int j, const cv::Mat* l, const cv::Mat* r) -> cv::Mat {
+    if (auto it = raw_cache.find(j); it != raw_cache.end()) return it->second;
+    cv::Mat lj, rj;
+    if (!l) {
+      rectify(seq.frames[size_t(j)], &lj, &rj);
+      l = &lj, r = &rj;
+    }
+    try {
+      estimator->SetDisparityGuess(EstimateDisparityPlane(*l, *r, band).plane);
+    } catch (const Error& e) {
+      WHVS_LOG_DEBUG("frame ", j, ": no sea-plane disparity guess (", e.what(), "); shift from the sparse range");
+    }
+    cv::Mat d = estimator->Compute(*l, *r);
+    for (auto it = raw_cache.begin(); it != raw_cache.end();) it = it->first < j - 2 ? raw_cache.erase(it) : std::next(it);
+    raw_cache[j] = d;
+    return d;
+  };
+  auto neighbour = [&](int j) -> cv::Mat {
+    if (j < 0 || j >= nframes) return {};
+    try {
+      return raw_disparity(j, nullptr, nullptr);
+    } catch (const Error& e) {
+      WHVS_LOG_WARN("frame ", j, ": not used for temporal fusion (", e.what(), ")");
+      return {};
+    }
+  };
   auto process = [&](int i) {
     FrameData fd;
     auto t0 = Clock::now();
@@ -319,6 +368,9 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     if (plane_prior) {
       const DisparityPlaneFit fit = EstimateDisparityPlane(left, right, band);
       fd.disparity = AddPlaneDisparity(estimator->Compute(left, WarpRightByPlane(right, fit.plane)), fit.plane);
+    } else if (whvs_net) {
+      const cv::Mat cur = raw_disparity(i, &left, &right);
+      fd.disparity = estimator->temporal() ? estimator->Fuse(neighbour(i - 1), cur, neighbour(i + 1)) : cur.clone();
     } else {
       fd.disparity = estimator->Compute(left, right);
     }

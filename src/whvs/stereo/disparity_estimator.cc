@@ -1,4 +1,7 @@
 #include "whvs/stereo/disparity_estimator.h"
+#ifdef WHVS_HAVE_MODEL
+#include "whvs/stereo/whvs_estimator.h"
+#endif
 
 #include <algorithm>
 #include <cmath>
@@ -127,6 +130,14 @@ void DisparityOptions::Check() const {
   const std::vector<std::string> methods = DisparityEstimator::Methods();
   WHVS_CHECK(std::find(methods.begin(), methods.end(), method) != methods.end(), "disparity.method: unknown method '",
              method, "'; known methods: ", Join(methods));
+  if (method == "whvs") {
+    WHVS_CHECK(device == "cpu" || device == "cuda", "disparity.device: expected cpu or cuda, got '", device, "'");
+    WHVS_CHECK(extrinsics.empty() || extrinsics.size() == 12, "disparity.extrinsics: expected 12 values, got ",
+               extrinsics.size());
+    WHVS_CHECK(strip_rows >= 64 && strip_overlap >= 0 && 2 * strip_overlap < strip_rows,
+               "disparity.strip_rows/strip_overlap: need strip_rows >= 64 and 0 <= 2 x overlap < strip_rows, got ",
+               strip_rows, ", ", strip_overlap);
+  }
   WHVS_CHECK(block_size >= 1 && block_size <= 255 && block_size % 2 == 1,
              "disparity.block_size: must be odd and in [1, 255] px, got ", block_size);
   if (method == "bm")
@@ -174,7 +185,13 @@ void CheckStereoPair(const cv::Mat& left, const cv::Mat& right, const std::strin
              ", right ", right.cols, "x", right.rows, " (a rectified pair has one size)");
 }
 
-std::vector<std::string> DisparityEstimator::Methods() { return {"sgbm", "bm"}; }
+std::vector<std::string> DisparityEstimator::Methods() {
+#ifdef WHVS_HAVE_MODEL
+  return {"sgbm", "bm", "whvs"};
+#else
+  return {"sgbm", "bm"};
+#endif
+}
 
 std::unique_ptr<DisparityEstimator> DisparityEstimator::Create(const DisparityOptions& options) {
   options.Check();
@@ -183,6 +200,9 @@ std::unique_ptr<DisparityEstimator> DisparityEstimator::Create(const DisparityOp
              "); set min_disparity/num_disparities from the geometry or with EstimateDisparityRange");
   if (options.method == "sgbm") return std::make_unique<SgbmEstimator>(options);
   if (options.method == "bm") return std::make_unique<BmEstimator>(options);
+#ifdef WHVS_HAVE_MODEL
+  if (options.method == "whvs") return std::make_unique<WhvsEstimator>(options);
+#endif
   WHVS_THROW("disparity.method: unknown method '", options.method, "'; known methods: ", Join(Methods()));
 }
 

@@ -12,7 +12,7 @@
 namespace whvs {
 
 struct DisparityOptions {
-  std::string method = "sgbm";  // sgbm | bm (whvs later)
+  std::string method = "sgbm";  // sgbm | bm | whvs (WHVS-Net, when built with libtorch)
   // Search range [min_disparity, min_disparity + num_disparities), px. num_disparities <= 0
   // means "not set": the caller (pipeline) sets it from the geometry or from sparse matches
   // (EstimateDisparityRange); Create() rejects an unset range.
@@ -35,8 +35,17 @@ struct DisparityOptions {
   std::string bm_prefilter = "normalized";
   int bm_prefilter_size = 9;     // normalized prefilter window, odd, 5..255
   int bm_texture_threshold = 10; // minimum window texture (OpenCV's units); 0 disables
+  // WHVS-Net only (stereo/whvs_estimator.h).
+  std::string model;             // weights file; empty = $WHVS_MODEL or the shipped models/whvsnet.pt
+  std::string device = "cpu";    // cpu | cuda
+  cv::Rect roi;                  // compute only here (left image; empty = the whole image)
+  std::vector<float> extrinsics; // [vec(R), T] cam0 -> cam1 for the FiLM layer; empty = R = I, T = (-1, 0, 0)
+  bool temporal = true;          // fuse t-1, t, t+1 (Eqs. 15-16) in the sequence pipeline
+  int strip_rows = 256, strip_overlap = 64, guess_margin = 32;  // px
   void Check() const;            // throws whvs::Error naming the field
 };
+
+struct DisparityPlane;
 
 class DisparityEstimator {
  public:
@@ -45,7 +54,15 @@ class DisparityEstimator {
   // of the left image (NaN invalid). Throws whvs::Error on bad input (sizes, types).
   virtual cv::Mat Compute(const cv::Mat& left, const cv::Mat& right) = 0;
   virtual std::string name() const = 0;
-  // "sgbm" -> SgbmEstimator, "bm" -> BmEstimator; unknown method: whvs::Error listing the known.
+  // A prior disparity of the frame to come (the sea plane's); methods that do not use one ignore it.
+  virtual void SetDisparityGuess(const DisparityPlane& /*plane*/) {}
+  // Temporal fusion (WHVS-Net, Eqs. 15-16): when temporal() is true the sequence pipeline
+  // passes Fuse() the raw Compute() results of frames t-1, t, t+1 (an empty neighbour is
+  // left out) and uses its result as frame t's disparity.
+  virtual bool temporal() const { return false; }
+  virtual cv::Mat Fuse(const cv::Mat& /*prev*/, const cv::Mat& cur, const cv::Mat& /*next*/) const { return cur.clone(); }
+  // "sgbm" -> SgbmEstimator, "bm" -> BmEstimator, "whvs" -> WhvsEstimator (with libtorch);
+  // unknown method: whvs::Error listing the known.
   static std::unique_ptr<DisparityEstimator> Create(const DisparityOptions& options);
   static std::vector<std::string> Methods();
 };

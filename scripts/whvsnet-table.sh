@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# Table 2 analogue: WHVS-Net against SGBM (WASS defaults, full-range search), SGBM with the
+# plane prior, and BM, on held-out synthetic sequences (presets A1, B1: sea states and seeds
+# never used in training, see scripts/make-training-data.py) at the full 2456x2058
+# resolution, metrics over the paper's 1632x1280 region. WHVS-Net with and without
+# temporal fusion (sigma_t). Runtime: disparity seconds per frame (summary.json) and the
+# peak resident memory of the whole reconstruct process (/usr/bin/time). Prints Markdown.
+# Usage: scripts/whvsnet-table.sh [BUILD_DIR] [MODEL] [FRAMES] [FPS] [SEEDS]
+#        (defaults: build, models/whvsnet.pt, 6 frames at 4 Hz, seed 9001)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD=${1:-build}
+MODEL=${2:-models/whvsnet.pt}
+FRAMES=${3:-6}
+FPS=${4:-4}
+SEEDS=${5:-9001}
+WHVS="$BUILD/apps/whvs/whvs"
+TMP=$(mktemp -d)
+trap 'rm -rf "$TMP"' EXIT
+echo "| preset | seed | method | EPE px | far EPE px | Bad1 % | D1 % | σ_t px | η R² | η RMSE m | Hs error % | disparity s/frame | peak memory GB |"
+echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+for preset in A1 B1; do
+  for seed in $SEEDS; do
+    run="$TMP/${preset}_$seed"
+    "$WHVS" synth --preset "$preset" --seed "$seed" --frames "$FRAMES" --fps "$FPS" --out "$run" --no-velocity --no-preview --quiet >/dev/null
+    for method in whvs whvs_notemporal sgbm_full sgbm_plane bm; do
+      case $method in
+        whvs) flags="--method whvs --model $MODEL";;
+        whvs_notemporal) flags="--method whvs --model $MODEL --no-temporal";;
+        sgbm_full) flags="--method sgbm --no-plane-prior";;
+        sgbm_plane) flags="--method sgbm";;
+        bm) flags="--method bm --no-plane-prior";;
+      esac
+      /usr/bin/time -f "%M" -o "$TMP/mem" "$WHVS" reconstruct "$run" --out "$run.$method" --grid-like "$run/gt/eta.nc" \
+        --write-disparity --quiet $flags >/dev/null 2>"$TMP/err" || { echo "| $preset | $seed | $method | failed: $(tail -1 "$TMP/err") |"; continue; }
+      "$WHVS" eval "$run.$method" --truth "$run" >/dev/null
+      /usr/bin/python3 - "$run.$method" "$preset" "$seed" "$method" "$(tail -1 "$TMP/mem")" <<'PY'
+import json, sys
+out, preset, seed, method, mem_kb = sys.argv[1:]
+e = json.load(open(f"{out}/eval.json")); s = json.load(open(f"{out}/summary.json"))
+d, h = e["disparity"], e["eta"]
+label = {"whvs": "WHVS-Net", "whvs_notemporal": "WHVS-Net w/o temporal", "sgbm_full": "SGBM (WASS defaults, full range)",
+         "sgbm_plane": "SGBM + plane prior", "bm": "BM"}[method]
+print(f"| {preset} | {seed} | {label} | {d['epe_px']:.3f} | {d['far_epe_px']:.3f} | {d['bad1_pct']:.1f} | {d['d1_pct']:.2f} | "
+      f"{d['sigma_t_px']:.2f} | {h['r2']:.3f} | {h['rmse_m']:.4f} | {h['hs_error_pct']:+.1f} | "
+      f"{s['seconds_per_frame']['disparity']:.2f} | {int(mem_kb) / 1048576:.2f} |")
+PY
+    done
+  done
+done

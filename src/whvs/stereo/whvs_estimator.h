@@ -1,0 +1,55 @@
+// WHVS-Net as a DisparityEstimator ("whvs"; built when libtorch is, WHVS_HAVE_MODEL).
+//
+// The network (src/whvs/model) was trained on 256-row crops whose right image starts
+// `shift` px further left than the left one, so that it sees disparities d - shift with the
+// crop's smallest in [0, 64] px (train/dataset.h). Inference does the same on the
+// reconstruction region: it is cut into horizontal strips of strip_rows rows (overlapping by
+// strip_overlap rows; each output row is taken from the strip where it is furthest from a
+// strip edge), each with its own shift = floor(min of the disparity guess over the strip)
+// - guess_margin, where the guess is the sea-plane disparity d = a u + b v + c of the frame
+// (SetDisparityGuess; stereo/plane_prior.h), or min_disparity when no guess was set. Strip
+// width and height are padded to the network's multiple (replicated edge pixels). Output:
+// d = d_net + shift inside the region, NaN outside it and where u - d < 0 (the match is
+// outside the right image).
+//
+// The model file: DisparityOptions.model, else $WHVS_MODEL, else models/whvsnet.pt of the
+// source tree (WHVS_MODELS_DIR, compiled in). Runs on CPU (or "cuda" when libtorch has it),
+// in torch::InferenceMode, with the threads of DisparityOptions.threads (0 = all cores).
+// Temporal fusion (Eqs. 15-16) is Fuse(), called by the sequence pipeline on the raw
+// disparities of t-1, t, t+1.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "whvs/stereo/disparity_estimator.h"
+#include "whvs/stereo/plane_prior.h"
+
+namespace whvs {
+
+class WhvsEstimator : public DisparityEstimator {
+ public:
+  explicit WhvsEstimator(const DisparityOptions& options);
+  ~WhvsEstimator() override;
+  cv::Mat Compute(const cv::Mat& left, const cv::Mat& right) override;
+  std::string name() const override { return "whvs"; }
+  void SetDisparityGuess(const DisparityPlane& plane) override { guess_ = plane, has_guess_ = true; }
+  // d_t fused with its neighbours (either may be empty: it is then left out); NaN stays NaN.
+  cv::Mat Fuse(const cv::Mat& prev, const cv::Mat& cur, const cv::Mat& next) const override;
+  bool temporal() const override;
+  std::string model_path() const { return model_path_; }
+  long long parameters() const;
+
+  // The model file that Create would load for `options` (see above); throws when none exists.
+  static std::string ResolveModelPath(const std::string& requested);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  DisparityOptions options_;
+  std::string model_path_;
+  DisparityPlane guess_;
+  bool has_guess_ = false;
+};
+
+}  // namespace whvs
