@@ -24,6 +24,17 @@ void WhvsNetOptions::Check() const {
   WHVS_CHECK(max_disparity() >= 0, "WhvsNetOptions.max_disparity: expected >= 0, got ", max_disparity());
 }
 
+namespace {
+// max_disparity in pixels of scale s (1/8 * 2^-s), rounded up; 0 = no limit.
+int64_t ScaleMaxDisparity(int64_t px, int64_t s) { return px > 0 ? std::max<int64_t>(1, (px >> (3 + s)) + 1) : 0; }
+}  // namespace
+
+void WhvsNetImpl::set_max_disparity(int64_t px) {
+  WHVS_CHECK(px >= 0, "WhvsNet max_disparity: expected >= 0, got ", px);
+  options.max_disparity(px);
+  for (size_t s = 0; s < correlation.size(); ++s) correlation[s]->options.max_disparity(ScaleMaxDisparity(px, int64_t(s)));
+}
+
 WhvsNetImpl::WhvsNetImpl(const WhvsNetOptions& o) : options(o) {
   o.Check();
   encoder = register_module("encoder", SharedEncoder(SharedEncoderOptions()
@@ -48,7 +59,7 @@ WhvsNetImpl::WhvsNetImpl(const WhvsNetOptions& o) : options(o) {
     context.assign(o.num_scales(), o.feature_dim());
   }
   for (int64_t s = 0; s < o.num_scales(); ++s) {
-    const int64_t maxd = o.max_disparity() > 0 ? std::max<int64_t>(1, (o.max_disparity() >> (3 + s)) + 1) : 0;
+    const int64_t maxd = ScaleMaxDisparity(o.max_disparity(), s);
     correlation.push_back(register_module("correlation" + std::to_string(s),
                                           Correlation(CorrelationOptions().max_disparity(maxd))));
   }

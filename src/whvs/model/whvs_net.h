@@ -78,6 +78,10 @@ class WhvsNetImpl : public torch::nn::Module {
   // returns d_t unchanged when use_temporal is false.
   torch::Tensor fuse(const torch::Tensor& d_prev, const torch::Tensor& d_t, const torch::Tensor& d_next);
 
+  // Sets max_disparity (full-resolution px; 0 = none) on the options and every correlation
+  // scale (they have no weights, so a trained network can be given another search window).
+  void set_max_disparity(int64_t px);
+
   // Multiple of which H and W must be.
   int64_t size_multiple() const { return 8 << (options.num_scales() - 1); }
 

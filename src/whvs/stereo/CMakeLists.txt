@@ -8,6 +8,7 @@ if(WHVS_BUILD_MODEL)
   target_sources(whvs_stereo PRIVATE whvs_estimator.cc)
   target_link_libraries(whvs_stereo PUBLIC whvs_model)
   target_compile_definitions(whvs_stereo PUBLIC WHVS_HAVE_MODEL PRIVATE WHVS_MODELS_DIR="${PROJECT_SOURCE_DIR}/models")
+  whvs_test(whvs_estimator_test whvs_estimator_test.cc whvs_stereo)
 endif()
 
 whvs_test(stereo_test stereo_test.cc whvs_stereo whvs_synth)

@@ -51,6 +51,9 @@ WhvsEstimator::WhvsEstimator(const DisparityOptions& options) : impl_(std::make_
   if (options.threads > 0) at::set_num_threads(options.threads);
   impl_->net = model::LoadWhvsNet(model_path_, impl_->device);
   impl_->net->eval();
+  // The soft-argmax (Eq. 12) of a wide row is pulled towards the middle of its candidates by
+  // the probability left on far ones: keep the candidates to the window training saw.
+  impl_->net->set_max_disparity(options.search_window);
   std::vector<float> e = options.extrinsics;
   if (e.empty()) e = {1, 0, 0, 0, 1, 0, 0, 0, 1, -1, 0, 0};
   impl_->extrinsics = torch::from_blob(e.data(), {1, 12}, torch::kFloat32).clone().to(impl_->device);

@@ -10,7 +10,8 @@
 // (SetDisparityGuess; stereo/plane_prior.h), or min_disparity when no guess was set. Strip
 // width and height are padded to the network's multiple (replicated edge pixels). Output:
 // d = d_net + shift inside the region, NaN outside it and where u - d < 0 (the match is
-// outside the right image).
+// outside the right image). The correlation's candidates are limited to search_window px
+// left of each pixel (training crops are 512 px wide with disparities mostly below 128 px).
 //
 // The model file: DisparityOptions.model, else $WHVS_MODEL, else models/whvsnet.pt of the
 // source tree (WHVS_MODELS_DIR, compiled in). Runs on CPU (or "cuda" when libtorch has it),

@@ -1,0 +1,117 @@
+// WhvsEstimator plumbing with a tiny untrained network (the accuracy of trained weights is
+// measured by scripts/whvsnet-table.sh): region, strips, shift, NaN handling, model lookup,
+// temporal fusion.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+
+#include "whvs/core/test_support.h"
+#include "whvs/model/whvs_net.h"
+#include "whvs/stereo/whvs_estimator.h"
+
+namespace whvs {
+namespace {
+
+std::string TinyModel(const std::filesystem::path& dir, bool temporal = true) {
+  torch::manual_seed(3);
+  model::WhvsNet net(model::WhvsNetOptions().num_scales(2).reference_channels({16, 24}).decoder_hidden(16)
+                         .attention_key_dim(8).use_temporal(temporal));
+  const auto path = (dir / "tiny.pt").string();
+  model::SaveWhvsNet(net, path);
+  return path;
+}
+
+cv::Mat Texture(int w, int h, int seed) {
+  cv::Mat m(h, w, CV_8UC1);
+  cv::RNG rng(seed);
+  rng.fill(m, cv::RNG::UNIFORM, 0, 256);
+  return m;
+}
+
+TEST(WhvsEstimatorTest, RegionStripsAndShift) {
+  const auto dir = testing::TestDir();
+  DisparityOptions o;
+  o.method = "whvs";
+  o.model = TinyModel(dir);
+  o.min_disparity = 10;
+  o.num_disparities = 64;
+  o.roi = cv::Rect(40, 20, 150, 130);  // not a multiple of 16: padded
+  o.strip_rows = 64;
+  o.strip_overlap = 16;
+  o.threads = 1;
+  auto est = DisparityEstimator::Create(o);
+  EXPECT_EQ(est->name(), "whvs");
+  EXPECT_TRUE(est->temporal());
+  const cv::Mat l = Texture(240, 180, 1), r = Texture(240, 180, 2);
+  const cv::Mat d = est->Compute(l, r);
+  ASSERT_EQ(d.size(), l.size());
+  long inside = 0;
+  for (int v = 0; v < d.rows; ++v)
+    for (int u = 0; u < d.cols; ++u) {
+      const float x = d.at<float>(v, u);
+      if (!o.roi.contains(cv::Point(u, v))) {
+        ASSERT_TRUE(std::isnan(x)) << u << "," << v;
+        continue;
+      }
+      if (std::isnan(x)) continue;
+      ++inside;
+      EXPECT_GE(x, 10.f - 1e-3f);   // d = d_net + shift, d_net >= 0 (k <= j)
+      EXPECT_LE(u - x, u + 1e-3f);  // the match is inside the right image
+      EXPECT_GE(u - x, -1e-3f);
+    }
+  EXPECT_GT(inside, o.roi.area() / 2);
+  // A sea-plane guess sets the shift: d = a u + b v + c = 30 everywhere -> shift 30 - margin.
+  o.guess_margin = 4;
+  auto est2 = DisparityEstimator::Create(o);
+  DisparityPlane p;
+  p.c = 30;
+  est2->SetDisparityGuess(p);
+  const cv::Mat d2 = est2->Compute(l, r);
+  double lo = 1e9;
+  for (int v = o.roi.y; v < o.roi.br().y; ++v)
+    for (int u = o.roi.x; u < o.roi.br().x; ++u)
+      if (std::isfinite(d2.at<float>(v, u))) lo = std::min(lo, double(d2.at<float>(v, u)));
+  EXPECT_GE(lo, 26.0 - 1e-3);
+}
+
+TEST(WhvsEstimatorTest, FusionPullsAgreeingNeighboursOnly) {
+  const auto dir = testing::TestDir();
+  DisparityOptions o;
+  o.method = "whvs";
+  o.model = TinyModel(dir);
+  o.num_disparities = 16;
+  auto est = DisparityEstimator::Create(o);
+  cv::Mat cur(4, 4, CV_32FC1, cv::Scalar(100)), prev(4, 4, CV_32FC1, cv::Scalar(100.4f)),
+      next(4, 4, CV_32FC1, cv::Scalar(130));
+  prev.at<float>(0, 0) = NAN;
+  cur.at<float>(1, 1) = NAN;
+  const cv::Mat f = est->Fuse(prev, cur, next);
+  // Eq. 16 with sigma_d 1, tau 0.25: prev term 0.25 exp(-0.4) 0.4; next (30 px away) ~ 0.25 exp(-30) 30.
+  const double expect = 100 + 0.25 * std::exp(-0.4) * 0.4 + 0.25 * std::exp(-30.0) * 30;
+  EXPECT_NEAR(f.at<float>(2, 2), expect, 1e-4);
+  EXPECT_NEAR(f.at<float>(0, 0), 100 + 0.25 * std::exp(-30.0) * 30, 1e-4);  // NaN neighbour left out
+  EXPECT_TRUE(std::isnan(f.at<float>(1, 1)));                               // NaN stays NaN
+  EXPECT_NEAR(est->Fuse(cv::Mat(), cur, cv::Mat()).at<float>(2, 2), 100, 1e-6);
+  // A model trained without temporal fusion (Table 3 ablation) returns d_t unchanged.
+  o.model = TinyModel(dir, false);
+  auto plain = DisparityEstimator::Create(o);
+  EXPECT_FALSE(plain->temporal());
+}
+
+TEST(WhvsEstimatorTest, ModelFileErrors) {
+  DisparityOptions o;
+  o.method = "whvs";
+  o.num_disparities = 16;
+  o.model = "/nonexistent/w.pt";
+  testing::ExpectError([&] { DisparityEstimator::Create(o); }, {"/nonexistent/w.pt", "no such file"});
+  o.model.clear();
+  ::setenv("WHVS_MODEL", "/nonexistent/env.pt", 1);
+  testing::ExpectError([&] { DisparityEstimator::Create(o); }, {"WHVS_MODEL", "/nonexistent/env.pt"});
+  ::unsetenv("WHVS_MODEL");
+  o.device = "tpu";
+  testing::ExpectError([&] { o.Check(); }, {"disparity.device", "tpu"});
+}
+
+}  // namespace
+}  // namespace whvs
