@@ -37,6 +37,9 @@ int main(int argc, char** argv) {
   CLI::App* report_app =
       app.add_subcommand("report", "the paper's figures (PNG) and index.html of a run (python -m whvs.report; report --help)");
   whvs::cli::setup_report(*report_app, report);
+  whvs::cli::TrainCommand train;
+  CLI::App* train_app = app.add_subcommand("train", "train WHVS-Net on synthetic stereo crops (checkpoints, --resume)");
+  whvs::cli::setup_train(*train_app, train);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -51,6 +54,7 @@ int main(int argc, char** argv) {
     if (*velocity_app) return whvs::cli::run_velocity(velocity);
     if (*spectrum_app) return whvs::cli::run_spectrum(spectrum);
     if (*report_app) return whvs::cli::run_report(report);
+    if (*train_app) return whvs::cli::run_train(train);
   } catch (const whvs::Error& e) {
     std::fprintf(stderr, "whvs: error: %s\n", e.what());
     return 1;
