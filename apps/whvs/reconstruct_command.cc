@@ -2,6 +2,7 @@
 
 #include "commands.h"
 #include "whvs/core/logging.h"
+#include "whvs/core/parallel.h"
 #include "whvs/pipeline/reconstruct.h"
 
 namespace whvs::cli {
@@ -11,7 +12,11 @@ void setup_reconstruct(CLI::App& app, ReconstructCommand& c) {
   app.add_option("input", o.input, "sequence folder: WASS layout (input/cam0, input/cam1, config/) or cam0/, cam1/, config/")
       ->required();
   app.add_option("--out,-o", o.out, "output folder (must not exist)")->required();
-  app.add_flag("--overwrite", o.overwrite, "replace an existing output folder");
+  app.add_flag("--overwrite", o.overwrite, "replace an existing output folder (and discard an interrupted run of other options)");
+  app.add_flag("--restart", o.restart,
+               "discard an interrupted run in OUT.partial and start afresh (default: resume it when its options match)");
+  app.add_option("--stop-after-frames", o.stop_after_frames, "test hook: kill this process after N frames")
+      ->group("");  // hidden
   app.add_option("--method", o.disparity.method, "disparity method (sgbm, bm)")->capture_default_str();
   app.add_option("--fps", o.sequence.fps, "frame rate when file names carry no timestamps");
   app.add_option("--first", o.sequence.first, "first frame")->capture_default_str();
@@ -62,8 +67,23 @@ int run_reconstruct(ReconstructCommand& c) {
   if (c.region.size() == 4) {
     c.options.triangulation.region = cv::Rect(c.region[0], c.region[1], c.region[2] - c.region[0], c.region[3] - c.region[1]);
   }
-  const ReconstructSummary s = RunReconstruct(c.options);
-  std::printf("whvs reconstruct: %s -> %s\n%s", c.options.input.c_str(), c.options.out.c_str(), s.Format().c_str());
+  ProcessGroup& group = ProcessGroup::World();
+  try {
+    const ReconstructSummary s = RunReconstruct(c.options);
+    if (group.rank() == 0)
+      std::printf("whvs reconstruct: %s -> %s%s\n%s", c.options.input.c_str(), c.options.out.c_str(),
+                  group.size() > 1 ? (" (" + std::to_string(group.size()) + " MPI ranks)").c_str() : "",
+                  s.Format().c_str());
+  } catch (const std::exception& e) {
+    if (group.size() > 1) {
+      // The other ranks may be waiting in a collective: end them all.
+      std::fprintf(stderr, "whvs: error (rank %d of %d): %s\n", group.rank(), group.size(), e.what());
+      std::fflush(stderr);
+      group.Abort(1);
+    }
+    throw;
+  }
+  group.Finalize();
   return 0;
 }
 

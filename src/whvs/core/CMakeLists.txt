@@ -1,2 +1,6 @@
-whvs_library(core SOURCES logging.cc progress.cc fs.cc memory.cc)
+whvs_library(core SOURCES logging.cc progress.cc fs.cc memory.cc parallel.cc)
+if(WHVS_WITH_MPI)
+  target_link_libraries(whvs_core PUBLIC MPI::MPI_CXX)
+  target_compile_definitions(whvs_core PRIVATE WHVS_WITH_MPI=1)
+endif()
 whvs_test(core_test core_test.cc whvs_core)

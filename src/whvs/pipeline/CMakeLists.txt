@@ -1,9 +1,10 @@
 whvs_library(pipeline
-  SOURCES synth_sequence.cc reconstruct.cc evaluate.cc wass_compat.cc spectrum.cc velocity.cc velocity_figure.cc
+  SOURCES synth_sequence.cc reconstruct.cc frame_store.cc evaluate.cc wass_compat.cc spectrum.cc velocity.cc velocity_figure.cc
   DEPS whvs_hydro whvs_waves whvs_synth whvs_stereo whvs_geometry whvs_eval whvs_io whvs_camera whvs_core
        OpenMP::OpenMP_CXX)
 whvs_test(synth_sequence_test synth_sequence_test.cc whvs_pipeline)
 whvs_test(reconstruct_test reconstruct_test.cc whvs_pipeline)
+whvs_test(frame_store_test frame_store_test.cc whvs_pipeline)
 whvs_test(wass_compat_test wass_compat_test.cc whvs_pipeline)
 # The spectral analysis against the synthetic sea (needs whvs_synth, so it lives here).
 whvs_test(spectrum_sea_test spectrum_sea_test.cc whvs_synth whvs_waves)

@@ -5,7 +5,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
+#include <functional>
+#include <optional>
 #include <fstream>
 #include <mutex>
 #include <opencv2/imgproc.hpp>
@@ -16,6 +19,7 @@
 #include "whvs/core/error.h"
 #include "whvs/core/fs.h"
 #include "whvs/core/logging.h"
+#include "whvs/core/parallel.h"
 #include "whvs/core/progress.h"
 #include "whvs/core/version.h"
 #include "whvs/io/image.h"
@@ -23,6 +27,7 @@
 #include "whvs/io/pfm.h"
 #include "whvs/stereo/photometric.h"
 #include "whvs/stereo/plane_prior.h"
+#include "whvs/pipeline/frame_store.h"
 #include "whvs/pipeline/wass_compat.h"
 #include "whvs/stereo/rectified_pair.h"
 
@@ -75,6 +80,7 @@ void ReconstructOptions::Check() const {
   WHVS_CHECK(baseline >= 0 && std::isfinite(baseline), "--baseline: must be >= 0 m, got ", baseline);
   WHVS_CHECK(plane_agreement_deg > 0, "--plane-agreement: must be > 0 degrees");
   WHVS_CHECK(threads >= 0, "--threads: must be >= 0");
+  WHVS_CHECK(stop_after_frames >= 0, "--stop-after-frames: must be >= 0");
   sequence.Check();
   triangulation.Check();
   gridding.Check();
@@ -126,13 +132,163 @@ std::string ReconstructSummary::Format() const {
   return os.str();
 }
 
+namespace {
+
+// Runs `fn` on rank 0 and gives its result (or its error) to every rank: all ranks return the
+// same string or all throw the same whvs::Error.
+std::string OnRootThenBroadcast(ProcessGroup& group, const std::function<std::string()>& fn) {
+  std::string msg;
+  std::exception_ptr root_error;
+  if (group.rank() == 0) {
+    try {
+      msg = "ok\n" + fn();
+    } catch (const Error& e) {
+      root_error = std::current_exception();
+      msg = std::string("error\n") + e.what();
+    }
+  }
+  msg = group.Broadcast(msg);
+  if (root_error) std::rethrow_exception(root_error);
+  const size_t nl = msg.find('\n');
+  const std::string head = msg.substr(0, nl), body = nl == std::string::npos ? "" : msg.substr(nl + 1);
+  if (head != "ok") throw Error(body);
+  return body;
+}
+
+nlohmann::json PlaneJson(const Plane& p) {
+  return {ExactDouble(p.n.x()), ExactDouble(p.n.y()), ExactDouble(p.n.z()), ExactDouble(p.d)};
+}
+Plane PlaneFromJson(const nlohmann::json& j) {
+  Plane p;
+  for (int c = 0; c < 3; ++c) p.n[c] = FromExactDouble(j.at(c));
+  p.d = FromExactDouble(j.at(3));
+  return p;
+}
+
+// Every option that changes what a run writes (not threads, overwrite, quiet, stop-after).
+// A field added to ReconstructOptions (or the option structs below) belongs here too.
+nlohmann::json OptionsJson(const ReconstructOptions& o, const SequenceOptions& seq) {
+  const auto& d = o.disparity;
+  const auto& t = o.triangulation;
+  const auto& s = o.self_calibration;
+  const auto& g = o.gridding;
+  nlohmann::json j;
+  j["sequence"] = {{"fps", seq.fps}, {"first", seq.first}, {"count", seq.count}, {"step", seq.step},
+                   {"config_dir", seq.config_dir.string()}, {"timestamp_unit", seq.timestamp_unit},
+                   {"max_skew", seq.max_skew}};
+  j["disparity"] = {{"method", d.method}, {"min_disparity", d.min_disparity}, {"num_disparities", d.num_disparities},
+                    {"block_size", d.block_size}, {"p1", d.p1}, {"p2", d.p2}, {"uniqueness_ratio", d.uniqueness_ratio},
+                    {"prefilter_cap", d.prefilter_cap}, {"speckle_window", d.speckle_window},
+                    {"speckle_range", d.speckle_range}, {"disp12_max_diff", d.disp12_max_diff},
+                    {"full_dp", d.full_dp}, {"clahe", d.clahe}, {"clahe_clip", d.clahe_clip},
+                    {"bm_prefilter", d.bm_prefilter}, {"bm_prefilter_size", d.bm_prefilter_size},
+                    {"bm_texture_threshold", d.bm_texture_threshold}};
+  j["plane_prior"] = o.plane_prior;
+  j["match_focus"] = o.match_focus;
+  j["triangulation"] = {{"region", {t.region.x, t.region.y, t.region.width, t.region.height}},
+                        {"stride", t.stride}, {"min_ray_angle_deg", t.min_ray_angle_deg},
+                        {"saturation_dn", t.saturation_dn}, {"max_range", t.max_range}};
+  j["outliers"] = {{"max_depth_gap", o.outliers.max_depth_gap},
+                   {"min_component_fraction", o.outliers.min_component_fraction}};
+  j["plane_fit"] = {{"ransac_iterations", o.plane_fit.ransac_iterations},
+                    {"inlier_threshold", o.plane_fit.inlier_threshold}, {"max_points", o.plane_fit.max_points},
+                    {"seed", o.plane_fit.seed}, {"refine_iterations", o.plane_fit.refine_iterations}};
+  j["plane_mode"] = o.plane_mode;
+  j["plane_agreement_deg"] = o.plane_agreement_deg;
+  j["max_plane_tilt_deg"] = o.max_plane_tilt_deg;
+  j["self_calibration"] = {
+      {"max_features", s.max_features}, {"ransac_threshold_px", s.ransac_threshold_px},
+      {"min_inliers", s.min_inliers}, {"detector", s.detector}, {"sift_contrast_threshold", s.sift_contrast_threshold},
+      {"ratio", s.ratio}, {"grid", s.grid}, {"robust", s.robust}, {"ransac_iterations", s.ransac_iterations},
+      {"min_parallax_deg", s.min_parallax_deg}, {"auto_mask", s.auto_mask}, {"clahe_clip", s.clahe_clip},
+      {"guided_matching", s.guided_matching}, {"guided_ratio", s.guided_ratio}, {"guided_passes", s.guided_passes},
+      {"first_pass_features", s.first_pass_features}, {"lk_window", s.lk_window},
+      {"lk_max_error_px", s.lk_max_error_px}, {"lk_blur_sigma", s.lk_blur_sigma}};
+  j["baseline"] = o.baseline;
+  j["grid"] = {o.grid_dx, o.grid_x_min, o.grid_x_max, o.grid_y_min, o.grid_y_max};
+  j["grid_like"] = o.grid_like.empty() ? "" : fs::absolute(o.grid_like).string();
+  j["gridding"] = {{"interpolator", g.interpolator}, {"radius", g.radius}, {"min_points", g.min_points},
+                   {"max_fill", g.max_fill}, {"idw_power", g.idw_power}};
+  j["mask"] = o.mask.empty() ? "" : fs::absolute(o.mask).string();
+  j["mask1"] = o.mask1.empty() ? "" : fs::absolute(o.mask1).string();
+  j["write"] = {o.write_disparity, o.write_ply, o.write_rectified, o.wass_compat};
+  return j;
+}
+
+std::string Hex(uint64_t h) {
+  char s[24];
+  std::snprintf(s, sizeof(s), "%016llx", static_cast<unsigned long long>(h));
+  return s;
+}
+
+// What the run is: software, options, inputs (frame files and sizes, calibration, masks).
+nlohmann::json Manifest(const ReconstructOptions& o, const SequenceOptions& seq_options, const StereoSequence& seq) {
+  nlohmann::json m;
+  m["software"] = std::string("whvs ") + WHVS_VERSION;
+  m["input"] = fs::absolute(o.input).string();
+  m["options"] = OptionsJson(o, seq_options);
+  uint64_t h = Fnv1a64(nullptr, 0);
+  for (const auto& fr : seq.frames) {
+    for (const fs::path* p : {&fr.cam0, &fr.cam1}) {
+      const std::string s = p->string();
+      std::error_code ec;
+      const uint64_t size = p->empty() ? 0 : uint64_t(fs::file_size(*p, ec));
+      h = Fnv1a64(s.data(), s.size() + 1, h);
+      h = Fnv1a64(&size, sizeof(size), h);
+    }
+    h = Fnv1a64(&fr.time, sizeof(fr.time), h);
+  }
+  m["frames"] = {{"count", seq.frames.size()},
+                 {"first", seq.frames.front().cam0.filename().string()},
+                 {"last", seq.frames.back().cam0.filename().string()},
+                 {"paths_sizes_times_fnv1a64", Hex(h)}};
+  nlohmann::json cfg = nlohmann::json::object();
+  std::error_code ec;
+  if (fs::is_directory(seq.config_dir, ec)) {
+    std::vector<fs::path> files;
+    for (const auto& e : fs::directory_iterator(seq.config_dir))
+      if (e.is_regular_file()) files.push_back(e.path());
+    std::sort(files.begin(), files.end());
+    for (const auto& f : files) cfg[f.filename().string()] = Hex(HashFile(f));
+  }
+  m["config"] = cfg;
+  for (const auto& [key, path] : {std::pair<const char*, fs::path>{"mask_fnv1a64", o.mask},
+                                  {"mask1_fnv1a64", o.mask1}, {"grid_like_fnv1a64", o.grid_like}})
+    m[key] = path.empty() ? "" : Hex(HashFile(path));
+  return m;
+}
+
+fs::path PartialPath(const fs::path& out) {
+  fs::path p = out;
+  p += ".partial";
+  return p;
+}
+
+size_t CountRecords(const fs::path& partial) {
+  std::error_code ec;
+  size_t n = 0;
+  if (fs::is_directory(partial / "frames", ec))
+    for (const auto& e : fs::directory_iterator(partial / "frames", ec))
+      if (e.path().extension() == ".rec") ++n;
+  return n;
+}
+
+}  // namespace
+
 ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   o.Check();
-  if (o.threads > 0) omp_set_num_threads(o.threads);
+  ProcessGroup& group = ProcessGroup::World();
+  const int rank = group.rank(), ranks = group.size();
+  if (o.threads > 0) {
+    omp_set_num_threads(o.threads);
+  } else if (group.local_size() > 1) {
+    // Several ranks on one node share its cores.
+    omp_set_num_threads(std::max(1, omp_get_num_procs() / group.local_size()));
+  }
   const auto t_start = Clock::now();
   ReconstructSummary summary;
 
-  // ---- sequence and calibration -------------------------------------------------------
+  // ---- sequence and calibration (every rank: cheap, deterministic) -----------------------
   SequenceOptions seq_options = o.sequence;
   if (seq_options.fps <= 0 && fs::exists(o.input / "run.json")) {
     // A `whvs synth` folder records its frame rate.
@@ -160,34 +316,114 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     WHVS_CHECK(cv::countNonZero(user_mask[c]) > 0, path.string(), ": the mask of cam", c,
                " excludes every pixel (0 = not sea; expected sea pixels > 0)");
   }
-  if (!has_ext) {
-    WHVS_LOG_INFO("no ext_R.xml/ext_T.xml in ", seq.config_dir.string(), ": self-calibrating the extrinsics");
-    std::vector<cv::Mat> c0, c1, m0, m1;
-    const int n = std::min<int>(6, int(seq.frames.size()));
-    for (int k = 0; k < n; ++k) {
-      const auto& fr = seq.frames[size_t(k) * seq.frames.size() / n];
-      c0.push_back(ReadGrayImage(fr.cam0));
-      c1.push_back(ReadGrayImage(fr.cam1));
-      m0.push_back(user_mask[0]);
-      m1.push_back(user_mask[1]);
+
+  // ---- the partial folder: fresh, or resumed (rank 0 decides) ----------------------------
+  const fs::path partial = PartialPath(o.out);
+  const nlohmann::json manifest = Manifest(o, seq_options, seq);
+  nlohmann::json setup;  // setup.json of an earlier run (empty: compute)
+  bool fresh_partial = false;
+  const std::string prepared = OnRootThenBroadcast(group, [&]() -> std::string {
+    std::error_code ec;
+    if (fs::exists(partial, ec)) {
+      const size_t records = CountRecords(partial);
+      const bool has_manifest = fs::is_regular_file(partial / "manifest.json", ec);
+      std::string diff = "no manifest.json";
+      if (has_manifest) diff = FirstDifference(ReadJson(partial / "manifest.json"), manifest);
+      if (diff.empty() && !o.restart) {
+        WHVS_LOG_INFO("resuming ", partial.string(), ": ", records, " of ", seq.frames.size(),
+                      " frames recorded by an earlier run");
+        if (fs::is_regular_file(partial / "setup.json", ec)) return ReadTextFile(partial / "setup.json");
+        return "";
+      }
+      if (!has_manifest && records == 0) {
+        WHVS_LOG_INFO(partial.string(), ": removing a stale partial folder (no manifest, no frames)");
+      } else if (o.restart || o.overwrite) {
+        WHVS_LOG_WARN(partial.string(), ": discarding an interrupted run (", records, " frames; ",
+                      o.restart ? "--restart" : "--overwrite", diff.empty() ? "" : "; it differs in " + diff, ")");
+      } else {
+        WHVS_THROW(partial.string(), ": holds an interrupted run (", records, " frames) of other options or inputs (",
+                   diff, "); rerun with the same options to continue it, or pass --restart (or --overwrite) to "
+                   "discard it and start afresh");
+      }
+      fs::remove_all(partial);
     }
-    SelfCalibrationOptions sc = o.self_calibration;
-    sc.baseline = o.baseline;
-    const SelfCalibrationResult r = EstimateExtrinsics(rig, c0, c1, m0, m1, sc);
-    rig.cam1_from_cam0 = r.cam1_from_cam0;
-    summary.self_calibrated = true;
-    WHVS_LOG_INFO("self-calibration: ", r.inliers, " inliers of ", r.matches, " matches over ", r.frames_used,
-                  " frames, rms epipolar error ", r.rms_epipolar_px, " px");
-  } else if (o.baseline > 0) {
-    const double b = rig.Baseline();
-    WHVS_CHECK(std::fabs(b - 1.0) < 1e-3, "--baseline: the given ext_T.xml has length ", b,
-               " (metres already); --baseline only rescales a unit-length T");
-    rig.cam1_from_cam0.t *= o.baseline;
+    fs::create_directories(partial / "frames");
+    fs::create_directories(partial / "progress");
+    WriteJson(partial / "manifest.json", manifest);
+    fresh_partial = true;
+    return "";
+  });
+  if (!prepared.empty()) setup = nlohmann::json::parse(prepared);
+  const bool resumed_setup = !setup.is_null();
+
+  // An error on rank 0 from here on: the partial folder goes when no frame was recorded in it
+  // (nothing to lose), else it stays for a restart.
+  auto keep_or_remove_partial = [&] {
+    if (rank != 0) return;
+    std::error_code ec;
+    const size_t records = CountRecords(partial);
+    if (records == 0 && fresh_partial) {
+      fs::remove_all(partial, ec);
+    } else if (fs::exists(partial, ec)) {
+      WHVS_LOG_WARN(partial.string(), " kept: ", records, " of ", seq.frames.size(),
+                    " frames recorded; rerun the same command to continue");
+    }
+  };
+  try {
+  // ---- extrinsics: given, rescaled, or self-calibrated once (rank 0) ----------------------
+  const std::string extr = OnRootThenBroadcast(group, [&]() -> std::string {
+    nlohmann::json e;
+    Rigid3 x = rig.cam1_from_cam0;
+    bool self_calibrated = false;
+    if (resumed_setup) {
+      self_calibrated = setup.at("self_calibrated").get<bool>();
+      for (int r = 0; r < 3; ++r) {
+        for (int c = 0; c < 3; ++c) x.R(r, c) = FromExactDouble(setup.at("cam1_from_cam0_R").at(3 * r + c));
+        x.t[r] = FromExactDouble(setup.at("cam1_from_cam0_t").at(r));
+      }
+      if (!has_ext) WHVS_LOG_INFO("extrinsics: the self-calibration of the earlier run (setup.json)");
+    } else if (!has_ext) {
+      WHVS_LOG_INFO("no ext_R.xml/ext_T.xml in ", seq.config_dir.string(), ": self-calibrating the extrinsics");
+      std::vector<cv::Mat> c0, c1, m0, m1;
+      const int n = std::min<int>(6, int(seq.frames.size()));
+      for (int k = 0; k < n; ++k) {
+        const auto& fr = seq.frames[size_t(k) * seq.frames.size() / n];
+        c0.push_back(ReadGrayImage(fr.cam0));
+        c1.push_back(ReadGrayImage(fr.cam1));
+        m0.push_back(user_mask[0]);
+        m1.push_back(user_mask[1]);
+      }
+      SelfCalibrationOptions sc = o.self_calibration;
+      sc.baseline = o.baseline;
+      const SelfCalibrationResult r = EstimateExtrinsics(rig, c0, c1, m0, m1, sc);
+      x = r.cam1_from_cam0;
+      self_calibrated = true;
+      WHVS_LOG_INFO("self-calibration: ", r.inliers, " inliers of ", r.matches, " matches over ", r.frames_used,
+                    " frames, rms epipolar error ", r.rms_epipolar_px, " px");
+    } else if (o.baseline > 0) {
+      const double b = rig.Baseline();
+      WHVS_CHECK(std::fabs(b - 1.0) < 1e-3, "--baseline: the given ext_T.xml has length ", b,
+                 " (metres already); --baseline only rescales a unit-length T");
+      x.t *= o.baseline;
+    }
+    e["self_calibrated"] = self_calibrated;
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) e["cam1_from_cam0_R"].push_back(ExactDouble(x.R(r, c)));
+    }
+    for (int r = 0; r < 3; ++r) e["cam1_from_cam0_t"].push_back(ExactDouble(x.t[r]));
+    return e.dump();
+  });
+  const nlohmann::json extr_json = nlohmann::json::parse(extr);
+  summary.self_calibrated = extr_json.at("self_calibrated").get<bool>();
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) rig.cam1_from_cam0.R(r, c) = FromExactDouble(extr_json.at("cam1_from_cam0_R").at(3 * r + c));
+    rig.cam1_from_cam0.t[r] = FromExactDouble(extr_json.at("cam1_from_cam0_t").at(r));
   }
   summary.baseline = rig.Baseline();
   summary.length_unit = std::fabs(rig.Baseline() - 1.0) < 1e-6 && o.baseline <= 0 ? "baseline" : "m";
-  if (summary.length_unit == "baseline")
+  if (summary.length_unit == "baseline" && rank == 0)
     WHVS_LOG_WARN("lengths are in baseline units (|T| = 1): pass --baseline METRES for metres");
+  if (rank == 0) WriteWassCalibration(rig, partial / "config");
 
   const Rectification rect = ComputeRectification(rig, 0.0);
   const bool swap = !rect.cam0_is_left;  // the left (reference) camera is cam1
@@ -221,6 +457,8 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   std::mutex focus_mutex;
   std::vector<double> focus_sigmas;  // per rectified pair: > 0 right blurred, < 0 left blurred
   auto rectify = [&](const StereoFrame& fr, cv::Mat* left, cv::Mat* right) {
+    WHVS_CHECK(!fr.cam0.empty() && !fr.cam1.empty(), "frame ", fr.index, ": no ", fr.cam0.empty() ? "cam0" : "cam1",
+               " image (missing partner of ", (fr.cam0.empty() ? fr.cam1 : fr.cam0).string(), ")");
     const cv::Mat a = ReadGrayImage(fr.cam0), b = ReadGrayImage(fr.cam1);
     WHVS_CHECK(a.size() == first.size() && b.size() == first.size(), fr.cam0.string(), ", ", fr.cam1.string(),
                ": image size ", a.cols, "x", a.rows, " / ", b.cols, "x", b.rows, " differs from the first frame's ",
@@ -250,66 +488,18 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     *lo = v[size_t(0.002 * v.size())], *hi = v[size_t(0.998 * v.size())];
     return true;
   };
-  if (plane_prior) {
-    cv::Mat l, r;
-    rectify(seq.frames[0], &l, &r);
-    const DisparityPlaneFit fit = EstimateDisparityPlane(l, r, band);
-    // The residual range: the sparse residuals widened (the waves change it between frames,
-    // and the near field has few sparse matches), then checked against a dense residual.
-    const double pad = std::max(8.0, 0.5 * (fit.residual_high - fit.residual_low));
-    dopt.min_disparity = int(std::floor((fit.residual_low - pad) / 16)) * 16;
-    dopt.num_disparities = int(std::ceil((fit.residual_high + pad) / 16)) * 16 - dopt.min_disparity;
-    const cv::Mat res0 = DisparityEstimator::Create(dopt)->Compute(l, WarpRightByPlane(r, fit.plane));
-    double lo = 0, hi = 0;
-    if (dense_percentiles(res0, &lo, &hi)) {
-      const double dpad = 0.25 * (hi - lo) + 4;
-      dopt.min_disparity = std::min(dopt.min_disparity, int(std::floor((lo - dpad) / 16)) * 16);
-      const int end = std::max(dopt.min_disparity + dopt.num_disparities, int(std::ceil((hi + dpad) / 16)) * 16);
-      dopt.num_disparities = end - dopt.min_disparity;
-    }
-    WHVS_LOG_INFO("disparity: plane prior d = ", fit.plane.a, " u + ", fit.plane.b, " v + ", fit.plane.c, " (",
-                  fit.inliers, " of ", fit.matches, " sparse matches, rms ", fit.residual_rms,
-                  " px); residual search [", dopt.min_disparity, ", ", dopt.min_disparity + dopt.num_disparities,
-                  ") px about it, per frame");
-  } else if (dopt.num_disparities <= 0) {
-    cv::Mat l, r;
-    rectify(seq.frames[0], &l, &r);
-    // 1. A generous range from sparse matches (they are fewer in the low-contrast near
-    // field, so the percentiles underestimate the largest disparities)...
-    const DisparityRange sparse = EstimateDisparityRange(l(band), r(band), 0.6);
-    dopt.min_disparity = sparse.min_disparity;
-    dopt.num_disparities = sparse.num_disparities;
-    // 2. ...refined by the dense disparity of the first frame over the region: its 0.2 and
-    // 99.8 percentiles widened by 15% of the span (waves change the range between frames).
-    const cv::Mat d0 = DisparityEstimator::Create(dopt)->Compute(l, r);
-    double lo = 0, hi = 0;
-    if (dense_percentiles(d0, &lo, &hi)) {
-      const double pad = 0.15 * (hi - lo) + 4;
-      int dmin = std::max(0, int(std::floor((lo - pad) / 16)) * 16);
-      int dmax = int(std::ceil((hi + pad) / 16)) * 16;
-      // Where the dense result reaches the edge of the sparse range, keep that edge open.
-      if (lo - dopt.min_disparity < 2) dmin = std::max(0, std::min(dmin, dopt.min_disparity - 16));
-      if (dopt.min_disparity + dopt.num_disparities - hi < 2) dmax = std::max(dmax, dopt.min_disparity + dopt.num_disparities + 32);
-      dopt.min_disparity = dmin;
-      dopt.num_disparities = dmax - dmin;
-    }
-    WHVS_LOG_INFO("disparity range: sparse matches (", sparse.matches, ") [", sparse.min_disparity, ", ",
-                  sparse.min_disparity + sparse.num_disparities, "), refined on frame 0: [", dopt.min_disparity, ", ",
-                  dopt.min_disparity + dopt.num_disparities, ") px");
-  }
-  if (!focus_sigmas.empty() && focus_sigmas[0] != 0)
-    WHVS_LOG_INFO("focus: the ", focus_sigmas[0] > 0 ? "right" : "left", " view is sharper; blurred by sigma ",
-                  std::fabs(focus_sigmas[0]), " px to match the other (--no-match-focus to keep it)");
-  std::unique_ptr<DisparityEstimator> estimator = DisparityEstimator::Create(dopt);
-  summary.method = estimator->name();
-
   const int nframes = int(seq.frames.size());
+  std::unique_ptr<DisparityEstimator> estimator;  // from the search range (setup below)
   double t_rect = 0, t_disp = 0, t_tri = 0, t_plane = 0, t_grid = 0;
+  FrameFailure stage = FrameFailure::kOther;  // where the frame being processed is
   auto process = [&](int i) {
     FrameData fd;
     auto t0 = Clock::now();
     cv::Mat left, right;
-    rectify(seq.frames[size_t(i)], &left, &right);
+    const StereoFrame& fr = seq.frames[size_t(i)];
+    stage = fr.cam0.empty() || fr.cam1.empty() ? FrameFailure::kMissingPartner : FrameFailure::kUnreadableImage;
+    rectify(fr, &left, &right);
+    stage = FrameFailure::kDisparity;
     t_rect += Since(t0);
     t0 = Clock::now();
     if (o.write_rectified) {
@@ -336,101 +526,339 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     }
     t_disp += Since(t0);
     t0 = Clock::now();
+    stage = FrameFailure::kTriangulation;
     fd.cloud = TriangulateDisparity(fd.disparity, rect, left, inside, tri);
     RemoveOutliers(&fd.cloud, tri.stride, o.outliers);
     t_tri += Since(t0);
     return fd;
   };
 
-  // ---- calibration pass: planes of up to 12 frames --------------------------------------
+  // ---- disparity search, calibration pass, sea plane, grid: once (rank 0), or from the
+  // setup.json of an interrupted run, so that every rank and every restart uses exactly the
+  // same values.
   const bool cache_all = nframes <= 12;
-  std::vector<FrameData> cache(cache_all ? size_t(nframes) : 0);
-  std::vector<Plane> pass_planes;
-  std::vector<std::vector<Eigen::Vector3f>> pass_samples;  // every 16th point, for the grid
-  std::vector<int> pass_frames;
-  for (int k = 0; k < std::min(12, nframes); ++k) pass_frames.push_back(int(size_t(k) * nframes / std::min(12, nframes)));
-  std::string last_pass_error;
-  for (int i : pass_frames) {
-    try {
-      FrameData fd = process(i);
-      const auto t0 = Clock::now();
-      pass_planes.push_back(FitPlane(fd.cloud.points, o.plane_fit).plane);
-      t_plane += Since(t0);
-      std::vector<Eigen::Vector3f> sample;
-      for (size_t k = 0; k < fd.cloud.points.size(); k += 16) sample.push_back(fd.cloud.points[k]);
-      pass_samples.push_back(std::move(sample));
-      if (cache_all) cache[size_t(i)] = std::move(fd);
-    } catch (const Error& e) {
-      if (o.fail_on_bad_frame) throw;
-      WHVS_LOG_WARN("frame ", i, ": ", e.what());
-      last_pass_error = e.what();
-    }
-  }
-  WHVS_CHECK(!pass_planes.empty(), o.input.string(), ": no frame gave a sea plane (last error: ", last_pass_error,
-             ")");
-  // A robust mean plane: the planes within max_plane_tilt_deg of the component-wise median
-  // normal (a frame whose plane fit locked onto a ship deck or a bank of mismatches is out).
-  Eigen::Vector3d median_n;
-  for (int c = 0; c < 3; ++c) {
-    std::vector<double> v;
-    for (const auto& p : pass_planes) v.push_back(p.n[c]);
-    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-    median_n[c] = v[v.size() / 2];
-  }
-  std::vector<Plane> good;
-  std::vector<uint8_t> pass_good;
-  for (const auto& p : pass_planes) {
-    pass_good.push_back(AngleDeg(p.n, median_n) <= o.max_plane_tilt_deg);
-    if (pass_good.back()) good.push_back(p);
-  }
-  WHVS_CHECK(!good.empty(), o.input.string(), ": the per-frame sea planes disagree (none within ",
-             o.max_plane_tilt_deg, " deg of their median)");
-  const Plane mean_plane = AveragePlanes(good);
+  std::vector<FrameData> cache(cache_all && rank == 0 ? size_t(nframes) : 0);
+  Plane mean_plane;
   double spread = 0;
-  for (const auto& p : good) spread = std::max(spread, AngleDeg(p.n, mean_plane.n));
-  if (good.size() < pass_planes.size())
-    WHVS_LOG_WARN(pass_planes.size() - good.size(), " of ", pass_planes.size(), " frames' planes are more than ",
-                  o.max_plane_tilt_deg, " deg from the others and were left out of the mean plane");
-  std::string mode = o.plane_mode;
-  if (mode == "auto") mode = spread <= o.plane_agreement_deg ? "sequence" : "frame";
-  summary.plane_mode = mode;
-  summary.mean_plane = mean_plane;
-  WHVS_LOG_INFO("sea plane: ", pass_planes.size(), " frames, normals within ", spread, " deg of their mean -> '",
-                mode, "' plane");
-
-  // ---- grid ------------------------------------------------------------------------------
+  std::string mode;
   GridSpec grid;
-  if (!o.grid_like.empty()) {
-    NetcdfReader g(o.grid_like);
-    const auto x = g.ReadDouble("x"), y = g.ReadDouble("y");
-    WHVS_CHECK(x.size() >= 2 && y.size() >= 2, o.grid_like.string(), ": x and y need >= 2 points");
-    grid.x0 = x.front(), grid.y0 = y.front(), grid.dx = x[1] - x[0];
-    grid.nx = int(x.size()), grid.ny = int(y.size());
-  } else if (o.grid_x_max > o.grid_x_min && o.grid_y_max > o.grid_y_min) {
-    grid.x0 = o.grid_x_min, grid.y0 = o.grid_y_min, grid.dx = o.grid_dx;
-    grid.nx = int(std::floor((o.grid_x_max - o.grid_x_min) / o.grid_dx + 1e-9)) + 1;
-    grid.ny = int(std::floor((o.grid_y_max - o.grid_y_min) / o.grid_dx + 1e-9)) + 1;
-  } else {
-    // Around the points of all calibration-pass frames, each in its own sea frame (the
-    // footprint moves with a ship's roll and pitch).
-    std::vector<Eigen::Vector3f> pts;
-    for (size_t f = 0; f < pass_samples.size(); ++f) {
-      if (!pass_good[f]) continue;
-      const Rigid3 s = SeaFromCam0(mode == "sequence" ? mean_plane : pass_planes[f]);
-      for (const auto& p : pass_samples[f]) pts.push_back((s * p.cast<double>()).cast<float>());
+  std::vector<int> pass_frames;
+  const std::string setup_text = OnRootThenBroadcast(group, [&]() -> std::string {
+    if (resumed_setup) {
+      WHVS_LOG_INFO("disparity search, sea plane and grid: from ", (partial / "setup.json").string(),
+                    " (the earlier run's)");
+      return setup.dump();
     }
-    grid = GridAround(pts, o.grid_dx);
+    if (plane_prior) {
+      cv::Mat l, r;
+      rectify(seq.frames[0], &l, &r);
+      const DisparityPlaneFit fit = EstimateDisparityPlane(l, r, band);
+      // The residual range: the sparse residuals widened (the waves change it between frames,
+      // and the near field has few sparse matches), then checked against a dense residual.
+      const double pad = std::max(8.0, 0.5 * (fit.residual_high - fit.residual_low));
+      dopt.min_disparity = int(std::floor((fit.residual_low - pad) / 16)) * 16;
+      dopt.num_disparities = int(std::ceil((fit.residual_high + pad) / 16)) * 16 - dopt.min_disparity;
+      const cv::Mat res0 = DisparityEstimator::Create(dopt)->Compute(l, WarpRightByPlane(r, fit.plane));
+      double lo = 0, hi = 0;
+      if (dense_percentiles(res0, &lo, &hi)) {
+        const double dpad = 0.25 * (hi - lo) + 4;
+        dopt.min_disparity = std::min(dopt.min_disparity, int(std::floor((lo - dpad) / 16)) * 16);
+        const int end = std::max(dopt.min_disparity + dopt.num_disparities, int(std::ceil((hi + dpad) / 16)) * 16);
+        dopt.num_disparities = end - dopt.min_disparity;
+      }
+      WHVS_LOG_INFO("disparity: plane prior d = ", fit.plane.a, " u + ", fit.plane.b, " v + ", fit.plane.c, " (",
+                    fit.inliers, " of ", fit.matches, " sparse matches, rms ", fit.residual_rms,
+                    " px); residual search [", dopt.min_disparity, ", ", dopt.min_disparity + dopt.num_disparities,
+                    ") px about it, per frame");
+    } else if (dopt.num_disparities <= 0) {
+      cv::Mat l, r;
+      rectify(seq.frames[0], &l, &r);
+      // 1. A generous range from sparse matches (they are fewer in the low-contrast near
+      // field, so the percentiles underestimate the largest disparities)...
+      const DisparityRange sparse = EstimateDisparityRange(l(band), r(band), 0.6);
+      dopt.min_disparity = sparse.min_disparity;
+      dopt.num_disparities = sparse.num_disparities;
+      // 2. ...refined by the dense disparity of the first frame over the region: its 0.2 and
+      // 99.8 percentiles widened by 15% of the span (waves change the range between frames).
+      const cv::Mat d0 = DisparityEstimator::Create(dopt)->Compute(l, r);
+      double lo = 0, hi = 0;
+      if (dense_percentiles(d0, &lo, &hi)) {
+        const double pad = 0.15 * (hi - lo) + 4;
+        int dmin = std::max(0, int(std::floor((lo - pad) / 16)) * 16);
+        int dmax = int(std::ceil((hi + pad) / 16)) * 16;
+        // Where the dense result reaches the edge of the sparse range, keep that edge open.
+        if (lo - dopt.min_disparity < 2) dmin = std::max(0, std::min(dmin, dopt.min_disparity - 16));
+        if (dopt.min_disparity + dopt.num_disparities - hi < 2) dmax = std::max(dmax, dopt.min_disparity + dopt.num_disparities + 32);
+        dopt.min_disparity = dmin;
+        dopt.num_disparities = dmax - dmin;
+      }
+      WHVS_LOG_INFO("disparity range: sparse matches (", sparse.matches, ") [", sparse.min_disparity, ", ",
+                    sparse.min_disparity + sparse.num_disparities, "), refined on frame 0: [", dopt.min_disparity, ", ",
+                    dopt.min_disparity + dopt.num_disparities, ") px");
+    }
+    estimator = DisparityEstimator::Create(dopt);
+    // ---- calibration pass: planes of up to 12 frames --------------------------------------
+    std::vector<Plane> pass_planes;
+    std::vector<std::vector<Eigen::Vector3f>> pass_samples;  // every 16th point, for the grid
+    for (int k = 0; k < std::min(12, nframes); ++k) pass_frames.push_back(int(size_t(k) * nframes / std::min(12, nframes)));
+    std::string last_pass_error;
+    for (int i : pass_frames) {
+      try {
+        FrameData fd = process(i);
+        const auto t0 = Clock::now();
+        pass_planes.push_back(FitPlane(fd.cloud.points, o.plane_fit).plane);
+        t_plane += Since(t0);
+        std::vector<Eigen::Vector3f> sample;
+        for (size_t k = 0; k < fd.cloud.points.size(); k += 16) sample.push_back(fd.cloud.points[k]);
+        pass_samples.push_back(std::move(sample));
+        if (cache_all) cache[size_t(i)] = std::move(fd);
+      } catch (const Error& e) {
+        if (o.fail_on_bad_frame) throw;
+        WHVS_LOG_WARN("frame ", i, ": ", e.what());
+        last_pass_error = e.what();
+      }
+    }
+    WHVS_CHECK(!pass_planes.empty(), o.input.string(), ": no frame gave a sea plane (last error: ", last_pass_error,
+               ")");
+    // A robust mean plane: the planes within max_plane_tilt_deg of the component-wise median
+    // normal (a frame whose plane fit locked onto a ship deck or a bank of mismatches is out).
+    Eigen::Vector3d median_n;
+    for (int c = 0; c < 3; ++c) {
+      std::vector<double> v;
+      for (const auto& p : pass_planes) v.push_back(p.n[c]);
+      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+      median_n[c] = v[v.size() / 2];
+    }
+    std::vector<Plane> good;
+    std::vector<uint8_t> pass_good;
+    for (const auto& p : pass_planes) {
+      pass_good.push_back(AngleDeg(p.n, median_n) <= o.max_plane_tilt_deg);
+      if (pass_good.back()) good.push_back(p);
+    }
+    WHVS_CHECK(!good.empty(), o.input.string(), ": the per-frame sea planes disagree (none within ",
+               o.max_plane_tilt_deg, " deg of their median)");
+    mean_plane = AveragePlanes(good);
+    for (const auto& p : good) spread = std::max(spread, AngleDeg(p.n, mean_plane.n));
+    if (good.size() < pass_planes.size())
+      WHVS_LOG_WARN(pass_planes.size() - good.size(), " of ", pass_planes.size(), " frames' planes are more than ",
+                    o.max_plane_tilt_deg, " deg from the others and were left out of the mean plane");
+    mode = o.plane_mode;
+    if (mode == "auto") mode = spread <= o.plane_agreement_deg ? "sequence" : "frame";
+    WHVS_LOG_INFO("sea plane: ", pass_planes.size(), " frames, normals within ", spread, " deg of their mean -> '",
+                  mode, "' plane");
+
+    // ---- grid ------------------------------------------------------------------------------
+    if (!o.grid_like.empty()) {
+      NetcdfReader g(o.grid_like);
+      const auto x = g.ReadDouble("x"), y = g.ReadDouble("y");
+      WHVS_CHECK(x.size() >= 2 && y.size() >= 2, o.grid_like.string(), ": x and y need >= 2 points");
+      grid.x0 = x.front(), grid.y0 = y.front(), grid.dx = x[1] - x[0];
+      grid.nx = int(x.size()), grid.ny = int(y.size());
+    } else if (o.grid_x_max > o.grid_x_min && o.grid_y_max > o.grid_y_min) {
+      grid.x0 = o.grid_x_min, grid.y0 = o.grid_y_min, grid.dx = o.grid_dx;
+      grid.nx = int(std::floor((o.grid_x_max - o.grid_x_min) / o.grid_dx + 1e-9)) + 1;
+      grid.ny = int(std::floor((o.grid_y_max - o.grid_y_min) / o.grid_dx + 1e-9)) + 1;
+    } else {
+      // Around the points of all calibration-pass frames, each in its own sea frame (the
+      // footprint moves with a ship's roll and pitch).
+      std::vector<Eigen::Vector3f> pts;
+      for (size_t f = 0; f < pass_samples.size(); ++f) {
+        if (!pass_good[f]) continue;
+        const Rigid3 s = SeaFromCam0(mode == "sequence" ? mean_plane : pass_planes[f]);
+        for (const auto& p : pass_samples[f]) pts.push_back((s * p.cast<double>()).cast<float>());
+      }
+      grid = GridAround(pts, o.grid_dx);
+    }
+
+    nlohmann::json s = extr_json;
+    s["min_disparity"] = dopt.min_disparity;
+    s["num_disparities"] = dopt.num_disparities;
+    s["focus_sigma0"] = ExactDouble(focus_sigmas.empty() ? 0.0 : focus_sigmas[0]);
+    s["pass_frames"] = pass_frames;
+    for (const auto& p : pass_planes) s["pass_planes"].push_back(PlaneJson(p));
+    s["pass_good"] = pass_good;
+    s["mean_plane"] = PlaneJson(mean_plane);
+    s["spread_deg"] = ExactDouble(spread);
+    s["mode"] = mode;
+    s["grid"] = {ExactDouble(grid.x0), ExactDouble(grid.y0), ExactDouble(grid.dx), grid.nx, grid.ny};
+    s["pass_seconds"] = {t_rect, t_disp, t_tri, t_plane};
+    s["cache_all"] = cache_all;
+    s["info"] = {{"mean_plane", {mean_plane.n.x(), mean_plane.n.y(), mean_plane.n.z(), mean_plane.d}},
+                 {"disparity_range", {dopt.min_disparity, dopt.min_disparity + dopt.num_disparities}},
+                 {"grid", {{"x0", grid.x0}, {"y0", grid.y0}, {"dx", grid.dx}, {"nx", grid.nx}, {"ny", grid.ny}}}};
+    WriteJson(partial / "setup.json", s);
+    return s.dump();
+  });
+  setup = nlohmann::json::parse(setup_text);
+  dopt.min_disparity = setup.at("min_disparity").get<int>();
+  dopt.num_disparities = setup.at("num_disparities").get<int>();
+  if (!estimator) estimator = DisparityEstimator::Create(dopt);
+  mean_plane = PlaneFromJson(setup.at("mean_plane"));
+  spread = FromExactDouble(setup.at("spread_deg"));
+  mode = setup.at("mode").get<std::string>();
+  {
+    const auto& g = setup.at("grid");
+    grid.x0 = FromExactDouble(g.at(0)), grid.y0 = FromExactDouble(g.at(1)), grid.dx = FromExactDouble(g.at(2));
+    grid.nx = g.at(3).get<int>(), grid.ny = g.at(4).get<int>();
   }
   grid.Check();
-
-  // ---- output ----------------------------------------------------------------------------
-  WriteFolderAtomically(o.out, [&](const fs::path& partial) {
-    fs::create_directories(partial / "config");
+  pass_frames = setup.at("pass_frames").get<std::vector<int>>();
+  const std::vector<double> pass_seconds = setup.at("pass_seconds").get<std::vector<double>>();
+  const double focus0 = FromExactDouble(setup.at("focus_sigma0"));
+  if (rank == 0 && focus0 != 0)
+    WHVS_LOG_INFO("focus: the ", focus0 > 0 ? "right" : "left", " view is sharper; blurred by sigma ",
+                  std::fabs(focus0), " px to match the other (--no-match-focus to keep it)");
+  summary.method = estimator->name();
+  summary.plane_mode = mode;
+  summary.mean_plane = mean_plane;
+  // ---- frames: this rank's block; each finished frame is a record in OUT.partial/frames ---
+  // (contiguous blocks; FrameBlock::read_begin/read_end are the frames with the halo a
+  // temporal method would read around the block: SGBM reads only its own frame.)
+  if (rank == 0) {
     if (o.write_disparity) fs::create_directories(partial / "disparity");
     if (o.write_ply) fs::create_directories(partial / "points");
     if (o.write_rectified) {
       fs::create_directories(partial / "rectified" / "left");
       fs::create_directories(partial / "rectified" / "right");
+    }
+  }
+  group.Barrier();
+  const FrameBlock block = SplitFrames(nframes, rank, ranks, /*halo=*/1);
+  const size_t ncells = size_t(grid.nx) * size_t(grid.ny);
+  const std::vector<float> nan_frame(ncells, std::numeric_limits<float>::quiet_NaN());
+  char label[64];
+  if (ranks > 1)
+    std::snprintf(label, sizeof(label), "reconstruct rank %d/%d [%d, %d)", rank, ranks, block.begin, block.end);
+  else
+    std::snprintf(label, sizeof(label), "reconstruct");
+  Progress progress(label, block.size(), "frames");
+  long computed = 0, skipped = 0;
+  const fs::path progress_file = partial / "progress" / [&] {
+    char name[32];
+    std::snprintf(name, sizeof(name), "rank_%04d.json", rank);
+    return std::string(name);
+  }();
+  auto write_progress = [&](bool done) {
+    const double rate = progress.Rate();
+    WriteJson(progress_file, {{"rank", rank}, {"ranks", ranks}, {"frames", {block.begin, block.end}},
+                              {"done", progress.done()}, {"total", block.size()}, {"resumed", skipped},
+                              {"computed", computed}, {"seconds", progress.ElapsedSeconds()},
+                              {"frames_per_hour", 3600 * rate}, {"eta_seconds", progress.EtaSeconds()},
+                              {"finished", done}});
+  };
+  for (int i = block.begin; i < block.end; ++i) {
+    const fs::path rec_path = FrameRecordPath(partial, i);
+    std::error_code ec;
+    if (fs::exists(rec_path, ec)) {
+      std::string why;
+      if (ReadFrameRecord(rec_path, i, ncells, &why)) {
+        progress.Skip(1);
+        ++skipped;
+        continue;
+      }
+      WHVS_LOG_WARN("frame ", i, ": ", why, "; computing it again");
+    }
+    FrameRecord rec;
+    rec.position = i;
+    FrameReport& rep = rec.report;
+    rep.index = seq.frames[size_t(i)].index;
+    rep.time = seq.frames[size_t(i)].time;
+    std::vector<float> eta = nan_frame;
+    Plane plane = mean_plane;
+    const double r0 = t_rect, d0 = t_disp, tr0 = t_tri, p0 = t_plane, g0 = t_grid;
+    try {
+        FrameData fd = cache_all && !cache[size_t(i)].cloud.points.empty() ? std::move(cache[size_t(i)]) : process(i);
+        auto t0 = Clock::now();
+        stage = FrameFailure::kPlaneFit;
+        if (mode == "frame") {
+          const PlaneFit pf = FitPlane(fd.cloud.points, o.plane_fit);
+          rep.plane_rms = pf.rms;
+          rep.inlier_fraction = pf.inlier_fraction;
+          if (AngleDeg(pf.plane.n, mean_plane.n) <= o.max_plane_tilt_deg) {
+            plane = pf.plane;
+          } else {
+            WHVS_LOG_WARN("frame ", rep.index, ": its plane is ", AngleDeg(pf.plane.n, mean_plane.n),
+                          " deg from the mean plane; using the mean plane");
+          }
+        }
+        t_plane += Since(t0);
+        t0 = Clock::now();
+        stage = FrameFailure::kOther;
+        const Rigid3 sea_from_cam0 = SeaFromCam0(plane);
+        std::vector<Eigen::Vector3f> pts;
+        pts.reserve(fd.cloud.points.size());
+        for (const auto& p : fd.cloud.points) pts.push_back((sea_from_cam0 * p.cast<double>()).cast<float>());
+        // Points far from the plane are not sea (ship structures, birds, mismatches): keep
+        // |Z| < 8 robust standard deviations (MAD) of the elevations.
+        std::vector<float> z(pts.size());
+        for (size_t k = 0; k < pts.size(); ++k) z[k] = std::fabs(pts[k].z());
+        if (!z.empty()) {
+          std::nth_element(z.begin(), z.begin() + z.size() / 2, z.end());
+          const double limit = 8 * 1.4826 * z[z.size() / 2];
+          size_t m = 0;
+          for (const auto& p : pts)
+            if (std::fabs(p.z()) < limit) pts[m++] = p;
+          rep.off_plane_points = pts.size() - m;
+          pts.resize(m);
+        }
+        const GriddedSurface gs = GridPoints(pts, grid, o.gridding);
+        eta = gs.eta;
+        t_grid += Since(t0);
+        if (o.write_disparity) WritePfm(partial / "disparity" / FrameName(i, "pfm"), fd.disparity);
+        if (o.write_rectified) {
+          WriteImage(partial / "rectified" / "left" / FrameName(i, "png"), fd.left);
+          WriteImage(partial / "rectified" / "right" / FrameName(i, "png"), fd.right);
+        }
+        if (o.write_ply) WritePly(partial / "points" / FrameName(i, "ply"), pts);
+        long valid = 0;
+        double s1 = 0, s2 = 0;
+        for (float e : eta)
+          if (std::isfinite(e)) ++valid, s1 += e, s2 += double(e) * e;
+        rep.ok = valid > 0;
+        if (!rep.ok) rep.error = "no grid cell received a point", rec.failure = FrameFailure::kNoGridPoints;
+        rep.points = pts.size();
+        rep.valid_grid_fraction = double(valid) / eta.size();
+        rep.eta_std = valid > 1 ? std::sqrt(std::max(0.0, s2 / valid - (s1 / valid) * (s1 / valid))) : 0;
+      } catch (const Error& e) {
+        if (o.fail_on_bad_frame) throw;
+        rep.ok = false;
+        rep.error = e.what();
+        rec.failure = stage;
+        eta = nan_frame;
+        WHVS_LOG_WARN("frame ", rep.index, ": ", e.what(), " (written as NaN)");
+      }
+      rep.plane = plane;
+    rec.eta = std::move(eta);
+    rec.t_rectify = t_rect - r0, rec.t_disparity = t_disp - d0, rec.t_triangulate = t_tri - tr0;
+    rec.t_plane = t_plane - p0, rec.t_grid = t_grid - g0;
+    WriteFrameRecord(rec_path, rec);
+    ++computed;
+    progress.Advance();
+    write_progress(false);
+    if (o.stop_after_frames > 0 && computed >= o.stop_after_frames) {
+      // Test hook (hidden option --stop-after-frames): die as a killed job does, now.
+      std::fflush(nullptr);
+      std::raise(SIGKILL);
+    }
+  }
+  progress.Finish();
+  write_progress(true);
+  if (ranks > 1) WHVS_LOG_INFO("rank ", rank, ": ", computed, " frames computed, ", skipped, " resumed; waiting for the other ranks");
+  group.Barrier();
+  if (rank != 0) return summary;  // rank 0 assembles
+
+  // ---- assembly (rank 0): eta.nc, planes.txt, summary.json from the records ---------------
+  double sum_rect = 0, sum_disp = 0, sum_tri = 0, sum_plane = 0, sum_grid = 0;
+  long resumed_frames = 0;
+  std::vector<FrameFailure> failures;
+  {
+    // Frames found recorded by an earlier run, over all ranks (their progress files).
+    for (int r = 0; r < ranks; ++r) {
+      char name[32];
+      std::snprintf(name, sizeof(name), "rank_%04d.json", r);
+      std::error_code ec;
+      if (fs::is_regular_file(partial / "progress" / name, ec))
+        resumed_frames += ReadJson(partial / "progress" / name).value("resumed", 0L);
     }
     WriteWassCalibration(rig, partial / "config");
     NetcdfWriter nc(partial / "eta.nc");
@@ -463,6 +891,14 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     nc.SetAttribute("plane", "long_name", "sea plane nx, ny, nz, d (n . x + d = 0) in cam0 coordinates");
     nc.AddVariable("status", NcType::kUByte, {"time"});
     nc.SetAttribute("status", "long_name", "1 = reconstructed, 0 = failed frame (NaN), see summary.json");
+    nc.AddVariable("failure", NcType::kUByte, {"time"});
+    nc.SetAttribute("failure", "long_name", "why a frame failed (0 = it did not); the reason text is in summary.json");
+    nc.SetAttribute("failure", "flag_values", [] {
+      std::vector<double> v;
+      for (int k = 0; k <= int(FrameFailure::kOther); ++k) v.push_back(k);
+      return v;
+    }());
+    nc.SetAttribute("failure", "flag_meanings", FrameFailureMeanings());
     nc.SetAttribute("", "Conventions", "CF-1.8");
     nc.SetAttribute("", "title", "WHVS stereo reconstruction of the sea surface");
     nc.SetAttribute("", "source", std::string("whvs ") + WHVS_VERSION + " reconstruct");
@@ -485,93 +921,38 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     for (int j = 0; j < grid.ny; ++j) ys[size_t(j)] = grid.y(j);
     nc.Write("x", xs);
     nc.Write("y", ys);
-
-    Progress progress("reconstruct", nframes, "frames");
-    std::vector<float> nan_frame(size_t(grid.nx) * grid.ny, std::numeric_limits<float>::quiet_NaN());
+    Progress assemble("assemble eta.nc", nframes, "frames");
     for (int i = 0; i < nframes; ++i) {
-      FrameReport rep;
-      rep.index = seq.frames[size_t(i)].index;
-      rep.time = seq.frames[size_t(i)].time;
-      std::vector<float> eta = nan_frame;
-      Plane plane = mean_plane;
-      try {
-        FrameData fd = cache_all && !cache[size_t(i)].cloud.points.empty() ? std::move(cache[size_t(i)]) : process(i);
-        auto t0 = Clock::now();
-        if (mode == "frame") {
-          const PlaneFit pf = FitPlane(fd.cloud.points, o.plane_fit);
-          rep.plane_rms = pf.rms;
-          rep.inlier_fraction = pf.inlier_fraction;
-          if (AngleDeg(pf.plane.n, mean_plane.n) <= o.max_plane_tilt_deg) {
-            plane = pf.plane;
-          } else {
-            WHVS_LOG_WARN("frame ", rep.index, ": its plane is ", AngleDeg(pf.plane.n, mean_plane.n),
-                          " deg from the mean plane; using the mean plane");
-          }
-        }
-        t_plane += Since(t0);
-        t0 = Clock::now();
-        const Rigid3 sea_from_cam0 = SeaFromCam0(plane);
-        std::vector<Eigen::Vector3f> pts;
-        pts.reserve(fd.cloud.points.size());
-        for (const auto& p : fd.cloud.points) pts.push_back((sea_from_cam0 * p.cast<double>()).cast<float>());
-        // Points far from the plane are not sea (ship structures, birds, mismatches): keep
-        // |Z| < 8 robust standard deviations (MAD) of the elevations.
-        std::vector<float> z(pts.size());
-        for (size_t k = 0; k < pts.size(); ++k) z[k] = std::fabs(pts[k].z());
-        if (!z.empty()) {
-          std::nth_element(z.begin(), z.begin() + z.size() / 2, z.end());
-          const double limit = 8 * 1.4826 * z[z.size() / 2];
-          size_t m = 0;
-          for (const auto& p : pts)
-            if (std::fabs(p.z()) < limit) pts[m++] = p;
-          rep.off_plane_points = pts.size() - m;
-          pts.resize(m);
-        }
-        const GriddedSurface gs = GridPoints(pts, grid, o.gridding);
-        eta = gs.eta;
-        t_grid += Since(t0);
-        if (o.write_disparity) WritePfm(partial / "disparity" / FrameName(i, "pfm"), fd.disparity);
-        if (o.write_rectified) {
-          WriteImage(partial / "rectified" / "left" / FrameName(i, "png"), fd.left);
-          WriteImage(partial / "rectified" / "right" / FrameName(i, "png"), fd.right);
-        }
-        if (o.write_ply) WritePly(partial / "points" / FrameName(i, "ply"), pts);
-        long valid = 0;
-        double s1 = 0, s2 = 0;
-        for (float e : eta)
-          if (std::isfinite(e)) ++valid, s1 += e, s2 += double(e) * e;
-        rep.ok = valid > 0;
-        if (!rep.ok) rep.error = "no grid cell received a point";
-        rep.points = pts.size();
-        rep.valid_grid_fraction = double(valid) / eta.size();
-        rep.eta_std = valid > 1 ? std::sqrt(std::max(0.0, s2 / valid - (s1 / valid) * (s1 / valid))) : 0;
-      } catch (const Error& e) {
-        if (o.fail_on_bad_frame) throw;
-        rep.ok = false;
-        rep.error = e.what();
-        eta = nan_frame;
-        WHVS_LOG_WARN("frame ", rep.index, ": ", e.what(), " (written as NaN)");
-      }
-      rep.plane = plane;
+      std::string why;
+      const std::optional<FrameRecord> r = ReadFrameRecord(FrameRecordPath(partial, i), i, ncells, &why);
+      WHVS_CHECK(r.has_value(), "frame ", i, ": no valid record after every rank finished (", why,
+                 "); rerun the same command to compute it");
+      const FrameReport& rep = r->report;
       const std::vector<double> tv{rep.time};
       nc.WriteSlab("time", {size_t(i)}, {1}, tv.data());
-      nc.WriteSlab("eta", {size_t(i), 0, 0}, {1, size_t(grid.ny), size_t(grid.nx)}, eta.data());
+      nc.WriteSlab("eta", {size_t(i), 0, 0}, {1, size_t(grid.ny), size_t(grid.nx)}, r->eta.data());
       const std::vector<float> vf{float(rep.valid_grid_fraction)};
       nc.WriteSlab("valid_fraction", {size_t(i)}, {1}, vf.data());
-      const std::vector<double> pc{plane.n.x(), plane.n.y(), plane.n.z(), plane.d};
+      const std::vector<double> pc{rep.plane.n.x(), rep.plane.n.y(), rep.plane.n.z(), rep.plane.d};
       nc.WriteSlab("plane", {size_t(i), 0}, {1, 4}, pc.data());
       const std::vector<uint8_t> st{uint8_t(rep.ok ? 1 : 0)};
       nc.WriteSlab("status", {size_t(i)}, {1}, st.data());
+      const std::vector<uint8_t> fl{uint8_t(rep.ok ? FrameFailure::kNone : r->failure)};
+      nc.WriteSlab("failure", {size_t(i)}, {1}, fl.data());
+      failures.push_back(rep.ok ? FrameFailure::kNone : r->failure);
+      sum_rect += r->t_rectify, sum_disp += r->t_disparity, sum_tri += r->t_triangulate;
+      sum_plane += r->t_plane, sum_grid += r->t_grid;
       summary.frames.push_back(rep);
-      progress.Advance();
+      assemble.Advance();
     }
-    progress.Finish();
+    assemble.Finish();
     const double n = std::max(1, nframes);
-    summary.t_rectify = t_rect / (n + pass_frames.size() * (cache_all ? 0 : 1));
-    summary.t_disparity = t_disp / (n + pass_frames.size() * (cache_all ? 0 : 1));
-    summary.t_triangulate = t_tri / (n + pass_frames.size() * (cache_all ? 0 : 1));
-    summary.t_plane = t_plane / n;
-    summary.t_grid = t_grid / n;
+    const double n_rect = n + pass_frames.size() * (setup.at("cache_all").get<bool>() ? 0 : 1);
+    summary.t_rectify = (pass_seconds[0] + sum_rect) / n_rect;
+    summary.t_disparity = (pass_seconds[1] + sum_disp) / n_rect;
+    summary.t_triangulate = (pass_seconds[2] + sum_tri) / n_rect;
+    summary.t_plane = (pass_seconds[3] + sum_plane) / n;
+    summary.t_grid = sum_grid / n;
     summary.seconds = Since(t_start);
     nc.SetAttribute("", "sea_from_cam0_of_mean_plane", [&] {
       const Rigid3 s = SeaFromCam0(mean_plane);
@@ -613,17 +994,37 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
                               {"triangulate", summary.t_triangulate}, {"plane", summary.t_plane},
                               {"grid", summary.t_grid}};
     j["seconds"] = summary.seconds;
+    j["ranks"] = ranks;
+    j["frames_resumed"] = resumed_frames;
+    j["failed_frames"] = nlohmann::json::array();
+    for (size_t k = 0; k < summary.frames.size(); ++k)
+      if (!summary.frames[k].ok)
+        j["failed_frames"].push_back({{"index", summary.frames[k].index}, {"time", summary.frames[k].time},
+                                      {"failure", FrameFailureName(failures[k])},
+                                      {"error", summary.frames[k].error}});
     for (const auto& f : summary.frames) {
       nlohmann::json fj = {{"index", f.index}, {"time", f.time}, {"ok", f.ok}, {"points", f.points},
                            {"valid_grid_fraction", f.valid_grid_fraction}, {"eta_std", f.eta_std},
                            {"off_plane_points", f.off_plane_points},
                            {"plane", {f.plane.n.x(), f.plane.n.y(), f.plane.n.z(), f.plane.d}},
                            {"plane_rms", f.plane_rms}};
-      if (!f.ok) fj["error"] = f.error;
+      if (!f.ok) fj["error"] = f.error, fj["failure"] = FrameFailureName(failures[size_t(&f - summary.frames.data())]);
       j["frames"].push_back(fj);
     }
     WriteJson(partial / "summary.json", j);
-  });
+  }
+  // OUT.partial -> OUT (an existing OUT only with --overwrite, checked by Check()), then the
+  // run's bookkeeping goes.
+  {
+    std::error_code ec;
+    if (fs::exists(o.out, ec)) fs::remove_all(o.out);
+    fs::rename(partial, o.out);
+    for (const char* name : {"frames", "progress", "manifest.json", "setup.json"}) fs::remove_all(o.out / name, ec);
+  }
+  } catch (...) {
+    keep_or_remove_partial();
+    throw;
+  }
   return summary;
 }
 

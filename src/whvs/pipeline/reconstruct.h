@@ -15,6 +15,18 @@
 // Without ext_R.xml/ext_T.xml the extrinsics are self-calibrated from the images first and
 // written to OUT/config (lengths in baseline units unless --baseline is given).
 //
+// Resumable, and frame-parallel under MPI (pipeline/frame_store.h has the on-disk layout):
+// the run works in OUT.partial; every finished frame is a checksummed record there, so a run
+// killed at any moment and started again with the same options continues where it stopped
+// (frames already recorded are not recomputed) and writes the same eta.nc; the setup
+// (self-calibrated extrinsics, disparity search range, calibration-pass planes, mean plane,
+// grid) is stored exactly and reused. A restart with other options or inputs is refused
+// (--restart or --overwrite discard the interrupted run). Under mpirun each rank takes a
+// contiguous block of frames (SplitFrames), rank 0 computes the setup and broadcasts it,
+// and, once all ranks are done, assembles eta.nc from the records: the same file as one
+// process writes. Bad frames (unreadable or missing image, failed plane, no points) are NaN
+// frames with a failure code (eta.nc `failure`) and their reason (summary.json).
+//
 // Output folder OUT (written as OUT.partial, renamed when complete):
 //   eta.nc          eta(time, y, x) in m (or baseline units), CF-1.8; per-frame plane,
 //                   valid fraction and status; global attributes with method, fps, baseline,
@@ -45,7 +57,9 @@ namespace whvs {
 struct ReconstructOptions {
   std::filesystem::path input;          // sequence folder (WASS or plain layout)
   std::filesystem::path out;            // output folder (must not exist unless overwrite)
-  bool overwrite = false;
+  bool overwrite = false;               // replace an existing OUT; also discards an OUT.partial of other options
+  bool restart = false;                 // discard an interrupted run in OUT.partial instead of resuming it
+  int stop_after_frames = 0;            // test hook: SIGKILL this process after computing N frames (0: off)
   SequenceOptions sequence;             // frame selection, fps, config override
   DisparityOptions disparity;           // method and its settings (range: auto when unset)
   bool plane_prior = true;              // search disparities about the sea plane's (stereo/plane_prior.h);

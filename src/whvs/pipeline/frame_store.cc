@@ -1,0 +1,254 @@
+#include "whvs/pipeline/frame_store.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cinttypes>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+
+#include "whvs/core/error.h"
+#include "whvs/core/fs.h"
+
+namespace whvs {
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr char kMagic[8] = {'W', 'H', 'V', 'S', 'F', 'R', 'M', '1'};
+
+class Writer {
+ public:
+  template <class T>
+  void Put(const T& v) {
+    const char* p = reinterpret_cast<const char*>(&v);
+    buf.append(p, sizeof(T));
+  }
+  void PutString(const std::string& s) {
+    Put<uint64_t>(s.size());
+    buf.append(s);
+  }
+  std::string buf;
+};
+
+class Reader {
+ public:
+  Reader(const std::string& b, size_t end) : buf_(b), end_(end) {}
+  template <class T>
+  bool Get(T* v) {
+    if (pos_ + sizeof(T) > end_) return false;
+    std::memcpy(v, buf_.data() + pos_, sizeof(T));
+    pos_ += sizeof(T);
+    return true;
+  }
+  bool GetString(std::string* s) {
+    uint64_t n = 0;
+    if (!Get(&n) || n > end_ - pos_) return false;
+    s->assign(buf_.data() + pos_, size_t(n));
+    pos_ += size_t(n);
+    return true;
+  }
+  size_t pos() const { return pos_; }
+
+ private:
+  const std::string& buf_;
+  size_t end_, pos_ = 0;
+};
+
+}  // namespace
+
+FrameBlock SplitFrames(int nframes, int rank, int ranks, int halo) {
+  WHVS_CHECK(nframes >= 0 && ranks >= 1 && rank >= 0 && rank < ranks && halo >= 0, "SplitFrames: bad arguments (",
+             nframes, " frames, rank ", rank, " of ", ranks, ", halo ", halo, ")");
+  const int base = nframes / ranks, extra = nframes % ranks;
+  FrameBlock b;
+  b.begin = rank * base + std::min(rank, extra);
+  b.end = b.begin + base + (rank < extra ? 1 : 0);
+  b.read_begin = b.size() > 0 ? std::max(0, b.begin - halo) : b.begin;
+  b.read_end = b.size() > 0 ? std::min(nframes, b.end + halo) : b.end;
+  return b;
+}
+
+const char* FrameFailureName(FrameFailure f) {
+  switch (f) {
+    case FrameFailure::kNone: return "none";
+    case FrameFailure::kUnreadableImage: return "unreadable_image";
+    case FrameFailure::kMissingPartner: return "missing_partner";
+    case FrameFailure::kDisparity: return "disparity_failed";
+    case FrameFailure::kTriangulation: return "triangulation_failed";
+    case FrameFailure::kPlaneFit: return "plane_fit_failed";
+    case FrameFailure::kNoGridPoints: return "no_grid_points";
+    case FrameFailure::kOther: return "other";
+  }
+  return "other";
+}
+
+std::string FrameFailureMeanings() {
+  std::string s;
+  for (int k = 0; k <= int(FrameFailure::kOther); ++k) s += std::string(k ? " " : "") + FrameFailureName(FrameFailure(k));
+  return s;
+}
+
+uint64_t Fnv1a64(const void* data, size_t n, uint64_t h) {
+  const auto* p = static_cast<const unsigned char*>(data);
+  for (size_t i = 0; i < n; ++i) {
+    h ^= p[i];
+    h *= 1099511628211ull;
+  }
+  return h;
+}
+
+uint64_t HashFile(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  WHVS_CHECK(in.good(), path.string(), ": cannot open file for reading");
+  uint64_t h = 1469598103934665603ull;
+  std::vector<char> buf(1 << 16);
+  while (in) {
+    in.read(buf.data(), std::streamsize(buf.size()));
+    h = Fnv1a64(buf.data(), size_t(in.gcount()), h);
+  }
+  return h;
+}
+
+fs::path FrameRecordPath(const fs::path& partial, int position) {
+  char name[32];
+  std::snprintf(name, sizeof(name), "%06d.rec", position);
+  return partial / "frames" / name;
+}
+
+void WriteFrameRecord(const fs::path& path, const FrameRecord& r) {
+  Writer w;
+  w.buf.append(kMagic, sizeof(kMagic));
+  w.Put<uint32_t>(1);  // version
+  w.Put<int32_t>(r.position);
+  const FrameReport& f = r.report;
+  w.Put<int32_t>(f.index);
+  w.Put<double>(f.time);
+  w.Put<uint8_t>(f.ok ? 1 : 0);
+  w.Put<uint8_t>(uint8_t(r.failure));
+  w.PutString(f.error);
+  for (int c = 0; c < 3; ++c) w.Put<double>(f.plane.n[c]);
+  w.Put<double>(f.plane.d);
+  w.Put<double>(f.plane_rms);
+  w.Put<double>(f.inlier_fraction);
+  w.Put<uint64_t>(f.points);
+  w.Put<uint64_t>(f.off_plane_points);
+  w.Put<double>(f.valid_grid_fraction);
+  w.Put<double>(f.eta_std);
+  for (double t : {r.t_rectify, r.t_disparity, r.t_triangulate, r.t_plane, r.t_grid}) w.Put<double>(t);
+  w.Put<uint64_t>(r.eta.size());
+  w.buf.append(reinterpret_cast<const char*>(r.eta.data()), r.eta.size() * sizeof(float));
+  w.Put<uint64_t>(w.buf.size() + 2 * sizeof(uint64_t));  // total length, checksum included
+  w.Put<uint64_t>(Fnv1a64(w.buf.data(), w.buf.size()));
+  WriteAtomically(path, [&](const fs::path& tmp) {
+    const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    WHVS_CHECK(fd >= 0, tmp.string(), ": cannot create frame record (", std::strerror(errno), ")");
+    size_t off = 0;
+    while (off < w.buf.size()) {
+      const ssize_t k = ::write(fd, w.buf.data() + off, w.buf.size() - off);
+      if (k <= 0) {
+        const int err = errno;
+        ::close(fd);
+        WHVS_THROW(tmp.string(), ": write failed (", std::strerror(err), "; disk full?)");
+      }
+      off += size_t(k);
+    }
+    const bool synced = ::fsync(fd) == 0;
+    ::close(fd);
+    WHVS_CHECK(synced, tmp.string(), ": fsync failed (", std::strerror(errno), ")");
+  });
+}
+
+std::optional<FrameRecord> ReadFrameRecord(const fs::path& path, int expected_position, size_t expected_cells,
+                                           std::string* why) {
+  auto fail = [&](const std::string& reason) -> std::optional<FrameRecord> {
+    if (why) *why = path.string() + ": " + reason;
+    return std::nullopt;
+  };
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) return fail("no record");
+  std::string buf;
+  {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) return fail("cannot open");
+    buf.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  const size_t tail = 2 * sizeof(uint64_t);
+  if (buf.size() < sizeof(kMagic) + tail || std::memcmp(buf.data(), kMagic, sizeof(kMagic)) != 0)
+    return fail("not a frame record (bad magic or truncated)");
+  uint64_t length = 0, checksum = 0;
+  std::memcpy(&length, buf.data() + buf.size() - tail, sizeof(uint64_t));
+  std::memcpy(&checksum, buf.data() + buf.size() - sizeof(uint64_t), sizeof(uint64_t));
+  if (length != buf.size()) return fail("truncated (length " + std::to_string(buf.size()) + ", recorded " +
+                                        std::to_string(length) + ")");
+  if (Fnv1a64(buf.data(), buf.size() - sizeof(uint64_t)) != checksum) return fail("checksum mismatch (damaged)");
+  Reader rd(buf, buf.size() - tail);
+  char magic[8];
+  for (char& c : magic) rd.Get(&c);
+  uint32_t version = 0;
+  int32_t position = 0, index = 0;
+  uint8_t ok = 0, failure = 0;
+  FrameRecord r;
+  FrameReport& f = r.report;
+  uint64_t points = 0, off_plane = 0, n = 0;
+  bool good = rd.Get(&version) && version == 1 && rd.Get(&position) && rd.Get(&index) && rd.Get(&f.time) &&
+              rd.Get(&ok) && rd.Get(&failure) && rd.GetString(&f.error) && rd.Get(&f.plane.n[0]) &&
+              rd.Get(&f.plane.n[1]) && rd.Get(&f.plane.n[2]) && rd.Get(&f.plane.d) && rd.Get(&f.plane_rms) &&
+              rd.Get(&f.inlier_fraction) && rd.Get(&points) && rd.Get(&off_plane) &&
+              rd.Get(&f.valid_grid_fraction) && rd.Get(&f.eta_std) && rd.Get(&r.t_rectify) &&
+              rd.Get(&r.t_disparity) && rd.Get(&r.t_triangulate) && rd.Get(&r.t_plane) && rd.Get(&r.t_grid) &&
+              rd.Get(&n);
+  if (!good) return fail("unreadable fields (version " + std::to_string(version) + ")");
+  if (position != expected_position)
+    return fail("holds frame " + std::to_string(position) + ", expected " + std::to_string(expected_position));
+  if (n != expected_cells || rd.pos() + n * sizeof(float) != buf.size() - tail)
+    return fail("holds " + std::to_string(n) + " grid cells, expected " + std::to_string(expected_cells));
+  r.eta.resize(size_t(n));
+  std::memcpy(r.eta.data(), buf.data() + rd.pos(), size_t(n) * sizeof(float));
+  r.position = position;
+  f.index = index;
+  f.ok = ok != 0;
+  r.failure = failure <= uint8_t(FrameFailure::kOther) ? FrameFailure(failure) : FrameFailure::kOther;
+  f.points = size_t(points);
+  f.off_plane_points = size_t(off_plane);
+  return r;
+}
+
+nlohmann::json ExactDouble(double v) {
+  uint64_t bits = 0;
+  std::memcpy(&bits, &v, sizeof(bits));
+  char s[24];
+  std::snprintf(s, sizeof(s), "%016" PRIx64, bits);
+  return std::string(s);
+}
+
+double FromExactDouble(const nlohmann::json& j) {
+  WHVS_CHECK(j.is_string() && j.get<std::string>().size() == 16, "setup.json: expected a 16-hex-digit double, got ",
+             j.dump());
+  const uint64_t bits = std::stoull(j.get<std::string>(), nullptr, 16);
+  double v = 0;
+  std::memcpy(&v, &bits, sizeof(v));
+  return v;
+}
+
+std::string FirstDifference(const nlohmann::json& a, const nlohmann::json& b, const std::string& prefix) {
+  if (a == b) return "";
+  if (a.is_object() && b.is_object()) {
+    for (const auto& [k, v] : a.items()) {
+      const std::string key = prefix.empty() ? k : prefix + "." + k;
+      if (!b.contains(k)) return key + ": only in the earlier run";
+      const std::string d = FirstDifference(v, b[k], key);
+      if (!d.empty()) return d;
+    }
+    for (const auto& [k, v] : b.items())
+      if (!a.contains(k)) return (prefix.empty() ? k : prefix + "." + k) + ": only in this run";
+    return "";
+  }
+  std::string da = a.dump(), db = b.dump();
+  if (da.size() > 80) da = da.substr(0, 77) + "...";
+  if (db.size() > 80) db = db.substr(0, 77) + "...";
+  return (prefix.empty() ? "(root)" : prefix) + ": " + da + " (earlier run) vs " + db + " (this run)";
+}
+
+}  // namespace whvs

@@ -1,0 +1,93 @@
+// The on-disk state of a resumable `whvs reconstruct` run (OUT.partial/), and the split of
+// a record's frames across the processes of an MPI run.
+//
+// OUT.partial/
+//   manifest.json    what the run is: software version, every option that changes the
+//                    result, the input frames (paths and sizes) and the content hashes of the
+//                    calibration files, masks and --grid-like file. A restart resumes only
+//                    when its manifest is equal; otherwise it refuses (or starts afresh with
+//                    --overwrite / --restart).
+//   setup.json       everything computed before the frame loop, exact (doubles as their bit
+//                    patterns): self-calibrated extrinsics, the disparity search range, the
+//                    calibration pass's planes, the mean plane and plane mode, the grid. A
+//                    resumed run or another MPI rank uses it instead of recomputing, so it
+//                    uses bit-for-bit the same plane and grid.
+//   frames/NNNNNN.rec one record per finished frame (FrameRecord): report, stage times and
+//                    eta on the grid, with a length and FNV-1a 64 checksum, written to a
+//                    temporary name and renamed (a record is whole or absent; a truncated or
+//                    damaged one is detected and the frame recomputed).
+//   progress/rank_NNNN.json  per rank: its frames, done, rate, ETA (updated every frame).
+// When every frame has a record, rank 0 assembles eta.nc, planes.txt and summary.json from
+// the records, renames OUT.partial to OUT and removes the records.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "whvs/pipeline/reconstruct.h"
+
+namespace whvs {
+
+// The frames one rank reconstructs: the contiguous block [begin, end) of the record's
+// positions 0..n-1 (block sizes differ by at most one, lower ranks get the larger ones), and
+// the frames it may read, [read_begin, read_end) = the block widened by `halo` frames on each
+// side (clipped to the record): temporal methods (WHVS-Net's fusion of t-1, t, t+1) read
+// their neighbours' images from there; SGBM uses halo 0 worth of them. A rank's block may be
+// empty when there are more ranks than frames.
+struct FrameBlock {
+  int begin = 0, end = 0;
+  int read_begin = 0, read_end = 0;
+  int size() const { return end - begin; }
+};
+FrameBlock SplitFrames(int nframes, int rank, int ranks, int halo = 1);
+
+// Why a frame failed (FrameRecord::failure; eta.nc variable `failure`).
+enum class FrameFailure : uint8_t {
+  kNone = 0,
+  kUnreadableImage = 1,   // missing, empty, corrupt or wrong-size image file
+  kMissingPartner = 2,    // the other camera has no image of this frame
+  kDisparity = 3,         // disparity / sparse matching failed
+  kTriangulation = 4,     // triangulation or outlier removal failed (e.g. no points)
+  kPlaneFit = 5,          // the sea plane could not be fitted
+  kNoGridPoints = 6,      // no grid cell received a point
+  kOther = 7,
+};
+const char* FrameFailureName(FrameFailure f);  // e.g. "unreadable_image"
+// The CF flag_meanings string of codes 0..7.
+std::string FrameFailureMeanings();
+
+struct FrameRecord {
+  int position = 0;          // 0-based position in the selected sequence
+  FrameReport report;
+  FrameFailure failure = FrameFailure::kNone;
+  double t_rectify = 0, t_disparity = 0, t_triangulate = 0, t_plane = 0, t_grid = 0;  // s
+  std::vector<float> eta;    // ny * nx, row-major, NaN = no value
+};
+
+// FNV-1a, 64 bit.
+uint64_t Fnv1a64(const void* data, size_t n, uint64_t h = 1469598103934665603ull);
+// The hash of a file's bytes (throws whvs::Error naming the file when it cannot be read).
+uint64_t HashFile(const std::filesystem::path& path);
+
+// Writes the record atomically (temporary name, fsync, rename).
+void WriteFrameRecord(const std::filesystem::path& path, const FrameRecord& record);
+// Reads a record; nullopt (and *why) when it is missing, truncated, damaged (checksum), of
+// another frame or of another grid size.
+std::optional<FrameRecord> ReadFrameRecord(const std::filesystem::path& path, int expected_position,
+                                           size_t expected_cells, std::string* why = nullptr);
+std::filesystem::path FrameRecordPath(const std::filesystem::path& partial, int position);
+
+// Exact doubles in JSON: the bit pattern as 16 hex digits.
+nlohmann::json ExactDouble(double v);
+double FromExactDouble(const nlohmann::json& j);
+
+// The first key path where two JSON documents differ ("" when equal), e.g.
+// "options.disparity.block_size: 13 vs 11".
+std::string FirstDifference(const nlohmann::json& a, const nlohmann::json& b, const std::string& prefix = "");
+
+}  // namespace whvs
