@@ -611,7 +611,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
         std::vector<Eigen::Vector3f> sample;
         for (size_t k = 0; k < fd.cloud.points.size(); k += 16) sample.push_back(fd.cloud.points[k]);
         pass_samples.push_back(std::move(sample));
-        if (cache_all) cache[size_t(i)] = std::move(fd);
+        if (!cache.empty()) cache[size_t(i)] = std::move(fd);
       } catch (const Error& e) {
         if (o.fail_on_bad_frame) throw;
         WHVS_LOG_WARN("frame ", i, ": ", e.what());
@@ -767,7 +767,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     Plane plane = mean_plane;
     const double r0 = t_rect, d0 = t_disp, tr0 = t_tri, p0 = t_plane, g0 = t_grid;
     try {
-        FrameData fd = cache_all && !cache[size_t(i)].cloud.points.empty() ? std::move(cache[size_t(i)]) : process(i);
+        FrameData fd = !cache.empty() && !cache[size_t(i)].cloud.points.empty() ? std::move(cache[size_t(i)]) : process(i);
         auto t0 = Clock::now();
         stage = FrameFailure::kPlaneFit;
         if (mode == "frame") {
@@ -921,7 +921,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     for (int j = 0; j < grid.ny; ++j) ys[size_t(j)] = grid.y(j);
     nc.Write("x", xs);
     nc.Write("y", ys);
-    Progress assemble("assemble eta.nc", nframes, "frames");
+    WHVS_LOG_INFO("assembling ", (partial / "eta.nc").string(), " from ", nframes, " frame records");
     for (int i = 0; i < nframes; ++i) {
       std::string why;
       const std::optional<FrameRecord> r = ReadFrameRecord(FrameRecordPath(partial, i), i, ncells, &why);
@@ -943,9 +943,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
       sum_rect += r->t_rectify, sum_disp += r->t_disparity, sum_tri += r->t_triangulate;
       sum_plane += r->t_plane, sum_grid += r->t_grid;
       summary.frames.push_back(rep);
-      assemble.Advance();
     }
-    assemble.Finish();
     const double n = std::max(1, nframes);
     const double n_rect = n + pass_frames.size() * (setup.at("cache_all").get<bool>() ? 0 : 1);
     summary.t_rectify = (pass_seconds[0] + sum_rect) / n_rect;
