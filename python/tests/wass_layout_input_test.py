@@ -43,15 +43,32 @@ def test_reconstructs_a_wass_input_folder(whvs_bin, reconstruct_run, tmp_path):
         np.testing.assert_allclose(eta[both], eta_plain[both], atol=1e-6)
 
 
-def test_a_missing_partner_frame_is_an_error_naming_it(whvs_bin, synth_run, tmp_path):
+def test_a_missing_partner_frame_is_a_nan_frame_or_with_fail_on_bad_frame_an_error(whvs_bin, synth_run, tmp_path):
+    """A camera that dropped a frame: by default the frame is a NaN frame with failure code 2
+    (missing_partner) and its reason, the run goes on; with --fail-on-bad-frame it is an error
+    naming the frame, and nothing is written."""
     run, _ = synth_run
     make_wass_layout(run, tmp_path / "seq")
     victim = sorted((tmp_path / "seq" / "input" / "cam1").glob("*.tif"))[3]
     victim.unlink()
     out = tmp_path / "rec"
-    r = subprocess.run([whvs_bin, "reconstruct", str(tmp_path / "seq"), "--out", str(out), "--quiet"],
-                       capture_output=True, text=True)
+    r = subprocess.run([whvs_bin, "reconstruct", str(tmp_path / "seq"), "--out", str(out), "--quiet",
+                        "--fail-on-bad-frame"], capture_output=True, text=True)
     assert r.returncode == 1
     assert r.stderr.startswith("whvs: error:"), r.stderr
     assert "cam1" in r.stderr or victim.name.split("_")[1] in r.stderr, r.stderr
     assert not out.exists() and not pathlib.Path(str(out) + ".partial").exists()
+    r = subprocess.run([whvs_bin, "reconstruct", str(tmp_path / "seq"), "--out", str(out), "--quiet"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    with netCDF4.Dataset(out / "eta.nc") as nc:
+        status, failure = nc["status"][:], nc["failure"][:]
+        assert nc["failure"].flag_meanings.split()[2] == "missing_partner"
+        assert np.isnan(nc["eta"][3].filled(np.nan)).all()
+        assert "frame 3 (missing_partner)" in nc.failed_frames
+    assert list(status) == [1, 1, 1, 0] + [1] * (len(status) - 4)
+    assert list(failure) == [0, 0, 0, 2] + [0] * (len(status) - 4)
+    import json
+    failed = json.loads((out / "summary.json").read_text())["failed_frames"]
+    assert [(f["index"], f["failure"]) for f in failed] == [(3, "missing_partner")]
+    assert "missing partner" in failed[0]["error"] and "cam1" in failed[0]["error"]

@@ -122,14 +122,16 @@ std::vector<ImageFile> ListImages(const fs::path& dir) {
 }
 
 struct Pair {
-  const ImageFile* c0;
-  const ImageFile* c1;
+  const ImageFile* c0 = nullptr;  // null: missing partner (SequenceOptions::keep_unpaired)
+  const ImageFile* c1 = nullptr;
+  const ImageFile& any() const { return c0 ? *c0 : *c1; }
 };
 
 // Plain pairing: by identical stems when the stem sets are equal, by position when they are
 // disjoint; a partial overlap is an error.
 std::vector<Pair> PairByNameOrPosition(const fs::path& dir0, const std::vector<ImageFile>& f0,
-                                       const fs::path& dir1, const std::vector<ImageFile>& f1) {
+                                       const fs::path& dir1, const std::vector<ImageFile>& f1,
+                                       bool keep_unpaired) {
   std::map<std::string, const ImageFile*> by_stem1;
   for (const ImageFile& f : f1) {
     const bool fresh = by_stem1.emplace(f.stem, &f).second;
@@ -146,6 +148,16 @@ std::vector<Pair> PairByNameOrPosition(const fs::path& dir0, const std::vector<I
   std::vector<Pair> pairs;
   if (common == f0.size() && common == f1.size()) {
     for (const ImageFile& f : f0) pairs.push_back({&f, by_stem1.at(f.stem)});
+    return pairs;
+  }
+  if (common > 0 && keep_unpaired) {
+    // The union of the names, in natural order; a missing partner is a null pointer.
+    for (const ImageFile& f : f0) pairs.push_back({&f, by_stem1.count(f.stem) ? by_stem1.at(f.stem) : nullptr});
+    for (const ImageFile& f : f1)
+      if (!stems0.count(f.stem)) pairs.push_back({nullptr, &f});
+    std::stable_sort(pairs.begin(), pairs.end(), [](const Pair& x, const Pair& y) {
+      return NaturalLess((x.c0 ? x.c0 : x.c1)->stem, (y.c0 ? y.c0 : y.c1)->stem);
+    });
     return pairs;
   }
   if (common > 0) {
@@ -187,7 +199,8 @@ std::vector<Pair> PairByNameOrPosition(const fs::path& dir0, const std::vector<I
 
 // Pairs WASS-named images by frame number.
 std::vector<Pair> PairByFrameNumber(const fs::path& dir0, const std::vector<ImageFile>& f0,
-                                    const fs::path& dir1, const std::vector<ImageFile>& f1) {
+                                    const fs::path& dir1, const std::vector<ImageFile>& f1,
+                                    bool keep_unpaired) {
   auto index = [](const fs::path& dir, const std::vector<ImageFile>& files) {
     std::map<long long, const ImageFile*> m;
     for (const ImageFile& f : files) {
@@ -210,6 +223,14 @@ std::vector<Pair> PairByFrameNumber(const fs::path& dir0, const std::vector<Imag
     if (m0.count(n)) continue;
     if (only1.size() < kListedNames) only1.push_back(f->name);
     ++n1;
+  }
+  if ((n0 || n1) && keep_unpaired) {
+    std::map<long long, Pair> all;
+    for (const auto& [n, f] : m0) all[n].c0 = f;
+    for (const auto& [n, f] : m1) all[n].c1 = f;
+    std::vector<Pair> pairs;
+    for (const auto& [n, p] : all) pairs.push_back(p);  // ascending frame number
+    return pairs;
   }
   if (n0 || n1) {
     std::ostringstream os;
@@ -243,8 +264,9 @@ double TimestampScale(const std::vector<Pair>& pairs, const SequenceOptions& opt
   }
   size_t digits = 0;
   for (const Pair& p : pairs)
-    digits = std::max({digits, p.c0->timestamp_digits.size(), p.c1->timestamp_digits.size()});
-  const std::string& first_digits = pairs.front().c0->timestamp_digits;
+    digits = std::max({digits, p.c0 ? p.c0->timestamp_digits.size() : size_t(0),
+                       p.c1 ? p.c1->timestamp_digits.size() : size_t(0)});
+  const std::string& first_digits = pairs.front().any().timestamp_digits;
   if (digits >= 16) {
     *unit = "us";
     return 1e-6;
@@ -256,7 +278,7 @@ double TimestampScale(const std::vector<Pair>& pairs, const SequenceOptions& opt
   // Zero-padded relative counter: judge by the frame interval.
   std::vector<double> steps;
   for (size_t i = 1; i < pairs.size(); ++i)
-    steps.push_back(static_cast<double>(pairs[i].c0->timestamp - pairs[i - 1].c0->timestamp));
+    steps.push_back(static_cast<double>(pairs[i].any().timestamp - pairs[i - 1].any().timestamp));
   if (!steps.empty()) {
     const double step = Median(steps);  // counts per frame
     if (step > 0) {
@@ -415,25 +437,38 @@ StereoSequence OpenStereoSequence(const fs::path& root, const SequenceOptions& o
     }
   }
 
-  const std::vector<Pair> pairs = timestamps ? PairByFrameNumber(dir0, f0, dir1, f1)
-                                             : PairByNameOrPosition(dir0, f0, dir1, f1);
+  const std::vector<Pair> pairs = timestamps ? PairByFrameNumber(dir0, f0, dir1, f1, options.keep_unpaired)
+                                             : PairByNameOrPosition(dir0, f0, dir1, f1, options.keep_unpaired);
+  {
+    std::vector<std::string> unpaired;
+    size_t n_unpaired = 0;
+    for (const Pair& p : pairs) {
+      if (p.c0 && p.c1) continue;
+      if (unpaired.size() < kListedNames) unpaired.push_back(p.any().name + (p.c0 ? " (no cam1)" : " (no cam0)"));
+      ++n_unpaired;
+    }
+    if (n_unpaired)
+      WHVS_LOG_WARN(root.string(), ": ", n_unpaired, " frame(s) without a partner image, kept as bad frames: ",
+                    ListNames(unpaired, n_unpaired));
+  }
 
   // Times of all source frames.
   std::vector<double> times(pairs.size(), 0.0);
   if (timestamps) {
     const double scale = TimestampScale(pairs, options, dir0, &seq.timestamp_unit);
-    const long long t0 = pairs.front().c0->timestamp;
+    const long long t0 = pairs.front().any().timestamp;
     std::vector<std::string> skewed;
     size_t n_skewed = 0;
     for (size_t i = 0; i < pairs.size(); ++i) {
-      const ImageFile& a = *pairs[i].c0;
-      const ImageFile& b = *pairs[i].c1;
+      const ImageFile& a = pairs[i].any();
       if (i > 0) {
-        WHVS_CHECK(a.timestamp > pairs[i - 1].c0->timestamp, dir0.string(),
+        WHVS_CHECK(a.timestamp > pairs[i - 1].any().timestamp, dir0.string(),
                    ": timestamps do not increase with the frame number: ",
-                   pairs[i - 1].c0->name, " then ", a.name);
+                   pairs[i - 1].any().name, " then ", a.name);
       }
       times[i] = static_cast<double>(a.timestamp - t0) * scale;
+      if (!pairs[i].c0 || !pairs[i].c1) continue;  // missing partner: no skew to check
+      const ImageFile& b = *pairs[i].c1;
       const double skew = std::abs(static_cast<double>(a.timestamp - b.timestamp)) * scale;
       seq.max_camera_skew = std::max(seq.max_camera_skew, skew);
       if (options.max_skew >= 0 && skew > options.max_skew) {
@@ -476,12 +511,12 @@ StereoSequence OpenStereoSequence(const fs::path& root, const SequenceOptions& o
     if (options.count >= 0 && static_cast<int>(seq.frames.size()) >= options.count) break;
     StereoFrame fr;
     fr.index = static_cast<int>(seq.frames.size());
-    fr.cam0 = pairs[i].c0->path;
-    fr.cam1 = pairs[i].c1->path;
+    if (pairs[i].c0) fr.cam0 = pairs[i].c0->path;
+    if (pairs[i].c1) fr.cam1 = pairs[i].c1->path;
     fr.time = times[i] - times[options.first];
     fr.has_timestamp = timestamps;
     fr.source_index = i;
-    fr.frame_number = timestamps ? pairs[i].c0->frame_number : -1;
+    fr.frame_number = timestamps ? pairs[i].any().frame_number : -1;
     seq.frames.push_back(std::move(fr));
   }
   if (options.count > 0 && static_cast<int>(seq.frames.size()) < options.count)

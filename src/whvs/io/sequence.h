@@ -45,7 +45,7 @@ namespace whvs {
 
 struct StereoFrame {
   int index = 0;                      // 0-based position in the sequence
-  std::filesystem::path cam0, cam1;   // image files
+  std::filesystem::path cam0, cam1;   // image files (one empty: missing partner, keep_unpaired)
   double time = 0;                    // s since the first frame
   bool has_timestamp = false;         // time came from the file names
   int source_index = 0;               // 0-based position among all paired frames on disk
@@ -72,6 +72,12 @@ struct SequenceOptions {
   std::string timestamp_unit = "auto";  // WASS names: "auto", "ms" or "us" (see above)
   double max_skew = 0.005;            // s, largest allowed cam0/cam1 timestamp difference of a
                                       // pair (negative: not checked)
+  // A frame whose partner image is missing (a camera dropped it: paired by WASS frame number
+  // or by identical names, some names in one camera only): false = an error listing them;
+  // true = kept as a frame with that camera's path empty (time from the camera that has it;
+  // `whvs reconstruct` writes it as a NaN frame, failure "missing_partner"). Pairing by
+  // position cannot tell which frame is missing: different counts stay an error.
+  bool keep_unpaired = false;
   void Check() const;
 };
 

@@ -287,6 +287,50 @@ TEST(Sequence, WassMissingFrameNumberListsNames) {
                WassName(3, 1400251234867LL, 13, 1)});
 }
 
+TEST(Sequence, KeepUnpairedKeepsAFrameWithoutPartnerInOrder) {
+  {  // WASS: cam1 dropped frame 3; its time comes from cam0's timestamp.
+    const fs::path root = TestDir() / "wass";
+    for (int i = 0; i < 5; ++i) {
+      const long long t = 1400251234567LL + 100LL * i;
+      WriteTiny(root / "input" / "cam0" / WassName(i, t, 13, 1));
+      if (i != 3) WriteTiny(root / "input" / "cam1" / WassName(i, t, 13, 2));
+    }
+    SequenceOptions o;
+    o.keep_unpaired = true;
+    const StereoSequence seq = OpenStereoSequence(root, o);
+    ASSERT_EQ(seq.frames.size(), 5u);
+    for (int i = 0; i < 5; ++i) {
+      EXPECT_EQ(seq.frames[size_t(i)].frame_number, i);
+      EXPECT_NEAR(seq.frames[size_t(i)].time, 0.1 * i, 1e-9);
+      EXPECT_FALSE(seq.frames[size_t(i)].cam0.empty());
+      EXPECT_EQ(seq.frames[size_t(i)].cam1.empty(), i == 3);
+    }
+  }
+  {  // Plain, identical names: cam0 lacks 000004, cam1 lacks 000005.
+    const fs::path root = TestDir() / "plain";
+    WriteAll(root / "cam0", {"000001.png", "000002.png", "000003.png", "000005.png"});
+    WriteAll(root / "cam1", {"000001.png", "000002.png", "000003.png", "000004.png"});
+    SequenceOptions o;
+    o.keep_unpaired = true;
+    o.fps = 2;
+    const StereoSequence seq = OpenStereoSequence(root, o);
+    ASSERT_EQ(seq.frames.size(), 5u);
+    EXPECT_EQ(seq.frames[3].cam0, fs::path());
+    EXPECT_EQ(seq.frames[3].cam1.filename(), "000004.png");
+    EXPECT_EQ(seq.frames[4].cam0.filename(), "000005.png");
+    EXPECT_EQ(seq.frames[4].cam1, fs::path());
+    EXPECT_NEAR(seq.frames[4].time, 2.0, 1e-12);
+  }
+  {  // Pairing by position cannot tell which frame is missing: still an error.
+    const fs::path root = TestDir() / "position";
+    WriteAll(root / "cam0", {"L1.png", "L2.png", "L3.png"});
+    WriteAll(root / "cam1", {"R1.png", "R2.png"});
+    SequenceOptions o;
+    o.keep_unpaired = true;
+    ExpectError([&] { OpenStereoSequence(root, o); }, {"different frame counts"});
+  }
+}
+
 TEST(Sequence, WassMixedNamesAndDecreasingTimestamps) {
   {
     const fs::path root = TestDir() / "mixed";

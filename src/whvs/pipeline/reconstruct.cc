@@ -295,9 +295,17 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     const nlohmann::json run = ReadJson(o.input / "run.json");
     if (run.contains("fps")) seq_options.fps = run["fps"];
   }
+  // A frame a camera dropped is a bad frame, not the end of the run (unless
+  // --fail-on-bad-frame).
+  seq_options.keep_unpaired = !o.fail_on_bad_frame;
   const StereoSequence seq = OpenStereoSequence(o.input, seq_options);
   WHVS_CHECK(!seq.frames.empty(), o.input.string(), ": no frames selected");
-  const cv::Mat first = ReadGrayImage(seq.frames[0].cam0);
+  // The first frame with both images: the image size, the disparity search.
+  size_t ref = 0;
+  while (ref < seq.frames.size() && (seq.frames[ref].cam0.empty() || seq.frames[ref].cam1.empty())) ++ref;
+  WHVS_CHECK(ref < seq.frames.size(), o.input.string(), ": no frame has images of both cameras");
+  const StereoFrame& ref_frame = seq.frames[ref];
+  const cv::Mat first = ReadGrayImage(ref_frame.cam0);
   const int W = first.cols, H = first.rows;
   if (const cv::Rect& r = o.triangulation.region; r.area() > 0)  // checked before any long work
     WHVS_CHECK((r & cv::Rect(0, 0, W, H)) == r && r.width >= 32 && r.height >= 32, "--region: u ", r.x, "..",
@@ -387,7 +395,9 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
       std::vector<cv::Mat> c0, c1, m0, m1;
       const int n = std::min<int>(6, int(seq.frames.size()));
       for (int k = 0; k < n; ++k) {
-        const auto& fr = seq.frames[size_t(k) * seq.frames.size() / n];
+        size_t pick = size_t(k) * seq.frames.size() / n;
+        while (pick + 1 < seq.frames.size() && (seq.frames[pick].cam0.empty() || seq.frames[pick].cam1.empty())) ++pick;
+        const auto& fr = seq.frames[pick];
         c0.push_back(ReadGrayImage(fr.cam0));
         c1.push_back(ReadGrayImage(fr.cam1));
         m0.push_back(user_mask[0]);
@@ -457,7 +467,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   std::mutex focus_mutex;
   std::vector<double> focus_sigmas;  // per rectified pair: > 0 right blurred, < 0 left blurred
   auto rectify = [&](const StereoFrame& fr, cv::Mat* left, cv::Mat* right) {
-    WHVS_CHECK(!fr.cam0.empty() && !fr.cam1.empty(), "frame ", fr.index, ": no ", fr.cam0.empty() ? "cam0" : "cam1",
+    WHVS_CHECK(!fr.cam0.empty() && !fr.cam1.empty(), "no ", fr.cam0.empty() ? "cam0" : "cam1",
                " image (missing partner of ", (fr.cam0.empty() ? fr.cam1 : fr.cam0).string(), ")");
     const cv::Mat a = ReadGrayImage(fr.cam0), b = ReadGrayImage(fr.cam1);
     WHVS_CHECK(a.size() == first.size() && b.size() == first.size(), fr.cam0.string(), ", ", fr.cam1.string(),
@@ -551,7 +561,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     }
     if (plane_prior) {
       cv::Mat l, r;
-      rectify(seq.frames[0], &l, &r);
+      rectify(ref_frame, &l, &r);
       const DisparityPlaneFit fit = EstimateDisparityPlane(l, r, band);
       // The residual range: the sparse residuals widened (the waves change it between frames,
       // and the near field has few sparse matches), then checked against a dense residual.
@@ -572,7 +582,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
                     ") px about it, per frame");
     } else if (dopt.num_disparities <= 0) {
       cv::Mat l, r;
-      rectify(seq.frames[0], &l, &r);
+      rectify(ref_frame, &l, &r);
       // 1. A generous range from sparse matches (they are fewer in the low-contrast near
       // field, so the percentiles underestimate the largest disparities)...
       const DisparityRange sparse = EstimateDisparityRange(l(band), r(band), 0.6);
@@ -943,6 +953,20 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
       sum_rect += r->t_rectify, sum_disp += r->t_disparity, sum_tri += r->t_triangulate;
       sum_plane += r->t_plane, sum_grid += r->t_grid;
       summary.frames.push_back(rep);
+    }
+    {
+      // The failed frames and their reasons, also as text in eta.nc (the first 200).
+      std::string text;
+      int listed = 0, failed = 0;
+      for (size_t k = 0; k < summary.frames.size(); ++k) {
+        if (summary.frames[k].ok) continue;
+        if (++failed > 200) continue;
+        ++listed;
+        text += "frame " + std::to_string(summary.frames[k].index) + " (" + FrameFailureName(failures[k]) + "): " +
+                summary.frames[k].error + "\n";
+      }
+      if (failed > listed) text += "... and " + std::to_string(failed - listed) + " more (summary.json)\n";
+      if (failed > 0) nc.SetAttribute("", "failed_frames", text);
     }
     const double n = std::max(1, nframes);
     const double n_rect = n + pass_frames.size() * (setup.at("cache_all").get<bool>() ? 0 : 1);

@@ -124,7 +124,8 @@ TEST(Reconstruct, SelfCalibratesWithoutExtrinsics) {
 }
 
 TEST(Reconstruct, BadInputIsReported) {
-  // A missing partner frame is an error naming the folder; nothing is written.
+  // A missing partner frame (a camera dropped it): with fail_on_bad_frame an error naming the
+  // folder, nothing written; by default a NaN frame with failure "missing_partner".
   const fs::path in = TempRoot() / "missing";
   fs::remove_all(in);
   fs::create_directories(in);
@@ -133,8 +134,27 @@ TEST(Reconstruct, BadInputIsReported) {
   ReconstructOptions o;
   o.input = in;
   o.out = TempRoot() / "missing_out";
+  fs::remove_all(o.out);
+  o.fail_on_bad_frame = true;
   EXPECT_THROW(RunReconstruct(o), Error);
   EXPECT_FALSE(fs::exists(o.out));
+  EXPECT_FALSE(fs::exists(o.out.string() + ".partial"));
+  o.fail_on_bad_frame = false;
+  o.grid_like = SynthRun() / "gt" / "eta.nc";
+  {
+    const ReconstructSummary s = RunReconstruct(o);
+    ASSERT_EQ(s.frames.size(), 3u);
+    EXPECT_TRUE(s.frames[0].ok);
+    EXPECT_FALSE(s.frames[1].ok);
+    EXPECT_NE(s.frames[1].error.find("missing partner"), std::string::npos) << s.frames[1].error;
+    EXPECT_TRUE(s.frames[2].ok);
+    NetcdfReader nc(o.out / "eta.nc");
+    const auto failure = nc.ReadDouble("failure");
+    ASSERT_EQ(failure.size(), 3u);
+    EXPECT_EQ(failure[0], 0);
+    EXPECT_EQ(failure[1], 2);  // missing_partner
+    EXPECT_EQ(failure[2], 0);
+  }
   // A corrupt image in the middle becomes a NaN frame with its reason; the run goes on.
   fs::copy_file(SynthRun() / "cam1" / "000001.png", in / "cam1" / "000001.png");
   { std::ofstream(in / "cam0" / "000001.png", std::ios::trunc) << "not an image"; }
