@@ -202,7 +202,7 @@ std::optional<FrameRecord> ReadFrameRecord(const fs::path& path, int expected_po
   if (!good) return fail("unreadable fields (version " + std::to_string(version) + ")");
   if (position != expected_position)
     return fail("holds frame " + std::to_string(position) + ", expected " + std::to_string(expected_position));
-  if (n != expected_cells || rd.pos() + n * sizeof(float) != buf.size() - tail)
+  if ((expected_cells != kAnyCellCount && n != expected_cells) || rd.pos() + n * sizeof(float) != buf.size() - tail)
     return fail("holds " + std::to_string(n) + " grid cells, expected " + std::to_string(expected_cells));
   r.eta.resize(size_t(n));
   std::memcpy(r.eta.data(), buf.data() + rd.pos(), size_t(n) * sizeof(float));

@@ -16,6 +16,8 @@
 //                    eta on the grid, with a length and FNV-1a 64 checksum, written to a
 //                    temporary name and renamed (a record is whole or absent; a truncated or
 //                    damaged one is detected and the frame recomputed).
+//   pass/NNNNNN.rec  the calibration pass, one record per pass frame (its plane, every 16th
+//                    point), written by the rank whose block holds the frame, read by rank 0.
 //   progress/rank_NNNN.json  per rank: its frames, done, rate, ETA (updated every frame).
 // When every frame has a record, rank 0 assembles eta.nc, planes.txt and summary.json from
 // the records, renames OUT.partial to OUT and removes the records.
@@ -77,7 +79,8 @@ uint64_t HashFile(const std::filesystem::path& path);
 // Writes the record atomically (temporary name, fsync, rename).
 void WriteFrameRecord(const std::filesystem::path& path, const FrameRecord& record);
 // Reads a record; nullopt (and *why) when it is missing, truncated, damaged (checksum), of
-// another frame or of another grid size.
+// another frame or of another grid size (expected_cells = kAnyCellCount: any size).
+constexpr size_t kAnyCellCount = ~size_t(0);
 std::optional<FrameRecord> ReadFrameRecord(const std::filesystem::path& path, int expected_position,
                                            size_t expected_cells, std::string* why = nullptr);
 std::filesystem::path FrameRecordPath(const std::filesystem::path& partial, int position);

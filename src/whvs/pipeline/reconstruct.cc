@@ -357,6 +357,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     }
     fs::create_directories(partial / "frames");
     fs::create_directories(partial / "progress");
+    fs::create_directories(partial / "pass");
     WriteJson(partial / "manifest.json", manifest);
     fresh_partial = true;
     return "";
@@ -543,17 +544,18 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     return fd;
   };
 
-  // ---- disparity search, calibration pass, sea plane, grid: once (rank 0), or from the
-  // setup.json of an interrupted run, so that every rank and every restart uses exactly the
-  // same values.
+  // ---- disparity search (rank 0), calibration pass (each rank the pass frames in its block,
+  // as records in OUT.partial/pass), sea plane and grid (rank 0, from the pass records); or
+  // all of it from the setup.json of an interrupted run. Every rank and every restart uses
+  // exactly the same values.
   const bool cache_all = nframes <= 12;
-  std::vector<FrameData> cache(cache_all && rank == 0 ? size_t(nframes) : 0);
+  std::vector<FrameData> cache(cache_all ? size_t(nframes) : 0);  // each rank: its own pass frames
   Plane mean_plane;
   double spread = 0;
   std::string mode;
   GridSpec grid;
   std::vector<int> pass_frames;
-  const std::string setup_text = OnRootThenBroadcast(group, [&]() -> std::string {
+  const std::string range_text = OnRootThenBroadcast(group, [&]() -> std::string {
     if (resumed_setup) {
       WHVS_LOG_INFO("disparity search, sea plane and grid: from ", (partial / "setup.json").string(),
                     " (the earlier run's)");
@@ -606,27 +608,67 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
                     sparse.min_disparity + sparse.num_disparities, "), refined on frame 0: [", dopt.min_disparity, ", ",
                     dopt.min_disparity + dopt.num_disparities, ") px");
     }
-    estimator = DisparityEstimator::Create(dopt);
-    // ---- calibration pass: planes of up to 12 frames --------------------------------------
-    std::vector<Plane> pass_planes;
-    std::vector<std::vector<Eigen::Vector3f>> pass_samples;  // every 16th point, for the grid
-    for (int k = 0; k < std::min(12, nframes); ++k) pass_frames.push_back(int(size_t(k) * nframes / std::min(12, nframes)));
-    std::string last_pass_error;
+    return nlohmann::json{{"min_disparity", dopt.min_disparity}, {"num_disparities", dopt.num_disparities},
+                          {"focus_sigma0", ExactDouble(focus_sigmas.empty() ? 0.0 : focus_sigmas[0])}}
+        .dump();
+  });
+  const nlohmann::json range_json = nlohmann::json::parse(range_text);
+  dopt.min_disparity = range_json.at("min_disparity").get<int>();
+  dopt.num_disparities = range_json.at("num_disparities").get<int>();
+  estimator = DisparityEstimator::Create(dopt);
+  const bool setup_known = range_json.contains("mean_plane");  // resumed
+  // ---- calibration pass: planes of up to 12 frames spread through the record -------------
+  for (int k = 0; k < std::min(12, nframes); ++k) pass_frames.push_back(int(size_t(k) * nframes / std::min(12, nframes)));
+  auto pass_path = [&](int i) { return partial / "pass" / FrameRecordPath(partial, i).filename(); };
+  if (!setup_known) {
+    const FrameBlock mine = SplitFrames(nframes, rank, ranks, 0);
     for (int i : pass_frames) {
+      if (i < mine.begin || i >= mine.end) continue;
+      if (ReadFrameRecord(pass_path(i), i, kAnyCellCount)) continue;  // an interrupted run's
+      FrameRecord pr;  // report.plane: the frame's plane; eta: every 16th point (x, y, z), for the grid
+      pr.position = i;
+      const double r0 = t_rect, d0 = t_disp, tr0 = t_tri, p0 = t_plane;
       try {
         FrameData fd = process(i);
         const auto t0 = Clock::now();
-        pass_planes.push_back(FitPlane(fd.cloud.points, o.plane_fit).plane);
+        pr.report.plane = FitPlane(fd.cloud.points, o.plane_fit).plane;
         t_plane += Since(t0);
-        std::vector<Eigen::Vector3f> sample;
-        for (size_t k = 0; k < fd.cloud.points.size(); k += 16) sample.push_back(fd.cloud.points[k]);
-        pass_samples.push_back(std::move(sample));
+        pr.report.ok = true;
+        for (size_t k = 0; k < fd.cloud.points.size(); k += 16)
+          for (int c = 0; c < 3; ++c) pr.eta.push_back(fd.cloud.points[k][c]);
         if (!cache.empty()) cache[size_t(i)] = std::move(fd);
       } catch (const Error& e) {
         if (o.fail_on_bad_frame) throw;
         WHVS_LOG_WARN("frame ", i, ": ", e.what());
-        last_pass_error = e.what();
+        pr.report.ok = false;
+        pr.report.error = e.what();
       }
+      pr.t_rectify = t_rect - r0, pr.t_disparity = t_disp - d0, pr.t_triangulate = t_tri - tr0;
+      pr.t_plane = t_plane - p0;
+      WriteFrameRecord(pass_path(i), pr);
+    }
+    group.Barrier();
+  }
+  const std::string setup_text = OnRootThenBroadcast(group, [&]() -> std::string {
+    if (setup_known) return range_text;
+    std::vector<Plane> pass_planes;
+    std::vector<std::vector<Eigen::Vector3f>> pass_samples;  // every 16th point, for the grid
+    std::string last_pass_error;
+    double pass_t[4] = {0, 0, 0, 0};
+    for (int i : pass_frames) {
+      std::string why;
+      const std::optional<FrameRecord> pr = ReadFrameRecord(pass_path(i), i, kAnyCellCount, &why);
+      WHVS_CHECK(pr.has_value(), "calibration pass, frame ", i, ": ", why);
+      pass_t[0] += pr->t_rectify, pass_t[1] += pr->t_disparity, pass_t[2] += pr->t_triangulate;
+      pass_t[3] += pr->t_plane;
+      if (!pr->report.ok) {
+        last_pass_error = pr->report.error;
+        continue;
+      }
+      pass_planes.push_back(pr->report.plane);
+      std::vector<Eigen::Vector3f> sample(pr->eta.size() / 3);
+      for (size_t k = 0; k < sample.size(); ++k) sample[k] = {pr->eta[3 * k], pr->eta[3 * k + 1], pr->eta[3 * k + 2]};
+      pass_samples.push_back(std::move(sample));
     }
     WHVS_CHECK(!pass_planes.empty(), o.input.string(), ": no frame gave a sea plane (last error: ", last_pass_error,
                ")");
@@ -683,7 +725,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     nlohmann::json s = extr_json;
     s["min_disparity"] = dopt.min_disparity;
     s["num_disparities"] = dopt.num_disparities;
-    s["focus_sigma0"] = ExactDouble(focus_sigmas.empty() ? 0.0 : focus_sigmas[0]);
+    s["focus_sigma0"] = range_json.at("focus_sigma0");
     s["pass_frames"] = pass_frames;
     for (const auto& p : pass_planes) s["pass_planes"].push_back(PlaneJson(p));
     s["pass_good"] = pass_good;
@@ -691,7 +733,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     s["spread_deg"] = ExactDouble(spread);
     s["mode"] = mode;
     s["grid"] = {ExactDouble(grid.x0), ExactDouble(grid.y0), ExactDouble(grid.dx), grid.nx, grid.ny};
-    s["pass_seconds"] = {t_rect, t_disp, t_tri, t_plane};
+    s["pass_seconds"] = {pass_t[0], pass_t[1], pass_t[2], pass_t[3]};
     s["cache_all"] = cache_all;
     s["info"] = {{"mean_plane", {mean_plane.n.x(), mean_plane.n.y(), mean_plane.n.z(), mean_plane.d}},
                  {"disparity_range", {dopt.min_disparity, dopt.min_disparity + dopt.num_disparities}},
@@ -700,9 +742,6 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     return s.dump();
   });
   setup = nlohmann::json::parse(setup_text);
-  dopt.min_disparity = setup.at("min_disparity").get<int>();
-  dopt.num_disparities = setup.at("num_disparities").get<int>();
-  if (!estimator) estimator = DisparityEstimator::Create(dopt);
   mean_plane = PlaneFromJson(setup.at("mean_plane"));
   spread = FromExactDouble(setup.at("spread_deg"));
   mode = setup.at("mode").get<std::string>();
@@ -1041,7 +1080,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     std::error_code ec;
     if (fs::exists(o.out, ec)) fs::remove_all(o.out);
     fs::rename(partial, o.out);
-    for (const char* name : {"frames", "progress", "manifest.json", "setup.json"}) fs::remove_all(o.out / name, ec);
+    for (const char* name : {"frames", "pass", "progress", "manifest.json", "setup.json"}) fs::remove_all(o.out / name, ec);
   }
   } catch (...) {
     keep_or_remove_partial();
