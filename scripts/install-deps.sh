@@ -8,6 +8,7 @@ PACKAGES=(
   libopencv-dev libeigen3-dev libfftw3-dev libnetcdf-dev netcdf-bin
   libcli11-dev nlohmann-json3-dev libgtest-dev libbenchmark-dev
   libopenblas0-openmp libjemalloc2
+  libopenmpi-dev openmpi-bin
   python3 python3-numpy python3-netcdf4 python3-xarray python3-pytest python3-matplotlib python3-pil
 )
 
