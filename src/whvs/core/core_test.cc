@@ -1,10 +1,14 @@
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 
 #include "whvs/core/error.h"
 #include "whvs/core/fs.h"
+#include "whvs/core/logging.h"
+#include "whvs/core/parallel.h"
+#include "whvs/core/progress.h"
 
 namespace whvs {
 namespace {
@@ -59,6 +63,38 @@ TEST(Fs, WriteFolderAtomicallyReplacesOnlyWhenComplete) {
   EXPECT_FALSE(fs::exists(out / "old.txt"));
   EXPECT_FALSE(fs::exists(dir / "run.partial"));
   fs::remove_all(dir);
+}
+
+TEST(Progress, ResumedItemsCountAsDoneButNotInTheRate) {
+  SetLogLevel(LogLevel::kWarning);  // silent
+  Progress p("test", 10, "frames");
+  p.Skip(4);
+  EXPECT_EQ(p.done(), 4);
+  EXPECT_EQ(p.Rate(), 0.0);       // nothing computed here yet: no rate, no ETA
+  EXPECT_EQ(p.EtaSeconds(), 0.0);
+  p.Advance(2);
+  EXPECT_EQ(p.done(), 6);
+  const double t = p.ElapsedSeconds();
+  // 2 items over the elapsed time (not 6), and the 4 left at that rate.
+  EXPECT_NEAR(p.Rate(), 2 / t, 2 / t * 0.5);
+  EXPECT_NEAR(p.EtaSeconds(), 4 / p.Rate(), 4 / p.Rate() * 0.5);
+  SetLogLevel(LogLevel::kInfo);
+}
+
+TEST(ProcessGroup, WithoutALauncherItIsOneProcess) {
+  // ctest starts no MPI launcher (and WHVS_MPI is unset): one process, collectives are
+  // identities.
+  if (std::getenv("OMPI_COMM_WORLD_SIZE") || std::getenv("PMI_SIZE") || std::getenv("PMIX_RANK") ||
+      std::getenv("WHVS_MPI"))
+    GTEST_SKIP() << "started under an MPI launcher";
+  ProcessGroup& g = ProcessGroup::World();
+  EXPECT_EQ(g.rank(), 0);
+  EXPECT_EQ(g.size(), 1);
+  EXPECT_FALSE(g.mpi());
+  EXPECT_EQ(g.Broadcast("setup"), "setup");
+  EXPECT_TRUE(g.AllTrue(true));
+  EXPECT_FALSE(g.AllTrue(false));
+  g.Barrier();
 }
 
 }  // namespace
