@@ -119,6 +119,8 @@ struct ReconstructSummary {
   std::string Format() const;
 };
 
+// Under MPI (core/parallel.h) every rank calls it with the same options; rank 0 returns the
+// summary of the whole record, the other ranks one without frames.
 ReconstructSummary RunReconstruct(const ReconstructOptions& options);
 
 }  // namespace whvs
