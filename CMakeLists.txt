@@ -36,6 +36,14 @@ pkg_check_modules(FFTW3F REQUIRED IMPORTED_TARGET fftw3f)
 pkg_check_modules(NETCDF REQUIRED IMPORTED_TARGET netcdf)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 CONFIG QUIET)
+# MPI frame parallelism for `whvs reconstruct` (core/parallel.h): on when an MPI is found
+# (Debian: libopenmpi-dev), off otherwise; the binary runs without mpirun either way.
+find_package(MPI COMPONENTS CXX QUIET)
+option(WHVS_WITH_MPI "Build with MPI (mpirun -n P whvs reconstruct ...)" ${MPI_CXX_FOUND})
+if(WHVS_WITH_MPI AND NOT MPI_CXX_FOUND)
+  message(FATAL_ERROR "WHVS_WITH_MPI=ON but no MPI found (Debian: apt-get install libopenmpi-dev openmpi-bin)")
+endif()
+message(STATUS "WHVS: MPI ${WHVS_WITH_MPI}")
 if(WHVS_BUILD_MODEL)
   # Debian's libtorch-dev installs TorchConfig.cmake in /usr/lib/x86_64-linux-gnu/cmake/Torch.
   find_package(Torch REQUIRED)

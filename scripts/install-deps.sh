@@ -8,6 +8,7 @@ PACKAGES=(
   libopencv-dev libeigen3-dev libfftw3-dev libnetcdf-dev netcdf-bin
   libcli11-dev nlohmann-json3-dev libgtest-dev libbenchmark-dev
   libopenblas0-openmp libjemalloc2 libtorch-dev
+  libopenmpi-dev openmpi-bin
   python3 python3-numpy python3-netcdf4 python3-xarray python3-pytest python3-matplotlib python3-pil
   python3-dev pybind11-dev python3-pybind11 python3-setuptools python3-pip python3-venv
 )
