@@ -8,14 +8,11 @@
 #include <vector>
 
 #include "whvs/core/error.h"
+#include "whvs/core/fftw_planner.h"
 #include "whvs/hydro/derivatives.h"
 
 namespace whvs {
 namespace {
-std::mutex& PlanMutex() {
-  static std::mutex m;
-  return m;
-}
 }  // namespace
 
 void DenoiseOptions::Check() const {
@@ -47,7 +44,7 @@ DenoiseReport DenoiseEta(GridRecord* eta, const DenoiseOptions& o) {
   for (size_t q = 0; q < n; ++q) buf[q] = e.data[q] - mean, var_in += buf[q] * buf[q];
   fftw_plan fwd, inv;
   {
-    std::lock_guard<std::mutex> lock(PlanMutex());
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
     fwd = fftw_plan_r2r_3d(e.nt, e.ny, e.nx, buf, buf, FFTW_REDFT10, FFTW_REDFT10, FFTW_REDFT10, FFTW_ESTIMATE);
     inv = fftw_plan_r2r_3d(e.nt, e.ny, e.nx, buf, buf, FFTW_REDFT01, FFTW_REDFT01, FFTW_REDFT01, FFTW_ESTIMATE);
   }
@@ -86,7 +83,7 @@ DenoiseReport DenoiseEta(GridRecord* eta, const DenoiseOptions& o) {
   r.applied = r.noise_sigma_m >= o.min_relative_noise * r.eta_std_m;
   if (!r.applied) {
     e.data = original;
-    std::lock_guard<std::mutex> lock(PlanMutex());
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
     fftw_destroy_plan(fwd);
     fftw_destroy_plan(inv);
     fftw_free(buf);
@@ -139,7 +136,7 @@ DenoiseReport DenoiseEta(GridRecord* eta, const DenoiseOptions& o) {
   }
   r.variance_removed = var_in > 0 ? var_removed / var_in : 0.0;
   {
-    std::lock_guard<std::mutex> lock(PlanMutex());
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
     fftw_destroy_plan(fwd);
     fftw_destroy_plan(inv);
   }

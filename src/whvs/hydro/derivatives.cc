@@ -11,15 +11,11 @@
 #include <mutex>
 
 #include "whvs/core/error.h"
+#include "whvs/core/fftw_planner.h"
 #include "whvs/waves/psd.h"
 
 namespace whvs {
 namespace {
-
-std::mutex& PlanMutex() {
-  static std::mutex m;
-  return m;
-}
 
 // Mirrored real FFT of n samples (2n periodic), with the i*omega operations of the file comment.
 class MirrorFft {
@@ -27,12 +23,12 @@ class MirrorFft {
   explicit MirrorFft(int n) : n_(n), m_(2 * n) {
     buf_ = fftw_alloc_real(m_);
     spec_ = fftw_alloc_complex(n_ + 1);
-    std::lock_guard<std::mutex> lock(PlanMutex());
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
     fwd_ = fftw_plan_dft_r2c_1d(m_, buf_, spec_, FFTW_ESTIMATE);
     inv_ = fftw_plan_dft_c2r_1d(m_, spec_, buf_, FFTW_ESTIMATE);
   }
   ~MirrorFft() {
-    std::lock_guard<std::mutex> lock(PlanMutex());
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
     fftw_destroy_plan(fwd_);
     fftw_destroy_plan(inv_);
     fftw_free(buf_);
@@ -135,12 +131,12 @@ class OddDerivative {
   explicit OddDerivative(int n) : n_(n), m_(2 * (n - 1)) {
     buf_ = fftw_alloc_real(m_);
     spec_ = fftw_alloc_complex(m_ / 2 + 1);
-    std::lock_guard<std::mutex> lock(PlanMutex());
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
     fwd_ = fftw_plan_dft_r2c_1d(m_, buf_, spec_, FFTW_ESTIMATE);
     inv_ = fftw_plan_dft_c2r_1d(m_, spec_, buf_, FFTW_ESTIMATE);
   }
   ~OddDerivative() {
-    std::lock_guard<std::mutex> lock(PlanMutex());
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
     fftw_destroy_plan(fwd_);
     fftw_destroy_plan(inv_);
     fftw_free(buf_);

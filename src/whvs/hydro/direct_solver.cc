@@ -7,6 +7,7 @@
 #include <mutex>
 
 #include "whvs/core/error.h"
+#include "whvs/core/fftw_planner.h"
 #include "whvs/hydro/network_solver.h"
 
 namespace whvs {
@@ -14,11 +15,6 @@ namespace whvs {
 using cd = std::complex<double>;
 
 namespace {
-std::mutex& PlanMutex() {
-  static std::mutex m;
-  return m;
-}
-
 // fftw_malloc'd buffer (the new-array execute functions need FFTW's alignment).
 template <typename T>
 struct FftwBuffer {
@@ -37,7 +33,7 @@ struct DirectPotentialSolver::Plans {
   size_t nreal() const { return size_t(my) * mx; }
   size_t ncomplex() const { return size_t(my) * (mx / 2 + 1); }
   ~Plans() {
-    std::lock_guard<std::mutex> lock(PlanMutex());
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
     if (fwd) fftw_destroy_plan(fwd);
     if (inv) fftw_destroy_plan(inv);
   }
@@ -136,7 +132,7 @@ void DirectPotentialSolver::Fit(const SurfaceVelocity& s) {
   {
     FftwBuffer<double> r(plans_->nreal());
     FftwBuffer<fftw_complex> c(plans_->ncomplex());
-    std::lock_guard<std::mutex> lock(PlanMutex());
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
     plans_->fwd = fftw_plan_dft_r2c_2d(plans_->my, plans_->mx, r.p, c.p, FFTW_ESTIMATE);
     plans_->inv = fftw_plan_dft_c2r_2d(plans_->my, plans_->mx, c.p, r.p, FFTW_ESTIMATE);
   }

@@ -11,6 +11,7 @@
 #include <numeric>
 
 #include "whvs/core/error.h"
+#include "whvs/core/fftw_planner.h"
 #include "whvs/core/logging.h"
 #include "whvs/hydro/derivatives.h"
 #include "whvs/hydro/direct_solver.h"
@@ -18,11 +19,6 @@
 namespace whvs {
 
 namespace {
-
-std::mutex& PlanMutex() {
-  static std::mutex m;
-  return m;
-}
 
 struct Buffer {
   explicit Buffer(size_t n) : p(static_cast<double*>(fftw_malloc(sizeof(double) * std::max<size_t>(n, 1)))) {}
@@ -43,7 +39,7 @@ class Transforms {
  public:
   Transforms(int ny, int nx) : ny_(ny), nx_(nx) {
     Buffer a(size()), b(size());
-    std::lock_guard<std::mutex> lock(PlanMutex());
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
     const fftw_r2r_kind fy[3] = {FFTW_REDFT10, FFTW_REDFT10, FFTW_RODFT10};
     const fftw_r2r_kind fx[3] = {FFTW_REDFT10, FFTW_RODFT10, FFTW_REDFT10};
     const fftw_r2r_kind iy[3] = {FFTW_REDFT01, FFTW_REDFT01, FFTW_RODFT01};
@@ -54,7 +50,7 @@ class Transforms {
     }
   }
   ~Transforms() {
-    std::lock_guard<std::mutex> lock(PlanMutex());
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
     for (int k = 0; k < 3; ++k) fftw_destroy_plan(fwd_[k]), fftw_destroy_plan(inv_[k]);
   }
   size_t size() const { return size_t(ny_) * nx_; }
@@ -359,7 +355,7 @@ void NetworkPotentialSolver::Fit(const SurfaceVelocity& s) {
     Buffer a(nt_), b(nt_);
     fftw_plan plan;
     {
-      std::lock_guard<std::mutex> lock(PlanMutex());
+      std::lock_guard<std::mutex> lock(FftwPlannerMutex());
       plan = nt_ >= 2 ? fftw_plan_r2r_1d(nt_, a.p, b.p, FFTW_REDFT00, FFTW_ESTIMATE) : nullptr;
     }
     for (int r = 0; r < O; ++r) {
@@ -369,7 +365,7 @@ void NetworkPotentialSolver::Fit(const SurfaceVelocity& s) {
       for (int q = 0; q < nt_; ++q) tspec[q] += wr * b.p[q] * b.p[q];
     }
     {
-      std::lock_guard<std::mutex> lock(PlanMutex());
+      std::lock_guard<std::mutex> lock(FftwPlannerMutex());
       fftw_destroy_plan(plan);
     }
     const double total = std::accumulate(tspec.begin(), tspec.end(), 0.0);

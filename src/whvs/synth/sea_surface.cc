@@ -71,6 +71,7 @@
 #endif
 
 #include "whvs/core/error.h"
+#include "whvs/core/fftw_planner.h"
 
 namespace whvs {
 namespace {
@@ -79,11 +80,6 @@ constexpr double kPi = 3.14159265358979323846;
 constexpr int kSecondOrderBands = 8;
 
 using cfloat = std::complex<float>;
-
-std::mutex& FftwPlannerMutex() {
-  static std::mutex m;
-  return m;
-}
 
 uint64_t SplitMix64(uint64_t x) {
   x += 0x9E3779B97F4A7C15ull;

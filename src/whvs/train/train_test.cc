@@ -66,6 +66,23 @@ model::WhvsNetOptions TinyNet() {
   return model::WhvsNetOptions().num_scales(2).reference_channels({32, 48}).decoder_hidden(24).attention_key_dim(8);
 }
 
+// Training on root/train, validation on root/val: 32 x 96 crops, the tiny network, one thread.
+TrainOptions TinyTraining(const fs::path& root, int batch, double lr, int64_t warmup) {
+  TrainOptions o;
+  o.data = {root / "train"};
+  o.val = {root / "val"};
+  o.crop.height = 32;
+  o.crop.width = 96;
+  o.crop.max_residual_min = 6;
+  o.batch = batch;
+  o.net = TinyNet();
+  o.lr = lr;
+  o.warmup = warmup;
+  o.val_every = 1000;
+  o.threads = 1;
+  return o;
+}
+
 TEST(TrainTest, LoadsRunsAndRejectsBadFolders) {
   const fs::path root = testing::TestDir();
   MakeRun(root / "set" / "run_000", 2, 1);
@@ -168,21 +185,9 @@ TEST(TrainTest, TrainsCheckpointsAndResumesExactly) {
   const fs::path root = testing::TestDir();
   MakeRun(root / "train" / "run_000", 2, 7);
   MakeRun(root / "val" / "run_000", 1, 8);
-  at::set_num_threads(1);
-  TrainOptions o;
-  o.data = {root / "train"};
-  o.val = {root / "val"};
-  o.crop.height = 32;
-  o.crop.width = 96;
-  o.crop.max_residual_min = 6;
-  o.batch = 2;
-  o.net = TinyNet();
-  o.lr = 1e-3;
-  o.warmup = 2;
-  o.val_every = 1000;
+  TrainOptions o = TinyTraining(root, 2, 1e-3, 2);
   o.log_every = 5;
   o.val_crops_per_frame = 2;
-  o.threads = 1;
 
   o.out = root / "full";
   o.steps = 10;
@@ -225,18 +230,8 @@ TEST(TrainTest, ShortTrainingLowersValidationError) {
   const fs::path root = testing::TestDir();
   MakeRun(root / "train" / "run_000", 3, 11);
   MakeRun(root / "val" / "run_000", 1, 12);
-  TrainOptions o;
-  o.data = {root / "train"};
-  o.val = {root / "val"};
-  o.crop.height = 32;
-  o.crop.width = 96;
-  o.crop.max_residual_min = 6;
-  o.batch = 4;
-  o.net = TinyNet();
-  o.lr = 2e-3;
-  o.warmup = 5;
+  TrainOptions o = TinyTraining(root, 4, 2e-3, 5);
   o.steps = 60;
-  o.val_every = 1000;
   o.log_every = 20;
   o.val_crops_per_frame = 3;
   o.out = root / "run";

@@ -8,6 +8,7 @@
 #include <mutex>
 
 #include "whvs/core/error.h"
+#include "whvs/core/fftw_planner.h"
 
 namespace whvs {
 namespace {
@@ -15,11 +16,6 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 
 // FFTW's planner is not thread-safe; plans are made and destroyed under this lock.
-std::mutex& PlannerMutex() {
-  static std::mutex m;
-  return m;
-}
-
 // |W(x)| of the Hann window's (continuous-limit) transform at x bins from the tone,
 // normalized to W(0) = 1: sinc(x) / (1 - x^2).
 double HannLobe(double x) {
@@ -73,7 +69,7 @@ Psd WelchPsd(const std::vector<double>& x, double fs, const WelchOptions& option
   fftw_complex* out = fftw_alloc_complex(nbin);
   fftw_plan plan;
   {
-    std::lock_guard<std::mutex> lock(PlannerMutex());
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
     plan = fftw_plan_dft_r2c_1d(L, in, out, FFTW_ESTIMATE);
   }
 
@@ -98,7 +94,7 @@ Psd WelchPsd(const std::vector<double>& x, double fs, const WelchOptions& option
     for (int k = 0; k < nbin; ++k) acc[k] += out[k][0] * out[k][0] + out[k][1] * out[k][1];
   }
   {
-    std::lock_guard<std::mutex> lock(PlannerMutex());
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
     fftw_destroy_plan(plan);
   }
   fftw_free(in);

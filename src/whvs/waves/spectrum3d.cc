@@ -9,17 +9,13 @@
 #include <mutex>
 
 #include "whvs/core/error.h"
+#include "whvs/core/fftw_planner.h"
 
 namespace whvs {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kG = 9.81;
-
-std::mutex& PlannerMutex() {  // FFTW planning is not thread-safe
-  static std::mutex m;
-  return m;
-}
 
 std::vector<double> PeriodicHann(int n) {
   std::vector<double> w(n);
@@ -168,13 +164,13 @@ Spectrum3d WavenumberFrequencySpectrum(const EtaVolume& v, const Spectrum3dOptio
 
   fftwf_plan plan;
   {
-    std::lock_guard<std::mutex> lock(PlannerMutex());
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
     plan = fftwf_plan_dft_r2c_3d(ny, nx, nt, B, reinterpret_cast<fftwf_complex*>(B), FFTW_ESTIMATE);
   }
   WHVS_CHECK(plan, "3D spectrum: FFTW could not plan a ", ny, " x ", nx, " x ", nt, " transform");
   fftwf_execute(plan);
   {
-    std::lock_guard<std::mutex> lock(PlannerMutex());
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
     fftwf_destroy_plan(plan);
   }
   const fftwf_complex* X = reinterpret_cast<const fftwf_complex*>(B);
