@@ -417,7 +417,11 @@ TEST(Estimators, RejectBadInput) {
 }
 
 TEST(Estimators, FactoryAndRounding) {
+#ifdef WHVS_HAVE_MODEL
+  EXPECT_EQ(DisparityEstimator::Methods(), (std::vector<std::string>{"sgbm", "bm", "whvs"}));
+#else
   EXPECT_EQ(DisparityEstimator::Methods(), (std::vector<std::string>{"sgbm", "bm"}));
+#endif
   DisparityOptions o;
   o.num_disparities = 40;
   SgbmEstimator s(o);
