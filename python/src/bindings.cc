@@ -191,6 +191,12 @@ void ApplyDisparityKwargs(Kwargs& k, DisparityOptions* o) {
   k.Get("bm_prefilter", &o->bm_prefilter);
   k.Get("bm_prefilter_size", &o->bm_prefilter_size);
   k.Get("bm_texture_threshold", &o->bm_texture_threshold);
+  k.Get("model", &o->model);
+  k.Get("device", &o->device);
+  k.Get("strip_rows", &o->strip_rows);
+  k.Get("strip_overlap", &o->strip_overlap);
+  k.Get("guess_margin", &o->guess_margin);
+  k.Get("search_window", &o->search_window);
 }
 
 // ---- calibration and sequences -------------------------------------------------------------
@@ -828,7 +834,9 @@ Keyword arguments (the fields of whvs::DisparityOptions, stereo/disparity_estima
   block_size=13, p1=0, p2=0 (0: 2 w^2 and 64 w^2), uniqueness_ratio=1, prefilter_cap=60,
   speckle_window=0, speckle_range=16, disp12_max_diff=-1 (left-right check off),
   full_dp=False (SGBM 8 paths), clahe=False, clahe_clip=2.0, threads=0 (all cores),
-  bm_prefilter="normalized" | "xsobel", bm_prefilter_size=9, bm_texture_threshold=10.
+  bm_prefilter="normalized" | "xsobel", bm_prefilter_size=9, bm_texture_threshold=10;
+  WHVS-Net: model="" (weights file; default $WHVS_MODEL or models/whvsnet.pt), device="cpu",
+  strip_rows=256, strip_overlap=64, guess_margin=32, search_window=192 (min_disparity = the shift).
 Unknown keywords and bad values raise whvs.Error.)doc");
   m.def("disparity_methods", &DisparityEstimator::Methods, "The disparity methods of this build (\"sgbm\", \"bm\", ...).");
   m.def("disparity_range", &DisparityRangeOf, py::arg("left"), py::arg("right"), py::arg("margin") = 0.25,

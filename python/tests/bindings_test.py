@@ -117,7 +117,10 @@ def test_bad_arrays_and_options():
     with pytest.raises(whvs.Error, match="blok_size"):
         whvs.disparity(a, a, blok_size=5)
     with pytest.raises(whvs.Error, match="sgbm"):  # the known methods are listed
-        whvs.disparity(a, a, method="whvs")
+        whvs.disparity(a, a, method="census")
+    if "whvs" in whvs.disparity_methods():  # built with libtorch: a missing weights file is named
+        with pytest.raises(whvs.Error, match="/nonexistent/w.pt.*no such file"):
+            whvs.disparity(a, a, method="whvs", model="/nonexistent/w.pt")
     with pytest.raises(whvs.Error, match="segment"):
         whvs.welch_psd(np.zeros(10), 4.0, segment=256)
     with pytest.raises(whvs.Error, match="3-D"):
