@@ -15,6 +15,7 @@
 #include "whvs/hydro/denoise.h"
 #include "whvs/hydro/derivatives.h"
 #include "whvs/hydro/direct_solver.h"
+#include "whvs/hydro/laplace_check.h"
 #include "whvs/hydro/surface_velocity.h"
 
 namespace whvs {
@@ -307,20 +308,7 @@ TEST(HydroSubsurface, FittedPotentialSatisfiesLaplace) {
   const SurfaceVelocity s = ComputeSurfaceVelocity(eta, {});
   DirectPotentialSolver solver({});
   solver.Fit(s);
-  const double h = 0.25;
-  std::vector<float> phi;
-  solver.EvaluatePotential(24, {-1 + h, -1, -1 - h}, &phi);
-  const int nx = eta.nx, ny = eta.ny;
-  auto P = [&](int zi, int j, int i) { return double(phi[size_t(zi) * ny * nx + size_t(j) * nx + i]); };
-  double lap2 = 0, zz2 = 0;
-  for (int j = 8; j < ny - 8; ++j)
-    for (int i = 8; i < nx - 8; ++i) {
-      const double pxx = (P(1, j, i + 1) - 2 * P(1, j, i) + P(1, j, i - 1)) / (h * h);
-      const double pyy = (P(1, j + 1, i) - 2 * P(1, j, i) + P(1, j - 1, i)) / (h * h);
-      const double pzz = (P(0, j, i) - 2 * P(1, j, i) + P(2, j, i)) / (h * h);
-      lap2 += std::pow(pxx + pyy + pzz, 2), zz2 += pzz * pzz;
-    }
-  const double ratio = std::sqrt(lap2 / zz2);
+  const double ratio = testing::LaplacianToPhiZz(solver, 24, eta.nx, eta.ny);
   std::printf("laplace: |lap Phi| / |Phi_zz| = %.2e\n", ratio);
   EXPECT_LT(ratio, 0.01);
 }

@@ -9,6 +9,7 @@
 
 #include "whvs/core/test_support.h"
 #include "whvs/hydro/direct_solver.h"
+#include "whvs/hydro/laplace_check.h"
 #include "whvs/hydro/potential_solver.h"
 
 namespace whvs {
@@ -112,20 +113,7 @@ TEST(NetworkSolver, PotentialSatisfiesLaplace) {
   o.network.epochs = 10;
   auto net = PotentialSolver::Create(o);
   net->Fit(s);
-  const double h = 0.25;
-  std::vector<float> phi;
-  net->EvaluatePotential(8, {-1 + h, -1, -1 - h}, &phi);
-  const int nx = s.ux.nx, ny = s.ux.ny;
-  auto P = [&](int zi, int j, int i) { return double(phi[size_t(zi) * ny * nx + size_t(j) * nx + i]); };
-  double lap2 = 0, zz2 = 0;
-  for (int j = 8; j < ny - 8; ++j)
-    for (int i = 8; i < nx - 8; ++i) {
-      const double pxx = (P(1, j, i + 1) - 2 * P(1, j, i) + P(1, j, i - 1)) / (h * h);
-      const double pyy = (P(1, j + 1, i) - 2 * P(1, j, i) + P(1, j - 1, i)) / (h * h);
-      const double pzz = (P(0, j, i) - 2 * P(1, j, i) + P(2, j, i)) / (h * h);
-      lap2 += std::pow(pxx + pyy + pzz, 2), zz2 += pzz * pzz;
-    }
-  const double ratio = std::sqrt(lap2 / zz2);
+  const double ratio = testing::LaplacianToPhiZz(*net, 8, s.ux.nx, s.ux.ny);
   std::printf("laplace: |lap Phi| / |Phi_zz| = %.2e\n", ratio);
   EXPECT_LT(ratio, 0.01);
 }
