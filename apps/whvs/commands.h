@@ -92,6 +92,9 @@ struct TrainCommand {
   unsigned long long seed = 1;
   // Network (Table 3 ablations and attention design).
   int scales = 3, key_dim = 32;
+  int refine_iterations = 2, refine_radius = 4;
+  double w_refined = 0.5;
+  std::string init;
   bool no_attention = false, no_temporal = false;
   std::string attention_eighth = "linear";
 };

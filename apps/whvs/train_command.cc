@@ -42,6 +42,14 @@ void setup_train(CLI::App& app, TrainCommand& c) {
   app.add_option("--attention-eighth", c.attention_eighth, "attention at 1/8: linear (default) or exact")
       ->capture_default_str();
   app.add_option("--key-dim", c.key_dim, "attention query/key width D_a")->capture_default_str();
+  app.add_option("--refine-iterations", c.refine_iterations,
+                 "iterations of the 1/4 local-correlation refinement (0 = none, the paper's network; "
+                 "runs started before it existed resume with 0)")->capture_default_str();
+  app.add_option("--refine-radius", c.refine_radius, "refinement search radius, px at 1/4")->capture_default_str();
+  app.add_option("--w-refined", c.w_refined, "deep supervision weight of each refinement iteration")
+      ->capture_default_str();
+  app.add_option("--init", c.init, "start from the weights of this model file (those whose name and shape match; "
+                                   "e.g. a network trained without refinement)");
   app.add_flag("--quiet,-q", c.quiet, "no progress output");
 }
 
@@ -69,6 +77,8 @@ int run_train(const TrainCommand& c) {
   o.warmup = c.warmup;
   o.w_decoded = c.w_decoded;
   o.w_match = c.w_match;
+  o.w_refined = c.w_refined;
+  o.init = c.init;
   o.seed = c.seed;
   o.checkpoint_minutes = c.checkpoint_minutes;
   o.val_every = c.val_every;
@@ -77,6 +87,7 @@ int run_train(const TrainCommand& c) {
   WHVS_CHECK(c.attention_eighth == "linear" || c.attention_eighth == "exact",
              "train: --attention-eighth: expected linear or exact, got '", c.attention_eighth, "'");
   o.net.num_scales(c.scales).use_attention(!c.no_attention).use_temporal(!c.no_temporal).attention_key_dim(c.key_dim)
+      .refine_iterations(c.refine_iterations).refine_radius(c.refine_radius)
       .attention_kind_eighth(c.attention_eighth == "exact" ? model::AttentionKind::kExact : model::AttentionKind::kLinear);
   if (c.scales >= 1 && c.scales < 3) {
     auto ch = o.net.reference_channels();

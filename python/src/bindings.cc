@@ -38,6 +38,7 @@
 #include "whvs/pipeline/spectrum.h"
 #include "whvs/pipeline/velocity.h"
 #include "whvs/stereo/disparity_estimator.h"
+#include "whvs/stereo/plane_prior.h"
 #include "whvs/stereo/rectified_pair.h"
 #include "whvs/waves/psd.h"
 #include "whvs/waves/spectrum3d.h"
@@ -332,14 +333,24 @@ py::array Disparity(const py::array& left, const py::array& right, const py::kwa
   o.num_disparities = 64;
   Kwargs k(kwargs, "disparity");
   ApplyDisparityKwargs(k, &o);
+  std::vector<double> plane;
+  k.Get("plane", &plane);
   k.Finish();
+  WHVS_CHECK(plane.empty() || plane.size() == 3, "disparity: keyword plane: expected (a, b, c) of d = a u + b v + c, got ",
+             plane.size(), " values");
   const cv::Mat l = ImageFromNumpy(left, "disparity: left"), r = ImageFromNumpy(right, "disparity: right");
   cv::Mat d;
   {
     py::gil_scoped_release release;
     o.Check();
     CheckStereoPair(l, r, "disparity");
-    d = DisparityEstimator::Create(o)->Compute(l, r);
+    auto est = DisparityEstimator::Create(o);
+    if (!plane.empty()) {
+      DisparityPlane g;
+      g.a = plane[0], g.b = plane[1], g.c = plane[2];
+      est->SetDisparityGuess(g);
+    }
+    d = est->Compute(l, r);
   }
   return ImageToNumpy(d);
 }
@@ -836,7 +847,8 @@ Keyword arguments (the fields of whvs::DisparityOptions, stereo/disparity_estima
   full_dp=False (SGBM 8 paths), clahe=False, clahe_clip=2.0, threads=0 (all cores),
   bm_prefilter="normalized" | "xsobel", bm_prefilter_size=9, bm_texture_threshold=10;
   WHVS-Net: model="" (weights file; default $WHVS_MODEL or models/whvsnet.pt), device="cpu",
-  strip_rows=256, strip_overlap=64, guess_margin=32, search_window=192 (min_disparity = the shift).
+  plane=(a, b, c) (the sea-plane disparity guess d = a u + b v + c that sets each strip's shift; without it every
+  strip is shifted by min_disparity), strip_rows=256, strip_overlap=64, guess_margin=32, search_window=192 (min_disparity = the shift).
 Unknown keywords and bad values raise whvs.Error.)doc");
   m.def("disparity_methods", &DisparityEstimator::Methods, "The disparity methods of this build (\"sgbm\", \"bm\", ...).");
   m.def("disparity_range", &DisparityRangeOf, py::arg("left"), py::arg("right"), py::arg("margin") = 0.25,

@@ -3,7 +3,7 @@
 # Every .cc here includes <torch/torch.h> (~17 s per translation unit on one core); a
 # precompiled header compiles it once for the library.
 whvs_library(model
-  SOURCES encoders.cc film.cc correlation.cc attention.cc decoder.cc temporal_fusion.cc loss.cc whvs_net.cc
+  SOURCES encoders.cc film.cc correlation.cc attention.cc decoder.cc refine.cc temporal_fusion.cc loss.cc whvs_net.cc
   DEPS whvs_core ${TORCH_LIBRARIES})
 target_precompile_headers(whvs_model PRIVATE <torch/torch.h>)
 

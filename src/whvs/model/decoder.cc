@@ -50,7 +50,9 @@ DecoderImpl::DecoderImpl(const DecoderOptions& o) : options(o) {
     residual_.push_back(register_module("residual" + std::to_string(s), res));
   }
   const int64_t f = o.upsample_factor();
-  mask_ = register_module("mask", nn::Sequential(nn::Conv2d(nn::Conv2dOptions(o.hidden(), 2 * o.hidden(), 3).padding(1)),
+  WHVS_CHECK(f >= 0, "DecoderOptions.upsample_factor: expected >= 0, got ", f);
+  if (f > 0)  // 0: no full-resolution output (WhvsNet with the 1/4 refinement stage)
+    mask_ = register_module("mask", nn::Sequential(nn::Conv2d(nn::Conv2dOptions(o.hidden(), 2 * o.hidden(), 3).padding(1)),
                                                  nn::ReLU(nn::ReLUOptions(true)),
                                                  nn::Conv2d(nn::Conv2dOptions(2 * o.hidden(), 9 * f * f, 1))));
 }
@@ -90,7 +92,7 @@ DecoderOutput DecoderImpl::forward(const std::vector<torch::Tensor>& context,
     prev = base + residual_[s]->forward(hidden);
     out.per_scale[s] = prev;
   }
-  out.full = ConvexUpsample(prev, mask_->forward(hidden), options.upsample_factor());
+  if (mask_) out.full = ConvexUpsample(prev, mask_->forward(hidden), options.upsample_factor());
   return out;
 }
 

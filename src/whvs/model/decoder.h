@@ -25,13 +25,13 @@ struct DecoderOptions {
   TORCH_ARG(std::vector<int64_t>, context_channels) = std::vector<int64_t>{96, 128, 160};  // C of ctx_s
   TORCH_ARG(int64_t, num_scales) = 3;
   TORCH_ARG(int64_t, hidden) = 96;
-  TORCH_ARG(int64_t, upsample_factor) = 8;
+  TORCH_ARG(int64_t, upsample_factor) = 8;  // 0: no convex upsampling, `full` undefined
   TORCH_ARG(double, disparity_input_scale) = 1.0 / 16.0;
 };
 
 struct DecoderOutput {
   std::vector<torch::Tensor> per_scale;  // d_s [B, 1, H/8/2^s, W/8/2^s], index s (0 = 1/8), pixels of that scale
-  torch::Tensor full;                    // d_pred [B, 1, H, W], full-resolution pixels
+  torch::Tensor full;                    // d_pred [B, 1, H, W], full-resolution pixels (undefined when upsample_factor = 0)
 };
 
 // up-sampling of d [B, 1, h, w] by `factor` with mask [B, 9*factor^2, h, w] (logits): the

@@ -13,6 +13,7 @@
 #include "whvs/model/decoder.h"
 #include "whvs/model/film.h"
 #include "whvs/model/loss.h"
+#include "whvs/model/refine.h"
 #include "whvs/model/temporal_fusion.h"
 #include "whvs/model/whvs_net.h"
 
@@ -223,6 +224,15 @@ TEST_F(ModelTest, ShapesAndDisparityScaling) {
     EXPECT_LT(MaxAbs(out.d_decoded[s] - up), 1e-4) << s;
   }
   EXPECT_LT(MaxAbs(out.d_decoded[2] - out.d_scale[2]), 1e-6);
+  // Fresh refinement stage (zero delta): every iteration returns 2 x up2(d_0) at 1/4.
+  ASSERT_EQ(out.d_refined.size(), 2u);
+  {
+    auto up = 2.0 * F::interpolate(out.d_decoded[0], F::InterpolateFuncOptions()
+                                                         .size(std::vector<int64_t>{16, 24})
+                                                         .mode(torch::kBilinear)
+                                                         .align_corners(false));
+    for (const auto& q : out.d_refined) EXPECT_LT(MaxAbs(q - up), 1e-4);
+  }
   auto d0 = out.d_decoded[0];
   EXPECT_GE(out.disparity.min().item<float>(), 8 * d0.min().item<float>() - 1e-3);
   EXPECT_LE(out.disparity.max().item<float>(), 8 * d0.max().item<float>() + 1e-3);
@@ -237,6 +247,38 @@ TEST_F(ModelTest, ShapesAndDisparityScaling) {
   }
 }
 
+// WarpHorizontal samples f at x - shift: exact for a linear ramp (bilinear), zero outside.
+// LocalCorrelation: with right(k) = left(k + s) the candidate o = s - d matches exactly, so on
+// white-noise features the correlation peaks there (autocorrelation 1 vs ~1/sqrt(C) elsewhere).
+TEST_F(ModelTest, RefineWarpAndLocalCorrelation) {
+  const int64_t h = 6, w = 40;
+  auto x = torch::arange(w, torch::kFloat).view({1, 1, 1, w}).expand({1, 2, h, w}).contiguous();
+  auto ramp = 3.0 * x + 1.0;
+  auto warped = WarpHorizontal(ramp, torch::full({1, 1, h, w}, 2.5));
+  EXPECT_LT(MaxAbs(warped.narrow(3, 3, w - 3) - (3.0 * x.narrow(3, 3, w - 3) - 6.5)), 1e-4);
+  EXPECT_LT(MaxAbs(warped.narrow(3, 0, 2)), 3.0);  // x - 2.5 < 0: zero padding mixes in
+  EXPECT_THROW(WarpHorizontal(ramp, torch::zeros({1, 1, h, w - 1})), whvs::Error);
+
+  const int64_t c = 64, s = 5;
+  auto noise = torch::randn({1, c, h, w + s});
+  auto fl = noise.narrow(3, 0, w).contiguous();
+  auto fr = noise.narrow(3, s, w).contiguous();  // fr(k) = fl(k + s)
+  for (double d : {1.0, 3.0, 7.0}) {
+    auto corr = LocalCorrelation(fl, fr, torch::full({1, 1, h, w}, d), 4);
+    ASSERT_EQ(corr.sizes(), (std::vector<int64_t>{1, 9, h, w}));
+    // Interior columns (x - d - o inside the image for every o): argmax at o = s - d.
+    auto am = corr.narrow(3, 12, w - 12).argmax(1) - 4;
+    EXPECT_EQ((am != static_cast<int64_t>(s - d)).sum().item<int64_t>(), 0) << d;
+    auto peak = corr.narrow(3, 12, w - 12).narrow(1, static_cast<int64_t>(s - d) + 4, 1);
+    EXPECT_NEAR(peak.mean().item<double>(), std::sqrt(static_cast<double>(c)), 0.2 * std::sqrt(double(c)));
+  }
+  // Sub-pixel: d = 2.5 puts the exact match half-way between o = 2 and o = 3.
+  auto corr = LocalCorrelation(fl, fr, torch::full({1, 1, h, w}, 2.5), 4).narrow(3, 12, w - 12);
+  auto c2 = corr.narrow(1, 6, 1).mean().item<double>(), c3 = corr.narrow(1, 7, 1).mean().item<double>();
+  EXPECT_NEAR(c2 / c3, 1.0, 0.15);
+  EXPECT_GT(c2, 2.0 * corr.narrow(1, 4, 1).mean().item<double>());
+}
+
 TEST_F(ModelTest, ParameterCountAndAblations) {
   WhvsNet full(WhvsNetOptions{});
   const int64_t n = CountParameters(*full);
@@ -245,11 +287,13 @@ TEST_F(ModelTest, ParameterCountAndAblations) {
   EXPECT_GE(n, 1'000'000);
   for (auto [name, o] : {std::pair<const char*, WhvsNetOptions>{"MS depth 2", WhvsNetOptions().num_scales(2)},
                          {"MS depth 1", WhvsNetOptions().num_scales(1)},
-                         {"w/o attn.+ref.", WhvsNetOptions().use_attention(false)}}) {
+                         {"w/o attn.+ref.", WhvsNetOptions().use_attention(false)},
+                         {"w/o refinement", WhvsNetOptions().refine_iterations(0)}}) {
     WhvsNet net(o);
     const int64_t m = CountParameters(*net);
     std::printf("  ablation %-15s %lld (%.2f M)\n", name, static_cast<long long>(m), m / 1e6);
-    EXPECT_LT(m, n);
+    // The refinement stage (~0.2 M) replaces the decoder's convex x8 mask head (~0.3 M).
+    if (o.refine_iterations() > 0) EXPECT_LT(m, n);
     torch::InferenceMode im;
     auto out = net(torch::rand({1, 1, 64, 64}), torch::rand({1, 1, 64, 64}), torch::zeros({12}));
     EXPECT_EQ(out.disparity.sizes(), (std::vector<int64_t>{1, 1, 64, 64}));
@@ -267,7 +311,9 @@ TEST_F(ModelTest, ParameterCountAndAblations) {
 // wider encoder; 2.67 -> 2.21 at 1e-5 with the current one), so the
 // training loop will need a warm-up.
 TEST_F(ModelTest, AdamWStepLowersLoss) {
-  WhvsNet net(WhvsNetOptions().reference_channels({64, 80, 96}).decoder_hidden(32));
+  // Without the refinement stage: its input is detached, so the loss on d_pred alone would
+  // train only the stage (train_test covers the whole network with deep supervision).
+  WhvsNet net(WhvsNetOptions().reference_channels({64, 80, 96}).decoder_hidden(32).refine_iterations(0));
   auto tex = torch::nn::functional::avg_pool2d(torch::rand({2, 1, 68, 68}) * 2 - 1,
                                                 torch::nn::functional::AvgPool2dFuncOptions(3).stride(1));
   auto left = tex.narrow(3, 0, 64).narrow(2, 0, 64).contiguous();
@@ -286,7 +332,8 @@ TEST_F(ModelTest, AdamWStepLowersLoss) {
 }
 
 TEST_F(ModelTest, SaveLoadRoundTrip) {
-  auto o = WhvsNetOptions().num_scales(2).attention_key_dim(16).reference_channels({64, 96}).decoder_hidden(48)
+  for (int64_t refine : {0, 3}) {
+  auto o = WhvsNetOptions().num_scales(2).refine_iterations(refine).refine_radius(refine ? 2 : 4).attention_key_dim(16).reference_channels({64, 96}).decoder_hidden(48)
                .temporal(TemporalFusionOptions().sigma_d(0.7).tau_prev(0.1).tau_next(0.2));
   WhvsNet net(o);
   {
@@ -299,6 +346,8 @@ TEST_F(ModelTest, SaveLoadRoundTrip) {
   auto loaded = LoadWhvsNet(path);
   std::filesystem::remove(path);
   EXPECT_EQ(loaded->options.num_scales(), 2);
+  EXPECT_EQ(loaded->options.refine_iterations(), refine);
+  EXPECT_EQ(loaded->options.refine_radius(), refine ? 2 : 4);
   EXPECT_EQ(loaded->options.attention_key_dim(), 16);
   EXPECT_EQ(loaded->options.reference_channels(), (std::vector<int64_t>{64, 96}));
   EXPECT_DOUBLE_EQ(loaded->options.temporal().sigma_d(), 0.7);
@@ -307,6 +356,7 @@ TEST_F(ModelTest, SaveLoadRoundTrip) {
   auto a = net(l, r, e).disparity, b = loaded(l, r, e).disparity;
   EXPECT_GT(MaxAbs(a), 0.0);
   EXPECT_EQ(MaxAbs(a - b), 0.0);
+  }
   EXPECT_THROW(LoadWhvsNet("/nonexistent/whvs.pt"), whvs::Error);
 }
 

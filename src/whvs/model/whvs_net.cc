@@ -21,6 +21,8 @@ void WhvsNetOptions::Check() const {
              reference_channels().size());
   WHVS_CHECK(feature_dim() > 0 && attention_key_dim() > 0 && attention_block_size() > 0 && decoder_hidden() > 0,
              "WhvsNetOptions: feature_dim, attention_key_dim, attention_block_size and decoder_hidden must be > 0");
+  WHVS_CHECK(refine_iterations() >= 0 && refine_iterations() <= 8,
+             "WhvsNetOptions.refine_iterations: expected 0..8, got ", refine_iterations());
   WHVS_CHECK(max_disparity() >= 0, "WhvsNetOptions.max_disparity: expected >= 0, got ", max_disparity());
 }
 
@@ -66,7 +68,14 @@ WhvsNetImpl::WhvsNetImpl(const WhvsNetOptions& o) : options(o) {
   decoder = register_module("decoder", Decoder(DecoderOptions()
                                                    .context_channels(context)
                                                    .num_scales(o.num_scales())
-                                                   .hidden(o.decoder_hidden())));
+                                                   .hidden(o.decoder_hidden())
+                                                   .upsample_factor(o.refine_iterations() > 0 ? 0 : 8)));
+  if (o.refine_iterations() > 0)
+    refine = register_module("refine", Refine(RefineOptions()
+                                                  .in_channels(o.in_channels())
+                                                  .feature_channels(o.refine_channels())
+                                                  .radius(o.refine_radius())
+                                                  .iterations(o.refine_iterations())));
   temporal = register_module("temporal", TemporalFusion(o.temporal()));
 }
 
@@ -119,7 +128,13 @@ WhvsNetOutput WhvsNetImpl::forward(const torch::Tensor& left_in, const torch::Te
   }
   auto dec = decoder(context, out.d_scale, out.d_match);
   out.d_decoded = dec.per_scale;
-  out.disparity = dec.full.contiguous();
+  if (refine) {
+    auto r = refine(left.contiguous(), right.contiguous(), out.d_decoded[0]);
+    out.d_refined = r.quarter;
+    out.disparity = r.full.contiguous();
+  } else {
+    out.disparity = dec.full.contiguous();
+  }
   return out;
 }
 
@@ -136,6 +151,11 @@ int64_t CountParameters(const torch::nn::Module& module) {
 
 namespace {
 void Put(torch::serialize::OutputArchive& a, const std::string& k, c10::IValue v) { a.write("options." + k, v); }
+// A field that files written before it existed lack: `fallback` (the behaviour they had).
+int64_t GetInt(torch::serialize::InputArchive& a, const std::string& k, int64_t fallback) {
+  c10::IValue v;
+  return a.try_read("options." + k, v) ? v.toInt() : fallback;
+}
 c10::IValue Get(torch::serialize::InputArchive& a, const std::string& k) {
   c10::IValue v;
   WHVS_CHECK(a.try_read("options." + k, v), "WhvsNet checkpoint: missing field options.", k);
@@ -158,6 +178,9 @@ void SaveWhvsNet(const WhvsNet& net, const std::string& path) {
   Put(a, "attention_kind_eighth", static_cast<int64_t>(o.attention_kind_eighth()));
   Put(a, "attention_kind_coarse", static_cast<int64_t>(o.attention_kind_coarse()));
   Put(a, "decoder_hidden", o.decoder_hidden());
+  Put(a, "refine_iterations", o.refine_iterations());
+  Put(a, "refine_radius", o.refine_radius());
+  Put(a, "refine_channels", o.refine_channels());
   Put(a, "max_disparity", o.max_disparity());
   Put(a, "channels_last", o.channels_last());
   Put(a, "temporal.sigma_d", o.temporal().sigma_d());
@@ -194,6 +217,9 @@ WhvsNet LoadWhvsNet(const std::string& path, const torch::Device& device) {
       .attention_kind_eighth(static_cast<AttentionKind>(Get(a, "attention_kind_eighth").toInt()))
       .attention_kind_coarse(static_cast<AttentionKind>(Get(a, "attention_kind_coarse").toInt()))
       .decoder_hidden(Get(a, "decoder_hidden").toInt())
+      .refine_iterations(GetInt(a, "refine_iterations", 0))  // before session 4: no refinement
+      .refine_radius(GetInt(a, "refine_radius", 4))
+      .refine_channels(GetInt(a, "refine_channels", 32))
       .max_disparity(Get(a, "max_disparity").toInt())
       .channels_last(Get(a, "channels_last").toBool())
       .temporal(TemporalFusionOptions()

@@ -11,6 +11,9 @@
 //                the coarser scales are 2^s x 2^s average pools of the 1/8 features)
 //   d_scale,s  = Attention_s(F'_s, d_match,s)                       (Eq. 14)
 //   d_pred     = Decoder(F'_s, d_scale,s, d_match,s)                coarse-to-fine + convex x8
+//                (refine_iterations = 0, the paper's network), or, by default,
+//   d_pred     = Refine(left, right, d_decoded,0)                  local correlation at 1/4
+//                around the decoder's estimate + convex x4 (refine.h; our addition)
 //   d_t        = TemporalFusion(d_{t-1}, d_t, d_{t+1})              (Eqs. 15-16; fuse(), used by
 //                the sequence pipeline at inference, not inside forward())
 //
@@ -35,6 +38,7 @@
 #include "whvs/model/decoder.h"
 #include "whvs/model/encoders.h"
 #include "whvs/model/film.h"
+#include "whvs/model/refine.h"
 #include "whvs/model/temporal_fusion.h"
 
 namespace whvs::model {
@@ -51,6 +55,9 @@ struct WhvsNetOptions {
   TORCH_ARG(AttentionKind, attention_kind_eighth) = AttentionKind::kLinear;  // at 1/8
   TORCH_ARG(AttentionKind, attention_kind_coarse) = AttentionKind::kExact;   // at 1/16, 1/32
   TORCH_ARG(int64_t, decoder_hidden) = 96;
+  TORCH_ARG(int64_t, refine_iterations) = 2;  // 0: no 1/4 refinement stage (the paper's network)
+  TORCH_ARG(int64_t, refine_radius) = 4;      // px at 1/4
+  TORCH_ARG(int64_t, refine_channels) = 32;   // features at 1/4
   TORCH_ARG(int64_t, max_disparity) = 0;  // full-resolution px; 0 = no limit besides k <= j
   TORCH_ARG(bool, channels_last) = true;  // run the convolutions in channels_last (CPU: faster)
   TORCH_ARG(TemporalFusionOptions, temporal) = TemporalFusionOptions();
@@ -66,6 +73,7 @@ struct WhvsNetOutput {
   std::vector<torch::Tensor> d_match;    // per scale s (0 = 1/8), pixels of that scale
   std::vector<torch::Tensor> d_scale;    // after attention (= d_match without attention)
   std::vector<torch::Tensor> d_decoded;  // decoder estimate per scale, pixels of that scale
+  std::vector<torch::Tensor> d_refined;  // refinement iterations at 1/4, pixels of 1/4 (empty without)
 };
 
 class WhvsNetImpl : public torch::nn::Module {
@@ -92,6 +100,7 @@ class WhvsNetImpl : public torch::nn::Module {
   std::vector<Attention> attention;     // per scale; empty when !use_attention
   std::vector<Correlation> correlation; // per scale
   Decoder decoder{nullptr};
+  Refine refine{nullptr};               // null when refine_iterations = 0
   TemporalFusion temporal{nullptr};
 };
 TORCH_MODULE(WhvsNet);

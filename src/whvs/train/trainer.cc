@@ -42,7 +42,7 @@ json ToJson(const TrainOptions& o) {
     return a;
   };
   const auto& n = o.net;
-  return {{"data", paths(o.data)}, {"val", paths(o.val)}, {"steps", o.steps}, {"batch", o.batch},
+  json j = {{"data", paths(o.data)}, {"val", paths(o.val)}, {"steps", o.steps}, {"batch", o.batch},
           {"crop", {{"height", o.crop.height}, {"width", o.crop.width}, {"max_residual_min", o.crop.max_residual_min},
                     {"min_valid", o.crop.min_valid}, {"gain_jitter", o.crop.gain_jitter},
                     {"gamma_jitter", o.crop.gamma_jitter}, {"noise_dn", o.crop.noise_dn}}},
@@ -56,6 +56,15 @@ json ToJson(const TrainOptions& o) {
                    {"attention_kind_eighth", static_cast<int>(n.attention_kind_eighth())},
                    {"attention_kind_coarse", static_cast<int>(n.attention_kind_coarse())},
                    {"decoder_hidden", n.decoder_hidden()}}}};
+  // Written only when used, so that runs started before these options existed still resume.
+  if (n.refine_iterations() > 0) {
+    j["net"]["refine_iterations"] = n.refine_iterations();
+    j["net"]["refine_radius"] = n.refine_radius();
+    j["net"]["refine_channels"] = n.refine_channels();
+    j["w_refined"] = o.w_refined;
+  }
+  if (!o.init.empty()) j["init"] = o.init.string();
+  return j;
 }
 
 // What must match between a checkpoint and a resumed run (steps and timing may change).
@@ -130,6 +139,11 @@ torch::Tensor TrainingLoss(const model::WhvsNetOutput& out, const Batch& b, cons
     if (o.w_decoded > 0) loss = loss + o.w_decoded * model::DisparityLoss(out.d_decoded[s], gt_s, valid_s, lo);
     if (o.w_match > 0) loss = loss + o.w_match * model::DisparityLoss(out.d_match[s], gt_s, valid_s, lo);
   }
+  if (o.w_refined > 0 && !out.d_refined.empty()) {
+    torch::Tensor gt_q, valid_q;
+    PoolTruth(b.disparity, b.valid, 4, &gt_q, &valid_q);
+    for (const auto& d : out.d_refined) loss = loss + o.w_refined * model::DisparityLoss(d, gt_q, valid_q, lo);
+  }
   if (epe) {
     torch::NoGradGuard ng;
     const double n = b.valid.sum().item<double>();
@@ -184,6 +198,25 @@ TrainSummary RunTraining(const TrainOptions& o) {
 
   model::WhvsNet net(o.net);
   torch::optim::AdamW opt(net->parameters(), torch::optim::AdamWOptions(o.lr).weight_decay(o.weight_decay));
+  if (!o.init.empty() && !resuming) {
+    WHVS_CHECK(fs::exists(o.init), "train: --init: ", o.init.string(), " does not exist");
+    auto from = model::LoadWhvsNet(o.init.string());
+    torch::NoGradGuard ng;
+    auto dst = net->named_parameters();
+    int64_t copied = 0, fresh = 0;
+    for (const auto& p : from->named_parameters()) {
+      auto* d = dst.find(p.key());
+      if (d && d->sizes() == p.value().sizes()) d->copy_(p.value()), ++copied;
+    }
+    auto dstb = net->named_buffers();
+    for (const auto& bf : from->named_buffers()) {
+      auto* d = dstb.find(bf.key());
+      if (d && d->sizes() == bf.value().sizes()) d->copy_(bf.value());
+    }
+    fresh = static_cast<int64_t>(dst.size()) - copied;
+    WHVS_CHECK(copied > 0, "train: --init: no parameter of ", o.init.string(), " matches the network");
+    WHVS_LOG_INFO("train: --init ", o.init.string(), ": ", copied, " tensors copied, ", fresh, " newly initialised");
+  }
   State st;
   std::mt19937_64 rng(o.seed);
   const json key = ResumeKey(o);

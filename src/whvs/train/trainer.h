@@ -2,14 +2,18 @@
 //
 // Loss: the position-aware weighted L1 of Eqs. 17-18 (model/loss.h) on the full-resolution
 // d_pred, plus the same loss on the intermediate estimates (deep supervision):
-//   L = L(d_pred) + w_decoded Σ_s L(d_decoded,s) + w_match Σ_s L(d_match,s),
+//   L = L(d_pred) + w_decoded Σ_s L(d_decoded,s) + w_match Σ_s L(d_match,s)
+//       + w_refined Σ_i L(d_refined,i)   (1/4 refinement iterations, model/refine.h),
 // with the ground truth of scale s (1/8, 1/16, 1/32) its valid-masked average pool, divided by
-// the scale factor (disparities in pixels of that scale) and valid where the whole pooled
+// the scale factor (disparities in pixels of that scale; 1/4 for d_refined) and valid where the whole pooled
 // window was. The intermediate terms let the correlation features learn from the first
 // steps (a fresh decoder passes d_match through); set both weights to 0 for the paper's
 // final-output-only loss.
 // Optimizer: AdamW (weight decay 1e-4), linear warm-up from lr/100 over `warmup` steps, then
 // cosine decay to lr_final_fraction * lr at `steps`; gradient norm clipped at grad_clip.
+// `init`: a fine-tuning start (e.g. a network trained without the refinement stage): the
+// matching parameters are copied, the rest keep their initialisation (the refinement stage
+// starts as the identity); the optimizer starts fresh. Logged, and recorded in train.json.
 // The schedule is a function of the step alone, so a resumed run follows it exactly.
 //
 // Output folder OUT (created; must not exist unless resume or overwrite):
@@ -42,6 +46,9 @@ struct TrainOptions {
   double lr = 2e-4, lr_final_fraction = 0.05, weight_decay = 1e-4, grad_clip = 1.0;
   int64_t warmup = 300;
   double w_decoded = 0.5, w_match = 0.25;  // deep supervision weights
+  double w_refined = 0.5;                  // each 1/4 refinement iteration (when the net has them)
+  std::filesystem::path init;              // start from these weights (a WhvsNet file): every
+                                           // parameter whose name and shape match is copied
   double loss_alpha = 0.3, loss_beta = 2.0;
   uint64_t seed = 1;
   double checkpoint_minutes = 5;
