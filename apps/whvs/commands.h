@@ -11,6 +11,7 @@
 #include "whvs/pipeline/reconstruct.h"
 #include "whvs/pipeline/velocity.h"
 #include "whvs/pipeline/spectrum.h"
+#include "whvs/pipeline/occlusion_study.h"
 
 namespace whvs::cli {
 
@@ -97,5 +98,14 @@ struct TrainCommand {
 };
 void setup_train(CLI::App& app, TrainCommand& cmd);
 int run_train(const TrainCommand& cmd);
+
+// whvs study occlusion (paper Fig. 5): `study` holds the studies as subcommands.
+struct StudyOcclusionCommand {
+  OcclusionStudyOptions options;
+  bool no_nn = false, no_temporal = false, no_non_overlap = false;
+};
+// Adds `occlusion` (and later studies) to the `study` subcommand; returns the occlusion one.
+CLI::App* setup_study(CLI::App& study, StudyOcclusionCommand& occlusion);
+int run_study_occlusion(StudyOcclusionCommand& cmd);
 
 }  // namespace whvs::cli

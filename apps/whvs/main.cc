@@ -40,6 +40,9 @@ int main(int argc, char** argv) {
   whvs::cli::TrainCommand train;
   CLI::App* train_app = app.add_subcommand("train", "train WHVS-Net on synthetic stereo crops (checkpoints, --resume)");
   whvs::cli::setup_train(*train_app, train);
+  whvs::cli::StudyOcclusionCommand study_occlusion;
+  CLI::App* study_app = app.add_subcommand("study", "robustness studies on synthetic seas (occlusion: paper Fig. 5)");
+  CLI::App* study_occlusion_app = whvs::cli::setup_study(*study_app, study_occlusion);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -55,6 +58,7 @@ int main(int argc, char** argv) {
     if (*spectrum_app) return whvs::cli::run_spectrum(spectrum);
     if (*report_app) return whvs::cli::run_report(report);
     if (*train_app) return whvs::cli::run_train(train);
+    if (*study_occlusion_app) return whvs::cli::run_study_occlusion(study_occlusion);
   } catch (const whvs::Error& e) {
     std::fprintf(stderr, "whvs: error: %s\n", e.what());
     return 1;

@@ -216,6 +216,7 @@ nlohmann::json OptionsJson(const ReconstructOptions& o, const SequenceOptions& s
                     {"inlier_threshold", o.plane_fit.inlier_threshold}, {"max_points", o.plane_fit.max_points},
                     {"seed", o.plane_fit.seed}, {"refine_iterations", o.plane_fit.refine_iterations}};
   j["plane_mode"] = o.plane_mode;
+  if (o.fixed_plane) j["fixed_plane"] = PlaneJson(*o.fixed_plane);
   j["plane_agreement_deg"] = o.plane_agreement_deg;
   j["max_plane_tilt_deg"] = o.max_plane_tilt_deg;
   j["self_calibration"] = {
@@ -581,6 +582,10 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     } else {
       fd.disparity = estimator->Compute(left, right);
     }
+    if (!mask_left.empty()) {
+      // A masked left pixel has no value (so the written disparity shows what can give points).
+      fd.disparity.setTo(std::numeric_limits<float>::quiet_NaN(), mask_left == 0);
+    }
     if (!mask_right.empty()) {
       // A left pixel whose match lands on a masked pixel of the right view is not sea.
       for (int v = 0; v < fd.disparity.rows; ++v) {
@@ -737,6 +742,14 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
       for (size_t k = 0; k < sample.size(); ++k) sample[k] = {pr->eta[3 * k], pr->eta[3 * k + 1], pr->eta[3 * k + 2]};
       pass_samples.push_back(std::move(sample));
     }
+    std::vector<uint8_t> pass_good;
+    if (o.fixed_plane) {
+      // A given plane (a fixed rig's, calibrated once): no fit, every frame uses it.
+      mean_plane = *o.fixed_plane;
+      mode = "sequence";
+      pass_good.assign(pass_planes.size(), 1);
+      WHVS_LOG_INFO("sea plane: given (n = ", mean_plane.n.transpose(), ", d = ", mean_plane.d, ")");
+    } else {
     WHVS_CHECK(!pass_planes.empty(), o.input.string(), ": no frame gave a sea plane (last error: ", last_pass_error,
                ")");
     // A robust mean plane: the planes within max_plane_tilt_deg of the component-wise median
@@ -749,7 +762,6 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
       median_n[c] = v[v.size() / 2];
     }
     std::vector<Plane> good;
-    std::vector<uint8_t> pass_good;
     for (const auto& p : pass_planes) {
       pass_good.push_back(AngleDeg(p.n, median_n) <= o.max_plane_tilt_deg);
       if (pass_good.back()) good.push_back(p);
@@ -765,6 +777,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     if (mode == "auto") mode = spread <= o.plane_agreement_deg ? "sequence" : "frame";
     WHVS_LOG_INFO("sea plane: ", pass_planes.size(), " frames, normals within ", spread, " deg of their mean -> '",
                   mode, "' plane");
+    }
 
     // ---- grid ------------------------------------------------------------------------------
     if (!o.grid_like.empty()) {

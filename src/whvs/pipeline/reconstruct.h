@@ -42,6 +42,7 @@
 #pragma once
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -72,6 +73,8 @@ struct ReconstructOptions {
   double plane_agreement_deg = 0.75;    // auto: max angle of per-frame normals from their mean
   double max_plane_tilt_deg = 5.0;      // a frame's plane further than this from the others is
                                         // not trusted (left out of the mean; mean used instead)
+  std::optional<Plane> fixed_plane;     // the sea plane (cam0 frame) of every frame, not fitted (a fixed
+                                        // rig's plane calibrated once, e.g. on a clean record); overrides plane_mode
   SelfCalibrationOptions self_calibration;
   double baseline = 0;                  // m; rescales a unit-length (self-calibrated) T
   // Grid: spacing and extents in the sea frame; extents all zero = around the points of

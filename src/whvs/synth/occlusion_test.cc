@@ -19,6 +19,26 @@ TEST(Occlusion, MasksHitTheRequestedRatio) {
   EXPECT_EQ(cv::countNonZero(MakeOcclusionMask(size, region, "localized", 0.0, 1)), 0);
 }
 
+TEST(Occlusion, MasksHitTheRatioAtEverySizeSeedAndStep) {
+  // The requirement: within 0.5% (absolute) of the requested ratio, for the paper's
+  // full-resolution region, the quarter-resolution one `whvs study occlusion`'s test uses, and
+  // every 5% step to 30%, over several seeds (the generator aims at 0.02%).
+  struct Case {
+    cv::Size size;
+    cv::Rect region;
+  };
+  const Case cases[] = {{{2456, 2058}, {412, 389, 1632, 1280}}, {{614, 514}, {103, 97, 408, 320}}};
+  for (const auto& c : cases)
+    for (const char* pattern : {"localized", "distributed"})
+      for (int step = 1; step <= 6; ++step)
+        for (uint64_t seed : {1u, 2u, 3u}) {
+          const double ratio = 0.05 * step;
+          const cv::Mat m = MakeOcclusionMask(c.size, c.region, pattern, ratio, seed);
+          EXPECT_NEAR(MaskRatio(m, c.region), ratio, 0.005)
+              << pattern << " " << ratio << " seed " << seed << " " << c.size;
+        }
+}
+
 TEST(Occlusion, PatternsDiffer) {
   // Localized: few large connected blobs; distributed: many small specks.
   const cv::Size size(1228, 1029);
