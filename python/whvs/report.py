@@ -13,6 +13,7 @@ Each RUN is recognised by its files:
   f^-5 guide lines, PSD scatter, fp errors, S(theta, f) truth / prediction / residual); the
   "truth" is the ``--reference`` of that run, or, for a ground-truth record of ``whvs synth``,
   its input spectrum (gt/spectrum.json) for the 1-D panels;
+- a ``whvs study occlusion`` folder (``study.json``) -> its Fig. 5c/5d (copied) and its table;
 - a ``whvs velocity`` folder (``velocity.nc`` + ``summary.json``) -> Fig. 6 (U_z over eta
   snapshots, surface velocity field, a depth section, and the errors against the exact
   velocities when the run had ``--truth``).
@@ -58,9 +59,11 @@ def _open(path):
 
 
 def classify(path: pathlib.Path) -> str:
-    """'reconstruct', 'spectrum', 'velocity' or 'synth' from the files in `path`."""
+    """'reconstruct', 'spectrum', 'velocity', 'synth' or 'study' from the files in `path`."""
     if not path.is_dir():
         raise ReportError(f"{path}: not a folder")
+    if (path / "study.json").exists() and _read_json(path / "study.json").get("study") == "occlusion":
+        return "study"
     if (path / "spectrum.json").exists() and (path / "spectrum.nc").exists():
         return "spectrum"
     if (path / "velocity.nc").exists() and (path / "summary.json").exists():
@@ -70,7 +73,8 @@ def classify(path: pathlib.Path) -> str:
     if (path / "gt" / "eta.nc").exists() and (path / "scene.json").exists():
         return "synth"
     raise ReportError(f"{path}: not a whvs run folder (expected eta.nc + summary.json of whvs reconstruct, "
-                      "spectrum.json + spectrum.nc of whvs spectrum, or velocity.nc + summary.json of whvs velocity)")
+                      "spectrum.json + spectrum.nc of whvs spectrum, velocity.nc + summary.json of whvs velocity, "
+                      "or study.json of whvs study occlusion)")
 
 
 def find_truth(run: pathlib.Path, truth_arg):
@@ -745,6 +749,34 @@ def make_report(run_dirs, out=None, truth=None, quiet=False):
     else:
         notes.append("Fig. 3 (elevation against the truth): no whvs reconstruct run with a ground truth in the inputs")
         notes.append("Fig. 5 (occlusions): no reconstruct runs in the inputs")
+
+    # Fig. 5 of a `whvs study occlusion` folder: its own figures and table (made by the study)
+    studies = [r for r in run_dirs if kinds[r] == "study"]
+    for k, r in enumerate(studies):
+        st = _read_json(r / "study.json")
+        prefix = "" if len(studies) == 1 else f"{r.name}_"
+        table = [["pattern", "ratio", "method", "mean |Δη| vs SV₀ (mm)", "occluded", "visible",
+                  "mean |η − η_true| (mm)", "occluded", "visible", "coverage occluded"]]
+        mm = lambda v: _fmt(None if v is None else 1000 * v, ".1f")
+        for row in st["rows"]:
+            a, t = row["vs_sv0"], row["vs_truth"]
+            table.append([row["pattern"], f"{100 * row['ratio']:.0f}%", row["method"], mm(a["all"]["mean_abs_m"]),
+                          mm(a["occluded"]["mean_abs_m"]), mm(a["visible"]["mean_abs_m"]), mm(t["all"]["mean_abs_m"]),
+                          mm(t["occluded"]["mean_abs_m"]), mm(t["visible"]["mean_abs_m"]),
+                          _fmt(row["coverage"]["occluded"], ".2f")])
+        for name, title in (("fig5c_error_vs_ratio.png", "Fig. 5c: occlusion study, error against the ratio"),
+                            ("fig5d_error_maps.png", "Fig. 5d: occlusion study, error maps")):
+            if not (r / name).exists():
+                notes.append(f"{title}: {r / name} missing")
+                continue
+            dst = out / f"{prefix}{name}"
+            dst.write_bytes((r / name).read_bytes())
+            figures.append(dst)
+            sections.append((f"{title} ({r})", table if name.startswith("fig5c") else None, dst))
+        numbers.setdefault("fig5_study", []).append({"study": str(r), "rows": st["rows"], "non_overlap": st.get("non_overlap"),
+                                                     "goals": st.get("goals")})
+    if studies:
+        notes[:] = [n for n in notes if not n.startswith("Fig. 5 (occlusions)")]
 
     # Fig. 4
     specs = []

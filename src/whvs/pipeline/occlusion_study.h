@@ -13,7 +13,7 @@
 //  3. the non-overlapping field of view (Fig. 5b): both raw images are cropped to the
 //     reconstruction region (everything outside it is set to 0), so the left band of the
 //     region whose matches lie left of cam1's crop has no correspondence;
-//     All runs use the sea plane of `plane` (default: the clean SV run's);
+//     (the sea plane: each run's own fit by default, see `plane`);
 //  4. compares every reconstruction with the SV reconstruction of the clean sequence (the
 //     paper's Δη, Fig. 5c) and with the exact surface, over the whole footprint, inside and
 //     outside the occluded area;
@@ -78,11 +78,11 @@ struct OcclusionStudyOptions {
   std::vector<double> ratios = {0, 0.05, 0.10, 0.15, 0.20, 0.25, 0.30};  // SV; 0 is always added
   std::vector<double> nn_ratios;              // NN; empty = ratios
   bool non_overlap = true;                    // the non-overlapping field-of-view case
-  // The sea plane of the reconstructions: "clean" = every run uses the plane that SV fitted
-  // on the clean sequence (a fixed rig calibrated once on clear images: the occlusions then
-  // act on the stereo alone); "fit" = each run fits its own (occlusions also bias the plane,
-  // as in the paper's discussion); "exact" = the true sea plane of the synthetic rig.
-  std::string plane = "clean";
+  // The sea plane of the reconstructions: "fit" = each run fits its own, as `whvs reconstruct`
+  // does (occlusions then also bias the plane, as the paper discusses for SV); "clean" = every
+  // run uses the plane that SV fitted on the clean sequence (a fixed rig calibrated once on
+  // clear images: the occlusions act on the stereo alone); "exact" = the true sea plane.
+  std::string plane = "fit";
   bool nn = true;                             // run WHVS-Net (needs libtorch and a model)
   std::string model;                          // WHVS-Net weights; empty = $WHVS_MODEL or models/whvsnet.pt
   bool nn_temporal = true;                    // NN temporal fusion (t-1, t, t+1)

@@ -66,7 +66,10 @@ TEST(OcclusionStudy, MaskedPixelsGiveNoSvPoints) {
   ro.mask = dir / "sea0.png";
   ro.mask1 = dir / "sea1.png";
   ro.write_disparity = true;
-  ro.write_ply = true;
+  // The search range by hand (the true disparities are ~28-92 px here): with 20% of both
+  // views painted, too few sparse matches remain to estimate it.
+  ro.disparity.min_disparity = 16;
+  ro.disparity.num_disparities = 96;
   RunReconstruct(ro);
 
   // The masks in rectified geometry (nearest neighbour, as the pipeline maps them).
