@@ -520,8 +520,8 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
         po.width = 760, po.height = 560;
         po.title = title;
         po.x.label = "occlusion ratio (% of the region)";
-        po.y.label = ylabel;
-        po.y.min = 0;
+        po.y.label = ylabel + ", log scale";
+        po.y.log = true;  // the methods' errors differ by orders of magnitude
         po.legend_corner = 1;
         return series.empty() ? cv::Mat() : RenderLinePlot(po, series);
       };
@@ -547,8 +547,7 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
             scen.push_back({pattern + " " + RatioName(map_r) + "%", &c});
       if (nov) scen.push_back({"non-overlapping field of view", nov});
       std::vector<std::pair<std::string, std::vector<double>>> maps;  // (name, (ny, nx))
-      double vmax = 0;
-      std::vector<double> all_abs;
+      std::map<std::string, std::vector<double>> all_abs;             // per method
       for (const std::string method : {"SV", "NN"})
         for (const auto& [label, c] : scen) {
           const auto it = runs.find(c->name + "." + method);
@@ -557,13 +556,18 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
           for (size_t q = 0; q < n2; ++q)
             if (truth.domain[q] && std::isfinite(it->second.filled[q]) && std::isfinite(sv0.raw[q])) {
               m[q] = std::fabs(double(it->second.filled[q]) - sv0.raw[q]);
-              all_abs.push_back(m[q]);
+              all_abs[method].push_back(m[q]);
             }
           maps.push_back({method + ", " + label, m});
         }
-      if (!all_abs.empty()) {
-        std::nth_element(all_abs.begin(), all_abs.begin() + long(0.99 * (all_abs.size() - 1)), all_abs.end());
-        vmax = std::max(1e-3, all_abs[size_t(0.99 * (all_abs.size() - 1))]);
+      // One colour scale per method (row): the 99th percentile of its |Δη| over its panels.
+      std::map<std::string, double> vmax;
+      for (auto& [method, v] : all_abs) {
+        const size_t k = size_t(0.99 * double(v.size() - 1));
+        std::nth_element(v.begin(), v.begin() + long(k), v.end());
+        vmax[method] = std::max(1e-3, v[k]);
+      }
+      if (!maps.empty()) {
         const int cols = int(scen.size());
         std::vector<cv::Mat> rows_img;
         for (size_t k = 0; k < maps.size(); k += size_t(cols)) {
@@ -573,7 +577,7 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
             fo.width = 620, fo.height = 520;
             fo.title = "|d eta| " + maps[m].first;
             fo.colorbar_label = "|d eta| vs SV without occlusion (m)";
-            fo.vmin = 0, fo.vmax = vmax;
+            fo.vmin = 0, fo.vmax = vmax.count(maps[m].first.substr(0, 2)) ? vmax[maps[m].first.substr(0, 2)] : NAN;
             std::vector<double> mm(maps[m].second.size());
             std::transform(maps[m].second.begin(), maps[m].second.end(), mm.begin(), [](double v) { return v; });
             panels.push_back(RenderFieldImage(fo, truth.x, truth.y, mm));
