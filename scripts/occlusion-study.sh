@@ -4,7 +4,7 @@
 # (SGBM, plane prior) and NN (WHVS-Net MODEL) at occlusion ratios 0-30% in 5% steps, both
 # patterns, plus the non-overlapping field of view. Writes OUTDIR (study.json, table.csv,
 # figures; see src/whvs/pipeline/occlusion_study.h), prints the README's Markdown tables
-# (also OUTDIR/readme-tables.md) and copies the two figures to docs/images/.
+# (also OUTDIR/readme-tables.md) and copies the two figures to docs/images/ (JPEG).
 # Usage: scripts/occlusion-study.sh MODEL OUTDIR [BUILD_DIR] [extra whvs study occlusion options]
 #        e.g. scripts/occlusion-study.sh models/whvsnet.pt runs/occlusion
 set -euo pipefail
@@ -21,8 +21,12 @@ start=$(date +%s)
   --frames "$FRAMES" --fps "$FPS" --ratios 0,0.05,0.1,0.15,0.2,0.25,0.3 --map-ratio 0.15 "$@" >&2
 echo "study wall time: $(( $(date +%s) - start )) s ($(date -u +%Y-%m-%d), $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg))" >&2
 mkdir -p docs/images
-cp "$OUT/fig5c_error_vs_ratio.png" docs/images/occlusion_fig5c.png
-cp "$OUT/fig5d_error_maps.png" docs/images/occlusion_fig5d.png
+/usr/bin/python3 - "$OUT" <<'PY'
+import sys
+from PIL import Image  # python3-pil (a dependency of python3-matplotlib)
+for src, dst in (("fig5c_error_vs_ratio.png", "occlusion_fig5c.jpg"), ("fig5d_error_maps.png", "occlusion_fig5d.jpg")):
+    Image.open(f"{sys.argv[1]}/{src}").convert("RGB").save(f"docs/images/{dst}", quality=88)
+PY
 /usr/bin/python3 - "$OUT" <<'PY' | tee "$OUT/readme-tables.md"
 import json, sys
 r = json.load(open(f"{sys.argv[1]}/study.json"))
