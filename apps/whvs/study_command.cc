@@ -31,7 +31,7 @@ CLI::App* setup_study(CLI::App& study, StudyOcclusionCommand& c) {
       ->capture_default_str();
   app.add_option("--ratios", o.ratios, "occluded fractions of the region for SV (0.15 = 15%; 0 is always run)")
       ->delimiter(',')->capture_default_str();
-  app.add_option("--nn-ratios", o.nn_ratios, "ratios for NN (default: --ratios)")->delimiter(',');
+  app.add_option("--nn-ratios", o.nn_ratios, "ratios for NN, a subset of --ratios (default: all of them)")->delimiter(',');
   app.add_option("--plane", o.plane,
                  "sea plane of every run: clean (the clean SV run's), fit (each its own), exact (the true one)")
       ->capture_default_str();

@@ -56,6 +56,7 @@ def test_outputs_agree_and_open(whvs_bin, tmp_path):
 @pytest.mark.parametrize("args,words", [
     (["--ratios", "0.1,2"], ["--ratios", "[0, 0.9]"]),
     (["--patterns", "fog"], ["--patterns", "fog"]),
+    (["--ratios", "0.1", "--nn-ratios", "0.2", "--model", "x.pt"], ["--nn-ratios", "0.2"]),
     (["--frames", "0"], ["--frames"]),
     (["--plane", "tilted"], ["--plane", "tilted"]),
     (["--scene", "/nonexistent/scene.json"], ["--scene", "/nonexistent/scene.json"]),

@@ -154,6 +154,8 @@ void OcclusionStudyOptions::Check() const {
     for (double r : *list)
       WHVS_CHECK(std::isfinite(r) && r >= 0 && r <= 0.9, list == &ratios ? "--ratios" : "--nn-ratios",
                  ": each ratio must be in [0, 0.9] (a fraction, 0.15 = 15%), got ", r);
+  for (double r : nn_ratios)
+    WHVS_CHECK(r == 0 || Contains(ratios, r), "--nn-ratios: ", r, " is not one of --ratios (NN runs a subset of them)");
   WHVS_CHECK(fill_dn >= 0 && fill_dn <= 255, "--fill-dn: must be in 0..255, got ", fill_dn);
   WHVS_CHECK(map_ratio > 0 && map_ratio <= 0.9, "--map-ratio: must be in (0, 0.9], got ", map_ratio);
   WHVS_CHECK(centre_fraction > 0 && centre_fraction < 1, "--centre-fraction: must be in (0, 1), got ", centre_fraction);

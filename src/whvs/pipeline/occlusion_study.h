@@ -1,4 +1,5 @@
-// `whvs study occlusion`: robustness of SV (classical SGBM pipeline) and NN (WHVS-Net) under
+// `whvs study occlusion` (the driver lives in pipeline/ because it runs synth and reconstruct;
+// its metric pieces are eval/occlusion.h): robustness of SV (classical SGBM pipeline) and NN (WHVS-Net) under
 // occlusion and in the non-overlapping field of view (paper Fig. 5), on a held-out
 // synthetic sequence (a Table 1 preset with sea seed 9001: neither the training sea states
 // nor its seeds, see scripts/make-training-data.py).
@@ -76,7 +77,7 @@ struct OcclusionStudyOptions {
   double fps = 2.0;
   std::vector<std::string> patterns = {"localized", "distributed"};
   std::vector<double> ratios = {0, 0.05, 0.10, 0.15, 0.20, 0.25, 0.30};  // SV; 0 is always added
-  std::vector<double> nn_ratios;              // NN; empty = ratios
+  std::vector<double> nn_ratios;              // NN, a subset of ratios; empty = ratios
   bool non_overlap = true;                    // the non-overlapping field-of-view case
   // The sea plane of the reconstructions: "fit" = each run fits its own, as `whvs reconstruct`
   // does (occlusions then also bias the plane, as the paper discusses for SV); "clean" = every
