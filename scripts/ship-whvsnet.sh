@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# Ships a trained WHVS-Net: copies RUN/best.pt to models/whvsnet.pt and writes
+# models/whvsnet.json beside it (the run's train.json = every setting and the seed, the
+# validation curve from log.csv, the md5, and the EPE of the model on the regression-guard
+# crop, which python/tests/whvsnet_guard_test.py then holds it to; for a run started with
+# --init, the train.json of the run it started from too).
+# Usage: scripts/ship-whvsnet.sh RUN_DIR [BUILD_DIR]   (BUILD_DIR default: build)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+RUN=$1
+BUILD=${2:-build}
+[ -f "$RUN/best.pt" ] && [ -f "$RUN/train.json" ] && [ -f "$RUN/log.csv" ] || { echo "ship-whvsnet: $RUN has no best.pt, train.json and log.csv" >&2; exit 1; }
+mkdir -p models
+cp "$RUN/best.pt" models/whvsnet.pt.partial
+PYTHONPATH="$BUILD/python" OMP_WAIT_POLICY=passive /usr/bin/python3 - "$RUN" <<'PY'
+import csv, hashlib, json, os, sys
+import numpy as np
+import whvs
+run = sys.argv[1]
+model = "models/whvsnet.pt.partial"
+D = "python/tests/data/whvsnet_guard/"
+l, r = whvs.read_image(D + "left.png"), whvs.read_image(D + "right.png")
+gt = np.load(D + "disparity.npy").astype(np.float32)
+d = whvs.disparity(l, r, method="whvs", model=model, min_disparity=0, threads=1)
+inside = np.isfinite(gt) & (np.arange(gt.shape[1])[None, :] - gt >= 1)
+ok = inside & np.isfinite(d)
+epe = float(np.abs(d - gt)[ok].mean())
+rows = [row for row in csv.DictReader(open(f"{run}/log.csv")) if row["val_epe"]]
+rec = {
+    "file": "models/whvsnet.pt",
+    "md5": hashlib.md5(open(model, "rb").read()).hexdigest(),
+    "bytes": os.path.getsize(model),
+    "made_by": f"scripts/ship-whvsnet.sh {run}",
+    "train": json.load(open(f"{run}/train.json")),
+    "validation": [{"step": int(x["step"]), "epe_px": float(x["val_epe"]), "bad1": float(x["val_bad1"]),
+                    "far_epe_px": float(x["val_far_epe"])} for x in rows],
+    "best_validation_epe_px": min(float(x["val_epe"]) for x in rows),
+    "guard_crop_epe_px": round(epe, 4),
+}
+# A fine-tuned run (--init): record the settings of the run it started from as well.
+init = rec["train"].get("init")
+if init and os.path.exists(os.path.join(os.path.dirname(init), "train.json")):
+    rec["init_train"] = json.load(open(os.path.join(os.path.dirname(init), "train.json")))
+json.dump(rec, open("models/whvsnet.json.partial", "w"), indent=1)
+print(f"guard crop EPE {epe:.4f} px; best validation EPE {rec['best_validation_epe_px']:.4f} px; md5 {rec['md5']}")
+PY
+mv models/whvsnet.pt.partial models/whvsnet.pt
+mv models/whvsnet.json.partial models/whvsnet.json
