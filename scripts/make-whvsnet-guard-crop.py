@@ -9,7 +9,7 @@ sees residual disparities d - shift. Writes left.png, right.png (8-bit), dispari
 
 Usage: scripts/make-whvsnet-guard-crop.py VAL_RUN FRAME V0 U0 OUT_DIR
   e.g. scripts/make-whvsnet-guard-crop.py /work/data-train/val/run_001 000000 900 700 python/tests/data/whvsnet_guard
-Needs the whvs Python package (PYTHONPATH=build/python) for reading the images.
+Needs the whvs Python package (PYTHONPATH=build/python) for reading and writing the images.
 """
 import json
 import os
@@ -20,41 +20,19 @@ import numpy as np
 import whvs
 
 
-def read_pfm(path):
-    with open(path, "rb") as f:
-        kind = f.readline().strip()
-        w, h = map(int, f.readline().split())
-        scale = float(f.readline())
-        a = np.fromfile(f, dtype="<f4" if scale < 0 else ">f4")
-    a = a.reshape(h, w, 3)[..., 0] if kind == b"PF" else a.reshape(h, w)
-    return np.flipud(a).astype(np.float32)
-
-
-def write_png(path, img):
-    """8-bit grayscale PNG (exact), written with zlib alone."""
-    import struct, zlib
-    h, w = img.shape
-    raw = b"".join(b"\x00" + img[y].tobytes() for y in range(h))
-    def chunk(tag, data):
-        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
-    with open(path, "wb") as f:
-        f.write(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 0, 0, 0, 0))
-                + chunk(b"IDAT", zlib.compress(raw, 9)) + chunk(b"IEND", b""))
-
-
 def main():
     run, frame, v0, u0, out = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), sys.argv[5]
     h, w = 256, 512
     left = whvs.read_image(f"{run}/rectified/cam0/{frame}.png")
     right = whvs.read_image(f"{run}/rectified/cam1/{frame}.png")
-    gt = read_pfm(f"{run}/gt/disparity/{frame}.pfm")
+    gt = whvs.read_pfm(f"{run}/gt/disparity/{frame}.pfm")
     g = gt[v0:v0 + h, u0:u0 + w]
     shift = int(np.floor(np.nanmin(g))) - 32
     if u0 - shift < 0:
         sys.exit("the shifted right crop leaves the image: choose a larger U0")
     os.makedirs(out, exist_ok=True)
-    write_png(f"{out}/left.png", np.ascontiguousarray(left[v0:v0 + h, u0:u0 + w]))
-    write_png(f"{out}/right.png", np.ascontiguousarray(right[v0:v0 + h, u0 - shift:u0 - shift + w]))
+    whvs.write_image(f"{out}/left.png", np.ascontiguousarray(left[v0:v0 + h, u0:u0 + w]))
+    whvs.write_image(f"{out}/right.png", np.ascontiguousarray(right[v0:v0 + h, u0 - shift:u0 - shift + w]))
     np.save(f"{out}/disparity.npy", (g - shift).astype(np.float16))  # 0.03 px steps at 64 px
     with open(f"{out}/crop.json", "w") as f:
         json.dump({"run": os.path.abspath(run), "frame": frame, "v0": v0, "u0": u0, "height": h, "width": w,

@@ -33,6 +33,7 @@
 #include "whvs/hydro/potential_solver.h"
 #include "whvs/hydro/surface_velocity.h"
 #include "whvs/io/image.h"
+#include "whvs/io/pfm.h"
 #include "whvs/io/sequence.h"
 #include "whvs/pipeline/reconstruct.h"
 #include "whvs/pipeline/spectrum.h"
@@ -833,6 +834,20 @@ seq.read_pair(i) reads pair i as two uint8 arrays (raw; rectified=True: undistor
     }
     return ImageToNumpy(im);
   }, py::arg("path"), "Reads an image file as a 2-D uint8 array (grayscale). Raises whvs.Error naming the file.");
+  m.def("write_image", [](const fs::path& p, const py::array& image) {
+    const cv::Mat im = ImageFromNumpy(image, "write_image: image");
+    py::gil_scoped_release release;
+    WriteImage(p, im);
+  }, py::arg("path"), py::arg("image"), "Writes a 2-D uint8 array as an image file (format from the extension, e.g. PNG).");
+  m.def("read_pfm", [](const fs::path& p) {
+    cv::Mat im;
+    {
+      py::gil_scoped_release release;
+      im = ReadPfm(p);
+    }
+    return ImageToNumpy(im);
+  }, py::arg("path"), "Reads a PFM file (e.g. a ground-truth or written disparity) as a 2-D float32 array. "
+                      "Raises whvs.Error naming the file.");
 
   // disparity
   m.def("disparity", &Disparity, py::arg("left"), py::arg("right"),

@@ -108,6 +108,15 @@ def test_errors_are_whvs_error_with_the_path(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+def test_write_image_round_trip(tmp_path):
+    whvs = import_whvs()
+    img = (np.arange(37 * 53) % 256).astype(np.uint8).reshape(37, 53)
+    whvs.write_image(str(tmp_path / "a.png"), img)
+    assert np.array_equal(whvs.read_image(str(tmp_path / "a.png")), img)
+    with pytest.raises(whvs.Error, match="nope.pfm"):
+        whvs.read_pfm(str(tmp_path / "nope.pfm"))
+
+
 def test_bad_arrays_and_options():
     a = np.zeros((40, 60), np.uint8)
     with pytest.raises(whvs.Error, match="uint8"):
@@ -249,6 +258,9 @@ def test_calibration_and_sequence_of_a_synthetic_run(synth_run):
     disp = whvs.disparity(left, right, min_disparity=rng["min_disparity"], num_disparities=rng["num_disparities"])
     gt = read_pfm(run / "gt" / "disparity" / "000000.pfm")
     valid = whvs.read_image(run / "gt" / "valid" / "000000.png") > 0
+    # whvs.read_pfm (the C++ reader) agrees with the independent reader above, NaNs included
+    gt_cpp = whvs.read_pfm(str(run / "gt" / "disparity" / "000000.pfm"))
+    assert gt_cpp.dtype == np.float32 and np.array_equal(gt_cpp, gt.astype(np.float32), equal_nan=True)
     r = scene["region"]
     sel = (valid & np.isfinite(gt) & np.isfinite(disp))[r["v0"]:r["v1"], r["u0"]:r["u1"]]
     err = (disp - gt)[r["v0"]:r["v1"], r["u0"]:r["u1"]][sel]

@@ -2,7 +2,8 @@
 
 The C++ core (the extension ``whvs._whvs``, built by CMake with pybind11) is re-exported here:
 
-- calibration and sequences: :func:`read_calibration`, :class:`Sequence`, :func:`read_image`;
+- calibration and sequences: :func:`read_calibration`, :class:`Sequence`, :func:`read_image`,
+  :func:`write_image`, :func:`read_pfm` (disparities);
 - disparity on numpy arrays: :func:`disparity` (``method="sgbm" | "bm"``), :func:`disparity_range`;
 - the frame pipeline: :func:`reconstruct` (``whvs reconstruct``; keyword arguments = its options);
 - spectra: :func:`welch_psd`, :func:`wave_parameters`, :func:`fit_power_law`,
@@ -30,6 +31,7 @@ try:
         fit_power_law,
         read_calibration,
         read_image,
+        read_pfm,
         reconstruct,
         spectrum,
         subsurface_velocity,
@@ -37,6 +39,7 @@ try:
         velocity,
         wave_parameters,
         welch_psd,
+        write_image,
     )
 
     HAVE_EXTENSION = True

@@ -74,6 +74,24 @@ json ResumeKey(const TrainOptions& o) {
   return j;
 }
 
+// Copies every parameter and buffer of `from` whose name and shape match one of `to`;
+// returns the number of parameters copied.
+int64_t CopyMatchingTensors(const torch::nn::Module& from, torch::nn::Module& to) {
+  torch::NoGradGuard ng;
+  int64_t copied = 0;
+  auto params = to.named_parameters();
+  for (const auto& p : from.named_parameters()) {
+    auto* d = params.find(p.key());
+    if (d && d->sizes() == p.value().sizes()) d->copy_(p.value()), ++copied;
+  }
+  auto buffers = to.named_buffers();
+  for (const auto& b : from.named_buffers()) {
+    auto* d = buffers.find(b.key());
+    if (d && d->sizes() == b.value().sizes()) d->copy_(b.value());
+  }
+  return copied;
+}
+
 void SetLearningRate(torch::optim::AdamW& opt, double lr) {
   for (auto& g : opt.param_groups()) static_cast<torch::optim::AdamWOptions&>(g.options()).lr(lr);
 }
@@ -200,22 +218,10 @@ TrainSummary RunTraining(const TrainOptions& o) {
   torch::optim::AdamW opt(net->parameters(), torch::optim::AdamWOptions(o.lr).weight_decay(o.weight_decay));
   if (!o.init.empty() && !resuming) {
     WHVS_CHECK(fs::exists(o.init), "train: --init: ", o.init.string(), " does not exist");
-    auto from = model::LoadWhvsNet(o.init.string());
-    torch::NoGradGuard ng;
-    auto dst = net->named_parameters();
-    int64_t copied = 0, fresh = 0;
-    for (const auto& p : from->named_parameters()) {
-      auto* d = dst.find(p.key());
-      if (d && d->sizes() == p.value().sizes()) d->copy_(p.value()), ++copied;
-    }
-    auto dstb = net->named_buffers();
-    for (const auto& bf : from->named_buffers()) {
-      auto* d = dstb.find(bf.key());
-      if (d && d->sizes() == bf.value().sizes()) d->copy_(bf.value());
-    }
-    fresh = static_cast<int64_t>(dst.size()) - copied;
+    const int64_t copied = CopyMatchingTensors(*model::LoadWhvsNet(o.init.string()), *net);
     WHVS_CHECK(copied > 0, "train: --init: no parameter of ", o.init.string(), " matches the network");
-    WHVS_LOG_INFO("train: --init ", o.init.string(), ": ", copied, " tensors copied, ", fresh, " newly initialised");
+    WHVS_LOG_INFO("train: --init ", o.init.string(), ": ", copied, " tensors copied, ",
+                  static_cast<int64_t>(net->named_parameters().size()) - copied, " newly initialised");
   }
   State st;
   std::mt19937_64 rng(o.seed);
@@ -227,13 +233,8 @@ TrainSummary RunTraining(const TrainOptions& o) {
                  " (only --steps, --val-every and the data folders may change); checkpoint: ", j.at("options").dump(),
                  " now: ", key.dump());
     auto loaded = model::LoadWhvsNet((ckpt / "model.pt").string());
-    {
-      torch::NoGradGuard ng;
-      auto dst = net->named_parameters();
-      for (const auto& p : loaded->named_parameters()) dst[p.key()].copy_(p.value());
-      auto dstb = net->named_buffers();
-      for (const auto& b : loaded->named_buffers()) dstb[b.key()].copy_(b.value());
-    }
+    WHVS_CHECK(CopyMatchingTensors(*loaded, *net) == static_cast<int64_t>(net->named_parameters().size()),
+               "train: --resume: the checkpoint's weights do not match the network");
     torch::load(opt, (ckpt / "optimizer.pt").string());
     st.step = j.at("step").get<int64_t>();
     st.best = j.at("best_val_epe").get<double>();
