@@ -2,7 +2,8 @@
 # Ships a trained WHVS-Net: copies RUN/best.pt to models/whvsnet.pt and writes
 # models/whvsnet.json beside it (the run's train.json = every setting and the seed, the
 # validation curve from log.csv, the md5, and the EPE of the model on the regression-guard
-# crop, which python/tests/whvsnet_guard_test.py then holds it to; for a run started with
+# crop, clean and with the committed occluders, which python/tests/whvsnet_guard_test.py then
+# holds it to; for a run started with
 # --init, the train.json of the run it started from too).
 # Usage: scripts/ship-whvsnet.sh RUN_DIR [BUILD_DIR]   (BUILD_DIR default: build)
 set -euo pipefail
@@ -25,6 +26,14 @@ d = whvs.disparity(l, r, method="whvs", model=model, min_disparity=0, threads=1)
 inside = np.isfinite(gt) & (np.arange(gt.shape[1])[None, :] - gt >= 1)
 ok = inside & np.isfinite(d)
 epe = float(np.abs(d - gt)[ok].mean())
+# The occlusion guard (issue 7): the same crop with the committed occluders painted at DN 235
+# (the grey value of whvs study occlusion) into each view.
+ol, orr = whvs.read_image(D + "occluders_left.png") > 0, whvs.read_image(D + "occluders_right.png") > 0
+lo, ro = l.copy(), r.copy()
+lo[ol], ro[orr] = 235, 235
+do = whvs.disparity(lo, ro, method="whvs", model=model, min_disparity=0, threads=1)
+oko = inside & np.isfinite(do)
+epe_occ = float(np.abs(do - gt)[oko].mean())
 rows = [row for row in csv.DictReader(open(f"{run}/log.csv")) if row["val_epe"]]
 rec = {
     "file": "models/whvsnet.pt",
@@ -33,16 +42,19 @@ rec = {
     "made_by": f"scripts/ship-whvsnet.sh {run}",
     "train": json.load(open(f"{run}/train.json")),
     "validation": [{"step": int(x["step"]), "epe_px": float(x["val_epe"]), "bad1": float(x["val_bad1"]),
-                    "far_epe_px": float(x["val_far_epe"])} for x in rows],
+                    "far_epe_px": float(x["val_far_epe"]),
+                    **({"occluded_epe_px": float(x["val_occluded_epe"])} if x.get("val_occluded_epe") else {})}
+                   for x in rows],
     "best_validation_epe_px": min(float(x["val_epe"]) for x in rows),
     "guard_crop_epe_px": round(epe, 4),
+    "guard_crop_occluded_epe_px": round(epe_occ, 4),
 }
 # A fine-tuned run (--init): record the settings of the run it started from as well.
 init = rec["train"].get("init")
 if init and os.path.exists(os.path.join(os.path.dirname(init), "train.json")):
     rec["init_train"] = json.load(open(os.path.join(os.path.dirname(init), "train.json")))
 json.dump(rec, open("models/whvsnet.json.partial", "w"), indent=1)
-print(f"guard crop EPE {epe:.4f} px; best validation EPE {rec['best_validation_epe_px']:.4f} px; md5 {rec['md5']}")
+print(f"guard crop EPE {epe:.4f} px, occluded {epe_occ:.4f} px; best validation EPE {rec['best_validation_epe_px']:.4f} px; md5 {rec['md5']}")
 PY
 mv models/whvsnet.pt.partial models/whvsnet.pt
 mv models/whvsnet.json.partial models/whvsnet.json

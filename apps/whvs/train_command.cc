@@ -24,6 +24,11 @@ void setup_train(CLI::App& app, TrainCommand& c) {
       ->expected(2)->capture_default_str();
   app.add_option("--max-residual-min", c.max_residual_min,
                  "right-crop shift: the crop's smallest disparity lands in [0, this] px")->capture_default_str();
+  app.add_option("--occlusion", c.occlusion,
+                 "occlusion augmentation: probability that a crop gets painted occluders in each view "
+                 "(0 = off; train/dataset.h)")->capture_default_str();
+  app.add_option("--occlusion-max-ratio", c.occlusion_max_ratio,
+                 "largest occluded fraction drawn (uniform from 0.02)")->capture_default_str();
   app.add_option("--lr", c.lr, "peak learning rate (AdamW)")->capture_default_str();
   app.add_option("--weight-decay", c.weight_decay, "AdamW weight decay")->capture_default_str();
   app.add_option("--warmup", c.warmup, "linear warm-up steps")->capture_default_str();
@@ -72,6 +77,8 @@ int run_train(const TrainCommand& c) {
   o.crop.height = c.crop.at(0);
   o.crop.width = c.crop.at(1);
   o.crop.max_residual_min = c.max_residual_min;
+  o.crop.occlusion_probability = c.occlusion;
+  o.crop.occlusion_max_ratio = c.occlusion_max_ratio;
   o.lr = c.lr;
   o.weight_decay = c.weight_decay;
   o.warmup = c.warmup;

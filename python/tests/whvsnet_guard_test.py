@@ -17,8 +17,10 @@ from conftest import ROOT, import_whvs
 DATA = ROOT / "python" / "tests" / "data" / "whvsnet_guard"
 MODEL = ROOT / "models" / "whvsnet.pt"
 # The shipped model measured GUARD_MEASURED px here (models/whvsnet.json); the guard allows 30% more.
-GUARD_MEASURED = float(json.load(open(ROOT / "models" / "whvsnet.json"))["guard_crop_epe_px"]) if (
-    ROOT / "models" / "whvsnet.json").exists() else None
+RECORD = json.load(open(ROOT / "models" / "whvsnet.json")) if (ROOT / "models" / "whvsnet.json").exists() else {}
+GUARD_MEASURED = RECORD.get("guard_crop_epe_px")
+# ...and GUARD_OCCLUDED_MEASURED px with the committed occluders painted in (issue 7).
+GUARD_OCCLUDED_MEASURED = RECORD.get("guard_crop_occluded_epe_px")
 
 
 def test_shipped_model_stays_under_its_epe_on_a_held_out_crop():
@@ -43,3 +45,30 @@ def test_shipped_model_stays_under_its_epe_on_a_held_out_crop():
     print(f"guard crop: WHVS-Net EPE {epe:.3f} px (recorded {GUARD_MEASURED:.3f}), "
           f"SGBM EPE {np.abs(s - gt)[oks].mean():.3f} px over {oks.mean():.1%}")
     assert epe <= 1.3 * GUARD_MEASURED, f"WHVS-Net EPE {epe:.3f} px > 1.3 x the recorded {GUARD_MEASURED:.3f} px"
+
+
+def test_shipped_model_stays_under_its_epe_with_occluders():
+    """The same crop with two bright blobs and ~3% speckles painted (DN 235, as `whvs study
+    occlusion` paints) into each view, different in each: the EPE over all matchable pixels,
+    under the occluders too, must stay within 30% of what the shipped model measured."""
+    whvs = import_whvs()
+    if "whvs" not in whvs.disparity_methods():
+        pytest.skip("built without libtorch: no WHVS-Net")
+    assert GUARD_OCCLUDED_MEASURED is not None, "models/whvsnet.json has no guard_crop_occluded_epe_px"
+    left = whvs.read_image(str(DATA / "left.png"))
+    right = whvs.read_image(str(DATA / "right.png"))
+    ol = whvs.read_image(str(DATA / "occluders_left.png")) > 0
+    orr = whvs.read_image(str(DATA / "occluders_right.png")) > 0
+    assert 0.10 < ol.mean() < 0.25 and 0.10 < orr.mean() < 0.25 and (ol != orr).any()
+    left[ol], right[orr] = 235, 235
+    gt = np.load(DATA / "disparity.npy").astype(np.float32)
+    d = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0,
+                       threads=int(os.environ.get("WHVS_TEST_THREADS", "1")))
+    inside = np.isfinite(gt) & (np.arange(gt.shape[1])[None, :] - gt >= 1)
+    ok = inside & np.isfinite(d)
+    err = np.abs(d - gt)
+    epe = float(err[ok].mean())
+    print(f"guard crop with occluders: WHVS-Net EPE {epe:.3f} px (recorded {GUARD_OCCLUDED_MEASURED:.3f}); "
+          f"under the left occluders {err[ok & ol].mean():.3f} px, elsewhere {err[ok & ~ol].mean():.3f} px")
+    assert epe <= 1.3 * GUARD_OCCLUDED_MEASURED, (
+        f"WHVS-Net EPE with occluders {epe:.3f} px > 1.3 x the recorded {GUARD_OCCLUDED_MEASURED:.3f} px")

@@ -4,10 +4,12 @@
 #include <cmath>
 
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "whvs/camera/wass_calibration.h"
 #include "whvs/core/error.h"
 #include "whvs/io/pfm.h"
+#include "whvs/synth/occlusion.h"
 
 namespace whvs::train {
 namespace fs = std::filesystem;
@@ -70,9 +72,10 @@ void LoadRun(const fs::path& run, std::vector<StereoFrame>& out) {
   }
 }
 
-// Fills sample b of the batch tensors from the crop at (u0, v0) with `shift`.
+// Fills sample b of the batch tensors from the crop at (u0, v0) with `shift`. `occ`: null, or
+// the two views' occluder masks (crop-sized) painted with fill[0], fill[1].
 void FillSample(const StereoFrame& f, int u0, int v0, int shift, const CropOptions& o, Batch& batch, int b,
-                std::mt19937_64* rng) {
+                std::mt19937_64* rng, const cv::Mat* occ = nullptr, const uint8_t* fill = nullptr) {
   const int H = o.height, W = o.width;
   // [B, 1, H, W] contiguous: sample b starts at b * H * W.
   float* L = batch.left.data_ptr<float>() + static_cast<int64_t>(b) * H * W;
@@ -99,11 +102,13 @@ void FillSample(const StereoFrame& f, int u0, int v0, int shift, const CropOptio
     const uint8_t* r = f.right.ptr<uint8_t>(v0 + y);
     const float* d = f.disparity.ptr<float>(v0 + y);
     const uint8_t* m = f.valid.ptr<uint8_t>(v0 + y);
+    const uint8_t* ol = occ ? occ[0].ptr<uint8_t>(y) : nullptr;
+    const uint8_t* orr = occ ? occ[1].ptr<uint8_t>(y) : nullptr;
     for (int x = 0; x < W; ++x) {
       const int64_t i = static_cast<int64_t>(y) * W + x;
-      L[i] = map(l[u0 + x], 0);
+      L[i] = map(ol && ol[x] ? fill[0] : l[u0 + x], 0);
       const int ur = std::clamp(u0 - shift + x, 0, f.right.cols - 1);
-      R[i] = map(r[ur], 1);
+      R[i] = map(orr && orr[x] ? fill[1] : r[ur], 1);
       const bool ok = m[u0 + x] != 0 && d[u0 + x] - shift >= 0;
       V[i] = ok ? 1.f : 0.f;
       D[i] = ok ? d[u0 + x] - shift : 0.f;
@@ -142,7 +147,32 @@ void CropStats(const StereoFrame& f, int u0, int v0, const CropOptions& o, float
   *valid = n / (std::ceil(o.height / 2.0) * std::ceil(o.width / 2.0));
 }
 
+// Both views' occluders and grey values of one crop.
+void DrawOcclusion(const CropOptions& o, std::mt19937_64& rng, cv::Mat occ[2], uint8_t fill[2]) {
+  for (int k = 0; k < 2; ++k) {
+    occ[k] = DrawCropOcclusion(o, rng);
+    fill[k] = static_cast<uint8_t>(std::uniform_int_distribution<int>(o.occlusion_dn_low, o.occlusion_dn_high)(rng));
+  }
+}
+
 }  // namespace
+
+cv::Mat DrawCropOcclusion(const CropOptions& o, std::mt19937_64& rng) {
+  const bool localized = std::uniform_int_distribution<int>(0, 1)(rng) == 1;
+  const double ratio = std::uniform_real_distribution<double>(0.02, o.occlusion_max_ratio)(rng);
+  const uint64_t seed = rng();
+  if (!localized)
+    return MakeOcclusionMask({o.width, o.height}, {0, 0, o.width, o.height}, "distributed", ratio, seed);
+  // Blobs sized by the virtual frame, drawn at half resolution; a random window of it.
+  const int vw = std::max(o.occlusion_frame_width, o.width) / 2, vh = std::max(o.occlusion_frame_height, o.height) / 2;
+  const cv::Mat half = MakeOcclusionMask({vw, vh}, {0, 0, vw, vh}, "localized", ratio, seed);
+  const int cw = (o.width + 1) / 2, ch = (o.height + 1) / 2;
+  const int x0 = std::uniform_int_distribution<int>(0, vw - cw)(rng);
+  const int y0 = std::uniform_int_distribution<int>(0, vh - ch)(rng);
+  cv::Mat up;
+  cv::resize(half(cv::Rect(x0, y0, cw, ch)), up, {2 * cw, 2 * ch}, 0, 0, cv::INTER_NEAREST);
+  return up(cv::Rect(0, 0, o.width, o.height)).clone();
+}
 
 std::vector<StereoFrame> LoadStereoFrames(const std::vector<fs::path>& folders) {
   std::vector<StereoFrame> frames;
@@ -189,22 +219,39 @@ Batch SampleBatch(const std::vector<StereoFrame>& frames, int n, const CropOptio
       if (valid <= 0) continue;
       const int residual = std::uniform_int_distribution<int>(0, o.max_residual_min)(rng);
       const int shift = std::max(0, static_cast<int>(std::floor(dmin)) - residual);
-      FillSample(f, u0, v0, shift, o, batch, b, &rng);
+      // (drawn only when enabled, so that runs without it keep their random sequence)
+      if (o.occlusion_probability > 0 && std::uniform_real_distribution<double>(0, 1)(rng) < o.occlusion_probability) {
+        cv::Mat occ[2];
+        uint8_t fill[2];
+        DrawOcclusion(o, rng, occ, fill);
+        FillSample(f, u0, v0, shift, o, batch, b, &rng, occ, fill);
+      } else {
+        FillSample(f, u0, v0, shift, o, batch, b, &rng);
+      }
       break;
     }
   }
   return batch;
 }
 
-Batch FixedCrop(const StereoFrame& f, int u0, int v0, int shift, const CropOptions& o) {
+Batch FixedCrop(const StereoFrame& f, int u0, int v0, int shift, const CropOptions& o, int64_t occlusion_seed) {
   if (u0 < 0 || v0 < 0 || u0 + o.width > f.left.cols || v0 + o.height > f.left.rows)
     WHVS_THROW(f.name, ": crop ", o.width, "x", o.height, " at (", u0, ", ", v0, ") outside the image");
   Batch batch = Allocate(1, o);
-  FillSample(f, u0, v0, shift, o, batch, 0, nullptr);
+  if (occlusion_seed >= 0) {
+    std::mt19937_64 rng(static_cast<uint64_t>(occlusion_seed));
+    cv::Mat occ[2];
+    uint8_t fill[2];
+    DrawOcclusion(o, rng, occ, fill);
+    FillSample(f, u0, v0, shift, o, batch, 0, nullptr, occ, fill);
+  } else {
+    FillSample(f, u0, v0, shift, o, batch, 0, nullptr);
+  }
   return batch;
 }
 
-std::vector<Batch> ValidationCrops(const std::vector<StereoFrame>& frames, int per_frame, const CropOptions& o) {
+std::vector<Batch> ValidationCrops(const std::vector<StereoFrame>& frames, int per_frame, const CropOptions& o,
+                                   bool occluded) {
   std::vector<Batch> out;
   for (const auto& f : frames) {
     const int nu = std::max(1, f.left.cols / o.width), nv = std::max(1, f.left.rows / o.height);
@@ -219,7 +266,7 @@ std::vector<Batch> ValidationCrops(const std::vector<StereoFrame>& frames, int p
       CropStats(f, u0, v0, o, &dmin, &valid);
       if (valid < o.min_valid) continue;
       const int shift = std::max(0, static_cast<int>(std::floor(dmin)) - o.max_residual_min / 2);
-      out.push_back(FixedCrop(f, u0, v0, shift, o));
+      out.push_back(FixedCrop(f, u0, v0, shift, o, occluded ? 1000 + static_cast<int64_t>(out.size()) : -1));
       ++made;
     }
   }

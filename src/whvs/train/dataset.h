@@ -13,6 +13,18 @@
 // max_residual_min + (the crop's disparity span), and at inference the pipeline shifts
 // the right image by the minimum of its sparse disparity range (the same convention).
 // Pixels of the shifted right crop that fall left of the image are replicated edge pixels.
+//
+// Occlusion augmentation (CropOptions::occlusion_probability > 0; issue 7, paper Fig. 5):
+// with that probability a crop gets occluders painted into each view independently (each
+// camera its own spray, glare or drops), drawn by synth/occlusion.h's generator: "localized"
+// blobs or "distributed" speckles (equally likely), at a ratio uniform in [0.02,
+// occlusion_max_ratio] and a grey value uniform in [occlusion_dn_low, occlusion_dn_high] per
+// view (spray and glare are bright). Speckles are drawn on the crop itself; blobs on a
+// virtual frame of `occlusion_frame` pixels (their radii are 5-11% of its sqrt(area), as in
+// `whvs study occlusion` on the paper's 1632x1280 region) drawn at half resolution, of which
+// the crop is a random window, so a crop may hold part of a blob or none. The ground truth is
+// unchanged and stays valid under the occluders: the network learns to carry the surface
+// through them from its surroundings, as the paper asks of it.
 #pragma once
 
 #include <filesystem>
@@ -44,6 +56,11 @@ struct CropOptions {
   double min_valid = 0.6;      // crops with fewer valid pixels are redrawn
   // Photometric augmentation, drawn independently per view: gain, gamma, additive noise.
   double gain_jitter = 0.15, gamma_jitter = 0.15, noise_dn = 2.0;
+  // Occlusion augmentation (see above); 0 = off (the runs before session 5).
+  double occlusion_probability = 0.0;
+  double occlusion_max_ratio = 0.3;
+  int occlusion_dn_low = 160, occlusion_dn_high = 255;
+  int occlusion_frame_width = 1632, occlusion_frame_height = 1280;
 };
 
 struct Batch {
@@ -58,12 +75,21 @@ struct Batch {
 Batch SampleBatch(const std::vector<StereoFrame>& frames, int batch_size, const CropOptions& options,
                   std::mt19937_64& rng);
 
-// One crop at a given place and shift, no augmentation (validation).
-Batch FixedCrop(const StereoFrame& frame, int u0, int v0, int shift, const CropOptions& options);
+// One crop at a given place and shift, no augmentation (validation). With `occlusion_seed`
+// >= 0 the crop gets the occluders of that seed (same generator and ranges as the
+// augmentation, always applied), for a deterministic occluded validation set.
+Batch FixedCrop(const StereoFrame& frame, int u0, int v0, int shift, const CropOptions& options,
+                int64_t occlusion_seed = -1);
+
+// The occluders of one view of one crop (CV_8UC1 height x width, 255 = occluded): pattern,
+// ratio and layout drawn from `rng` as described above.
+cv::Mat DrawCropOcclusion(const CropOptions& options, std::mt19937_64& rng);
 
 // Deterministic validation crops: `per_frame` crops per frame on a regular layout inside the
 // valid area, each with shift = floor(crop's min disparity) - max_residual_min / 2.
-std::vector<Batch> ValidationCrops(const std::vector<StereoFrame>& frames, int per_frame, const CropOptions& options);
+// With `occluded`, the same crops with the occluders of seed 1000 + crop index.
+std::vector<Batch> ValidationCrops(const std::vector<StereoFrame>& frames, int per_frame, const CropOptions& options,
+                                   bool occluded = false);
 
 // 8-bit image -> float tensor [1, 1, H, W] in [-1, 1].
 torch::Tensor ImageToTensor(const cv::Mat& gray8);

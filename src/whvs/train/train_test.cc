@@ -139,6 +139,65 @@ TEST(TrainTest, CropsCarryTheShiftedDisparity) {
   EXPECT_GE(b.valid.mean().item<double>(), o.min_valid);
 }
 
+// Occlusion augmentation: each view gets its own occluders painted with its own grey value,
+// every other pixel and the ground truth are those of the clean crop, and the occluded
+// fractions follow the drawn ratios (uniform in [0.02, max]: mean 0.16 for max 0.3).
+TEST(TrainTest, OcclusionAugmentationPaintsEachViewAndKeepsTheTruth) {
+  const fs::path root = testing::TestDir();
+  const auto frames = LoadStereoFrames({MakeRun(root / "run", 1, 4)});
+  CropOptions o;
+  o.height = 32;
+  o.width = 96;
+  const Batch clean = FixedCrop(frames[0], 80, 40, 20, o);
+  long painted[2] = {0, 0};
+  for (int64_t seed : {1000, 1001, 1002, 1003, 1004, 1005}) {
+    const Batch b = FixedCrop(frames[0], 80, 40, 20, o, seed);
+    EXPECT_TRUE(torch::equal(b.disparity, clean.disparity));
+    EXPECT_TRUE(torch::equal(b.valid, clean.valid));
+    // The same draws as FixedCrop: left mask, left grey, right mask, right grey.
+    std::mt19937_64 rng(static_cast<uint64_t>(seed));
+    cv::Mat m[2];
+    int fill[2];
+    for (int k = 0; k < 2; ++k) {
+      m[k] = DrawCropOcclusion(o, rng);
+      fill[k] = std::uniform_int_distribution<int>(o.occlusion_dn_low, o.occlusion_dn_high)(rng);
+      ASSERT_EQ(m[k].size(), cv::Size(o.width, o.height));
+    }
+    const torch::Tensor views[2][2] = {{b.left, clean.left}, {b.right, clean.right}};
+    for (int k = 0; k < 2; ++k) {
+      const torch::Tensor g0 = views[k][0][0][0], r0 = views[k][1][0][0];
+      auto got = g0.accessor<float, 2>();
+      auto ref = r0.accessor<float, 2>();
+      for (int y = 0; y < o.height; ++y)
+        for (int x = 0; x < o.width; ++x) {
+          if (m[k].at<uint8_t>(y, x)) {
+            ASSERT_FLOAT_EQ(got[y][x], fill[k] / 255.f * 2.f - 1.f);
+            ++painted[k];
+          } else {
+            ASSERT_EQ(got[y][x], ref[y][x]);
+          }
+        }
+    }
+    EXPECT_FALSE(std::equal(m[0].begin<uint8_t>(), m[0].end<uint8_t>(), m[1].begin<uint8_t>()));
+  }
+  EXPECT_GT(painted[0], 0);
+  EXPECT_GT(painted[1], 0);
+  // Ratios: speckles drawn on the crop hit their ratio; over many crops the occluded fraction
+  // averages the mean ratio (blob windows too, to their sampling error).
+  std::mt19937_64 rng(9);
+  double sum = 0;
+  const int n = 400;
+  for (int i = 0; i < n; ++i) {
+    const cv::Mat m = DrawCropOcclusion(o, rng);
+    const double r = cv::countNonZero(m) / double(m.total());
+    EXPECT_LE(r, 1.0);
+    sum += r;
+  }
+  EXPECT_NEAR(sum / n, 0.5 * (0.02 + o.occlusion_max_ratio), 0.04);
+  // Off by default: SampleBatch draws no occluders (a clean crop's pixels).
+  EXPECT_EQ(CropOptions().occlusion_probability, 0.0);
+}
+
 TEST(TrainTest, LearningRateWarmsUpAndDecays) {
   TrainOptions o;
   o.lr = 1e-3;

@@ -64,6 +64,10 @@ json ToJson(const TrainOptions& o) {
     j["w_refined"] = o.w_refined;
   }
   if (!o.init.empty()) j["init"] = o.init.string();
+  if (o.crop.occlusion_probability > 0)
+    j["crop"]["occlusion"] = {{"probability", o.crop.occlusion_probability}, {"max_ratio", o.crop.occlusion_max_ratio},
+                              {"dn", {o.crop.occlusion_dn_low, o.crop.occlusion_dn_high}},
+                              {"frame", {o.crop.occlusion_frame_width, o.crop.occlusion_frame_height}}};
   return j;
 }
 
@@ -139,6 +143,13 @@ void TrainOptions::Check() const {
   WHVS_CHECK(warmup >= 0, "train: --warmup must be >= 0");
   WHVS_CHECK(checkpoint_minutes > 0, "train: --checkpoint-minutes must be > 0");
   WHVS_CHECK(crop.max_residual_min >= 0, "train: crop.max_residual_min must be >= 0");
+  WHVS_CHECK(crop.occlusion_probability >= 0 && crop.occlusion_probability <= 1,
+             "train: --occlusion: a probability in [0, 1], got ", crop.occlusion_probability);
+  WHVS_CHECK(crop.occlusion_max_ratio > 0.02 && crop.occlusion_max_ratio <= 0.9,
+             "train: --occlusion-max-ratio: must be in (0.02, 0.9], got ", crop.occlusion_max_ratio);
+  WHVS_CHECK(crop.occlusion_dn_low >= 0 && crop.occlusion_dn_low <= crop.occlusion_dn_high &&
+                 crop.occlusion_dn_high <= 255,
+             "train: occlusion grey values: expected 0 <= low <= high <= 255");
   net.Check();
 }
 
@@ -210,9 +221,15 @@ TrainSummary RunTraining(const TrainOptions& o) {
 
   WHVS_LOG_INFO("train: loading frames");
   const auto frames = LoadStereoFrames(o.data);
-  std::vector<Batch> val;
-  if (!o.val.empty()) val = ValidationCrops(LoadStereoFrames(o.val), o.val_crops_per_frame, o.crop);
-  WHVS_LOG_INFO("train: ", frames.size(), " training frames, ", val.size(), " validation crops");
+  std::vector<Batch> val, val_occ;  // val_occ: the same crops with occluders (with occlusion augmentation)
+  const bool occlusion = o.crop.occlusion_probability > 0;
+  if (!o.val.empty()) {
+    const auto val_frames = LoadStereoFrames(o.val);
+    val = ValidationCrops(val_frames, o.val_crops_per_frame, o.crop);
+    if (occlusion) val_occ = ValidationCrops(val_frames, o.val_crops_per_frame, o.crop, true);
+  }
+  WHVS_LOG_INFO("train: ", frames.size(), " training frames, ", val.size(), " validation crops",
+                occlusion ? " (and the same with occluders)" : "");
 
   model::WhvsNet net(o.net);
   torch::optim::AdamW opt(net->parameters(), torch::optim::AdamWOptions(o.lr).weight_decay(o.weight_decay));
@@ -253,7 +270,9 @@ TrainSummary RunTraining(const TrainOptions& o) {
   }
   const bool new_log = !fs::exists(o.out / "log.csv");
   std::ofstream logf(o.out / "log.csv", std::ios::app);
-  if (new_log) logf << "step,lr,loss,train_epe,val_epe,val_bad1,val_far_epe,seconds\n";
+  if (new_log)
+    logf << "step,lr,loss,train_epe,val_epe,val_bad1,val_far_epe," << (occlusion ? "val_occluded_epe," : "")
+         << "seconds\n";
 
   std::signal(SIGINT, OnSignal);
   std::signal(SIGTERM, OnSignal);
@@ -292,15 +311,25 @@ TrainSummary RunTraining(const TrainOptions& o) {
     const double secs = elapsed0 + std::chrono::duration<double>(clock::now() - t0).count();
     const bool do_val = !val.empty() && (st.step % o.val_every == 0 || st.step == o.steps);
     if (st.step % o.log_every == 0 || do_val) {
-      std::string vals = ",,,";
+      std::string vals = occlusion ? ",,,," : ",,,";
       if (do_val) {
         const auto m = Validate(net, val);
-        char buf[96];
+        char buf[128];
         std::snprintf(buf, sizeof buf, ",%.4f,%.4f,%.4f", m.epe, m.bad1, m.far_epe);
         vals = buf;
         summary.last_val_epe = m.epe;
-        if (m.epe < st.best) {
-          st.best = m.epe;
+        // The score best.pt is selected by: the clean EPE, or with occlusion augmentation the
+        // mean of the clean and the occluded EPE.
+        double score = m.epe;
+        if (occlusion) {
+          const auto mo = Validate(net, val_occ);
+          std::snprintf(buf, sizeof buf, ",%.4f", mo.epe);
+          vals += buf;
+          score = 0.5 * (m.epe + mo.epe);
+          WHVS_LOG_INFO("train: step ", st.step, " occluded validation EPE ", mo.epe, " px");
+        }
+        if (score < st.best) {
+          st.best = score;
           model::SaveWhvsNet(net, (o.out / "best.pt").string());
         }
         WHVS_LOG_INFO("train: step ", st.step, " validation EPE ", m.epe, " px, Bad1 ", 100 * m.bad1, "%, far EPE ",

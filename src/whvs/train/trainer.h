@@ -21,8 +21,12 @@
 //                 validation EPE, elapsed seconds): written as checkpoint.partial and
 //                 swapped in, every checkpoint_minutes and at the end; `--resume` continues
 //                 from it (same options required; --steps may grow)
-//   best.pt       the weights with the lowest validation EPE so far (SaveWhvsNet)
-//   log.csv       step, lr, loss, train EPE, validation EPE / Bad1 / far-field EPE, seconds
+//   best.pt       the weights with the lowest validation EPE so far (SaveWhvsNet); with
+//                 occlusion augmentation (crop.occlusion_probability > 0) the lowest mean of
+//                 the clean and the occluded validation EPE (the same crops with seeded
+//                 occluders, dataset.h)
+//   log.csv       step, lr, loss, train EPE, validation EPE / Bad1 / far-field EPE,
+//                 [occluded validation EPE,] seconds
 //   train.json    every option, the data folders and frame counts, parameters, the seed
 #pragma once
 
