@@ -120,19 +120,43 @@ std::string ReconstructSummary::Format() const {
                   mean, length_unit.c_str(), s_min, s_max, 100 * (s_min / mean - 1), 100 * (s_max / mean - 1));
     os << buf;
   }
-  for (const auto& f : frames) {
+  auto tilt_of = [&](const FrameReport& f) {
+    return std::acos(std::clamp(f.plane.n.dot(mean_plane.n), -1.0, 1.0)) * 180 / M_PI;
+  };
+  auto line = [&](const FrameReport& f, const char* tag) {
     if (f.ok) {
-      const double tilt = std::acos(std::clamp(f.plane.n.dot(mean_plane.n), -1.0, 1.0)) * 180 / M_PI;
       std::snprintf(buf, sizeof(buf),
                     "  frame %4d t=%8.3f s  normal (%+.5f %+.5f %+.5f) d %.4f, %.2f deg from the mean; "
-                    "points %zu (%zu off-plane dropped), valid cells %.1f%%, std(eta) %.4f\n",
-                    f.index, f.time, f.plane.n.x(), f.plane.n.y(), f.plane.n.z(), f.plane.d, tilt, f.points,
-                    f.off_plane_points, 100 * f.valid_grid_fraction, f.eta_std);
+                    "points %zu (%zu off-plane dropped), valid cells %.1f%%, std(eta) %.4f%s\n",
+                    f.index, f.time, f.plane.n.x(), f.plane.n.y(), f.plane.n.z(), f.plane.d, tilt_of(f), f.points,
+                    f.off_plane_points, 100 * f.valid_grid_fraction, f.eta_std, tag);
     } else {
       std::snprintf(buf, sizeof(buf), "  frame %4d t=%8.3f s  FAILED: %s\n", f.index, f.time, f.error.c_str());
     }
     os << buf;
+  };
+  // A line per frame for short runs; for long records (hundreds of frames) the failed frames
+  // (the first kMaxLines) and the extremes, the rest is in summary.json's "frames".
+  constexpr size_t kPerFrameUpTo = 24, kMaxLines = 10;
+  if (frames.size() <= kPerFrameUpTo) {
+    for (const auto& f : frames) line(f, "");
+    return os.str();
   }
+  size_t failed = 0;
+  for (const auto& f : frames)
+    if (!f.ok && failed++ < kMaxLines) line(f, "");
+  if (failed > kMaxLines) os << "  ... and " << failed - kMaxLines << " more failed frames (summary.json)\n";
+  const FrameReport *fewest = nullptr, *tilted = nullptr, *rough = nullptr;
+  for (const auto& f : frames) {
+    if (!f.ok) continue;
+    if (!fewest || f.valid_grid_fraction < fewest->valid_grid_fraction) fewest = &f;
+    if (!tilted || tilt_of(f) > tilt_of(*tilted)) tilted = &f;
+    if (!rough || f.eta_std > rough->eta_std) rough = &f;
+  }
+  if (fewest) line(*fewest, "  <- fewest valid cells");
+  if (tilted) line(*tilted, "  <- plane farthest from the mean");
+  if (rough) line(*rough, "  <- largest std(eta)");
+  os << "  (" << frames.size() << " frames: every frame's line is in summary.json, \"frames\")\n";
   return os.str();
 }
 

@@ -74,6 +74,41 @@ EtaComparison Compare(const fs::path& pred, const fs::path& gt) {
   return c;
 }
 
+// The printed summary: a line per frame for short runs; for a long record the failed frames
+// and the extremes only (each named), not hundreds of lines.
+TEST(Reconstruct, SummaryListsFramesOnlyForShortRuns) {
+  auto summary = [](int n) {
+    ReconstructSummary s;
+    s.method = "sgbm", s.plane_mode = "sequence", s.length_unit = "m", s.baseline = 2;
+    s.mean_plane.n = {0, 0, 1};
+    for (int i = 0; i < n; ++i) {
+      FrameReport f;
+      f.index = i, f.time = 0.25 * i, f.ok = i != 7 && i != 9;
+      f.error = "no sea points";
+      f.plane.n = {0, 0, 1}, f.points = 1000, f.valid_grid_fraction = i == 30 ? 0.1 : 0.5;
+      f.eta_std = i == 40 ? 0.3 : 0.1;
+      s.frames.push_back(f);
+    }
+    return s.Format();
+  };
+  auto lines = [](const std::string& t, const std::string& what) {
+    size_t n = 0;
+    for (size_t p = t.find(what); p != std::string::npos; p = t.find(what, p + 1)) ++n;
+    return n;
+  };
+  const std::string short_run = summary(12);
+  EXPECT_EQ(lines(short_run, "  frame "), 12u);
+  EXPECT_EQ(lines(short_run, "FAILED"), 2u);
+  const std::string long_run = summary(400);
+  EXPECT_EQ(lines(long_run, "FAILED"), 2u);
+  EXPECT_EQ(lines(long_run, "  frame "), 5u);  // 2 failed + 3 extremes
+  EXPECT_NE(long_run.find("frame   30 t=   7.500 s"), std::string::npos);
+  EXPECT_NE(long_run.find("fewest valid cells"), std::string::npos);
+  EXPECT_NE(long_run.find("frame   40"), std::string::npos);
+  EXPECT_NE(long_run.find("largest std(eta)"), std::string::npos);
+  EXPECT_NE(long_run.find("398 of 400 reconstructed"), std::string::npos);
+}
+
 TEST(Reconstruct, SgbmRecoversTheSyntheticSea) {
   ReconstructOptions o;
   o.input = SynthRun();

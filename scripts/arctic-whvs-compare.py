@@ -1,0 +1,103 @@
+#!/usr/bin/env python3
+"""WHVS-Net against SGBM on the real arctic ship sequence (issue 4: "agreement with SGBM where
+SGBM is valid, and coverage where it is not").
+
+Runs `whvs reconstruct` on ../shared/data/arctic twice, as the README's arctic section does
+(--plane frame, the ship masks, per-frame disparities written): SGBM (default, plane prior)
+and WHVS-Net (--method whvs, gridded like the SGBM run). Both self-calibrate from the same
+images, so they share the rectification (checked). Then, per frame, over the reconstruction
+region outside the ship masks:
+  - where SGBM has a disparity: WHVS-Net's coverage there, median and mean |d_whvs - d_sgbm|,
+    their mean difference, and the fraction within 1 px;
+  - where SGBM has none: the fraction WHVS-Net fills;
+  - on the eta grid (baseline units): cells with data in both, the RMS and mean of
+    eta_whvs - eta_sgbm there, and the cells only WHVS-Net has.
+
+Usage: scripts/arctic-whvs-compare.py BUILD_DIR OUT_DIR [MODEL]   (env WHVS_THREADS, default 0 = all cores)
+Prints a Markdown table (also OUT_DIR/compare.md) and writes OUT_DIR/compare.json.
+"""
+import json
+import os
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(pathlib.Path(sys.argv[1]).resolve() / "python"))
+import whvs  # noqa: E402
+
+ARCTIC = ROOT.parent / "shared" / "data" / "arctic"
+
+
+def run(binary, out, extra):
+    if (out / "summary.json").exists():
+        return
+    cmd = [binary, "reconstruct", str(ARCTIC), "--out", str(out), "--overwrite", "--plane", "frame", "--fps", "2",
+           "--mask0", str(ROOT / "data/arctic/mask_cam0.png"), "--mask1", str(ROOT / "data/arctic/mask_cam1.png"),
+           "--write-disparity", "--quiet", "--threads", os.environ.get("WHVS_THREADS", "0")] + extra
+    subprocess.run(cmd, check=True)
+
+
+def main():
+    build, out = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])
+    model = sys.argv[3] if len(sys.argv) > 3 else str(ROOT / "models" / "whvsnet.pt")
+    binary = str(build / "apps" / "whvs" / "whvs")
+    out.mkdir(parents=True, exist_ok=True)
+    run(binary, out / "sgbm", [])
+    run(binary, out / "whvs", ["--method", "whvs", "--model", model, "--grid-like", str(out / "sgbm" / "eta.nc")])
+    s_sum = json.load(open(out / "sgbm" / "summary.json"))
+    w_sum = json.load(open(out / "whvs" / "summary.json"))
+    assert s_sum["region"] == w_sum["region"], "the two runs have different regions"
+    u0, v0, wr, hr = s_sum["region"]
+    es = whvs.open_dataset(str(out / "sgbm" / "eta.nc"))
+    ew = whvs.open_dataset(str(out / "whvs" / "eta.nc"))
+    eta_s, eta_w = np.asarray(es["eta"]), np.asarray(ew["eta"])
+    assert eta_s.shape == eta_w.shape, "the two eta grids differ"
+    rows = []
+    for k, f in enumerate(sorted((out / "sgbm" / "disparity").glob("*.pfm"))):
+        ds = whvs.read_pfm(str(f))[v0:v0 + hr, u0:u0 + wr]
+        dw = whvs.read_pfm(str(out / "whvs" / "disparity" / f.name))[v0:v0 + hr, u0:u0 + wr]
+        # The sea area: where either method could give a point (the ship masks and the region's
+        # parts outside the rectified views are NaN in both).
+        sea = np.isfinite(ds) | np.isfinite(dw)
+        vs = np.isfinite(ds)
+        both = vs & np.isfinite(dw)
+        diff = (dw - ds)[both]
+        a = np.abs(diff)
+        gs, gw = np.isfinite(eta_s[k]), np.isfinite(eta_w[k])
+        gb = gs & gw
+        de = (eta_w[k] - eta_s[k])[gb]
+        rows.append({"frame": f.stem, "sea_px": int(sea.sum()), "sgbm_valid": float(vs.sum() / sea.sum()),
+                     "whvs_cover_where_sgbm": float(both.sum() / max(1, vs.sum())),
+                     "median_abs_px": float(np.median(a)), "mean_abs_px": float(a.mean()),
+                     "mean_diff_px": float(diff.mean()), "within_1px": float((a <= 1).mean()),
+                     "whvs_fill_where_sgbm_not": float((np.isfinite(dw) & ~vs).sum() / max(1, (sea & ~vs).sum())),
+                     "grid_cells_both": int(gb.sum()), "eta_rms_diff": float(np.sqrt(np.mean(de ** 2))),
+                     "eta_mean_diff": float(de.mean()), "eta_std_sgbm": float(np.std(eta_s[k][gb])),
+                     "grid_cells_whvs_only": int((gw & ~gs).sum()), "grid_cells_sgbm_only": int((gs & ~gw).sum())})
+    res = {"model": model, "region_px": s_sum["region"], "frames": rows,
+           "seconds_per_frame_disparity": {"sgbm": s_sum["seconds_per_frame"]["disparity"],
+                                           "whvs": w_sum["seconds_per_frame"]["disparity"]}}
+    json.dump(res, open(out / "compare.json", "w"), indent=1)
+    lines = ["| frame | SGBM valid | WHVS-Net there | median abs Δd px | mean abs Δd px | mean Δd px | within 1 px "
+             "| WHVS-Net fills where SGBM has none | grid cells both | RMS Δη (baseline units) | std η SGBM "
+             "| cells WHVS-Net only / SGBM only |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['frame']} | {100 * r['sgbm_valid']:.1f}% | {100 * r['whvs_cover_where_sgbm']:.1f}% | "
+                     f"{r['median_abs_px']:.2f} | {r['mean_abs_px']:.2f} | {r['mean_diff_px']:+.2f} | "
+                     f"{100 * r['within_1px']:.1f}% | {100 * r['whvs_fill_where_sgbm_not']:.1f}% | "
+                     f"{r['grid_cells_both']} | {r['eta_rms_diff']:.4f} | {r['eta_std_sgbm']:.4f} | "
+                     f"{r['grid_cells_whvs_only']} / {r['grid_cells_sgbm_only']} |")
+    t = res["seconds_per_frame_disparity"]
+    lines.append(f"\nDisparity time per frame: SGBM {t['sgbm']:.1f} s, WHVS-Net {t['whvs']:.1f} s (same machine, "
+                 f"{os.cpu_count()} cores). Model: {model}.")
+    text = "\n".join(lines)
+    print(text)
+    (out / "compare.md").write_text(text + "\n")
+
+
+if __name__ == "__main__":
+    main()
