@@ -109,20 +109,22 @@ SeaGrid MakeSeaGrid(const Scene& scene, const SceneGeometry& geometry) {
 std::string SynthSummary::Format() const {
   std::ostringstream os;
   char buf[512];
-  const bool rendered = disparity_max >= disparity_min;
-  std::snprintf(buf, sizeof(buf),
-                "frames %-13s %d %s in %.1f s (%.2f s per frame, %.2f frames/s)\n"
-                "realized Hm0         %.3f m\n",
-                rendered ? "rendered" : "(surface)", frames, rendered ? "stereo pairs" : "surface frames", seconds,
-                seconds_per_pair, seconds_per_pair > 0 ? 1.0 / seconds_per_pair : 0.0, realized_hm0);
+  std::snprintf(buf, sizeof(buf), "frames %-13s %d %s in %.1f s (%.2f s per frame, %.2f frames/s)\n",
+                images ? "rendered" : "(surface)", frames, images ? "stereo pairs" : "surface frames", seconds,
+                seconds_per_pair, seconds_per_pair > 0 ? 1.0 / seconds_per_pair : 0.0);
   os << buf;
-  if (rendered) {
+  if (ground_truth) {
+    std::snprintf(buf, sizeof(buf), "realized Hm0         %.3f m\n", realized_hm0);
+    os << buf;
+  }
+  if (images && ground_truth && disparity_max >= disparity_min) {
     std::snprintf(buf, sizeof(buf), "GT disparity         %.1f .. %.1f px over the region, %.1f%% of region pixels valid\n",
                   disparity_min, disparity_max, 100 * valid_fraction);
     os << buf;
   }
-  std::snprintf(buf, sizeof(buf), "GT grid              %d x %d points, X %.1f .. %.1f m, Y %.1f .. %.1f m\n",
-                grid_nx, grid_ny, grid_x_min, grid_x_max, grid_y_min, grid_y_max);
+  std::snprintf(buf, sizeof(buf), "%s %d x %d points, X %.1f .. %.1f m, Y %.1f .. %.1f m\n",
+                ground_truth ? "GT grid             " : "grid (not written)  ", grid_nx, grid_ny, grid_x_min,
+                grid_x_max, grid_y_min, grid_y_max);
   os << buf;
   return os.str();
 }
@@ -399,6 +401,8 @@ SynthSummary RunSynth(const SynthOptions& o) {
   if (fs::exists(o.out)) fs::remove_all(o.out);
   fs::rename(partial, o.out);
   summary.frames = o.frames;
+  summary.images = o.images;
+  summary.ground_truth = o.ground_truth;
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   summary.seconds_per_pair = summary.seconds / o.frames;
   summary.grid_nx = int(grid.x.size());

@@ -44,8 +44,9 @@ struct SynthSummary {
   int frames = 0;
   double seconds = 0;               // wall time of the whole run
   double seconds_per_pair = 0;      // rendering + ground truth per stereo pair
-  double realized_hm0 = 0;          // 4 sqrt(variance) of the synthesized surface, m
-  double disparity_min = 0, disparity_max = 0;  // over valid region pixels, px
+  bool images = false, ground_truth = false;  // what the run wrote
+  double realized_hm0 = 0;          // 4 sqrt(variance) of the synthesized surface, m (with ground truth)
+  double disparity_min = 0, disparity_max = 0;  // over valid region pixels, px (images + ground truth)
   double valid_fraction = 0;        // valid ground-truth pixels in the region
   int grid_nx = 0, grid_ny = 0;
   double grid_x_min = 0, grid_x_max = 0, grid_y_min = 0, grid_y_max = 0;

@@ -149,3 +149,29 @@ TEST(SynthSequence, BadOptionsWriteNothing) {
 
 }  // namespace
 }  // namespace whvs
+
+namespace whvs {
+namespace {
+
+// The printed summary says what the run wrote: no realized Hm0 or "GT grid" for an
+// images-only run (--no-ground-truth), no "rendered" for a surface-only one (--no-images).
+TEST(SynthSummaryFormat, SaysWhatWasWritten) {
+  SynthSummary s;
+  s.frames = 4, s.seconds = 8, s.seconds_per_pair = 2, s.realized_hm0 = 0.45;
+  s.disparity_min = 100, s.disparity_max = 300, s.valid_fraction = 0.9;
+  s.images = true, s.ground_truth = false;
+  std::string t = s.Format();
+  EXPECT_NE(t.find("rendered      4 stereo pairs"), std::string::npos) << t;
+  EXPECT_EQ(t.find("realized Hm0"), std::string::npos) << t;
+  EXPECT_EQ(t.find("GT"), std::string::npos) << t;
+  s.images = false, s.ground_truth = true;
+  t = s.Format();
+  EXPECT_NE(t.find("(surface)     4 surface frames"), std::string::npos) << t;
+  EXPECT_NE(t.find("realized Hm0         0.450 m"), std::string::npos) << t;
+  EXPECT_EQ(t.find("GT disparity"), std::string::npos) << t;
+  s.images = true;
+  EXPECT_NE(s.Format().find("GT disparity         100.0 .. 300.0 px"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace whvs
