@@ -68,7 +68,10 @@ def test_shipped_model_stays_under_its_epe_with_occluders():
     ok = inside & np.isfinite(d)
     err = np.abs(d - gt)
     epe = float(err[ok].mean())
+    s = whvs.disparity(left, right, method="sgbm", min_disparity=16, num_disparities=96)
+    oks = np.isfinite(gt) & np.isfinite(s)
     print(f"guard crop with occluders: WHVS-Net EPE {epe:.3f} px (recorded {GUARD_OCCLUDED_MEASURED:.3f}); "
-          f"under the left occluders {err[ok & ol].mean():.3f} px, elsewhere {err[ok & ~ol].mean():.3f} px")
+          f"under the left occluders {err[ok & ol].mean():.3f} px, elsewhere {err[ok & ~ol].mean():.3f} px; "
+          f"SGBM EPE {np.abs(s - gt)[oks].mean():.3f} px over {oks.mean():.1%}")
     assert epe <= 1.3 * GUARD_OCCLUDED_MEASURED, (
         f"WHVS-Net EPE with occluders {epe:.3f} px > 1.3 x the recorded {GUARD_OCCLUDED_MEASURED:.3f} px")
