@@ -220,14 +220,12 @@ Batch SampleBatch(const std::vector<StereoFrame>& frames, int n, const CropOptio
       const int residual = std::uniform_int_distribution<int>(0, o.max_residual_min)(rng);
       const int shift = std::max(0, static_cast<int>(std::floor(dmin)) - residual);
       // (drawn only when enabled, so that runs without it keep their random sequence)
-      if (o.occlusion_probability > 0 && std::uniform_real_distribution<double>(0, 1)(rng) < o.occlusion_probability) {
-        cv::Mat occ[2];
-        uint8_t fill[2];
-        DrawOcclusion(o, rng, occ, fill);
-        FillSample(f, u0, v0, shift, o, batch, b, &rng, occ, fill);
-      } else {
-        FillSample(f, u0, v0, shift, o, batch, b, &rng);
-      }
+      const bool occluded =
+          o.occlusion_probability > 0 && std::uniform_real_distribution<double>(0, 1)(rng) < o.occlusion_probability;
+      cv::Mat occ[2];
+      uint8_t fill[2];
+      if (occluded) DrawOcclusion(o, rng, occ, fill);
+      FillSample(f, u0, v0, shift, o, batch, b, &rng, occluded ? occ : nullptr, fill);
       break;
     }
   }
@@ -238,15 +236,13 @@ Batch FixedCrop(const StereoFrame& f, int u0, int v0, int shift, const CropOptio
   if (u0 < 0 || v0 < 0 || u0 + o.width > f.left.cols || v0 + o.height > f.left.rows)
     WHVS_THROW(f.name, ": crop ", o.width, "x", o.height, " at (", u0, ", ", v0, ") outside the image");
   Batch batch = Allocate(1, o);
+  cv::Mat occ[2];
+  uint8_t fill[2];
   if (occlusion_seed >= 0) {
     std::mt19937_64 rng(static_cast<uint64_t>(occlusion_seed));
-    cv::Mat occ[2];
-    uint8_t fill[2];
     DrawOcclusion(o, rng, occ, fill);
-    FillSample(f, u0, v0, shift, o, batch, 0, nullptr, occ, fill);
-  } else {
-    FillSample(f, u0, v0, shift, o, batch, 0, nullptr);
   }
+  FillSample(f, u0, v0, shift, o, batch, 0, nullptr, occlusion_seed >= 0 ? occ : nullptr, fill);
   return batch;
 }
 
