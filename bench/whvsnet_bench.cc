@@ -11,6 +11,7 @@
 // process's peak resident size so far (cumulative over the benchmarks run before).
 #include <sys/resource.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 
@@ -21,6 +22,7 @@
 #include "whvs/model/correlation.h"
 #include "whvs/model/decoder.h"
 #include "whvs/model/encoders.h"
+#include "whvs/model/precision.h"
 #include "whvs/model/whvs_net.h"
 
 namespace {
@@ -153,6 +155,68 @@ BENCHMARK(BM_Attention)
     ->Args({32, 32, 0})
     ->Iterations(2)
     ->Unit(benchmark::kMillisecond);
+
+// One inference strip (256 x 1632, the reconstruct default) through the default network with
+// the 1/4 refinement, stage by stage: where the per-frame time goes. A 1632x1280 region takes
+// 7 such strips at the default overlap of 64 rows (starts 0, 192, ..., 960 and 1024).
+// Counters: ms per stage, mean over the iterations. Arg: 0 = float32, 1 = bfloat16
+// convolutions (model/precision.h, `whvs reconstruct --precision bf16`).
+void BM_StripStages(benchmark::State& state) {
+  Setup();
+  const bool bf16 = state.range(0) == 1;
+  state.SetLabel(bf16 ? "bfloat16" : "float32");
+  WhvsNetOptions o;
+  WhvsNet net(o);
+  net->eval();
+  UseChannelsLast(*net);  // as WhvsEstimator does
+  net->set_max_disparity(192);
+  torch::InferenceMode im;
+  const int64_t h = 256;
+  auto left = torch::rand({1, 1, h, kW}) * 2 - 1, right = torch::rand({1, 1, h, kW}) * 2 - 1;
+  auto ext = torch::zeros({1, 12});
+  const auto fmt = torch::MemoryFormat::ChannelsLast;
+  std::vector<double> ms(7, 0.0);
+  auto clock = [] { return std::chrono::steady_clock::now(); };
+  auto lap = [&](int i, std::chrono::steady_clock::time_point& t) {
+    const auto n = clock();
+    ms[i] += std::chrono::duration<double, std::milli>(n - t).count();
+    t = n;
+  };
+  {
+    BFloat16Autocast autocast(bf16);
+    benchmark::DoNotOptimize(net(left, right, ext).disparity);  // warm-up
+  }
+  for (auto _ : state) {
+    BFloat16Autocast autocast(bf16);
+    auto t = clock();
+    auto feats = net->film(net->encoder(torch::cat({left, right}, 0).contiguous(fmt)), torch::cat({ext, ext}, 0));
+    lap(0, t);
+    auto ref = net->reference(left.contiguous(fmt));
+    lap(1, t);
+    auto fl = feats.narrow(0, 0, 1), fr = feats.narrow(0, 1, 1);
+    std::vector<torch::Tensor> dm, ds, ctx;
+    for (int64_t s = 0; s < o.num_scales(); ++s) {
+      auto fls = s == 0 ? fl : torch::nn::functional::avg_pool2d(fl, torch::nn::functional::AvgPool2dFuncOptions(1 << s));
+      auto frs = s == 0 ? fr : torch::nn::functional::avg_pool2d(fr, torch::nn::functional::AvgPool2dFuncOptions(1 << s));
+      dm.push_back(net->correlation[s](fls, frs).disparity);
+    }
+    lap(2, t);
+    for (int64_t s = 0; s < o.num_scales(); ++s) {
+      ds.push_back(net->attention[s](ref[s], dm[s]));
+      ctx.push_back(ref[s]);
+    }
+    lap(3, t);
+    auto dec = net->decoder(ctx, ds, dm);
+    lap(4, t);
+    auto r = net->refine(left.contiguous(), right.contiguous(), dec.per_scale[0]);
+    benchmark::DoNotOptimize(r.full);
+    lap(5, t);
+  }
+  const double n = static_cast<double>(state.iterations());
+  const char* names[] = {"encoder_film_ms", "reference_ms", "correlation_ms", "attention_ms", "decoder_ms", "refine_ms"};
+  for (int i = 0; i < 6; ++i) state.counters[names[i]] = ms[i] / n;
+}
+BENCHMARK(BM_StripStages)->Arg(0)->Arg(1)->Iterations(3)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -21,8 +21,14 @@ void setup_reconstruct(CLI::App& app, ReconstructCommand& c) {
                  "disparity method: sgbm, bm, whvs (WHVS-Net; builds with libtorch)")->capture_default_str();
   app.add_option("--model", o.disparity.model, "whvs: weights file (default: $WHVS_MODEL or the shipped models/whvsnet.pt)");
   app.add_option("--device", o.disparity.device, "whvs: cpu or cuda")->capture_default_str();
+  app.add_option("--precision", o.disparity.precision,
+                 "whvs: convolutions in fp32 or bf16 (bfloat16, CPU); auto = bf16 where the CPU has AVX512-BF16")
+      ->capture_default_str();
   app.add_flag("!--no-temporal", o.disparity.temporal, "whvs: no temporal fusion of t-1, t, t+1 (Eqs. 15-16)");
-  app.add_option("--strip-rows", o.disparity.strip_rows, "whvs: rows per network pass (strips overlap by 64)")
+  app.add_option("--strip-rows", o.disparity.strip_rows, "whvs: rows per network pass")->capture_default_str();
+  app.add_option("--strip-overlap", o.disparity.strip_overlap,
+                 "whvs: rows shared by neighbouring strips (each row is taken from the strip where it is "
+                 "furthest from an edge)")
       ->capture_default_str();
   app.add_option("--fps", o.sequence.fps, "frame rate when file names carry no timestamps");
   app.add_option("--first", o.sequence.first, "first frame")->capture_default_str();

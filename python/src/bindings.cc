@@ -195,6 +195,7 @@ void ApplyDisparityKwargs(Kwargs& k, DisparityOptions* o) {
   k.Get("bm_texture_threshold", &o->bm_texture_threshold);
   k.Get("model", &o->model);
   k.Get("device", &o->device);
+  k.Get("precision", &o->precision);
   k.Get("strip_rows", &o->strip_rows);
   k.Get("strip_overlap", &o->strip_overlap);
   k.Get("guess_margin", &o->guess_margin);
@@ -861,7 +862,7 @@ Keyword arguments (the fields of whvs::DisparityOptions, stereo/disparity_estima
   speckle_window=0, speckle_range=16, disp12_max_diff=-1 (left-right check off),
   full_dp=False (SGBM 8 paths), clahe=False, clahe_clip=2.0, threads=0 (all cores),
   bm_prefilter="normalized" | "xsobel", bm_prefilter_size=9, bm_texture_threshold=10;
-  WHVS-Net: model="" (weights file; default $WHVS_MODEL or models/whvsnet.pt), device="cpu",
+  WHVS-Net: model="" (weights file; default $WHVS_MODEL or models/whvsnet.pt), device="cpu", precision="auto" (fp32 | bf16: bfloat16 convolutions on CPU; auto = bf16 with AVX512-BF16),
   plane=(a, b, c) (the sea-plane disparity guess d = a u + b v + c that sets each strip's shift; without it every
   strip is shifted by min_disparity), strip_rows=256, strip_overlap=64, guess_margin=32, search_window=192 (min_disparity = the shift).
 Unknown keywords and bad values raise whvs.Error.)doc");

@@ -5,6 +5,7 @@
 
 #include "whvs/core/error.h"
 #include "whvs/model/check.h"
+#include "whvs/model/precision.h"
 
 namespace whvs::model {
 
@@ -80,9 +81,10 @@ torch::Tensor AttentionImpl::forward(const torch::Tensor& reference, const torch
              "Attention values: expected [", reference.size(0), ", Cv, ", reference.size(2), ", ",
              reference.size(3), "], got ", values.sizes());
   const int64_t b = values.size(0), cv = values.size(1), h = values.size(2), w = values.size(3);
-  auto q = query(reference).flatten(2).transpose(1, 2);  // [B, N, D]
-  auto k = key(reference).flatten(2).transpose(1, 2);
-  auto v = values.flatten(2).transpose(1, 2);            // [B, N, Cv]
+  Float32Scope fp32;  // a weighted mean of disparities: float32 (precision.h)
+  auto q = query(Float(reference)).flatten(2).transpose(1, 2);  // [B, N, D]
+  auto k = key(Float(reference)).flatten(2).transpose(1, 2);
+  auto v = Float(values).flatten(2).transpose(1, 2);            // [B, N, Cv]
   torch::Tensor out;
   if (options.kind() == AttentionKind::kLinear) {
     out = LinearAttention(q, k, v);

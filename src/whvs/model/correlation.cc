@@ -5,6 +5,7 @@
 
 #include "whvs/core/error.h"
 #include "whvs/model/check.h"
+#include "whvs/model/precision.h"
 
 namespace whvs::model {
 
@@ -14,9 +15,10 @@ CorrelationOutput CorrelationImpl::forward(const torch::Tensor& left, const torc
   WHVS_CHECK(left.sizes() == right.sizes(), "Correlation right: expected the shape of left ",
              left.sizes(), ", got ", right.sizes());
   const int64_t d = left.size(1), w = left.size(3);
+  Float32Scope fp32;  // scores and soft-argmax in float32 (precision.h)
   // [B, H, W, D] x [B, H, D, W] -> [B, H, W(j), W(k)]
-  auto fl = left.permute({0, 2, 3, 1});
-  auto fr = right.permute({0, 2, 1, 3});
+  auto fl = Float(left).permute({0, 2, 3, 1});
+  auto fr = Float(right).permute({0, 2, 1, 3});
   auto scores = torch::matmul(fl, fr).div_(std::sqrt(static_cast<double>(d)));
 
   auto opts = torch::TensorOptions().device(left.device());

@@ -4,6 +4,7 @@
 
 #include "whvs/core/error.h"
 #include "whvs/model/check.h"
+#include "whvs/model/precision.h"
 
 namespace whvs::model {
 
@@ -19,9 +20,10 @@ torch::Tensor ConvexUpsample(const torch::Tensor& d, const torch::Tensor& mask, 
              "ConvexUpsample mask: expected [", d.size(0), ", ", 9 * f * f, ", ", d.size(2), ", ",
              d.size(3), "], got ", mask.sizes());
   const int64_t b = d.size(0), h = d.size(2), w = d.size(3);
-  auto m = torch::softmax(mask.reshape({b, 1, 9, f, f, h, w}), 2);  // reshape: mask may be channels_last
+  Float32Scope fp32;  // convex weights and the disparity: float32 (precision.h)
+  auto m = torch::softmax(Float(mask).reshape({b, 1, 9, f, f, h, w}), 2);  // reshape: mask may be channels_last
   // Replicate-pad (not zero-pad) so that border pixels stay convex combinations of real values.
-  auto padded = F::pad(d * static_cast<double>(f), F::PadFuncOptions({1, 1, 1, 1}).mode(torch::kReplicate));
+  auto padded = F::pad(Float(d) * static_cast<double>(f), F::PadFuncOptions({1, 1, 1, 1}).mode(torch::kReplicate));
   auto u = F::unfold(padded, F::UnfoldFuncOptions({3, 3}));  // [B, 9, h*w]
   u = u.reshape({b, 1, 9, 1, 1, h, w});
   auto out = (m * u).sum(2);                       // [B, 1, f, f, h, w]
@@ -79,7 +81,7 @@ DecoderOutput DecoderImpl::forward(const std::vector<torch::Tensor>& context,
                  "Decoder disparity[", s, "]: expected [", sz[0], ", 1, ", sz[2], ", ", sz[3], "], got ",
                  t->sizes());
     }
-    std::vector<torch::Tensor> in{context[s], d_scale[s] * k, d_match[s] * k};
+    std::vector<torch::Tensor> in{Float(context[s]), d_scale[s] * k, d_match[s] * k};
     torch::Tensor base = d_scale[s];
     if (prev.defined()) {
       base = 2.0 * F::interpolate(prev, F::InterpolateFuncOptions()
@@ -89,7 +91,7 @@ DecoderOutput DecoderImpl::forward(const std::vector<torch::Tensor>& context,
       in.push_back(base * k);
     }
     hidden = heads_[s]->forward(torch::cat(in, 1));
-    prev = base + residual_[s]->forward(hidden);
+    prev = base + Float(residual_[s]->forward(hidden));
     out.per_scale[s] = prev;
   }
   if (mask_) out.full = ConvexUpsample(prev, mask_->forward(hidden), options.upsample_factor());

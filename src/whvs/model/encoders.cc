@@ -14,10 +14,10 @@ nn::Conv2d Conv(int64_t in, int64_t out, int64_t k, int64_t stride) {
   return nn::Conv2d(nn::Conv2dOptions(in, out, k).stride(stride).padding(k / 2).bias(false));
 }
 
-nn::GroupNorm Norm(int64_t channels) {
+FloatGroupNorm Norm(int64_t channels) {
   int64_t groups = 8;
   while (channels % groups != 0) groups /= 2;
-  return nn::GroupNorm(nn::GroupNormOptions(groups, channels));
+  return FloatGroupNorm(nn::GroupNormOptions(groups, channels));
 }
 
 void AddStage(nn::Sequential& seq, int64_t in, int64_t out, int64_t blocks) {

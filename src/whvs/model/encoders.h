@@ -19,6 +19,8 @@
 
 #include <torch/torch.h>
 
+#include "whvs/model/precision.h"
+
 namespace whvs::model {
 
 struct ResidualBlockOptions {
@@ -38,7 +40,7 @@ class ResidualBlockImpl : public torch::nn::Module {
 
  private:
   torch::nn::Conv2d conv1_{nullptr}, conv2_{nullptr}, shortcut_{nullptr};
-  torch::nn::GroupNorm norm1_{nullptr}, norm2_{nullptr}, norm_shortcut_{nullptr};
+  FloatGroupNorm norm1_{nullptr}, norm2_{nullptr}, norm_shortcut_{nullptr};
 };
 TORCH_MODULE(ResidualBlock);
 

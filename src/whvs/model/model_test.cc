@@ -15,6 +15,7 @@
 #include "whvs/model/loss.h"
 #include "whvs/model/refine.h"
 #include "whvs/model/temporal_fusion.h"
+#include "whvs/model/precision.h"
 #include "whvs/model/whvs_net.h"
 
 namespace whvs::model {
@@ -277,6 +278,76 @@ TEST_F(ModelTest, RefineWarpAndLocalCorrelation) {
   auto c2 = corr.narrow(1, 6, 1).mean().item<double>(), c3 = corr.narrow(1, 7, 1).mean().item<double>();
   EXPECT_NEAR(c2 / c3, 1.0, 0.15);
   EXPECT_GT(c2, 2.0 * corr.narrow(1, 4, 1).mean().item<double>());
+}
+
+// The inference kernel of LocalCorrelation (no gradients) gives the generic form's numbers:
+// random features, fractional shifts, samples that leave the row on either side, B = 2,
+// channels_last input.
+TEST_F(ModelTest, LocalCorrelationFastEqualsGeneric) {
+  const int64_t b = 2, c = 32, h = 5, w = 37;
+  auto fl = torch::randn({b, c, h, w}), fr = torch::randn({b, c, h, w});
+  auto d = torch::rand({b, 1, h, w}) * 50.0 - 10.0;  // -10 .. 40 px: some samples off both ends
+  auto ref = LocalCorrelationGeneric(fl, fr, d, 4);
+  torch::Tensor fast;
+  {
+    torch::NoGradGuard ng;
+    fast = LocalCorrelation(fl.contiguous(torch::MemoryFormat::ChannelsLast), fr, d, 4);
+  }
+  ASSERT_EQ(fast.sizes(), ref.sizes());
+  EXPECT_LT(MaxAbs(fast - ref), 1e-4 * (1.0 + MaxAbs(ref)));
+  EXPECT_GT(MaxAbs(ref), 1.0);  // not all zero
+  // With gradients on, LocalCorrelation is the generic (differentiable) form.
+  auto dg = d.clone().requires_grad_(true);
+  auto g = LocalCorrelation(fl, fr, dg, 4);
+  EXPECT_TRUE(g.requires_grad());
+  EXPECT_LT(MaxAbs(g.detach() - ref), 1e-6);
+}
+
+// bfloat16 convolutions (precision.h). Under BFloat16Autocast the encoders run in bfloat16,
+// while the float32 islands give exactly their float32 results on the same inputs: the row
+// correlation and soft-argmax, the attention over disparities, the local correlation and the
+// convex upsampling (in bfloat16 a 40-px disparity would be rounded to steps of 0.25 px, and
+// the correlation scores to 3 significant digits). The whole network returns float32.
+TEST_F(ModelTest, BFloat16AutocastKeepsDisparityInFloat32) {
+  const int64_t h = 8, w = 64, c = 32;
+  auto fl = torch::randn({1, c, h, w}), fr = torch::randn({1, c, h, w});
+  auto d = torch::rand({1, 1, h, w}) * 40 + 10;
+  auto ref96 = torch::randn({1, 96, h, w});
+  auto mask = torch::randn({1, 9 * 16, h, w}).to(torch::kBFloat16).to(torch::kFloat32);  // bf16-representable
+  Correlation corr;
+  Attention attn(AttentionOptions(96).kind(AttentionKind::kExact));
+  torch::InferenceMode im;
+  const auto c32 = corr(fl, fr).disparity, a32 = attn(ref96, d), l32 = LocalCorrelation(fl, fr, d, 4),
+             u32 = ConvexUpsample(d, mask, 4);
+  torch::Tensor c16, a16, l16, u16, enc16, mm16;
+  {
+    BFloat16Autocast bf16(true);
+    EXPECT_TRUE(at::autocast::is_cpu_enabled());
+    c16 = corr(fl, fr).disparity;
+    a16 = attn(ref96, d);
+    l16 = LocalCorrelation(fl, fr, d, 4);
+    u16 = ConvexUpsample(d, mask.to(torch::kBFloat16), 4);
+    mm16 = torch::matmul(fl.flatten(2).transpose(1, 2), fr.flatten(2));  // outside an island: bfloat16
+    enc16 = SharedEncoder()(torch::rand({1, 1, 64, 64}));
+  }
+  EXPECT_FALSE(at::autocast::is_cpu_enabled());
+  EXPECT_EQ(mm16.scalar_type(), torch::kBFloat16);
+  EXPECT_EQ(enc16.scalar_type(), torch::kBFloat16);
+  for (const auto* t : {&c16, &a16, &l16, &u16}) EXPECT_EQ(t->scalar_type(), torch::kFloat32);
+  EXPECT_LT(MaxAbs(c16 - c32), 1e-5);
+  EXPECT_LT(MaxAbs(a16 - a32), 1e-4);
+  EXPECT_LT(MaxAbs(l16 - l32), 1e-5);
+  EXPECT_LT(MaxAbs(u16 - u32), 1e-4);  // the mask as a bfloat16 convolution gives it
+  // The whole network under autocast: float32 disparities.
+  WhvsNet net{WhvsNetOptions{}};
+  net->eval();
+  UseChannelsLast(*net);
+  auto ext = torch::tensor({1.f, 0.f, 0.f, 0.f, 1.f, 0.f, 0.f, 0.f, 1.f, -1.f, 0.f, 0.f}).view({1, 12});
+  BFloat16Autocast bf16(true);
+  auto out = net(torch::rand({1, 1, 64, 96}), torch::rand({1, 1, 64, 96}), ext);
+  EXPECT_EQ(out.disparity.scalar_type(), torch::kFloat32);
+  for (const auto& q : out.d_refined) EXPECT_EQ(q.scalar_type(), torch::kFloat32);
+  for (const auto& q : out.d_decoded) EXPECT_EQ(q.scalar_type(), torch::kFloat32);
 }
 
 TEST_F(ModelTest, ParameterCountAndAblations) {

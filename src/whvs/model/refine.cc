@@ -1,11 +1,15 @@
 #include "whvs/model/refine.h"
 
 #include <cmath>
+#include <vector>
+
+#include <ATen/Parallel.h>
 
 #include "whvs/core/error.h"
 #include "whvs/model/check.h"
 #include "whvs/model/decoder.h"
 #include "whvs/model/encoders.h"
+#include "whvs/model/precision.h"
 
 namespace whvs::model {
 
@@ -28,18 +32,84 @@ torch::Tensor WarpHorizontal(const torch::Tensor& f, const torch::Tensor& shift)
   return F::grid_sample(f, grid, F::GridSampleFuncOptions().mode(torch::kBilinear).padding_mode(torch::kZeros).align_corners(true));
 }
 
-torch::Tensor LocalCorrelation(const torch::Tensor& fl, const torch::Tensor& fr, const torch::Tensor& d,
-                               int64_t radius) {
-  CheckDim(fl, 4, "LocalCorrelation fl", "[B, C, h, w]");
-  WHVS_CHECK(fr.sizes() == fl.sizes(), "LocalCorrelation fr: expected the shape of fl ", fl.sizes(), ", got ",
-             fr.sizes());
-  WHVS_CHECK(radius >= 0, "LocalCorrelation radius: expected >= 0, got ", radius);
+torch::Tensor LocalCorrelationGeneric(const torch::Tensor& fl, const torch::Tensor& fr, const torch::Tensor& d,
+                                      int64_t radius) {
   const double norm = 1.0 / std::sqrt(static_cast<double>(fl.size(1)));
   std::vector<torch::Tensor> c;
   c.reserve(2 * radius + 1);
   for (int64_t o = -radius; o <= radius; ++o)
     c.push_back((fl * WarpHorizontal(fr, d + static_cast<double>(o))).sum(1, true) * norm);
   return torch::cat(c, 1);
+}
+
+namespace {
+
+// The same numbers without autograd, in one pass. The sample of candidate o lies at
+// p - o with p = x - d(x): its bilinear weights (1 - a, a), a = p - floor(p), are the same for
+// every o, so c_o = (1 - a) D(x0 - o) + a D(x0 - o + 1) with x0 = floor(p) and
+// D(k) = <fl(x), fr(k)> (zero for k outside the row): 2 radius + 2 dot products per pixel
+// instead of 2 radius + 1 warped copies of fr.
+torch::Tensor LocalCorrelationFast(const torch::Tensor& fl_in, const torch::Tensor& fr_in, const torch::Tensor& d_in,
+                                   int64_t radius) {
+  const int64_t b = fl_in.size(0), c = fl_in.size(1), h = fl_in.size(2), w = fl_in.size(3);
+  auto fl = fl_in.permute({0, 2, 3, 1}).contiguous(), fr = fr_in.permute({0, 2, 3, 1}).contiguous();  // [B,h,w,C]
+  auto d = d_in.contiguous();
+  const int64_t n = 2 * radius + 1;
+  auto out = torch::empty({b, n, h, w}, fl.options());
+  const float* pl = fl.data_ptr<float>();
+  const float* pr = fr.data_ptr<float>();
+  const float* pd = d.data_ptr<float>();
+  float* po = out.data_ptr<float>();
+  const float norm = static_cast<float>(1.0 / std::sqrt(static_cast<double>(c)));
+  at::parallel_for(0, b * h, 8, [&](int64_t r0, int64_t r1) {
+    std::vector<float> dots(static_cast<size_t>(n + 1));
+    for (int64_t r = r0; r < r1; ++r) {
+      const int64_t bi = r / h, y = r % h;
+      const float* lrow = pl + r * w * c;
+      const float* rrow = pr + r * w * c;
+      const float* drow = pd + r * w;
+      for (int64_t x = 0; x < w; ++x) {
+        const float p = static_cast<float>(x) - drow[x];
+        const float x0f = std::floor(p);
+        const float a = p - x0f;
+        const int64_t x0 = static_cast<int64_t>(x0f);
+        const float* l = lrow + x * c;
+        // dots[i] = D(x0 - radius + i), i = 0 .. 2 radius + 1
+        for (int64_t i = 0; i <= n; ++i) {
+          const int64_t k = x0 - radius + i;
+          float s = 0.f;
+          if (k >= 0 && k < w) {
+            const float* q = rrow + k * c;
+            for (int64_t ch = 0; ch < c; ++ch) s += l[ch] * q[ch];
+          }
+          dots[static_cast<size_t>(i)] = s;
+        }
+        // candidate o (channel o + radius) uses D(x0 - o) = dots[radius - o], D(x0 - o + 1) = dots[radius - o + 1]
+        for (int64_t o = -radius; o <= radius; ++o) {
+          const size_t i = static_cast<size_t>(radius - o);
+          po[((bi * n + (o + radius)) * h + y) * w + x] = ((1.f - a) * dots[i] + a * dots[i + 1]) * norm;
+        }
+      }
+    }
+  });
+  return out;
+}
+
+}  // namespace
+
+torch::Tensor LocalCorrelation(const torch::Tensor& fl, const torch::Tensor& fr, const torch::Tensor& d,
+                               int64_t radius) {
+  CheckDim(fl, 4, "LocalCorrelation fl", "[B, C, h, w]");
+  WHVS_CHECK(fr.sizes() == fl.sizes(), "LocalCorrelation fr: expected the shape of fl ", fl.sizes(), ", got ",
+             fr.sizes());
+  CheckDim(d, 4, "LocalCorrelation d", "[B, 1, h, w]");
+  WHVS_CHECK(d.size(0) == fl.size(0) && d.size(1) == 1 && d.size(2) == fl.size(2) && d.size(3) == fl.size(3),
+             "LocalCorrelation d: expected [", fl.size(0), ", 1, ", fl.size(2), ", ", fl.size(3), "], got ", d.sizes());
+  WHVS_CHECK(radius >= 0, "LocalCorrelation radius: expected >= 0, got ", radius);
+  const bool grad = torch::GradMode::is_enabled() && (fl.requires_grad() || fr.requires_grad() || d.requires_grad());
+  const bool fast = !grad && fl.device().is_cpu() && fl.scalar_type() == torch::kFloat32 &&
+                    fr.scalar_type() == torch::kFloat32 && d.scalar_type() == torch::kFloat32;
+  return fast ? LocalCorrelationFast(fl, fr, d, radius) : LocalCorrelationGeneric(fl, fr, d, radius);
 }
 
 RefineImpl::RefineImpl(const RefineOptions& o) : options(o) {
@@ -83,7 +153,8 @@ RefineOutput RefineImpl::forward(const torch::Tensor& left, const torch::Tensor&
   const int64_t b = left.size(0), h = left.size(2) / 4, w = left.size(3) / 4;
   WHVS_CHECK(d8.size(0) == b && d8.size(1) == 1 && d8.size(2) * 2 == h && d8.size(3) * 2 == w,
              "Refine d8: expected [", b, ", 1, ", h / 2, ", ", w / 2, "], got ", d8.sizes());
-  auto feats = encoder_->forward(torch::cat({left, right}, 0)).contiguous();
+  auto feats = Float(encoder_->forward(torch::cat({left, right}, 0).contiguous(torch::MemoryFormat::ChannelsLast)))
+                   .contiguous();
   auto fl = feats.narrow(0, 0, b), fr = feats.narrow(0, b, b);
   auto d = 2.0 * F::interpolate(d8.detach(), F::InterpolateFuncOptions()
                                                  .size(std::vector<int64_t>{h, w})
@@ -94,8 +165,8 @@ RefineOutput RefineImpl::forward(const torch::Tensor& left, const torch::Tensor&
   for (int64_t i = 0; i < options.iterations(); ++i) {
     if (i > 0) d = d.detach();
     auto cost = LocalCorrelation(fl, fr, d, options.radius());
-    hidden = head_->forward(torch::cat({cost, fl}, 1));
-    d = d + delta_->forward(hidden);
+    hidden = head_->forward(torch::cat({cost, fl}, 1).contiguous(torch::MemoryFormat::ChannelsLast));
+    d = d + Float(delta_->forward(hidden));
     out.quarter.push_back(d);
   }
   out.full = ConvexUpsample(d, mask_->forward(hidden), 4);

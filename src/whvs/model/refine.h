@@ -44,8 +44,14 @@ struct RefineOutput {
 torch::Tensor WarpHorizontal(const torch::Tensor& f, const torch::Tensor& shift);
 
 // c_o(x) = <fl(x), fr(x - d(x) - o)> / sqrt(C) for o = -radius..radius: [B, 2 radius + 1, h, w].
+// Without gradients (inference, validation) on CPU float32 a direct one-pass kernel computes
+// it (~15x faster than the 2 radius + 1 warps); otherwise LocalCorrelationGeneric. They agree
+// to float rounding (model_test).
 torch::Tensor LocalCorrelation(const torch::Tensor& fl, const torch::Tensor& fr, const torch::Tensor& d,
                                int64_t radius);
+// The differentiable form: 2 radius + 1 bilinear warps of fr (WarpHorizontal).
+torch::Tensor LocalCorrelationGeneric(const torch::Tensor& fl, const torch::Tensor& fr, const torch::Tensor& d,
+                                      int64_t radius);
 
 class RefineImpl : public torch::nn::Module {
  public:

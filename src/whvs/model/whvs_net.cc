@@ -143,6 +143,12 @@ torch::Tensor WhvsNetImpl::fuse(const torch::Tensor& d_prev, const torch::Tensor
   return temporal(d_prev, d_t, d_next);
 }
 
+void UseChannelsLast(torch::nn::Module& module) {
+  torch::NoGradGuard ng;
+  for (auto& p : module.parameters())
+    if (p.dim() == 4) p.set_data(p.contiguous(torch::MemoryFormat::ChannelsLast));
+}
+
 int64_t CountParameters(const torch::nn::Module& module) {
   int64_t n = 0;
   for (const auto& p : module.parameters()) n += p.numel();

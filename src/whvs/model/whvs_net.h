@@ -106,6 +106,11 @@ class WhvsNetImpl : public torch::nn::Module {
 TORCH_MODULE(WhvsNet);
 
 // Number of trainable scalars.
+// Stores every 4-D weight (the convolutions') in channels_last order, the layout the CPU
+// convolutions of an inference pass are fastest with (with float32 weights left in NCHW
+// order, the 1/4 refinement stage alone takes ~4x longer). Values are unchanged.
+void UseChannelsLast(torch::nn::Module& module);
+
 int64_t CountParameters(const torch::nn::Module& module);
 
 // Checkpoint: options + weights (+ buffers) in one torch::save archive; load builds the

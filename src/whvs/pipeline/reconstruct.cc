@@ -226,6 +226,7 @@ nlohmann::json OptionsJson(const ReconstructOptions& o, const SequenceOptions& s
 #endif
     j["disparity"]["whvs"] = {{"model_fnv1a64", model_hash}, {"device", d.device},
                               {"temporal", d.temporal}, {"strip_rows", d.strip_rows},
+                              {"precision", WhvsEstimator::ResolvePrecision(d)},
                               {"strip_overlap", d.strip_overlap}, {"guess_margin", d.guess_margin},
                               {"search_window", d.search_window}};
   }
@@ -556,11 +557,17 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   // Raw network disparities of the frames around the current one (temporal fusion needs
   // t-1 and t+1; frames are processed in order, so each is computed once).
   std::map<int, cv::Mat> raw_cache;
+  // The rectified pair of frame t+1, rectified for its network pass before frame t is done:
+  // process() takes it from here instead of reading and rectifying the images again.
+  std::map<int, std::pair<cv::Mat, cv::Mat>> rectified_ahead;
   auto raw_disparity = [&](int j, const cv::Mat* l, const cv::Mat* r) -> cv::Mat {
     if (auto it = raw_cache.find(j); it != raw_cache.end()) return it->second;
     cv::Mat lj, rj;
     if (!l) {
+      const auto t0 = Clock::now();
       rectify(seq.frames[size_t(j)], &lj, &rj);
+      rectified_ahead[j] = {lj, rj};
+      t_rect += Since(t0);
       l = &lj, r = &rj;
     }
     try {
@@ -589,7 +596,14 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     cv::Mat left, right;
     const StereoFrame& fr = seq.frames[size_t(i)];
     stage = fr.cam0.empty() || fr.cam1.empty() ? FrameFailure::kMissingPartner : FrameFailure::kUnreadableImage;
-    rectify(fr, &left, &right);
+    if (auto it = rectified_ahead.find(i); it != rectified_ahead.end()) {
+      left = it->second.first, right = it->second.second;
+      rectified_ahead.erase(it);
+    } else {
+      rectify(fr, &left, &right);
+    }
+    for (auto it = rectified_ahead.begin(); it != rectified_ahead.end();)
+      it = it->first < i ? rectified_ahead.erase(it) : std::next(it);
     stage = FrameFailure::kDisparity;
     t_rect += Since(t0);
     t0 = Clock::now();

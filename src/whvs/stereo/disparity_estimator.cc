@@ -132,6 +132,9 @@ void DisparityOptions::Check() const {
              method, "'; known methods: ", Join(methods));
   if (method == "whvs") {
     WHVS_CHECK(device == "cpu" || device == "cuda", "disparity.device: expected cpu or cuda, got '", device, "'");
+    WHVS_CHECK(precision == "auto" || precision == "fp32" || precision == "bf16",
+               "disparity.precision: expected auto, fp32 or bf16, got '", precision, "'");
+    WHVS_CHECK(precision != "bf16" || device == "cpu", "disparity.precision: bf16 is for the cpu device only");
     WHVS_CHECK(extrinsics.empty() || extrinsics.size() == 12, "disparity.extrinsics: expected 12 values, got ",
                extrinsics.size());
     WHVS_CHECK(strip_rows >= 64 && strip_overlap >= 0 && 2 * strip_overlap < strip_rows,

@@ -38,6 +38,7 @@ struct DisparityOptions {
   // WHVS-Net only (stereo/whvs_estimator.h).
   std::string model;             // weights file; empty = $WHVS_MODEL or the shipped models/whvsnet.pt
   std::string device = "cpu";    // cpu | cuda
+  std::string precision = "auto";  // auto | fp32 | bf16 (bfloat16 convolutions, CPU; auto: bf16 where the CPU has AVX512-BF16)
   cv::Rect roi;                  // compute only here (left image; empty = the whole image)
   std::vector<float> extrinsics; // [vec(R), T] cam0 -> cam1 for the FiLM layer; empty = R = I, T = (-1, 0, 0)
   bool temporal = true;          // fuse t-1, t, t+1 (Eqs. 15-16) in the sequence pipeline

@@ -7,9 +7,11 @@
 #include <filesystem>
 #include <limits>
 
+#include <opencv2/core.hpp>
 #include <torch/torch.h>
 
 #include "whvs/core/error.h"
+#include "whvs/model/precision.h"
 #include "whvs/model/whvs_net.h"
 
 #ifndef WHVS_MODELS_DIR
@@ -41,9 +43,20 @@ std::string WhvsEstimator::ResolveModelPath(const std::string& requested) {
   return shipped.string();
 }
 
+std::string WhvsEstimator::ResolvePrecision(const DisparityOptions& options) {
+  if (options.precision != "auto") return options.precision;
+  if (options.device != "cpu") return "fp32";
+#if defined(__x86_64__) && defined(__GNUC__)
+  return __builtin_cpu_supports("avx512bf16") ? "bf16" : "fp32";
+#else
+  return "fp32";
+#endif
+}
+
 WhvsEstimator::WhvsEstimator(const DisparityOptions& options) : impl_(std::make_unique<Impl>()), options_(options) {
   options_.Check();
   model_path_ = ResolveModelPath(options.model);
+  bf16_ = ResolvePrecision(options_) == "bf16";
   if (options.device == "cuda") {
     WHVS_CHECK(torch::cuda::is_available(), "whvs: --device cuda: this libtorch has no CUDA device");
     impl_->device = torch::Device(torch::kCUDA);
@@ -51,6 +64,7 @@ WhvsEstimator::WhvsEstimator(const DisparityOptions& options) : impl_(std::make_
   if (options.threads > 0) at::set_num_threads(options.threads);
   impl_->net = model::LoadWhvsNet(model_path_, impl_->device);
   impl_->net->eval();
+  if (impl_->net->options.channels_last()) model::UseChannelsLast(*impl_->net);
   // The soft-argmax (Eq. 12) of a wide row is pulled towards the middle of its candidates by
   // the probability left on far ones: keep the candidates to the window training saw.
   impl_->net->set_max_disparity(options.search_window);
@@ -111,7 +125,11 @@ cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
     shift = std::max(0, shift);
     auto l = Window(left, roi.x, y0, W, strip).to(impl_->device);
     auto r = Window(right, roi.x - shift, y0, W, strip).to(impl_->device);
-    auto d = impl_->net->forward(l, r, impl_->extrinsics).disparity.to(torch::kCPU).contiguous();
+    torch::Tensor d;
+    {
+      model::BFloat16Autocast bf16(bf16_);
+      d = impl_->net->forward(l, r, impl_->extrinsics).disparity.to(torch::kCPU).to(torch::kFloat32).contiguous();
+    }
     const float* p = d.data_ptr<float>();
     // Rows this strip owns: from the middle of the overlap with the previous strip to the
     // middle of the overlap with the next one.
@@ -134,34 +152,32 @@ cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
 cv::Mat WhvsEstimator::Fuse(const cv::Mat& prev, const cv::Mat& cur, const cv::Mat& next) const {
   WHVS_CHECK(cur.type() == CV_32FC1, "whvs: Fuse: expected CV_32FC1 disparities");
   if (!temporal()) return cur.clone();
-  const auto& t = impl_->net->options.temporal();
-  auto as_tensor = [&](const cv::Mat& m) -> torch::Tensor {
-    if (m.empty()) return {};
-    WHVS_CHECK(m.size() == cur.size() && m.type() == CV_32FC1, "whvs: Fuse: neighbour disparity size/type differs");
-    cv::Mat c = m.isContinuous() ? m : m.clone();
-    return torch::from_blob(c.data, {1, 1, c.rows, c.cols}, torch::kFloat32).clone();
-  };
-  torch::InferenceMode guard;
-  auto dt = as_tensor(cur);
-  auto valid = torch::isfinite(dt);
-  auto term = [&](const torch::Tensor& n, double tau) {
-    if (!n.defined()) return torch::zeros_like(dt);
-    auto diff = torch::where(torch::isfinite(n) & valid, n - dt, torch::zeros_like(dt));
-    return tau * torch::exp(-diff.abs() / t.sigma_d()) * diff;
-  };
-  // With learnable fusion the trained values are used (TemporalFusion::forward); set values otherwise.
-  torch::Tensor fused;
-  if (t.learnable()) {
-    auto clean = [&](const torch::Tensor& n) {
-      return n.defined() ? torch::where(torch::isfinite(n) & valid, n, dt) : torch::Tensor();
-    };
-    fused = impl_->net->fuse(clean(as_tensor(prev)), dt, clean(as_tensor(next)));
-  } else {
-    fused = dt + term(as_tensor(prev), t.tau_prev()) + term(as_tensor(next), t.tau_next());
-  }
-  fused = fused.contiguous();
-  cv::Mat out(cur.size(), CV_32FC1);
-  std::memcpy(out.data, fused.data_ptr<float>(), sizeof(float) * cur.total());
+  for (const cv::Mat* n : {&prev, &next})
+    WHVS_CHECK(n->empty() || (n->size() == cur.size() && n->type() == CV_32FC1),
+               "whvs: Fuse: neighbour disparity size/type differs");
+  // Eq. 16 pixel by pixel, with the trained sigma_d, tau_{-1}, tau_{+1} (or the set ones):
+  // d_t + sum_n tau_n exp(-|d_n - d_t| / sigma_d) (d_n - d_t); a neighbour that is missing or
+  // has no value at the pixel adds nothing, a pixel without d_t stays without.
+  const auto& t = impl_->net->temporal;
+  const float inv_sigma = static_cast<float>(1.0 / t->sigma_d());
+  const float tau[2] = {static_cast<float>(t->tau_prev()), static_cast<float>(t->tau_next())};
+  const cv::Mat* nb[2] = {&prev, &next};
+  cv::Mat out = cur.clone();
+  cv::parallel_for_(cv::Range(0, cur.rows), [&](const cv::Range& rows) {
+    for (int y = rows.start; y < rows.end; ++y) {
+      float* o = out.ptr<float>(y);
+      for (int k = 0; k < 2; ++k) {
+        if (nb[k]->empty() || tau[k] == 0.f) continue;
+        const float* n = nb[k]->ptr<float>(y);
+        const float* c = cur.ptr<float>(y);
+        for (int x = 0; x < cur.cols; ++x) {
+          if (!std::isfinite(c[x]) || !std::isfinite(n[x])) continue;
+          const float diff = n[x] - c[x];
+          o[x] += tau[k] * std::exp(-std::abs(diff) * inv_sigma) * diff;
+        }
+      }
+    }
+  });
   return out;
 }
 

@@ -15,7 +15,11 @@
 //
 // The model file: DisparityOptions.model, else $WHVS_MODEL, else models/whvsnet.pt of the
 // source tree (WHVS_MODELS_DIR, compiled in). Runs on CPU (or "cuda" when libtorch has it),
-// in torch::InferenceMode, with the threads of DisparityOptions.threads (0 = all cores).
+// in torch::InferenceMode, with the threads of DisparityOptions.threads (0 = all cores),
+// convolution weights in channels_last order. DisparityOptions.precision "bf16" runs the
+// convolutions in bfloat16 and everything that carries a disparity in float32
+// (model/precision.h); "auto" (the default) picks bf16 on a CPU with AVX512-BF16 (where it is
+// faster with the same accuracy, README) and fp32 elsewhere and on cuda.
 // Temporal fusion (Eqs. 15-16) is Fuse(), called by the sequence pipeline on the raw
 // disparities of t-1, t, t+1.
 #pragma once
@@ -43,6 +47,9 @@ class WhvsEstimator : public DisparityEstimator {
 
   // The model file that Create would load for `options` (see above); throws when none exists.
   static std::string ResolveModelPath(const std::string& requested);
+  // "fp32" or "bf16": what DisparityOptions.precision means on this machine.
+  static std::string ResolvePrecision(const DisparityOptions& options);
+  std::string precision() const { return bf16_ ? "bf16" : "fp32"; }
 
  private:
   struct Impl;
@@ -51,6 +58,7 @@ class WhvsEstimator : public DisparityEstimator {
   std::string model_path_;
   DisparityPlane guess_;
   bool has_guess_ = false;
+  bool bf16_ = false;
 };
 
 }  // namespace whvs

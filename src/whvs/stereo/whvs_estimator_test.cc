@@ -113,5 +113,49 @@ TEST(WhvsEstimatorTest, ModelFileErrors) {
   testing::ExpectError([&] { o.Check(); }, {"disparity.device", "tpu"});
 }
 
+// DisparityOptions.precision: fp32 and bf16 give nearly the same disparities (bf16 only rounds
+// the convolutions; the disparity path is float32, model_test), auto resolves per device, and
+// a bad value or bf16 on cuda is refused naming the field.
+TEST(WhvsEstimatorTest, Precision) {
+  const auto dir = testing::TestDir();
+  DisparityOptions o;
+  o.method = "whvs";
+  o.model = TinyModel(dir);
+  o.min_disparity = 4;
+  o.num_disparities = 32;
+  const cv::Mat l = Texture(128, 64, 5), r = Texture(128, 64, 6);
+  o.precision = "fp32";
+  auto f32 = DisparityEstimator::Create(o);
+  EXPECT_EQ(static_cast<WhvsEstimator*>(f32.get())->precision(), "fp32");
+  const cv::Mat d32 = f32->Compute(l, r);
+  o.precision = "bf16";
+  auto b16 = DisparityEstimator::Create(o);
+  EXPECT_EQ(static_cast<WhvsEstimator*>(b16.get())->precision(), "bf16");
+  const cv::Mat d16 = b16->Compute(l, r);
+  int n = 0;
+  double sum = 0;
+  for (int v = 0; v < d32.rows; ++v)
+    for (int u = 0; u < d32.cols; ++u)
+      if (std::isfinite(d32.at<float>(v, u)) && std::isfinite(d16.at<float>(v, u)))
+        sum += std::abs(d32.at<float>(v, u) - d16.at<float>(v, u)), ++n;
+  ASSERT_GT(n, d32.total() / 2);
+  EXPECT_LT(sum / n, 0.5);  // px; an untrained net's soft-argmax is the sensitive part
+  o.precision = "auto";
+  const std::string a = WhvsEstimator::ResolvePrecision(o);
+  EXPECT_TRUE(a == "fp32" || a == "bf16") << a;
+  o.device = "cuda";
+  EXPECT_EQ(WhvsEstimator::ResolvePrecision(o), "fp32");
+  o.precision = "bf16";
+  EXPECT_THROW(o.Check(), Error);
+  o.device = "cpu";
+  o.precision = "fp16";
+  try {
+    o.Check();
+    ADD_FAILURE() << "fp16 accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("disparity.precision"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace whvs

@@ -1,0 +1,67 @@
+// Reduced-precision inference (bfloat16 convolutions) with float32 where precision matters.
+//
+// `BFloat16Autocast` turns on libtorch's CPU autocast for a scope: convolutions, linear layers
+// and matrix products then run in bfloat16 (8-bit mantissa; with AVX512-BF16 the 3x3
+// convolutions of the encoders are ~2.7x faster here). Everything that carries a disparity or
+// turns scores into one stays float32, because bfloat16 would quantise a 24-px value at 1/8
+// to ~0.1 px (~0.8 px at full resolution):
+//   * the row correlation and its soft-argmax (Eqs. 9-13), the attention over disparity cues
+//     (Eq. 14), the local correlation of the refinement, the convex-upsampling weights:
+//     `Float32Scope` + `Float()` of their inputs;
+//   * every disparity sum (base + residual: a float32 tensor plus a bfloat16 one is float32);
+//   * GroupNorm statistics (`FloatGroupNorm`; libtorch 1.13 has no mixed-type GroupNorm).
+// Outside a BFloat16Autocast scope all of this is the identity (Float() of a float32 tensor
+// is the tensor itself), so training and float32 inference are unchanged.
+#pragma once
+
+#include <ATen/autocast_mode.h>
+#include <torch/torch.h>
+
+namespace whvs::model {
+
+inline torch::Tensor Float(const torch::Tensor& t) {
+  return t.scalar_type() == torch::kFloat32 ? t : t.to(torch::kFloat32);
+}
+
+// Autocast off inside the scope (restored at its end).
+class Float32Scope {
+ public:
+  Float32Scope() : was_(at::autocast::is_cpu_enabled()) { at::autocast::set_cpu_enabled(false); }
+  ~Float32Scope() { at::autocast::set_cpu_enabled(was_); }
+  Float32Scope(const Float32Scope&) = delete;
+  Float32Scope& operator=(const Float32Scope&) = delete;
+
+ private:
+  bool was_;
+};
+
+// CPU autocast to bfloat16 inside the scope when `enabled`.
+class BFloat16Autocast {
+ public:
+  explicit BFloat16Autocast(bool enabled) : enabled_(enabled) {
+    if (!enabled_) return;
+    at::autocast::set_autocast_cpu_dtype(at::kBFloat16);
+    at::autocast::set_cpu_enabled(true);
+  }
+  ~BFloat16Autocast() {
+    if (!enabled_) return;
+    at::autocast::set_cpu_enabled(false);
+    at::autocast::clear_cache();
+  }
+  BFloat16Autocast(const BFloat16Autocast&) = delete;
+  BFloat16Autocast& operator=(const BFloat16Autocast&) = delete;
+
+ private:
+  bool enabled_;
+};
+
+// GroupNorm that normalises in float32 whatever the input's type (same parameters and
+// checkpoint names as torch::nn::GroupNorm).
+class FloatGroupNormImpl : public torch::nn::GroupNormImpl {
+ public:
+  using torch::nn::GroupNormImpl::GroupNormImpl;
+  torch::Tensor forward(const torch::Tensor& x) { return torch::nn::GroupNormImpl::forward(Float(x)); }
+};
+TORCH_MODULE(FloatGroupNorm);
+
+}  // namespace whvs::model
