@@ -1,6 +1,7 @@
 // WHVS-Net forward-pass benchmark at the paper's reconstruction region, 1632x1280, batch 1,
-// grayscale, fp32 CPU, with RANDOMLY INITIALISED weights (no trained model exists yet; the
-// cost does not depend on the weight values). torch::InferenceMode, channels_last for the
+// grayscale, fp32 CPU, with RANDOMLY INITIALISED weights (the cost does not depend on the
+// weight values). BM_StripStages, BM_LocalCorrelation and BM_Conv3x3Precision time what
+// `whvs reconstruct --method whvs` runs: 256-row strips, the refinement's kernels, bf16. torch::InferenceMode, channels_last for the
 // convolutions, at::set_num_threads(WHVS_THREADS or 2).
 //
 // Run with and without jemalloc (first touch of fresh buffers is slow on these VMs):
@@ -23,6 +24,7 @@
 #include "whvs/model/decoder.h"
 #include "whvs/model/encoders.h"
 #include "whvs/model/precision.h"
+#include "whvs/model/refine.h"
 #include "whvs/model/whvs_net.h"
 
 namespace {
@@ -217,6 +219,37 @@ void BM_StripStages(benchmark::State& state) {
   for (int i = 0; i < 6; ++i) state.counters[names[i]] = ms[i] / n;
 }
 BENCHMARK(BM_StripStages)->Arg(0)->Arg(1)->Iterations(3)->Unit(benchmark::kMillisecond);
+
+// The refinement's local correlation at 1/4 of a strip (32 channels, 64 x 408, radius 4):
+// Arg 0 = the differentiable nine-warp form (training), 1 = the one-pass inference kernel.
+void BM_LocalCorrelation(benchmark::State& state) {
+  Setup();
+  torch::InferenceMode im;
+  auto fl = torch::randn({1, 32, 64, 408}), fr = torch::randn({1, 32, 64, 408});
+  auto d = torch::rand({1, 1, 64, 408}) * 20;
+  const bool fast = state.range(0) == 1;
+  state.SetLabel(fast ? "one-pass kernel" : "nine bilinear warps");
+  auto run = [&] { return fast ? LocalCorrelation(fl, fr, d, 4) : LocalCorrelationGeneric(fl, fr, d, 4); };
+  benchmark::DoNotOptimize(run());
+  for (auto _ : state) benchmark::DoNotOptimize(run());
+}
+BENCHMARK(BM_LocalCorrelation)->Arg(0)->Arg(1)->Iterations(5)->Unit(benchmark::kMillisecond);
+
+// One 3x3 convolution of the refinement's size (64 -> 128 channels at 64 x 408, channels_last
+// input and weights): Arg 0 = float32, 1 = bfloat16 under BFloat16Autocast.
+void BM_Conv3x3Precision(benchmark::State& state) {
+  Setup();
+  torch::InferenceMode im;
+  torch::nn::Conv2d conv(torch::nn::Conv2dOptions(64, 128, 3).padding(1));
+  UseChannelsLast(*conv);
+  auto x = torch::randn({1, 64, 64, 408}).contiguous(torch::MemoryFormat::ChannelsLast);
+  const bool bf16 = state.range(0) == 1;
+  state.SetLabel(bf16 ? "bfloat16" : "float32");
+  BFloat16Autocast autocast(bf16);
+  benchmark::DoNotOptimize(conv(x));
+  for (auto _ : state) benchmark::DoNotOptimize(conv(x));
+}
+BENCHMARK(BM_Conv3x3Precision)->Arg(0)->Arg(1)->Iterations(10)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -7,6 +7,10 @@
 # peak resident memory of the whole reconstruct process (/usr/bin/time). Prints Markdown.
 # Usage: scripts/whvsnet-table.sh [BUILD_DIR] [MODEL] [FRAMES] [FPS] [SEEDS]
 #        (defaults: build, models/whvsnet.pt, 6 frames at 4 Hz, seed 9001)
+#   env: METHODS="whvs whvs_notemporal sgbm_full sgbm_plane bm" (the rows to run; also
+#        whvs_fp32, whvs_bf16: WHVS-Net with --precision fp32 / bf16), LABEL (a
+#        prefix of the WHVS-Net rows' method names, e.g. an ablation's), DATA (a directory
+#        to keep the rendered sequences in and reuse; default: a temporary one)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${1:-build}
@@ -15,32 +19,40 @@ FRAMES=${3:-6}
 FPS=${4:-4}
 SEEDS=${5:-9001}
 WHVS="$BUILD/apps/whvs/whvs"
+METHODS=${METHODS:-whvs whvs_notemporal sgbm_full sgbm_plane bm}
 TMP=$(mktemp -d)
 trap 'rm -rf "$TMP"' EXIT
+DATA=${DATA:-$TMP}
+mkdir -p "$DATA"
 echo "| preset | seed | method | EPE px | far EPE px | Bad1 % | D1 % | σ_t px | η R² | η RMSE m | Hs error % | disparity s/frame | peak memory GB |"
 echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 for preset in A1 B1; do
   for seed in $SEEDS; do
-    run="$TMP/${preset}_$seed"
-    "$WHVS" synth --preset "$preset" --seed "$seed" --frames "$FRAMES" --fps "$FPS" --out "$run" --no-velocity --no-preview --quiet >/dev/null
-    for method in whvs whvs_notemporal sgbm_full sgbm_plane bm; do
+    run="$DATA/${preset}_$seed"
+    [ -f "$run/gt/eta.nc" ] || "$WHVS" synth --preset "$preset" --seed "$seed" --frames "$FRAMES" --fps "$FPS" --out "$run" --no-velocity --no-preview --quiet >/dev/null
+    for method in $METHODS; do
       case $method in
         whvs) flags="--method whvs --model $MODEL";;
         whvs_notemporal) flags="--method whvs --model $MODEL --no-temporal";;
+        whvs_fp32) flags="--method whvs --model $MODEL --precision fp32";;
+        whvs_bf16) flags="--method whvs --model $MODEL --precision bf16";;
         sgbm_full) flags="--method sgbm --no-plane-prior";;
         sgbm_plane) flags="--method sgbm";;
         bm) flags="--method bm --no-plane-prior";;
       esac
-      /usr/bin/time -f "%M" -o "$TMP/mem" "$WHVS" reconstruct "$run" --out "$run.$method" --grid-like "$run/gt/eta.nc" \
+      /usr/bin/time -f "%M" -o "$TMP/mem" "$WHVS" reconstruct "$run" --out "$TMP/rec.$method" --overwrite --grid-like "$run/gt/eta.nc" \
         --write-disparity --quiet $flags >/dev/null 2>"$TMP/err" || { echo "| $preset | $seed | $method | failed: $(tail -1 "$TMP/err") |"; continue; }
-      "$WHVS" eval "$run.$method" --truth "$run" >/dev/null
-      /usr/bin/python3 - "$run.$method" "$preset" "$seed" "$method" "$(tail -1 "$TMP/mem")" <<'PY'
+      "$WHVS" eval "$TMP/rec.$method" --truth "$run" >/dev/null
+      /usr/bin/python3 - "$TMP/rec.$method" "$preset" "$seed" "$method" "$(tail -1 "$TMP/mem")" "${LABEL:-}" <<'PY'
 import json, sys
-out, preset, seed, method, mem_kb = sys.argv[1:]
+out, preset, seed, method, mem_kb, prefix = sys.argv[1:]
 e = json.load(open(f"{out}/eval.json")); s = json.load(open(f"{out}/summary.json"))
 d, h = e["disparity"], e["eta"]
-label = {"whvs": "WHVS-Net", "whvs_notemporal": "WHVS-Net w/o temporal", "sgbm_full": "SGBM (WASS defaults, full range)",
+label = {"whvs": "WHVS-Net", "whvs_notemporal": "WHVS-Net w/o temporal", "whvs_fp32": "WHVS-Net fp32",
+         "whvs_bf16": "WHVS-Net bf16", "sgbm_full": "SGBM (WASS defaults, full range)",
          "sgbm_plane": "SGBM + plane prior", "bm": "BM"}[method]
+if prefix and method.startswith("whvs"):
+    label = prefix + label[len("WHVS-Net"):]
 print(f"| {preset} | {seed} | {label} | {d['epe_px']:.3f} | {d['far_epe_px']:.3f} | {d['bad1_pct']:.1f} | {d['d1_pct']:.2f} | "
       f"{d['sigma_t_px']:.2f} | {h['r2']:.3f} | {h['rmse_m']:.4f} | {h['hs_error_pct']:+.1f} | "
       f"{s['seconds_per_frame']['disparity']:.2f} | {int(mem_kb) / 1048576:.2f} |")

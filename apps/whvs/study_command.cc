@@ -17,6 +17,10 @@ CLI::App* setup_study(CLI::App& study, StudyOcclusionCommand& c) {
   app.add_option("--model", o.model, "WHVS-Net weights (default: $WHVS_MODEL or models/whvsnet.pt)");
   app.add_flag("--no-nn", c.no_nn, "SV only (no WHVS-Net)");
   app.add_flag("--no-temporal", c.no_temporal, "NN without temporal fusion");
+  app.add_option("--nn-mask", o.nn_mask,
+                 "unknown: NN sees the painted images only; known: NN also gets the occlusion masks, as SV does "
+                 "(masked pixels filled smoothly before the network, their disparities dropped)")
+      ->capture_default_str();
   app.add_flag("--no-non-overlap", c.no_non_overlap, "skip the non-overlapping field-of-view case");
   app.add_option("--preset", o.preset, "Table 1 preset of sea state and rig (A1..B3)")->capture_default_str();
   app.add_option("--scene", o.scene_file, "scene JSON applied on top of the preset (as whvs synth --scene)");

@@ -148,6 +148,7 @@ void OcclusionStudyOptions::Check() const {
   WHVS_CHECK(frames >= 1 && frames <= 1000, "--frames: must be in 1..1000, got ", frames);
   WHVS_CHECK(fps > 0 && std::isfinite(fps), "--fps: must be > 0, got ", fps);
   WHVS_CHECK(!patterns.empty(), "--patterns: at least one of localized, distributed");
+  WHVS_CHECK(nn_mask == "unknown" || nn_mask == "known", "--nn-mask: expected unknown or known, got '", nn_mask, "'");
   for (const auto& p : patterns)
     WHVS_CHECK(p == "localized" || p == "distributed", "--patterns: expected localized or distributed, got '", p, "'");
   for (const auto* list : {&ratios, &nn_ratios})
@@ -345,6 +346,10 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
         ro.disparity.method = "whvs";
         ro.disparity.model = model_path;
         ro.disparity.temporal = o.nn_temporal;
+        if (c.pattern != "none" && o.nn_mask == "known") {
+          ro.mask = input / "sea_mask_cam0.png";
+          ro.mask1 = input / "sea_mask_cam1.png";
+        }
       }
       ro.fixed_plane = plane;
       RunResult r;
@@ -633,7 +638,7 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
                          {"scale", o.scale}, {"region_fraction", o.region_fraction}, {"frames", o.frames},
                          {"fps", o.fps}, {"patterns", o.patterns}, {"sv_ratios", sv_ratios},
                          {"nn_ratios", nn_ratios}, {"non_overlap", o.non_overlap}, {"plane", o.plane}, {"nn", o.nn},
-                         {"model", model_path}, {"nn_temporal", o.nn_temporal}, {"mask_seed", o.mask_seed},
+                         {"model", model_path}, {"nn_temporal", o.nn_temporal}, {"nn_mask", o.nn_mask}, {"mask_seed", o.mask_seed},
                          {"fill_dn", o.fill_dn}, {"map_ratio", o.map_ratio}, {"centre_fraction", o.centre_fraction}};
     result["image_size"] = {size.width, size.height};
     result["region_px"] = {region.x, region.y, region.width, region.height};
@@ -708,6 +713,10 @@ std::string FormatOcclusionStudy(const nlohmann::json& r) {
       std::snprintf(b, sizeof(b), "%7s", "-");
     return std::string(b);
   };
+  if (r.contains("options") && r["options"].contains("nn_mask"))
+    s << "NN: occlusion masks " << std::string(r["options"]["nn_mask"]) << " to the network ("
+      << (r["options"]["nn_mask"] == "known" ? "masked pixels filled, their disparities dropped" : "painted images only")
+      << ")\n";
   s << "pattern      ratio  method  mean|deta| vs SV0 (mm): all occl  visible | vs truth (mm): all occl  visible | coverage occl\n";
   for (const auto& row : r["rows"]) {
     char b[64];

@@ -29,10 +29,13 @@
 //    edge bands extended from their one side); the table also gives SV's coverage and its
 //    errors over the nodes it really measured ("raw"). In the non-overlap case SV is told
 //    the crop (masks = the region in both views).
-//  - NN is not told the masks: WHVS-Net sees the painted (or cropped) images and predicts a
-//    disparity everywhere; all its points are used (the paper's setting: trained on
-//    unoccluded data, run on occluded images). The same hole filling is applied to its grid
-//    (it rarely has holes).
+//  - NN with nn_mask = "unknown" (default) is not told the masks: WHVS-Net sees the painted
+//    (or cropped) images and predicts a disparity everywhere; all its points are used (the
+//    paper's setting: run on occluded images). The same hole filling is applied to its grid
+//    (it rarely has holes). With nn_mask = "known" it gets the masks as SV does: the masked
+//    pixels are replaced by a smooth fill before the network (FillMaskedPixels), their
+//    disparities are dropped, and the holes are filled as SV's. (The shipped model was
+//    trained with painted occluders, train/dataset.h, not on unoccluded data only.)
 //
 // Areas on the grid (per frame, from the exact surface): a footprint node (gt valid) is
 // "occluded" when its exact surface point (x, y, η) projects onto a masked pixel of cam0 or
@@ -87,6 +90,11 @@ struct OcclusionStudyOptions {
   bool nn = true;                             // run WHVS-Net (needs libtorch and a model)
   std::string model;                          // WHVS-Net weights; empty = $WHVS_MODEL or models/whvsnet.pt
   bool nn_temporal = true;                    // NN temporal fusion (t-1, t, t+1)
+  // What NN knows of the occluders: "unknown" = the painted images only, as the paper's
+  // network; "known" = the occlusion masks too, as SV has them: the network sees a smooth
+  // fill instead of the masked pixels and their disparities are dropped, so gridding fills
+  // the holes as for SV (`whvs reconstruct --mask`, stereo/photometric.h FillMaskedPixels).
+  std::string nn_mask = "unknown";
   long long mask_seed = 3;
   double fill_dn = 235;                       // DN painted into occluded pixels
   double map_ratio = 0.15;                    // ratio of the Fig. 5d maps (nearest NN ratio > 0)

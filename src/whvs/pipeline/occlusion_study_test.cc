@@ -200,7 +200,43 @@ TEST(OcclusionStudy, RunsEndToEndOnATinySequence) {
   bad.patterns = {"localized"};
   bad.plane = "tilted";
   testing::ExpectError([&] { RunOcclusionStudy(bad); }, {"--plane", "tilted"});
+  bad.plane = "fit";
+  bad.nn_mask = "maybe";
+  testing::ExpectError([&] { RunOcclusionStudy(bad); }, {"--nn-mask", "maybe"});
   EXPECT_FALSE(fs::exists(bad.out));
+
+#ifdef WHVS_HAVE_MODEL
+  // NN told the masks (nn_mask = known): like SV it has (almost) no data of its own where
+  // the occluders are, and keeps the rest; told nothing, it has data there. (The shipped
+  // model: the tiny untrained one gives no valid points at all.)
+  OcclusionStudyOptions known = o;
+  known.out = dir / "study-known";
+  known.model.clear();
+  known.nn_mask = "known";
+  known.patterns = {"localized"};
+  known.non_overlap = false;
+  const nlohmann::json k = RunOcclusionStudy(known);
+  EXPECT_EQ(k["options"]["nn_mask"], "known");
+  int checked = 0;
+  for (const auto& row : k["rows"]) {
+    if (row["method"] != "NN" || double(row["ratio"]) == 0) continue;
+    std::printf("NN, mask known: coverage occluded %.2f visible %.2f\n", double(row["coverage"]["occluded"]),
+                double(row["coverage"]["visible"]));
+    EXPECT_GT(double(row["coverage"]["visible"]), 0.5);
+    EXPECT_LT(double(row["coverage"]["occluded"]), 0.5 * double(row["coverage"]["visible"]));
+    ++checked;
+  }
+  EXPECT_EQ(checked, 1);
+  known.out = dir / "study-unknown";
+  known.nn_mask = "unknown";
+  const nlohmann::json u = RunOcclusionStudy(known);
+  for (const auto& row : u["rows"])
+    if (row["method"] == "NN" && double(row["ratio"]) > 0) {
+      std::printf("NN, mask unknown: coverage occluded %.2f visible %.2f\n", double(row["coverage"]["occluded"]),
+                  double(row["coverage"]["visible"]));
+      EXPECT_GT(double(row["coverage"]["occluded"]), 0.5 * double(row["coverage"]["visible"]));
+    }
+#endif
 }
 
 }  // namespace

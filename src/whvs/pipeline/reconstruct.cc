@@ -570,6 +570,12 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
       t_rect += Since(t0);
       l = &lj, r = &rj;
     }
+    // With masks the network sees a smooth fill instead of the masked pixels (whose
+    // disparities are dropped afterwards, as for SGBM): what is behind a mask, a ship or an
+    // occluder, is not sea texture to match (stereo/photometric.h).
+    cv::Mat lf, rf;
+    if (!mask_left.empty()) l = &(lf = FillMaskedPixels(*l, mask_left));
+    if (!mask_right.empty()) r = &(rf = FillMaskedPixels(*r, mask_right));
     try {
       estimator->SetDisparityGuess(EstimateDisparityPlane(*l, *r, band).plane);
     } catch (const Error& e) {

@@ -1,6 +1,7 @@
 #include "whvs/stereo/photometric.h"
 
 #include <cmath>
+#include <vector>
 #include <opencv2/imgproc.hpp>
 
 #include "whvs/core/error.h"
@@ -93,6 +94,48 @@ FocusMatch MatchFocus(cv::Mat* left, cv::Mat* right, const cv::Rect& region, con
   cv::Mat* target_image = m.blurred_left ? left : right;
   *target_image = Blur(*target_image, m.sigma);
   return m;
+}
+
+cv::Mat FillMaskedPixels(const cv::Mat& image, const cv::Mat& keep) {
+  WHVS_CHECK(!image.empty() && image.type() == CV_8UC1, "mask fill: expected an 8-bit gray image");
+  WHVS_CHECK(keep.size() == image.size() && keep.type() == CV_8UC1, "mask fill: the mask is ", keep.cols, "x",
+             keep.rows, " (type ", keep.type(), "), expected ", image.cols, "x", image.rows, " CV_8UC1");
+  if (cv::countNonZero(keep) == int(keep.total())) return image.clone();
+  if (cv::countNonZero(keep) == 0) return cv::Mat(image.size(), CV_8UC1, cv::Scalar(128));
+  // Level 0: value x weight and weight.
+  std::vector<cv::Mat> val(1), wt(1);
+  keep.convertTo(wt[0], CV_32F, 1.0 / 255.0);
+  cv::threshold(wt[0], wt[0], 0.0, 1.0, cv::THRESH_BINARY);
+  image.convertTo(val[0], CV_32F);
+  val[0] = val[0].mul(wt[0]);
+  double min_w = 0;
+  while (true) {
+    cv::minMaxLoc(wt.back(), &min_w);
+    if (min_w > 0 || (wt.back().cols <= 1 && wt.back().rows <= 1)) break;
+    const cv::Size half((wt.back().cols + 1) / 2, (wt.back().rows + 1) / 2);
+    cv::Mat v, w;
+    cv::resize(val.back(), v, half, 0, 0, cv::INTER_AREA);
+    cv::resize(wt.back(), w, half, 0, 0, cv::INTER_AREA);
+    val.push_back(v);
+    wt.push_back(w);
+  }
+  // Pull: the estimate of each level, from the coarsest up.
+  cv::Mat est;
+  cv::divide(val.back(), cv::max(wt.back(), 1e-12), est);
+  for (int k = int(val.size()) - 2; k >= 0; --k) {
+    cv::Mat up;
+    cv::resize(est, up, val[size_t(k)].size(), 0, 0, cv::INTER_LINEAR);
+    cv::Mat here;
+    cv::divide(val[size_t(k)], cv::max(wt[size_t(k)], 1e-12), here);
+    // Where this level has kept pixels under it, its own average; elsewhere the level above.
+    // Level 0 is binary: kept pixels keep their value.
+    here.copyTo(up, wt[size_t(k)] > (k == 0 ? 0.5 : 1e-6));
+    est = up;
+  }
+  cv::Mat out;
+  est.convertTo(out, CV_8U);  // rounds and saturates
+  image.copyTo(out, keep);
+  return out;
 }
 
 }  // namespace whvs

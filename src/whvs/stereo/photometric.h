@@ -42,4 +42,15 @@ FocusMatch MatchFocus(cv::Mat* left, cv::Mat* right, const cv::Rect& region = {}
 // The normalized sharpness s defined above, of `image` (8-bit) over `window`.
 double NormalizedSharpness(const cv::Mat& image, const cv::Rect& window, double sigma_floor = 0.7);
 
+// Masked pixels (keep == 0) of an 8-bit image replaced by a smooth fill from the kept ones,
+// for a network that sees every pixel (WHVS-Net with a known mask; SGBM simply drops masked
+// pixels). Push-pull: the kept pixels' weighted image pyramid (INTER_AREA halvings) is
+// built until every pixel of the coarsest level has a kept pixel under it, then filled from
+// the coarsest level up, each level's empty pixels taking the bilinear upsampling of the
+// level above. Kept pixels are returned unchanged; the fill is a low-pass of their
+// surroundings, with no texture to match, so the network's attention has to carry the
+// surface across (as training's occluders teach it, train/dataset.h). keep: CV_8UC1 of the
+// image's size; all-masked input is returned as mid-grey.
+cv::Mat FillMaskedPixels(const cv::Mat& image, const cv::Mat& keep);
+
 }  // namespace whvs

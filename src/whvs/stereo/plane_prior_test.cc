@@ -126,5 +126,33 @@ TEST(FocusMatch, FindsTheBlurOfTheSofterView) {
   EXPECT_THROW(MatchFocus(&small, &small2), Error);
 }
 
+// FillMaskedPixels: kept pixels unchanged; a hole in a linear ramp filled close to the ramp
+// (push-pull averages of the surrounding ring, symmetric about the hole); a constant image
+// filled with the constant; everything masked -> mid-grey; a wrong-sized mask is refused.
+TEST(MaskFill, FillsHolesSmoothlyAndKeepsTheRest) {
+  cv::Mat ramp(120, 160, CV_8UC1);
+  for (int v = 0; v < ramp.rows; ++v)
+    for (int u = 0; u < ramp.cols; ++u) ramp.at<uint8_t>(v, u) = uint8_t(40 + u);  // 1 DN per px
+  cv::Mat keep(ramp.size(), CV_8UC1, cv::Scalar(255));
+  keep(cv::Rect(60, 40, 30, 30)).setTo(0);
+  const cv::Mat f = FillMaskedPixels(ramp, keep);
+  double worst = 0;
+  for (int v = 0; v < ramp.rows; ++v)
+    for (int u = 0; u < ramp.cols; ++u) {
+      const double e = std::abs(double(f.at<uint8_t>(v, u)) - ramp.at<uint8_t>(v, u));
+      if (keep.at<uint8_t>(v, u)) {
+        ASSERT_EQ(e, 0.0) << u << "," << v;
+      } else {
+        worst = std::max(worst, e);
+      }
+    }
+  EXPECT_LT(worst, 8.0);  // a 30-px hole in a 1 DN/px ramp: within a quarter of its span
+  EXPECT_GT(worst, 0.0);  // (it is a fill, not the truth)
+  const cv::Mat flat(ramp.size(), CV_8UC1, cv::Scalar(77));
+  EXPECT_EQ(cv::countNonZero(FillMaskedPixels(flat, keep) != 77), 0);
+  EXPECT_EQ(cv::countNonZero(FillMaskedPixels(ramp, cv::Mat::zeros(ramp.size(), CV_8UC1)) != 128), 0);
+  EXPECT_THROW(FillMaskedPixels(ramp, cv::Mat(10, 10, CV_8UC1, cv::Scalar(255))), Error);
+}
+
 }  // namespace
 }  // namespace whvs
