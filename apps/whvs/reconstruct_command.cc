@@ -56,6 +56,8 @@ void setup_reconstruct(CLI::App& app, ReconstructCommand& c) {
   app.add_option("--interpolator", o.gridding.interpolator, "gridding: mean, idw or linear")->capture_default_str();
   app.add_option("--mask,--mask0", o.mask, "cam0 mask image (0 = not sea: ship, railing), raw geometry");
   app.add_option("--mask1", o.mask1, "cam1 mask image (0 = not sea), raw geometry");
+  app.add_flag("--mask-fill", o.mask_fill,
+               "whvs: the network sees masked pixels as a smooth fill of their surroundings, not as they are");
   app.add_option("--region", c.region,
                  "reconstruction region U0 V0 U1 V1 of the rectified reference image, px (default: the paper's, scaled)")
       ->expected(4);

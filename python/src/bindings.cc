@@ -419,6 +419,7 @@ py::object Reconstruct(const fs::path& input, const fs::path& out, const py::kwa
   k.Get("interpolator", &o.gridding.interpolator);
   k.Get("mask0", &o.mask);
   k.Get("mask1", &o.mask1);
+  k.Get("mask_fill", &o.mask_fill);
   k.Get("write_disparity", &o.write_disparity);
   k.Get("write_ply", &o.write_ply);
   k.Get("write_rectified", &o.write_rectified);
@@ -883,7 +884,7 @@ errors). Keyword arguments map to ReconstructOptions (pipeline/reconstruct.h) an
   (method, block_size, min_disparity, num_disparities, ...); plane_prior=True, match_focus=True,
   plane="sequence" | "frame" | "auto", plane_agreement_deg, max_plane_tilt_deg, baseline (m),
   grid_dx=0.1, grid=(x_min, x_max, y_min, y_max), grid_like (an eta.nc), interpolator="mean" | "idw" | "linear",
-  region=(u0, v0, u1, v1) px, stride, mask0, mask1 (images), write_disparity, write_ply, write_rectified,
+  region=(u0, v0, u1, v1) px, stride, mask0, mask1 (images), mask_fill (whvs: masked pixels seen as a smooth fill), write_disparity, write_ply, write_rectified,
   wass_compat, fail_on_bad_frame, threads, quiet=True (no progress output).
 Raises whvs.Error (nothing written) on bad input.)doc");
 

@@ -349,6 +349,7 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
         if (c.pattern != "none" && o.nn_mask == "known") {
           ro.mask = input / "sea_mask_cam0.png";
           ro.mask1 = input / "sea_mask_cam1.png";
+          ro.mask_fill = true;
         }
       }
       ro.fixed_plane = plane;

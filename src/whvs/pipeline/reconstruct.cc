@@ -259,6 +259,7 @@ nlohmann::json OptionsJson(const ReconstructOptions& o, const SequenceOptions& s
                    {"max_fill", g.max_fill}, {"idw_power", g.idw_power}};
   j["mask"] = o.mask.empty() ? "" : fs::absolute(o.mask).string();
   j["mask1"] = o.mask1.empty() ? "" : fs::absolute(o.mask1).string();
+  j["mask_fill"] = o.mask_fill;
   j["write"] = {o.write_disparity, o.write_ply, o.write_rectified, o.wass_compat};
   return j;
 }
@@ -570,12 +571,13 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
       t_rect += Since(t0);
       l = &lj, r = &rj;
     }
-    // With masks the network sees a smooth fill instead of the masked pixels (whose
-    // disparities are dropped afterwards, as for SGBM): what is behind a mask, a ship or an
-    // occluder, is not sea texture to match (stereo/photometric.h).
+    // With --mask-fill the network sees a smooth fill instead of the masked pixels (whose
+    // disparities are dropped afterwards, as for SGBM) (stereo/photometric.h). Off by
+    // default: in the occlusion study it helps under speckles and hurts under large blobs
+    // (README).
     cv::Mat lf, rf;
-    if (!mask_left.empty()) l = &(lf = FillMaskedPixels(*l, mask_left));
-    if (!mask_right.empty()) r = &(rf = FillMaskedPixels(*r, mask_right));
+    if (o.mask_fill && !mask_left.empty()) l = &(lf = FillMaskedPixels(*l, mask_left));
+    if (o.mask_fill && !mask_right.empty()) r = &(rf = FillMaskedPixels(*r, mask_right));
     try {
       estimator->SetDisparityGuess(EstimateDisparityPlane(*l, *r, band).plane);
     } catch (const Error& e) {

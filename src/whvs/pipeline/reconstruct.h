@@ -86,6 +86,8 @@ struct ReconstructOptions {
   std::filesystem::path mask;           // optional cam0 mask image (0 = not sea), raw geometry
   std::filesystem::path mask1;          // optional cam1 mask image, raw geometry: a left pixel whose
                                         // match lands there is dropped (and no features there)
+  bool mask_fill = false;               // whvs: the network sees masked pixels as a smooth fill
+                                        // (stereo/photometric.h FillMaskedPixels), not as they are
   bool write_disparity = false;
   bool write_ply = false;
   bool write_rectified = false;         // rectified/left, rectified/right PNGs (left = reference camera)
