@@ -4,7 +4,8 @@
 # validation curve from log.csv, the md5, and the EPE of the model on the regression-guard
 # crop, clean and with the committed occluders, which python/tests/whvsnet_guard_test.py then
 # holds it to; for a run started with
-# --init, the train.json of the run it started from too).
+# --init, the train.json of the run it started from too, or the record of the shipped model
+# it started from).
 # Usage: scripts/ship-whvsnet.sh RUN_DIR [BUILD_DIR]   (BUILD_DIR default: build)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -50,9 +51,14 @@ rec = {
     "guard_crop_occluded_epe_px": round(epe_occ, 4),
 }
 # A fine-tuned run (--init): record the settings of the run it started from as well.
+# A model fine-tuned from a shipped model (--init models/whvsnet.pt): keep that model's whole
+# record (its own training and what it started from), so the lineage back to the first run
+# stays in one file.
 init = rec["train"].get("init")
 if init and os.path.exists(os.path.join(os.path.dirname(init), "train.json")):
     rec["init_train"] = json.load(open(os.path.join(os.path.dirname(init), "train.json")))
+elif init and os.path.exists(os.path.splitext(init)[0] + ".json"):
+    rec["init_model"] = json.load(open(os.path.splitext(init)[0] + ".json"))
 json.dump(rec, open("models/whvsnet.json.partial", "w"), indent=1)
 print(f"guard crop EPE {epe:.4f} px, occluded {epe_occ:.4f} px; best validation EPE {rec['best_validation_epe_px']:.4f} px; md5 {rec['md5']}")
 PY

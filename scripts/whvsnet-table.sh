@@ -10,7 +10,8 @@
 #   env: METHODS="whvs whvs_notemporal sgbm_full sgbm_plane bm" (the rows to run; also
 #        whvs_fp32, whvs_bf16: WHVS-Net with --precision fp32 / bf16), LABEL (a
 #        prefix of the WHVS-Net rows' method names, e.g. an ablation's), DATA (a directory
-#        to keep the rendered sequences in and reuse; default: a temporary one)
+#        to keep the rendered sequences in and reuse; default: a temporary one), WHVS_FLAGS
+#        (extra whvs reconstruct options for the WHVS-Net rows, e.g. "--strip-rows 320")
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${1:-build}
@@ -32,10 +33,10 @@ for preset in A1 B1; do
     [ -f "$run/gt/eta.nc" ] || "$WHVS" synth --preset "$preset" --seed "$seed" --frames "$FRAMES" --fps "$FPS" --out "$run" --no-velocity --no-preview --quiet >/dev/null
     for method in $METHODS; do
       case $method in
-        whvs) flags="--method whvs --model $MODEL";;
-        whvs_notemporal) flags="--method whvs --model $MODEL --no-temporal";;
-        whvs_fp32) flags="--method whvs --model $MODEL --precision fp32";;
-        whvs_bf16) flags="--method whvs --model $MODEL --precision bf16";;
+        whvs) flags="${WHVS_FLAGS:-} --method whvs --model $MODEL";;
+        whvs_notemporal) flags="${WHVS_FLAGS:-} --method whvs --model $MODEL --no-temporal";;
+        whvs_fp32) flags="${WHVS_FLAGS:-} --method whvs --model $MODEL --precision fp32";;
+        whvs_bf16) flags="${WHVS_FLAGS:-} --method whvs --model $MODEL --precision bf16";;
         sgbm_full) flags="--method sgbm --no-plane-prior";;
         sgbm_plane) flags="--method sgbm";;
         bm) flags="--method bm --no-plane-prior";;

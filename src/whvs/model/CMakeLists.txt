@@ -4,7 +4,7 @@
 # precompiled header compiles it once for the library.
 whvs_library(model
   SOURCES encoders.cc film.cc correlation.cc attention.cc decoder.cc refine.cc temporal_fusion.cc loss.cc whvs_net.cc
-  DEPS whvs_core ${TORCH_LIBRARIES})
+  DEPS whvs_core ${TORCH_LIBRARIES} OpenMP::OpenMP_CXX)
 target_precompile_headers(whvs_model PRIVATE <torch/torch.h>)
 
 whvs_test(model_test model_test.cc whvs_model)

@@ -322,12 +322,11 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   o.Check();
   ProcessGroup& group = ProcessGroup::World();
   const int rank = group.rank(), ranks = group.size();
-  if (o.threads > 0) {
-    omp_set_num_threads(o.threads);
-  } else if (group.local_size() > 1) {
-    // Several ranks on one node share its cores.
-    omp_set_num_threads(std::max(1, omp_get_num_procs() / group.local_size()));
-  }
+  // Threads per rank: --threads, else the node's cores shared among its ranks (0 = all).
+  const int threads = o.threads > 0            ? o.threads
+                      : group.local_size() > 1 ? std::max(1, omp_get_num_procs() / group.local_size())
+                                               : 0;
+  if (threads > 0) omp_set_num_threads(threads);
   const auto t_start = Clock::now();
   ReconstructSummary summary;
 
@@ -508,6 +507,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
 
   // ---- disparity estimator --------------------------------------------------------------
   DisparityOptions dopt = o.disparity;
+  if (dopt.threads == 0) dopt.threads = threads;  // libtorch keeps its own count (model/threads.h)
   std::mutex focus_mutex;
   std::vector<double> focus_sigmas;  // per rectified pair: > 0 right blurred, < 0 left blurred
   auto rectify = [&](const StereoFrame& fr, cv::Mat* left, cv::Mat* right) {

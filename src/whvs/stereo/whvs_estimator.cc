@@ -12,6 +12,7 @@
 
 #include "whvs/core/error.h"
 #include "whvs/model/precision.h"
+#include "whvs/model/threads.h"
 #include "whvs/model/whvs_net.h"
 
 #ifndef WHVS_MODELS_DIR
@@ -61,7 +62,7 @@ WhvsEstimator::WhvsEstimator(const DisparityOptions& options) : impl_(std::make_
     WHVS_CHECK(torch::cuda::is_available(), "whvs: --device cuda: this libtorch has no CUDA device");
     impl_->device = torch::Device(torch::kCUDA);
   }
-  if (options.threads > 0) at::set_num_threads(options.threads);
+  model::SetIntraOpThreads(options.threads);  // 0: the process's cores (model/threads.h)
   impl_->net = model::LoadWhvsNet(model_path_, impl_->device);
   impl_->net->eval();
   if (impl_->net->options.channels_last()) model::UseChannelsLast(*impl_->net);

@@ -2,11 +2,14 @@
 // measured by scripts/whvsnet-table.sh): region, strips, shift, NaN handling, model lookup,
 // temporal fusion.
 #include <gtest/gtest.h>
+#include <omp.h>
+#include <torch/torch.h>
 
 #include <cmath>
 #include <cstdlib>
 
 #include "whvs/core/test_support.h"
+#include "whvs/model/threads.h"
 #include "whvs/model/whvs_net.h"
 #include "whvs/stereo/whvs_estimator.h"
 
@@ -158,4 +161,25 @@ TEST(WhvsEstimatorTest, Precision) {
 }
 
 }  // namespace
+// The network's intra-op threads: the option when set, else the process's cores (libtorch's
+// own default was 1 on the two-core development VM, so the network ran on one core).
+TEST(WhvsEstimatorTest, TorchThreadsFollowOptionOrCores) {
+  const auto dir = testing::TestDir();
+  DisparityOptions o;
+  o.method = "whvs";
+  o.model = TinyModel(dir);
+  o.min_disparity = 0;
+  o.num_disparities = 32;
+  const int before = at::get_num_threads();
+  at::set_num_threads(1);
+  o.threads = 3;
+  { auto est = DisparityEstimator::Create(o); }
+  EXPECT_EQ(at::get_num_threads(), 3);
+  o.threads = 0;
+  { auto est = DisparityEstimator::Create(o); }
+  EXPECT_EQ(at::get_num_threads(), model::DefaultIntraOpThreads());
+  if (!std::getenv("OMP_NUM_THREADS")) EXPECT_EQ(at::get_num_threads(), omp_get_num_procs());
+  at::set_num_threads(before);
+}
+
 }  // namespace whvs

@@ -14,6 +14,7 @@
 #include "whvs/core/fs.h"
 #include "whvs/core/logging.h"
 #include "whvs/model/loss.h"
+#include "whvs/model/threads.h"
 
 namespace whvs::train {
 namespace fs = std::filesystem;
@@ -216,7 +217,7 @@ TrainSummary RunTraining(const TrainOptions& o) {
   }
   if (o.resume && ckpt.empty() && fs::exists(o.out))
     WHVS_THROW("train: --resume: ", o.out.string(), " has no checkpoint/state.json to resume from");
-  if (o.threads > 0) at::set_num_threads(o.threads);
+  model::SetIntraOpThreads(o.threads);  // 0: the process's cores (model/threads.h)
   torch::manual_seed(o.seed);
 
   WHVS_LOG_INFO("train: loading frames");
