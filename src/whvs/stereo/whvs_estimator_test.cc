@@ -25,6 +25,16 @@ std::string TinyModel(const std::filesystem::path& dir, bool temporal = true) {
   return path;
 }
 
+// Options for the "whvs" method with a tiny untrained model written to dir.
+DisparityOptions TinyOptions(const std::filesystem::path& dir, int min_disparity, int num_disparities) {
+  DisparityOptions o;
+  o.method = "whvs";
+  o.model = TinyModel(dir);
+  o.min_disparity = min_disparity;
+  o.num_disparities = num_disparities;
+  return o;
+}
+
 cv::Mat Texture(int w, int h, int seed) {
   cv::Mat m(h, w, CV_8UC1);
   cv::RNG rng(seed);
@@ -34,11 +44,7 @@ cv::Mat Texture(int w, int h, int seed) {
 
 TEST(WhvsEstimatorTest, RegionStripsAndShift) {
   const auto dir = testing::TestDir();
-  DisparityOptions o;
-  o.method = "whvs";
-  o.model = TinyModel(dir);
-  o.min_disparity = 10;
-  o.num_disparities = 64;
+  DisparityOptions o = TinyOptions(dir, 10, 64);
   o.roi = cv::Rect(40, 20, 150, 130);  // not a multiple of 16: padded
   o.strip_rows = 64;
   o.strip_overlap = 16;
@@ -80,10 +86,7 @@ TEST(WhvsEstimatorTest, RegionStripsAndShift) {
 
 TEST(WhvsEstimatorTest, FusionPullsAgreeingNeighboursOnly) {
   const auto dir = testing::TestDir();
-  DisparityOptions o;
-  o.method = "whvs";
-  o.model = TinyModel(dir);
-  o.num_disparities = 16;
+  DisparityOptions o = TinyOptions(dir, 0, 16);
   auto est = DisparityEstimator::Create(o);
   cv::Mat cur(4, 4, CV_32FC1, cv::Scalar(100)), prev(4, 4, CV_32FC1, cv::Scalar(100.4f)),
       next(4, 4, CV_32FC1, cv::Scalar(130));
@@ -121,11 +124,7 @@ TEST(WhvsEstimatorTest, ModelFileErrors) {
 // a bad value or bf16 on cuda is refused naming the field.
 TEST(WhvsEstimatorTest, Precision) {
   const auto dir = testing::TestDir();
-  DisparityOptions o;
-  o.method = "whvs";
-  o.model = TinyModel(dir);
-  o.min_disparity = 4;
-  o.num_disparities = 32;
+  DisparityOptions o = TinyOptions(dir, 4, 32);
   const cv::Mat l = Texture(128, 64, 5), r = Texture(128, 64, 6);
   o.precision = "fp32";
   auto f32 = DisparityEstimator::Create(o);
@@ -160,16 +159,11 @@ TEST(WhvsEstimatorTest, Precision) {
   }
 }
 
-}  // namespace
 // The network's intra-op threads: the option when set, else the process's cores (libtorch's
 // own default was 1 on the two-core development VM, so the network ran on one core).
 TEST(WhvsEstimatorTest, TorchThreadsFollowOptionOrCores) {
   const auto dir = testing::TestDir();
-  DisparityOptions o;
-  o.method = "whvs";
-  o.model = TinyModel(dir);
-  o.min_disparity = 0;
-  o.num_disparities = 32;
+  DisparityOptions o = TinyOptions(dir, 0, 32);
   const int before = at::get_num_threads();
   at::set_num_threads(1);
   o.threads = 3;
@@ -182,4 +176,5 @@ TEST(WhvsEstimatorTest, TorchThreadsFollowOptionOrCores) {
   at::set_num_threads(before);
 }
 
+}  // namespace
 }  // namespace whvs
