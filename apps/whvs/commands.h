@@ -88,7 +88,7 @@ struct TrainCommand {
   int batch = 2, threads = 0, val_crops = 4;
   std::vector<int> crop{256, 512};  // --crop H W
   int max_residual_min = 48;
-  double occlusion = 0.0, occlusion_max_ratio = 0.3;  // train/dataset.h CropOptions
+  double occlusion = 0.0, occlusion_max_ratio = 0.3, occlusion_fill = 0.0;  // train/dataset.h CropOptions
   double lr = 2e-4, weight_decay = 1e-4, checkpoint_minutes = 5, max_minutes = 0;
   double w_decoded = 0.5, w_match = 0.25;
   unsigned long long seed = 1;

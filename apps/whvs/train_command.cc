@@ -27,6 +27,9 @@ void setup_train(CLI::App& app, TrainCommand& c) {
   app.add_option("--occlusion", c.occlusion,
                  "occlusion augmentation: probability that a crop gets painted occluders in each view "
                  "(0 = off; train/dataset.h)")->capture_default_str();
+  app.add_option("--occlusion-fill", c.occlusion_fill,
+                 "of the occluded crops, the fraction whose occluders are filled smoothly from the pixels around "
+                 "them (as --mask-fill does at inference) instead of painted")->capture_default_str();
   app.add_option("--occlusion-max-ratio", c.occlusion_max_ratio,
                  "largest occluded fraction drawn (uniform from 0.02)")->capture_default_str();
   app.add_option("--lr", c.lr, "peak learning rate (AdamW)")->capture_default_str();
@@ -79,6 +82,7 @@ int run_train(const TrainCommand& c) {
   o.crop.max_residual_min = c.max_residual_min;
   o.crop.occlusion_probability = c.occlusion;
   o.crop.occlusion_max_ratio = c.occlusion_max_ratio;
+  o.crop.occlusion_fill_probability = c.occlusion_fill;
   o.lr = c.lr;
   o.weight_decay = c.weight_decay;
   o.warmup = c.warmup;

@@ -9,6 +9,7 @@
 #include "whvs/camera/wass_calibration.h"
 #include "whvs/core/error.h"
 #include "whvs/io/pfm.h"
+#include "whvs/stereo/photometric.h"
 #include "whvs/synth/occlusion.h"
 
 namespace whvs::train {
@@ -74,8 +75,38 @@ void LoadRun(const fs::path& run, std::vector<StereoFrame>& out) {
 
 // Fills sample b of the batch tensors from the crop at (u0, v0) with `shift`. `occ`: null, or
 // the two views' occluder masks (crop-sized) painted with fill[0], fill[1].
+// The H x W crops of both views as the network sees them before the photometric mapping:
+// left at (u0, v0), right shifted by `shift` (edge pixels replicated), each view's occluders
+// (occ[k] != 0) painted with fill[k], or with `smooth` filled from their surroundings.
+void CropViews(const StereoFrame& f, int u0, int v0, int shift, int W, int H, const cv::Mat* occ,
+               const uint8_t* fill, bool smooth, cv::Mat views[2]) {
+  views[0].create(H, W, CV_8UC1);
+  views[1].create(H, W, CV_8UC1);
+  for (int y = 0; y < H; ++y) {
+    const uint8_t* l = f.left.ptr<uint8_t>(v0 + y);
+    const uint8_t* r = f.right.ptr<uint8_t>(v0 + y);
+    uint8_t* a = views[0].ptr<uint8_t>(y);
+    uint8_t* c = views[1].ptr<uint8_t>(y);
+    for (int x = 0; x < W; ++x) {
+      a[x] = l[u0 + x];
+      c[x] = r[std::clamp(u0 - shift + x, 0, f.right.cols - 1)];
+    }
+  }
+  if (!occ) return;
+  for (int k = 0; k < 2; ++k) {
+    if (smooth) {
+      cv::Mat keep;
+      cv::compare(occ[k], 0, keep, cv::CMP_EQ);
+      views[k] = FillMaskedPixels(views[k], keep);
+    } else {
+      views[k].setTo(fill[k], occ[k]);
+    }
+  }
+}
+
 void FillSample(const StereoFrame& f, int u0, int v0, int shift, const CropOptions& o, Batch& batch, int b,
-                std::mt19937_64* rng, const cv::Mat* occ = nullptr, const uint8_t* fill = nullptr) {
+                std::mt19937_64* rng, const cv::Mat* occ = nullptr, const uint8_t* fill = nullptr,
+                bool smooth = false) {
   const int H = o.height, W = o.width;
   // [B, 1, H, W] contiguous: sample b starts at b * H * W.
   float* L = batch.left.data_ptr<float>() + static_cast<int64_t>(b) * H * W;
@@ -97,18 +128,17 @@ void FillSample(const StereoFrame& f, int u0, int v0, int shift, const CropOptio
     if (rng && o.noise_dn > 0) y += noise(*rng);
     return std::clamp(y, 0.f, 1.f) * 2.f - 1.f;
   };
+  cv::Mat views[2];
+  CropViews(f, u0, v0, shift, W, H, occ, fill, smooth, views);
   for (int y = 0; y < H; ++y) {
-    const uint8_t* l = f.left.ptr<uint8_t>(v0 + y);
-    const uint8_t* r = f.right.ptr<uint8_t>(v0 + y);
+    const uint8_t* l = views[0].ptr<uint8_t>(y);
+    const uint8_t* r = views[1].ptr<uint8_t>(y);
     const float* d = f.disparity.ptr<float>(v0 + y);
     const uint8_t* m = f.valid.ptr<uint8_t>(v0 + y);
-    const uint8_t* ol = occ ? occ[0].ptr<uint8_t>(y) : nullptr;
-    const uint8_t* orr = occ ? occ[1].ptr<uint8_t>(y) : nullptr;
     for (int x = 0; x < W; ++x) {
       const int64_t i = static_cast<int64_t>(y) * W + x;
-      L[i] = map(ol && ol[x] ? fill[0] : l[u0 + x], 0);
-      const int ur = std::clamp(u0 - shift + x, 0, f.right.cols - 1);
-      R[i] = map(orr && orr[x] ? fill[1] : r[ur], 1);
+      L[i] = map(l[x], 0);
+      R[i] = map(r[x], 1);
       const bool ok = m[u0 + x] != 0 && d[u0 + x] - shift >= 0;
       V[i] = ok ? 1.f : 0.f;
       D[i] = ok ? d[u0 + x] - shift : 0.f;
@@ -225,14 +255,18 @@ Batch SampleBatch(const std::vector<StereoFrame>& frames, int n, const CropOptio
       cv::Mat occ[2];
       uint8_t fill[2];
       if (occluded) DrawOcclusion(o, rng, occ, fill);
-      FillSample(f, u0, v0, shift, o, batch, b, &rng, occluded ? occ : nullptr, fill);
+      // (drawn only when enabled, as above)
+      const bool smooth = occluded && o.occlusion_fill_probability > 0 &&
+                          std::uniform_real_distribution<double>(0, 1)(rng) < o.occlusion_fill_probability;
+      FillSample(f, u0, v0, shift, o, batch, b, &rng, occluded ? occ : nullptr, fill, smooth);
       break;
     }
   }
   return batch;
 }
 
-Batch FixedCrop(const StereoFrame& f, int u0, int v0, int shift, const CropOptions& o, int64_t occlusion_seed) {
+Batch FixedCrop(const StereoFrame& f, int u0, int v0, int shift, const CropOptions& o, int64_t occlusion_seed,
+                bool smooth) {
   if (u0 < 0 || v0 < 0 || u0 + o.width > f.left.cols || v0 + o.height > f.left.rows)
     WHVS_THROW(f.name, ": crop ", o.width, "x", o.height, " at (", u0, ", ", v0, ") outside the image");
   Batch batch = Allocate(1, o);
@@ -242,7 +276,7 @@ Batch FixedCrop(const StereoFrame& f, int u0, int v0, int shift, const CropOptio
     std::mt19937_64 rng(static_cast<uint64_t>(occlusion_seed));
     DrawOcclusion(o, rng, occ, fill);
   }
-  FillSample(f, u0, v0, shift, o, batch, 0, nullptr, occlusion_seed >= 0 ? occ : nullptr, fill);
+  FillSample(f, u0, v0, shift, o, batch, 0, nullptr, occlusion_seed >= 0 ? occ : nullptr, fill, smooth);
   return batch;
 }
 

@@ -25,6 +25,11 @@
 // the crop is a random window, so a crop may hold part of a blob or none. The ground truth is
 // unchanged and stays valid under the occluders: the network learns to carry the surface
 // through them from its surroundings, as the paper asks of it.
+// With CropOptions::occlusion_fill_probability > 0, that fraction of the occluded crops has
+// its occluders *filled* instead of painted: each view's occluded pixels replaced by the
+// smooth push-pull fill of the pixels around them (stereo/photometric.h FillMaskedPixels,
+// what `whvs reconstruct --method whvs --mask-fill` and `whvs study occlusion --nn-mask known`
+// do with a known mask), so the network also learns textureless patches.
 #pragma once
 
 #include <filesystem>
@@ -61,6 +66,7 @@ struct CropOptions {
   double occlusion_max_ratio = 0.3;
   int occlusion_dn_low = 160, occlusion_dn_high = 255;
   int occlusion_frame_width = 1632, occlusion_frame_height = 1280;
+  double occlusion_fill_probability = 0.0;  // of the occluded crops: filled smoothly, not painted
 };
 
 struct Batch {
@@ -78,8 +84,9 @@ Batch SampleBatch(const std::vector<StereoFrame>& frames, int batch_size, const 
 // One crop at a given place and shift, no augmentation (validation). With `occlusion_seed`
 // >= 0 the crop gets the occluders of that seed (same generator and ranges as the
 // augmentation, always applied), for a deterministic occluded validation set.
+// `smooth`: those occluders filled from their surroundings instead of painted (see above).
 Batch FixedCrop(const StereoFrame& frame, int u0, int v0, int shift, const CropOptions& options,
-                int64_t occlusion_seed = -1);
+                int64_t occlusion_seed = -1, bool smooth = false);
 
 // The occluders of one view of one crop (CV_8UC1 height x width, 255 = occluded): pattern,
 // ratio and layout drawn from `rng` as described above.

@@ -198,6 +198,55 @@ TEST(TrainTest, OcclusionAugmentationPaintsEachViewAndKeepsTheTruth) {
   EXPECT_EQ(CropOptions().occlusion_probability, 0.0);
 }
 
+// Filled occluders (--occlusion-fill): the same masks, each view's occluded pixels replaced by
+// the smooth fill of the pixels around them (inference's --mask-fill), the rest and the truth
+// unchanged; the fill lies within the range of the kept pixels (it is a low-pass of them) and
+// is not the painted grey.
+TEST(TrainTest, FilledOccludersKeepTheRestAndStayInRange) {
+  const fs::path root = testing::TestDir();
+  const auto frames = LoadStereoFrames({MakeRun(root / "run", 1, 4)});
+  CropOptions o;
+  o.height = 32;
+  o.width = 96;
+  const Batch clean = FixedCrop(frames[0], 80, 40, 20, o);
+  long filled = 0, unlike_paint = 0;
+  for (int64_t seed : {1000, 1001, 1002}) {
+    const Batch b = FixedCrop(frames[0], 80, 40, 20, o, seed, true);
+    EXPECT_TRUE(torch::equal(b.disparity, clean.disparity));
+    EXPECT_TRUE(torch::equal(b.valid, clean.valid));
+    std::mt19937_64 rng(static_cast<uint64_t>(seed));
+    cv::Mat m[2];
+    int paint[2];
+    for (int k = 0; k < 2; ++k) {
+      m[k] = DrawCropOcclusion(o, rng);
+      paint[k] = std::uniform_int_distribution<int>(o.occlusion_dn_low, o.occlusion_dn_high)(rng);
+    }
+    const torch::Tensor views[2][2] = {{b.left, clean.left}, {b.right, clean.right}};
+    for (int k = 0; k < 2; ++k) {
+      const torch::Tensor g0 = views[k][0][0][0], r0 = views[k][1][0][0];
+      auto got = g0.accessor<float, 2>();
+      auto ref = r0.accessor<float, 2>();
+      float lo = 1e9f, hi = -1e9f;
+      for (int y = 0; y < o.height; ++y)
+        for (int x = 0; x < o.width; ++x)
+          if (!m[k].at<uint8_t>(y, x)) lo = std::min(lo, ref[y][x]), hi = std::max(hi, ref[y][x]);
+      for (int y = 0; y < o.height; ++y)
+        for (int x = 0; x < o.width; ++x) {
+          if (!m[k].at<uint8_t>(y, x)) {
+            ASSERT_EQ(got[y][x], ref[y][x]);
+            continue;
+          }
+          ++filled;
+          ASSERT_GE(got[y][x], lo - 1e-6f);
+          ASSERT_LE(got[y][x], hi + 1e-6f);
+          if (std::abs(got[y][x] - (paint[k] / 255.f * 2.f - 1.f)) > 4.f / 255.f) ++unlike_paint;
+        }
+    }
+  }
+  ASSERT_GT(filled, 0);
+  EXPECT_GT(unlike_paint, filled / 2);
+}
+
 TEST(TrainTest, LearningRateWarmsUpAndDecays) {
   TrainOptions o;
   o.lr = 1e-3;

@@ -68,7 +68,8 @@ json ToJson(const TrainOptions& o) {
   if (o.crop.occlusion_probability > 0)
     j["crop"]["occlusion"] = {{"probability", o.crop.occlusion_probability}, {"max_ratio", o.crop.occlusion_max_ratio},
                               {"dn", {o.crop.occlusion_dn_low, o.crop.occlusion_dn_high}},
-                              {"frame", {o.crop.occlusion_frame_width, o.crop.occlusion_frame_height}}};
+                              {"frame", {o.crop.occlusion_frame_width, o.crop.occlusion_frame_height}},
+                              {"fill_probability", o.crop.occlusion_fill_probability}};
   return j;
 }
 
@@ -146,6 +147,8 @@ void TrainOptions::Check() const {
   WHVS_CHECK(crop.max_residual_min >= 0, "train: crop.max_residual_min must be >= 0");
   WHVS_CHECK(crop.occlusion_probability >= 0 && crop.occlusion_probability <= 1,
              "train: --occlusion: a probability in [0, 1], got ", crop.occlusion_probability);
+  WHVS_CHECK(crop.occlusion_fill_probability >= 0 && crop.occlusion_fill_probability <= 1,
+             "train: --occlusion-fill: a probability in [0, 1], got ", crop.occlusion_fill_probability);
   WHVS_CHECK(crop.occlusion_max_ratio > 0.02 && crop.occlusion_max_ratio <= 0.9,
              "train: --occlusion-max-ratio: must be in (0.02, 0.9], got ", crop.occlusion_max_ratio);
   WHVS_CHECK(crop.occlusion_dn_low >= 0 && crop.occlusion_dn_low <= crop.occlusion_dn_high &&
