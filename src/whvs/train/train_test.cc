@@ -142,27 +142,39 @@ TEST(TrainTest, CropsCarryTheShiftedDisparity) {
 // Occlusion augmentation: each view gets its own occluders painted with its own grey value,
 // every other pixel and the ground truth are those of the clean crop, and the occluded
 // fractions follow the drawn ratios (uniform in [0.02, max]: mean 0.16 for max 0.3).
-TEST(TrainTest, OcclusionAugmentationPaintsEachViewAndKeepsTheTruth) {
-  const fs::path root = testing::TestDir();
-  const auto frames = LoadStereoFrames({MakeRun(root / "run", 1, 4)});
+// FixedCrop's 32 x 96 crop at (80, 40), shift 20, with the occluders of `seed` (painted, or
+// filled when `smooth`), and those occluders redrawn in FixedCrop's order: left mask, left
+// grey, right mask, right grey.
+Batch OccludedCrop(const StereoFrame& f, const CropOptions& o, int64_t seed, bool smooth, cv::Mat m[2], int grey[2]) {
+  Batch b = FixedCrop(f, 80, 40, 20, o, seed, smooth);
+  std::mt19937_64 rng(static_cast<uint64_t>(seed));
+  for (int k = 0; k < 2; ++k) {
+    m[k] = DrawCropOcclusion(o, rng);
+    grey[k] = std::uniform_int_distribution<int>(o.occlusion_dn_low, o.occlusion_dn_high)(rng);
+  }
+  return b;
+}
+
+CropOptions SmallCrop() {
   CropOptions o;
   o.height = 32;
   o.width = 96;
+  return o;
+}
+
+TEST(TrainTest, OcclusionAugmentationPaintsEachViewAndKeepsTheTruth) {
+  const fs::path root = testing::TestDir();
+  const auto frames = LoadStereoFrames({MakeRun(root / "run", 1, 4)});
+  const CropOptions o = SmallCrop();
   const Batch clean = FixedCrop(frames[0], 80, 40, 20, o);
   long painted[2] = {0, 0};
   for (int64_t seed : {1000, 1001, 1002, 1003, 1004, 1005}) {
-    const Batch b = FixedCrop(frames[0], 80, 40, 20, o, seed);
-    EXPECT_TRUE(torch::equal(b.disparity, clean.disparity));
-    EXPECT_TRUE(torch::equal(b.valid, clean.valid));
-    // The same draws as FixedCrop: left mask, left grey, right mask, right grey.
-    std::mt19937_64 rng(static_cast<uint64_t>(seed));
     cv::Mat m[2];
     int fill[2];
-    for (int k = 0; k < 2; ++k) {
-      m[k] = DrawCropOcclusion(o, rng);
-      fill[k] = std::uniform_int_distribution<int>(o.occlusion_dn_low, o.occlusion_dn_high)(rng);
-      ASSERT_EQ(m[k].size(), cv::Size(o.width, o.height));
-    }
+    const Batch b = OccludedCrop(frames[0], o, seed, false, m, fill);
+    EXPECT_TRUE(torch::equal(b.disparity, clean.disparity));
+    EXPECT_TRUE(torch::equal(b.valid, clean.valid));
+    for (int k = 0; k < 2; ++k) ASSERT_EQ(m[k].size(), cv::Size(o.width, o.height));
     const torch::Tensor views[2][2] = {{b.left, clean.left}, {b.right, clean.right}};
     for (int k = 0; k < 2; ++k) {
       const torch::Tensor g0 = views[k][0][0][0], r0 = views[k][1][0][0];
@@ -205,22 +217,15 @@ TEST(TrainTest, OcclusionAugmentationPaintsEachViewAndKeepsTheTruth) {
 TEST(TrainTest, FilledOccludersKeepTheRestAndStayInRange) {
   const fs::path root = testing::TestDir();
   const auto frames = LoadStereoFrames({MakeRun(root / "run", 1, 4)});
-  CropOptions o;
-  o.height = 32;
-  o.width = 96;
+  const CropOptions o = SmallCrop();
   const Batch clean = FixedCrop(frames[0], 80, 40, 20, o);
   long filled = 0, unlike_paint = 0;
   for (int64_t seed : {1000, 1001, 1002}) {
-    const Batch b = FixedCrop(frames[0], 80, 40, 20, o, seed, true);
-    EXPECT_TRUE(torch::equal(b.disparity, clean.disparity));
-    EXPECT_TRUE(torch::equal(b.valid, clean.valid));
-    std::mt19937_64 rng(static_cast<uint64_t>(seed));
     cv::Mat m[2];
     int paint[2];
-    for (int k = 0; k < 2; ++k) {
-      m[k] = DrawCropOcclusion(o, rng);
-      paint[k] = std::uniform_int_distribution<int>(o.occlusion_dn_low, o.occlusion_dn_high)(rng);
-    }
+    const Batch b = OccludedCrop(frames[0], o, seed, true, m, paint);
+    EXPECT_TRUE(torch::equal(b.disparity, clean.disparity));
+    EXPECT_TRUE(torch::equal(b.valid, clean.valid));
     const torch::Tensor views[2][2] = {{b.left, clean.left}, {b.right, clean.right}};
     for (int k = 0; k < 2; ++k) {
       const torch::Tensor g0 = views[k][0][0][0], r0 = views[k][1][0][0];
