@@ -20,11 +20,8 @@ inline int DefaultIntraOpThreads() {
   return std::getenv("OMP_NUM_THREADS") ? std::max(1, omp_get_max_threads()) : std::max(1, omp_get_num_procs());
 }
 
-// Returns the count set.
-inline int SetIntraOpThreads(int requested) {
-  const int n = requested > 0 ? requested : DefaultIntraOpThreads();
-  at::set_num_threads(n);
-  return n;
+inline void SetIntraOpThreads(int requested) {
+  at::set_num_threads(requested > 0 ? requested : DefaultIntraOpThreads());
 }
 
 }  // namespace whvs::model
