@@ -19,11 +19,21 @@ void CheckQkv(const torch::Tensor& q, const torch::Tensor& k, const torch::Tenso
   WHVS_CHECK(v.size(0) == k.size(0) && v.size(1) == k.size(1), "attention v: expected [",
              k.size(0), ", ", k.size(1), ", Cv], got ", v.sizes());
 }
+// log w as an additive score bias [B, 1, M] (undefined without weights); log 0 -> -1e30
+// rather than -inf so that a row of zero weights stays finite.
+torch::Tensor LogWeights(const torch::Tensor& w, const torch::Tensor& k) {
+  if (!w.defined()) return {};
+  WHVS_CHECK(w.dim() == 2 && w.size(0) == k.size(0) && w.size(1) == k.size(1), "attention key weights: expected [",
+             k.size(0), ", ", k.size(1), "], got ", w.sizes());
+  return torch::where(w > 0, torch::log(w.clamp_min(1e-30)), torch::full({}, -1e30, w.options())).unsqueeze(1);
+}
 }  // namespace
 
 torch::Tensor BlockedAttention(const torch::Tensor& q_in, const torch::Tensor& k_in,
-                               const torch::Tensor& v_in, double scale, int64_t block_size) {
+                               const torch::Tensor& v_in, double scale, int64_t block_size,
+                               const torch::Tensor& w) {
   CheckQkv(q_in, k_in, v_in);
+  const torch::Tensor logw = LogWeights(w, k_in);
   WHVS_CHECK(block_size > 0, "attention block_size: expected > 0, got ", block_size);
   const int64_t b = q_in.size(0), n = q_in.size(1), m = k_in.size(1);
   // Fold the scale into q once (N*D multiplies instead of N*M).
@@ -35,10 +45,12 @@ torch::Tensor BlockedAttention(const torch::Tensor& q_in, const torch::Tensor& k
   auto buf = torch::empty({bs, m}, q.options());  // reused for every block
   for (int64_t bi = 0; bi < b; ++bi) {
     auto qb = q[bi], ktb = kt[bi], vb = v[bi], ob = out[bi];
+    const torch::Tensor bias = logw.defined() ? logw[bi] : torch::Tensor();  // [1, M]
     for (int64_t s = 0; s < n; s += bs) {
       const int64_t len = std::min(bs, n - s);
       auto scores = buf.narrow(0, 0, len);  // contiguous rows
       torch::mm_out(scores, qb.narrow(0, s, len), ktb);
+      if (bias.defined()) scores.add_(bias);
       // In-place row softmax: ATen's vectorised kernel does max, exp and normalisation per
       // row (reading each element before writing it), about 2x faster here than separate
       // max / sub_ / exp_ / sum passes over the block (measured at 1/16).
@@ -51,14 +63,22 @@ torch::Tensor BlockedAttention(const torch::Tensor& q_in, const torch::Tensor& k
 }
 
 torch::Tensor NaiveAttention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
-                             double scale) {
+                             double scale, const torch::Tensor& w) {
   CheckQkv(q, k, v);
-  return torch::matmul(torch::softmax(torch::matmul(q, k.transpose(1, 2)) * scale, -1), v);
+  auto scores = torch::matmul(q, k.transpose(1, 2)) * scale;
+  if (w.defined()) scores = scores + LogWeights(w, k);
+  return torch::matmul(torch::softmax(scores, -1), v);
 }
 
-torch::Tensor LinearAttention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v) {
+torch::Tensor LinearAttention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
+                              const torch::Tensor& w) {
   CheckQkv(q, k, v);
   auto pq = torch::elu(q) + 1, pk = torch::elu(k) + 1;        // [B, N, D], [B, M, D]
+  if (w.defined()) {
+    WHVS_CHECK(w.dim() == 2 && w.size(0) == k.size(0) && w.size(1) == k.size(1), "attention key weights: expected [",
+               k.size(0), ", ", k.size(1), "], got ", w.sizes());
+    pk = pk * w.unsqueeze(2);
+  }
   auto kv = torch::matmul(pk.transpose(1, 2), v);               // [B, D, Cv]
   auto z = pk.sum(1, /*keepdim=*/true).transpose(1, 2);         // [B, D, 1]
   return torch::matmul(pq, kv) / torch::matmul(pq, z).clamp_min(1e-6);
@@ -72,7 +92,8 @@ AttentionImpl::AttentionImpl(const AttentionOptions& o) : options(o) {
   key = register_module("key", nn::Conv2d(nn::Conv2dOptions(o.feature_channels(), o.key_dim(), 1)));
 }
 
-torch::Tensor AttentionImpl::forward(const torch::Tensor& reference, const torch::Tensor& values) {
+torch::Tensor AttentionImpl::forward(const torch::Tensor& reference, const torch::Tensor& values,
+                                     const torch::Tensor& key_weight) {
   CheckDim(reference, 4, "Attention reference", "[B, C, H, W]");
   CheckSize(reference, 1, options.feature_channels(), "Attention reference", "[B, C, H, W]");
   CheckDim(values, 4, "Attention values", "[B, Cv, H, W]");
@@ -85,16 +106,23 @@ torch::Tensor AttentionImpl::forward(const torch::Tensor& reference, const torch
   auto q = query(Float(reference)).flatten(2).transpose(1, 2);  // [B, N, D]
   auto k = key(Float(reference)).flatten(2).transpose(1, 2);
   auto v = Float(values).flatten(2).transpose(1, 2);            // [B, N, Cv]
+  torch::Tensor kw;
+  if (key_weight.defined()) {
+    WHVS_CHECK(key_weight.dim() == 4 && key_weight.size(0) == b && key_weight.size(1) == 1 &&
+                   key_weight.size(2) == h && key_weight.size(3) == values.size(3),
+               "Attention key_weight: expected [", b, ", 1, ", h, ", ", values.size(3), "], got ", key_weight.sizes());
+    kw = Float(key_weight).flatten(1);  // [B, N]
+  }
   torch::Tensor out;
   if (options.kind() == AttentionKind::kLinear) {
-    out = LinearAttention(q, k, v);
+    out = LinearAttention(q, k, v, kw);
   } else if (torch::GradMode::is_enabled()) {
     // Training: autograd through the blocked loop would keep every block's scores anyway;
     // use the plain formulation (fine for training crops, not for full-frame inference).
-    out = NaiveAttention(q, k, v, 1.0 / std::sqrt(static_cast<double>(options.key_dim())));
+    out = NaiveAttention(q, k, v, 1.0 / std::sqrt(static_cast<double>(options.key_dim())), kw);
   } else {
     out = BlockedAttention(q, k, v, 1.0 / std::sqrt(static_cast<double>(options.key_dim())),
-                           options.block_size());
+                           options.block_size(), kw);
   }
   return out.transpose(1, 2).reshape({b, cv, h, w});
 }

@@ -36,21 +36,30 @@ struct AttentionOptions {
   TORCH_ARG(AttentionKind, kind) = AttentionKind::kExact;
 };
 
+// Key weights w [B, M] in [0, 1] (optional; undefined = all 1): key j enters every query's
+// weighted mean with weight w_j, i.e. softmax scores w_j exp(s_ij) / sum_j w_j exp(s_ij) and,
+// for linear attention, φ(k_j) w_j in numerator and normaliser alike. A key of weight 0 is
+// as if absent; a query whose keys all have weight 0 gets 0 (exact) or 0 / eps (linear).
+// WhvsNet uses them for known occlusion masks (whvs_net.h forward's key_weight).
+//
 // Exact attention, q [B, N, D], k [B, M, D], v [B, M, Cv] -> [B, N, Cv], with the scores
 // scaled by `scale`, computed over blocks of `block_size` queries (never forms N x M).
 torch::Tensor BlockedAttention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
-                               double scale, int64_t block_size);
+                               double scale, int64_t block_size, const torch::Tensor& w = {});
 // The same by forming the full N x M matrix: the reference for tests; small N only.
 torch::Tensor NaiveAttention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
-                             double scale);
+                             double scale, const torch::Tensor& w = {});
 // Linear attention with φ = elu + 1 (no softmax; not equal to the exact one).
-torch::Tensor LinearAttention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v);
+torch::Tensor LinearAttention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
+                              const torch::Tensor& w = {});
 
 class AttentionImpl : public torch::nn::Module {
  public:
   explicit AttentionImpl(const AttentionOptions& options = AttentionOptions());
-  // reference F'_s [B, C, H, W], values [B, Cv, H, W] -> refined values [B, Cv, H, W].
-  torch::Tensor forward(const torch::Tensor& reference, const torch::Tensor& values);
+  // reference F'_s [B, C, H, W], values [B, Cv, H, W] -> refined values [B, Cv, H, W];
+  // key_weight [B, 1, H, W] in [0, 1] (optional): the weight of each position as a key.
+  torch::Tensor forward(const torch::Tensor& reference, const torch::Tensor& values,
+                        const torch::Tensor& key_weight = {});
 
   AttentionOptions options;
   torch::nn::Conv2d query{nullptr}, key{nullptr};

@@ -9,7 +9,8 @@
 
 namespace whvs::model {
 
-CorrelationOutput CorrelationImpl::forward(const torch::Tensor& left, const torch::Tensor& right) {
+CorrelationOutput CorrelationImpl::forward(const torch::Tensor& left, const torch::Tensor& right,
+                                           const torch::Tensor& right_weight) {
   CheckDim(left, 4, "Correlation left", "[B, D, H, W]");
   CheckDim(right, 4, "Correlation right", "[B, D, H, W]");
   WHVS_CHECK(left.sizes() == right.sizes(), "Correlation right: expected the shape of left ",
@@ -26,6 +27,15 @@ CorrelationOutput CorrelationImpl::forward(const torch::Tensor& left, const torc
   auto k = torch::arange(w, opts.dtype(torch::kLong)).view({1, w});
   auto invalid = k > j;
   if (options.max_disparity() > 0) invalid = invalid | (k < j - options.max_disparity());
+  if (right_weight.defined()) {
+    WHVS_CHECK(right_weight.dim() == 4 && right_weight.size(0) == left.size(0) && right_weight.size(1) == 1 &&
+                   right_weight.size(2) == left.size(2) && right_weight.size(3) == w,
+               "Correlation right_weight: expected [", left.size(0), ", 1, ", left.size(2), ", ", w, "], got ",
+               right_weight.sizes());
+    // log w per candidate k, [B, H, 1, W(k)]; log 0 -> -1e30 (finite: an all-occluded row stays finite)
+    auto rw = Float(right_weight).permute({0, 2, 1, 3});
+    scores.add_(torch::where(rw > 0, torch::log(rw.clamp_min(1e-30)), torch::full({}, -1e30, rw.options())));
+  }
   scores.masked_fill_(invalid, -std::numeric_limits<float>::infinity());
   auto weights = torch::softmax(scores, -1);
 

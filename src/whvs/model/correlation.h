@@ -33,8 +33,12 @@ struct CorrelationOutput {
 class CorrelationImpl : public torch::nn::Module {
  public:
   explicit CorrelationImpl(const CorrelationOptions& options = {}) : options(options) {}
-  // left, right: [B, D, H, W] features of the same scale.
-  CorrelationOutput forward(const torch::Tensor& left, const torch::Tensor& right);
+  // left, right: [B, D, H, W] features of the same scale. right_weight [B, 1, H, W] in [0, 1]
+  // (optional): the weight of each right position as a candidate, W(i,j,k) ∝ w(i,k) e^C
+  // (a known occluder in the right view: weight 0 = no candidate; a row without any
+  // candidate of weight > 0 falls back to equal weights over its valid k).
+  CorrelationOutput forward(const torch::Tensor& left, const torch::Tensor& right,
+                            const torch::Tensor& right_weight = {});
   CorrelationOptions options;
 };
 TORCH_MODULE(Correlation);

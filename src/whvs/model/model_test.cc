@@ -130,6 +130,42 @@ TEST_F(ModelTest, BlockedAttentionEqualsNaive) {
   EXPECT_LT(MaxAbs(LinearAttention(q, k, torch::full({2, 300, 1}, 3.5)) - 3.5), 1e-4);
 }
 
+// Key weights: a key of weight 0 is as if it were not there (exact, blocked, linear, and the
+// module's pooled map); fractional weights equal repeating keys (weight 1/2 against 1 = one
+// copy against two).
+TEST_F(ModelTest, AttentionKeyWeightsRemoveKeys) {
+  auto q = torch::randn({2, 50, 8}), k = torch::randn({2, 40, 8}), v = torch::randn({2, 40, 2});
+  const double scale = 0.35;
+  auto w = torch::ones({2, 40});
+  w.narrow(1, 10, 15).zero_();  // keys 10..24 absent
+  auto kept = torch::cat({torch::arange(0, 10), torch::arange(25, 40)});
+  auto ks = k.index_select(1, kept), vs = v.index_select(1, kept);
+  auto ref = NaiveAttention(q, ks, vs, scale);
+  EXPECT_LT(MaxAbs(NaiveAttention(q, k, v, scale, w) - ref), 2e-5);
+  for (int64_t block : {7, 50}) EXPECT_LT(MaxAbs(BlockedAttention(q, k, v, scale, block, w) - ref), 2e-5);
+  EXPECT_LT(MaxAbs(LinearAttention(q, k, v, w) - LinearAttention(q, ks, vs)), 2e-5);
+  // Weight 1/2 on the first 20 keys == the last 20 keys duplicated (relative weights 1 : 2).
+  auto half = torch::ones({2, 40});
+  half.narrow(1, 0, 20).fill_(0.5);
+  auto dup = torch::cat({k, k.narrow(1, 20, 20)}, 1), vdup = torch::cat({v, v.narrow(1, 20, 20)}, 1);
+  EXPECT_LT(MaxAbs(NaiveAttention(q, k, v, scale, half) - NaiveAttention(q, dup, vdup, scale)), 2e-5);
+  EXPECT_LT(MaxAbs(BlockedAttention(q, k, v, scale, 16, half) - NaiveAttention(q, dup, vdup, scale)), 2e-5);
+  // The module: a [B, 1, H, W] map; a large disparity cue at masked positions leaves no trace.
+  Attention attn(AttentionOptions(24).key_dim(8).block_size(10));
+  auto refmap = torch::randn({1, 24, 6, 9}), vals = torch::randn({1, 1, 6, 9});
+  auto kw = torch::ones({1, 1, 6, 9});
+  kw.narrow(2, 0, 3).zero_();  // the top three rows are occluded
+  auto polluted = vals.clone();
+  polluted.narrow(2, 0, 3).fill_(100.0);
+  torch::InferenceMode im;
+  EXPECT_LT(MaxAbs(attn(refmap, polluted, kw) - attn(refmap, vals, kw)), 1e-4);
+  EXPECT_GT(MaxAbs(attn(refmap, polluted) - attn(refmap, vals)), 1.0);  // unmasked it spreads
+  // All keys but one masked: every query gets that key's value.
+  auto one = torch::zeros({1, 1, 6, 9});
+  one[0][0][4][5] = 1;
+  EXPECT_LT(MaxAbs(attn(refmap, vals, one) - vals[0][0][4][5].item<float>()), 1e-4);
+}
+
 // ω = α + (1-α)(1-r)^β with α = 0.3, β = 2 on 5 rows: r = 0, .25, .5, .75, 1.
 TEST_F(ModelTest, LossWeights) {
   auto w = RowWeights(5, 0.3, 2.0, true);

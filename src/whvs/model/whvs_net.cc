@@ -80,7 +80,8 @@ WhvsNetImpl::WhvsNetImpl(const WhvsNetOptions& o) : options(o) {
 }
 
 WhvsNetOutput WhvsNetImpl::forward(const torch::Tensor& left_in, const torch::Tensor& right_in,
-                                   const torch::Tensor& extrinsics) {
+                                   const torch::Tensor& extrinsics, const torch::Tensor& key_weight,
+                                   const torch::Tensor& right_weight) {
   CheckDim(left_in, 4, "WhvsNet left", "[B, C, H, W]");
   CheckDim(right_in, 4, "WhvsNet right", "[B, C, H, W]");
   WHVS_CHECK(left_in.sizes() == right_in.sizes(), "WhvsNet right: expected the shape of left ", left_in.sizes(),
@@ -101,6 +102,16 @@ WhvsNetOutput WhvsNetImpl::forward(const torch::Tensor& left_in, const torch::Te
   WHVS_CHECK(ext.size(0) == b && ext.size(1) == 12, "WhvsNet extrinsics: expected [", b, ", 12], got ",
              extrinsics.sizes());
   ext = ext.to(left.dtype());
+  if (key_weight.defined())
+    WHVS_CHECK(key_weight.dim() == 4 && key_weight.size(0) == b && key_weight.size(1) == 1 &&
+                   key_weight.size(2) == left.size(2) && key_weight.size(3) == left.size(3),
+               "WhvsNet key_weight: expected [", b, ", 1, ", left.size(2), ", ", left.size(3), "], got ",
+               key_weight.sizes());
+  if (right_weight.defined())
+    WHVS_CHECK(right_weight.dim() == 4 && right_weight.size(0) == b && right_weight.size(1) == 1 &&
+                   right_weight.size(2) == left.size(2) && right_weight.size(3) == left.size(3),
+               "WhvsNet right_weight: expected [", b, ", 1, ", left.size(2), ", ", left.size(3), "], got ",
+               right_weight.sizes());
 
   const auto fmt = options.channels_last() ? torch::MemoryFormat::ChannelsLast : torch::MemoryFormat::Contiguous;
   auto pair = torch::cat({left, right}, 0).contiguous(fmt);
@@ -116,10 +127,16 @@ WhvsNetOutput WhvsNetImpl::forward(const torch::Tensor& left_in, const torch::Te
   for (int64_t s = 0; s < options.num_scales(); ++s) {
     auto fls = s == 0 ? fl : F::avg_pool2d(fl, F::AvgPool2dFuncOptions(1 << s));
     auto frs = s == 0 ? fr : F::avg_pool2d(fr, F::AvgPool2dFuncOptions(1 << s));
-    auto dm = correlation[s](fls, frs).disparity;
+    torch::Tensor rw;
+    if (right_weight.defined())
+      rw = F::avg_pool2d(right_weight.to(torch::kFloat32), F::AvgPool2dFuncOptions(8 << s));
+    auto dm = correlation[s](fls, frs, rw).disparity;
     out.d_match.push_back(dm);
     if (options.use_attention()) {
-      out.d_scale.push_back(attention[s](ref[s], dm));
+      torch::Tensor kw;
+      if (key_weight.defined())
+        kw = F::avg_pool2d(key_weight.to(torch::kFloat32), F::AvgPool2dFuncOptions(8 << s));
+      out.d_scale.push_back(attention[s](ref[s], dm, kw));
       context.push_back(ref[s]);
     } else {
       out.d_scale.push_back(dm);

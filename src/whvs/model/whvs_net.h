@@ -80,7 +80,13 @@ class WhvsNetImpl : public torch::nn::Module {
  public:
   explicit WhvsNetImpl(const WhvsNetOptions& options = {});
 
-  WhvsNetOutput forward(const torch::Tensor& left, const torch::Tensor& right, const torch::Tensor& extrinsics);
+  // key_weight [B, 1, H, W] in [0, 1] (optional): how far each left pixel may serve as an
+  // attention key (0 = occluded: in the left view or, by the caller's estimate of its match, in
+  // the right one). right_weight [B, 1, H, W] in [0, 1] (optional): how far each right pixel
+  // may serve as a correlation candidate (0 = occluded in the right view). Both are
+  // average-pooled to each scale; without them every key and candidate weighs 1 (as trained).
+  WhvsNetOutput forward(const torch::Tensor& left, const torch::Tensor& right, const torch::Tensor& extrinsics,
+                        const torch::Tensor& key_weight = {}, const torch::Tensor& right_weight = {});
 
   // Temporal fusion of the disparities of t-1, t, t+1 (either neighbour may be undefined);
   // returns d_t unchanged when use_temporal is false.

@@ -650,7 +650,12 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
         {"SV", "told the masks: no point from a masked cam0 pixel or from a cam0 pixel whose match lands on a masked "
                "cam1 pixel; grid cells without points are holes, filled for the comparisons with the harmonic "
                "interpolant of the surrounding values (\"raw\": the holes left out)"},
-        {"NN", "not told the masks: WHVS-Net sees the painted (or cropped) images; all its points are used"},
+        {"NN", o.nn_mask == "known"
+                   ? "told the occlusion masks: masked pixels replaced by a smooth fill before the network, no "
+                     "attention key on a masked pixel or on one whose match (by the sea-plane guess) lands on a masked "
+                     "cam1 pixel, no correlation candidate on a masked cam1 pixel; disparities dropped as SV's and "
+                     "holes filled alike (non-overlap: the crop as masks, as SV)"
+                   : "not told the masks: WHVS-Net sees the painted (or cropped) images; all its points are used"},
         {"occluded_area", "footprint nodes whose exact surface point projects onto a masked pixel of cam0 or cam1"},
         {"non_overlap", "both raw images cropped to the region (0 outside); band = footprint nodes whose exact point "
                         "projects outside cam1's crop; centre = nodes inside the central centre_fraction of the "
@@ -716,7 +721,9 @@ std::string FormatOcclusionStudy(const nlohmann::json& r) {
   };
   if (r.contains("options") && r["options"].contains("nn_mask"))
     s << "NN: occlusion masks " << std::string(r["options"]["nn_mask"]) << " to the network ("
-      << (r["options"]["nn_mask"] == "known" ? "masked pixels filled, their disparities dropped" : "painted images only")
+      << (r["options"]["nn_mask"] == "known"
+              ? "masked pixels filled, no attention keys or correlation candidates there, their disparities dropped"
+              : "painted images only")
       << ")\n";
   s << "pattern      ratio  method  mean|deta| vs SV0 (mm): all occl  visible | vs truth (mm): all occl  visible | coverage occl\n";
   for (const auto& row : r["rows"]) {

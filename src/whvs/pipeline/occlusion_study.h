@@ -32,10 +32,13 @@
 //  - NN with nn_mask = "unknown" (default) is not told the masks: WHVS-Net sees the painted
 //    (or cropped) images and predicts a disparity everywhere; all its points are used (the
 //    paper's setting: run on occluded images). The same hole filling is applied to its grid
-//    (it rarely has holes). With nn_mask = "known" it gets the masks as SV does: the masked
-//    pixels are replaced by a smooth fill before the network (FillMaskedPixels), their
-//    disparities are dropped, and the holes are filled as SV's. (The shipped model was
-//    trained with painted occluders, train/dataset.h, not on unoccluded data only.)
+//    (it rarely has holes). With nn_mask = "known" it gets the occlusion masks as SV does
+//    (`whvs reconstruct --mask --mask1 --mask-fill`): the masked pixels are replaced by a
+//    smooth fill before the network (FillMaskedPixels), they are no attention keys and no
+//    correlation candidates (stereo/whvs_estimator.h SetMasks), their disparities are
+//    dropped, and the holes are filled as SV's (non-overlap: the crop as masks, as SV). (The
+//    shipped model was trained with painted occluders, train/dataset.h, not on unoccluded
+//    data only.)
 //
 // Areas on the grid (per frame, from the exact surface): a footprint node (gt valid) is
 // "occluded" when its exact surface point (x, y, η) projects onto a masked pixel of cam0 or
@@ -92,8 +95,9 @@ struct OcclusionStudyOptions {
   bool nn_temporal = true;                    // NN temporal fusion (t-1, t, t+1)
   // What NN knows of the occluders: "unknown" = the painted images only, as the paper's
   // network; "known" = the occlusion masks too, as SV has them: the network sees a smooth
-  // fill instead of the masked pixels and their disparities are dropped, so gridding fills
-  // the holes as for SV (`whvs reconstruct --mask`, stereo/photometric.h FillMaskedPixels).
+  // fill instead of the masked pixels, which are no attention keys or correlation candidates,
+  // and their disparities are dropped, so gridding fills the holes as for SV (`whvs
+  // reconstruct --mask --mask1 --mask-fill`).
   std::string nn_mask = "unknown";
   long long mask_seed = 3;
   double fill_dn = 235;                       // DN painted into occluded pixels

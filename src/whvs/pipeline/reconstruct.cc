@@ -228,6 +228,7 @@ nlohmann::json OptionsJson(const ReconstructOptions& o, const SequenceOptions& s
                               {"temporal", d.temporal}, {"strip_rows", d.strip_rows},
                               {"precision", WhvsEstimator::ResolvePrecision(d)},
                               {"strip_overlap", d.strip_overlap}, {"guess_margin", d.guess_margin},
+                              {"key_mask_margin", d.key_mask_margin},
                               {"search_window", d.search_window}};
   }
   j["plane_prior"] = o.plane_prior;
@@ -734,6 +735,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   dopt.min_disparity = range_json.at("min_disparity").get<int>();
   dopt.num_disparities = range_json.at("num_disparities").get<int>();
   estimator = DisparityEstimator::Create(dopt);
+  estimator->SetMasks(mask_left, mask_right);  // WHVS-Net: no attention keys on masked pixels
   const bool setup_known = range_json.contains("mean_plane");  // resumed
   // ---- calibration pass: planes of up to 12 frames spread through the record -------------
   for (int k = 0; k < std::min(12, nframes); ++k) pass_frames.push_back(int(size_t(k) * nframes / std::min(12, nframes)));

@@ -140,6 +140,8 @@ void DisparityOptions::Check() const {
     WHVS_CHECK(strip_rows >= 64 && strip_overlap >= 0 && 2 * strip_overlap < strip_rows,
                "disparity.strip_rows/strip_overlap: need strip_rows >= 64 and 0 <= 2 x overlap < strip_rows, got ",
                strip_rows, ", ", strip_overlap);
+    WHVS_CHECK(key_mask_margin >= 0 && key_mask_margin <= 256, "disparity.key_mask_margin: expected 0..256 px, got ",
+               key_mask_margin);
   }
   WHVS_CHECK(block_size >= 1 && block_size <= 255 && block_size % 2 == 1,
              "disparity.block_size: must be odd and in [1, 255] px, got ", block_size);

@@ -43,6 +43,7 @@ struct DisparityOptions {
   std::vector<float> extrinsics; // [vec(R), T] cam0 -> cam1 for the FiLM layer; empty = R = I, T = (-1, 0, 0)
   bool temporal = true;          // fuse t-1, t, t+1 (Eqs. 15-16) in the sequence pipeline
   int strip_rows = 256, strip_overlap = 64, guess_margin = 32;  // px
+  int key_mask_margin = 16;      // px: masks grown by this before they mask attention keys (SetMasks)
   int search_window = 192;       // px: candidates k in [j - window, j] of the shifted pair (0 = whole row)
   void Check() const;            // throws whvs::Error naming the field
 };
@@ -58,6 +59,11 @@ class DisparityEstimator {
   virtual std::string name() const = 0;
   // A prior disparity of the frame to come (the sea plane's); methods that do not use one ignore it.
   virtual void SetDisparityGuess(const DisparityPlane& /*plane*/) {}
+  // Where the rectified left / right images have no usable data (8-bit, image-sized, 0 =
+  // masked: an occluder, not sea; either may be empty = nothing masked), for every frame to
+  // come until set again. Methods that cannot use them ignore them; the pipeline drops the
+  // disparities of masked pixels whatever the method (pipeline/reconstruct.h).
+  virtual void SetMasks(const cv::Mat& /*left*/, const cv::Mat& /*right*/) {}
   // Temporal fusion (WHVS-Net, Eqs. 15-16): when temporal() is true the sequence pipeline
   // passes Fuse() the raw Compute() results of frames t-1, t, t+1 (an empty neighbour is
   // left out) and uses its result as frame t's disparity.

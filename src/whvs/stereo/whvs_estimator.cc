@@ -8,6 +8,7 @@
 #include <limits>
 
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 #include <torch/torch.h>
 
 #include "whvs/core/error.h"
@@ -92,7 +93,64 @@ torch::Tensor Window(const cv::Mat& img, int x0, int y0, int w, int h) {
   return t;
 }
 
+// The attention key weights [1, 1, h, w] of the window at (x0, y0), edge pixels replicated
+// as Window does (undefined: no masks; see the header). guess: nullptr = none.
+torch::Tensor KeyWeights(const cv::Mat& key_left, const cv::Mat& key_right, const DisparityPlane* guess,
+                         const cv::Size& size, int x0, int y0, int w, int h) {
+  if (key_left.empty() && key_right.empty()) return {};
+  for (const cv::Mat* m : {&key_left, &key_right})
+    WHVS_CHECK(m->empty() || m->size() == size, "whvs: mask size ", m->size(), " differs from the image's ", size);
+  auto t = torch::empty({1, 1, h, w}, torch::kFloat32);
+  float* p = t.data_ptr<float>();
+  double sum = 0;
+  for (int y = 0; y < h; ++y) {
+    const int v = std::clamp(y0 + y, 0, size.height - 1);
+    const uint8_t* ml = key_left.empty() ? nullptr : key_left.ptr<uint8_t>(v);
+    const uint8_t* mr = key_right.empty() ? nullptr : key_right.ptr<uint8_t>(v);
+    for (int x = 0; x < w; ++x) {
+      const int u = std::clamp(x0 + x, 0, size.width - 1);
+      bool ok = !ml || ml[u];
+      if (ok && mr && guess) {  // the match by the sea-plane guess (without one: the left mask only)
+        const long ur = std::lround(u - guess->At(u, v));
+        ok = ur >= 0 && ur < size.width && mr[ur];
+      }
+      p[int64_t(y) * w + x] = ok ? 1.f : 0.f;
+      sum += ok;
+    }
+  }
+  // A strip with almost no usable key: leave the attention as trained rather than average
+  // over a handful of positions.
+  return sum >= 0.05 * double(w) * h ? t : torch::Tensor();
+}
+
+// The correlation candidate weights [1, 1, h, w] of the right window at (x0, y0): 1 where
+// the (grown) right mask is usable, edge pixels replicated as Window does.
+torch::Tensor CandidateWeights(const cv::Mat& right, int x0, int y0, int w, int h) {
+  auto t = torch::empty({1, 1, h, w}, torch::kFloat32);
+  float* p = t.data_ptr<float>();
+  double sum = 0;
+  for (int y = 0; y < h; ++y) {
+    const uint8_t* m = right.ptr<uint8_t>(std::clamp(y0 + y, 0, right.rows - 1));
+    for (int x = 0; x < w; ++x) sum += p[int64_t(y) * w + x] = m[std::clamp(x0 + x, 0, right.cols - 1)] ? 1.f : 0.f;
+  }
+  return sum >= 0.05 * double(w) * h ? t : torch::Tensor();
+}
+
 }  // namespace
+
+void WhvsEstimator::SetMasks(const cv::Mat& left, const cv::Mat& right) {
+  auto grow = [&](const cv::Mat& m, int r) -> cv::Mat {
+    if (m.empty()) return {};
+    WHVS_CHECK(m.type() == CV_8UC1, "whvs: masks must be 8-bit single-channel");
+    cv::Mat usable = m != 0;  // 255 / 0
+    if (size_t(cv::countNonZero(usable)) == usable.total()) return {};
+    if (r > 0) cv::erode(usable, usable, cv::getStructuringElement(cv::MORPH_RECT, {2 * r + 1, 2 * r + 1}));
+    return usable;
+  };
+  key_left_ = grow(left, options_.key_mask_margin);
+  key_right_ = grow(right, options_.key_mask_margin);
+  candidates_right_ = grow(right, 0);
+}
 
 cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
   CheckStereoPair(left, right, "whvs");
@@ -126,10 +184,15 @@ cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
     shift = std::max(0, shift);
     auto l = Window(left, roi.x, y0, W, strip).to(impl_->device);
     auto r = Window(right, roi.x - shift, y0, W, strip).to(impl_->device);
+    torch::Tensor kw = KeyWeights(key_left_, key_right_, has_guess_ ? &guess_ : nullptr, left.size(), roi.x, y0, W, strip);
+    torch::Tensor rw =
+        candidates_right_.empty() ? torch::Tensor() : CandidateWeights(candidates_right_, roi.x - shift, y0, W, strip);
+    if (kw.defined()) kw = kw.to(impl_->device);
+    if (rw.defined()) rw = rw.to(impl_->device);
     torch::Tensor d;
     {
       model::BFloat16Autocast bf16(bf16_);
-      d = impl_->net->forward(l, r, impl_->extrinsics).disparity.to(torch::kCPU).to(torch::kFloat32).contiguous();
+      d = impl_->net->forward(l, r, impl_->extrinsics, kw, rw).disparity.to(torch::kCPU).to(torch::kFloat32).contiguous();
     }
     const float* p = d.data_ptr<float>();
     // Rows this strip owns: from the middle of the overlap with the previous strip to the

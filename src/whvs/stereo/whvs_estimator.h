@@ -22,6 +22,16 @@
 // faster with the same accuracy, README) and fp32 elsewhere and on cuda.
 // Temporal fusion (Eqs. 15-16) is Fuse(), called by the sequence pipeline on the raw
 // disparities of t-1, t, t+1.
+// Masks (SetMasks): the network's attention (Eq. 14) spreads each position's disparity cue
+// over the whole strip, so an occluder's wrong matches pull every similar-looking pixel of
+// the strip (an unmasked blob of spray in one view moved a whole 256-row strip by ~20 px in
+// the occlusion study). With masks, a left pixel is no attention key (weight 0, average-pooled
+// to each scale) when it is masked, or when its match by the frame's sea-plane guess lands
+// on a masked right pixel (both masks grown by key_mask_margin px first: the encoders'
+// features see that far), and a masked right pixel is no correlation candidate (weight 0 in
+// Eq. 11's softmax; the mask as given, not grown, so that speckle leaves candidates). A
+// strip with under 5% usable keys (or candidates) keeps the trained weighting for them. Queries are unchanged, so masked pixels still get values (the
+// pipeline drops them). Without masks the network runs exactly as trained.
 #pragma once
 
 #include <memory>
@@ -39,6 +49,7 @@ class WhvsEstimator : public DisparityEstimator {
   cv::Mat Compute(const cv::Mat& left, const cv::Mat& right) override;
   std::string name() const override { return "whvs"; }
   void SetDisparityGuess(const DisparityPlane& plane) override { guess_ = plane, has_guess_ = true; }
+  void SetMasks(const cv::Mat& left, const cv::Mat& right) override;
   // d_t fused with its neighbours (either may be empty: it is then left out); NaN stays NaN.
   cv::Mat Fuse(const cv::Mat& prev, const cv::Mat& cur, const cv::Mat& next) const override;
   bool temporal() const override;
@@ -58,6 +69,7 @@ class WhvsEstimator : public DisparityEstimator {
   std::string model_path_;
   DisparityPlane guess_;
   bool has_guess_ = false;
+  cv::Mat key_left_, key_right_, candidates_right_;  // candidates: the right mask as given (not grown)  // SetMasks, grown by key_mask_margin (255 = usable, 0 = masked)
   bool bf16_ = false;
 };
 

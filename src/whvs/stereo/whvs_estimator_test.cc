@@ -84,6 +84,43 @@ TEST(WhvsEstimatorTest, RegionStripsAndShift) {
   EXPECT_GE(lo, 26.0 - 1e-3);
 }
 
+// SetMasks: masks with nothing masked change nothing (bit for bit); a masked block changes
+// the network's output (its attention keys are gone) but leaves it finite; a mask of the
+// wrong size is an error naming it.
+TEST(WhvsEstimatorTest, MasksRemoveAttentionKeys) {
+  const auto dir = testing::TestDir();
+  DisparityOptions o = TinyOptions(dir, 10, 64);
+  o.roi = cv::Rect(16, 16, 192, 128);
+  o.strip_rows = 128;
+  o.strip_overlap = 16;
+  o.threads = 1;
+  o.key_mask_margin = 4;
+  const cv::Mat l = Texture(240, 180, 1), r = Texture(240, 180, 2);
+  const cv::Mat plain = DisparityEstimator::Create(o)->Compute(l, r);
+  auto est = DisparityEstimator::Create(o);
+  const cv::Mat all(l.size(), CV_8UC1, cv::Scalar(255));
+  est->SetMasks(all, all);
+  EXPECT_EQ(cv::norm(est->Compute(l, r), plain, cv::NORM_INF), 0.0);
+  cv::Mat left_mask = all.clone();
+  left_mask(cv::Rect(16, 16, 96, 128)).setTo(0);
+  est->SetMasks(left_mask, cv::Mat());
+  const cv::Mat masked = est->Compute(l, r);
+  double changed = 0;
+  long finite = 0;  // (NaN only where the match leaves the right image: u - d < 0)
+  for (int v = o.roi.y; v < o.roi.br().y; ++v)
+    for (int u = o.roi.x; u < o.roi.br().x; ++u) {
+      const float a = masked.at<float>(v, u), b = plain.at<float>(v, u);
+      if (!std::isfinite(a)) continue;
+      ++finite;
+      EXPECT_GE(u - a, -1e-3f);
+      if (std::isfinite(b)) changed = std::max(changed, double(std::abs(a - b)));
+    }
+  EXPECT_GT(finite, o.roi.area() / 2);
+  EXPECT_GT(changed, 1e-3);
+  est->SetMasks(cv::Mat(10, 10, CV_8UC1, cv::Scalar(0)), cv::Mat());
+  testing::ExpectError([&] { est->Compute(l, r); }, {"mask size", "differs"});
+}
+
 TEST(WhvsEstimatorTest, FusionPullsAgreeingNeighboursOnly) {
   const auto dir = testing::TestDir();
   DisparityOptions o = TinyOptions(dir, 0, 16);
