@@ -199,6 +199,7 @@ void ApplyDisparityKwargs(Kwargs& k, DisparityOptions* o) {
   k.Get("strip_rows", &o->strip_rows);
   k.Get("strip_overlap", &o->strip_overlap);
   k.Get("guess_margin", &o->guess_margin);
+  k.Get("key_mask_margin", &o->key_mask_margin);
   k.Get("search_window", &o->search_window);
 }
 
@@ -337,6 +338,11 @@ py::array Disparity(const py::array& left, const py::array& right, const py::kwa
   ApplyDisparityKwargs(k, &o);
   std::vector<double> plane;
   k.Get("plane", &plane);
+  cv::Mat masks[2];
+  const char* mask_names[2] = {"mask_left", "mask_right"};
+  for (int i = 0; i < 2; ++i)
+    if (k.Has(mask_names[i]))
+      masks[i] = ImageFromNumpy(k.Raw(mask_names[i]).cast<py::array>(), std::string("disparity: ") + mask_names[i]).clone();
   k.Finish();
   WHVS_CHECK(plane.empty() || plane.size() == 3, "disparity: keyword plane: expected (a, b, c) of d = a u + b v + c, got ",
              plane.size(), " values");
@@ -346,7 +352,11 @@ py::array Disparity(const py::array& left, const py::array& right, const py::kwa
     py::gil_scoped_release release;
     o.Check();
     CheckStereoPair(l, r, "disparity");
+    for (int i = 0; i < 2; ++i)
+      WHVS_CHECK(masks[i].empty() || masks[i].size() == l.size(), "disparity: keyword ", mask_names[i],
+                 ": expected the images' shape ", l.rows, " x ", l.cols, ", got ", masks[i].rows, " x ", masks[i].cols);
     auto est = DisparityEstimator::Create(o);
+    est->SetMasks(masks[0], masks[1]);
     if (!plane.empty()) {
       DisparityPlane g;
       g.a = plane[0], g.b = plane[1], g.c = plane[2];
@@ -865,7 +875,9 @@ Keyword arguments (the fields of whvs::DisparityOptions, stereo/disparity_estima
   bm_prefilter="normalized" | "xsobel", bm_prefilter_size=9, bm_texture_threshold=10;
   WHVS-Net: model="" (weights file; default $WHVS_MODEL or models/whvsnet.pt), device="cpu", precision="auto" (fp32 | bf16: bfloat16 convolutions on CPU; auto = bf16 with AVX512-BF16),
   plane=(a, b, c) (the sea-plane disparity guess d = a u + b v + c that sets each strip's shift; without it every
-  strip is shifted by min_disparity), strip_rows=256, strip_overlap=64, guess_margin=32, search_window=192 (min_disparity = the shift).
+  strip is shifted by min_disparity), strip_rows=256, strip_overlap=64, guess_margin=32, search_window=192 (min_disparity = the shift),
+  mask_left, mask_right (2-D uint8 arrays of the images' shape, 0 = occluded: no attention keys and no correlation
+  candidates there, stereo/whvs_estimator.h SetMasks; other methods ignore them), key_mask_margin=16.
 Unknown keywords and bad values raise whvs.Error.)doc");
   m.def("disparity_methods", &DisparityEstimator::Methods, "The disparity methods of this build (\"sgbm\", \"bm\", ...).");
   m.def("disparity_range", &DisparityRangeOf, py::arg("left"), py::arg("right"), py::arg("margin") = 0.25,

@@ -75,3 +75,40 @@ def test_shipped_model_stays_under_its_epe_with_occluders():
           f"SGBM EPE {np.abs(s - gt)[oks].mean():.3f} px over {oks.mean():.1%}")
     assert epe <= 1.3 * GUARD_OCCLUDED_MEASURED, (
         f"WHVS-Net EPE with occluders {epe:.3f} px > 1.3 x the recorded {GUARD_OCCLUDED_MEASURED:.3f} px")
+
+
+def test_known_right_occluders_are_no_candidates():
+    """The occluded crop with cam1's occluders known (`mask_right`, as `whvs reconstruct --mask1`
+    passes them; stereo/whvs_estimator.h SetMasks) and the crop's sea-plane guess: the masked
+    right pixels are no correlation candidates and the keys whose match lands on them no
+    attention keys, so over the pixels that are visible in both views (left unoccluded, true
+    match unoccluded) the EPE is back at the clean crop's level (measured 0.70 px against
+    10.85 px with the occluders unknown, 0.78 px clean, on these pixels; the bound is 1.3 x the
+    recorded clean EPE). Bad mask shapes are an error naming the keyword."""
+    whvs = import_whvs()
+    if "whvs" not in whvs.disparity_methods():
+        pytest.skip("built without libtorch: no WHVS-Net")
+    left = whvs.read_image(str(DATA / "left.png"))
+    right = whvs.read_image(str(DATA / "right.png"))
+    ol = whvs.read_image(str(DATA / "occluders_left.png")) > 0
+    orr = whvs.read_image(str(DATA / "occluders_right.png")) > 0
+    left[ol], right[orr] = 235, 235
+    gt = np.load(DATA / "disparity.npy").astype(np.float32)
+    rows, cols = np.indices(gt.shape)
+    valid = np.isfinite(gt)
+    plane = np.linalg.lstsq(np.c_[cols[valid], rows[valid], np.ones(valid.sum())], gt[valid], rcond=None)[0]
+    inside = valid & (cols - gt >= 1)
+    match = np.clip(np.round(cols - np.nan_to_num(gt)).astype(int), 0, gt.shape[1] - 1)
+    visible = inside & ~ol & ~orr[rows, match]
+    mask_right = np.where(orr, 0, 255).astype(np.uint8)
+    threads = int(os.environ.get("WHVS_TEST_THREADS", "1"))
+    d = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
+                       plane=tuple(plane), mask_right=mask_right)
+    ok = visible & np.isfinite(d)
+    assert ok.sum() > 0.99 * visible.sum()
+    epe = float(np.abs(d - gt)[ok].mean())
+    print(f"guard crop, cam1 occluders known: WHVS-Net EPE {epe:.3f} px on the pixels visible in both views")
+    assert epe <= 1.3 * GUARD_MEASURED, f"EPE {epe:.3f} px > 1.3 x the recorded clean {GUARD_MEASURED:.3f} px"
+    with pytest.raises(whvs.Error, match="mask_right"):
+        whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
+                       mask_right=mask_right[:10])
