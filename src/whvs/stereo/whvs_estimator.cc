@@ -147,7 +147,9 @@ void WhvsEstimator::SetMasks(const cv::Mat& left, const cv::Mat& right) {
     if (r > 0) cv::erode(usable, usable, cv::getStructuringElement(cv::MORPH_RECT, {2 * r + 1, 2 * r + 1}));
     return usable;
   };
-  key_left_ = grow(left, options_.key_mask_margin);
+  // The left mask as given (grown, speckle would leave few keys: measured worse), the right one
+  // grown for the keys' matches (a match by the guess is a few px off), as given for candidates.
+  key_left_ = grow(left, 0);
   key_right_ = grow(right, options_.key_mask_margin);
   candidates_right_ = grow(right, 0);
 }

@@ -27,11 +27,13 @@
 // the strip (an unmasked blob of spray in one view moved a whole 256-row strip by ~20 px in
 // the occlusion study). With masks, a left pixel is no attention key (weight 0, average-pooled
 // to each scale) when it is masked, or when its match by the frame's sea-plane guess lands
-// on a masked right pixel (both masks grown by key_mask_margin px first: the encoders'
-// features see that far), and a masked right pixel is no correlation candidate (weight 0 in
-// Eq. 11's softmax; the mask as given, not grown, so that speckle leaves candidates). A
-// strip with under 5% usable keys (or candidates) keeps the trained weighting for them. Queries are unchanged, so masked pixels still get values (the
-// pipeline drops them). Without masks the network runs exactly as trained.
+// on a masked right pixel (the right mask grown by key_mask_margin px for this: the guess is
+// a few px off the true match), and a masked right pixel is no correlation candidate (weight
+// 0 in Eq. 11's softmax). The left mask and the candidates' right mask are used as given:
+// grown, speckle leaves few keys or candidates (measured worse, README). A strip with under
+// 5% usable keys (or candidates) keeps the trained weighting for them. Queries are
+// unchanged, so masked pixels still get values (the pipeline drops them). Without masks the
+// network runs exactly as trained.
 #pragma once
 
 #include <memory>
