@@ -124,7 +124,8 @@ torch::Tensor KeyWeights(const cv::Mat& key_left, const cv::Mat& key_right, cons
 }
 
 // The correlation candidate weights [1, 1, h, w] of the right window at (x0, y0): 1 where
-// the (grown) right mask is usable, edge pixels replicated as Window does.
+// the right mask (as given) is usable, edge pixels replicated as Window does; undefined
+// when under 5% are.
 torch::Tensor CandidateWeights(const cv::Mat& right, int x0, int y0, int w, int h) {
   auto t = torch::empty({1, 1, h, w}, torch::kFloat32);
   float* p = t.data_ptr<float>();
