@@ -83,8 +83,8 @@ def test_known_right_occluders_are_no_candidates():
     right pixels are no correlation candidates and the keys whose match lands on them no
     attention keys, so over the pixels that are visible in both views (left unoccluded, true
     match unoccluded) the EPE is back at the clean crop's level (measured 0.70 px against
-    10.85 px with the occluders unknown, 0.78 px clean, on these pixels; the bound is 1.3 x the
-    recorded clean EPE). Bad mask shapes are an error naming the keyword."""
+    10.85 px with the occluders unknown, printed with -s; the bound is 1.3 x the recorded
+    clean EPE). Bad mask shapes are an error naming the keyword."""
     whvs = import_whvs()
     if "whvs" not in whvs.disparity_methods():
         pytest.skip("built without libtorch: no WHVS-Net")
@@ -107,7 +107,12 @@ def test_known_right_occluders_are_no_candidates():
     ok = visible & np.isfinite(d)
     assert ok.sum() > 0.99 * visible.sum()
     epe = float(np.abs(d - gt)[ok].mean())
-    print(f"guard crop, cam1 occluders known: WHVS-Net EPE {epe:.3f} px on the pixels visible in both views")
+    unknown = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
+                             plane=tuple(plane))
+    epe_unknown = float(np.abs(unknown - gt)[ok & np.isfinite(unknown)].mean())
+    print(f"guard crop, cam1 occluders known: WHVS-Net EPE {epe:.3f} px on the pixels visible in both views "
+          f"({epe_unknown:.3f} px with the occluders unknown)")
+    assert epe < epe_unknown
     assert epe <= 1.3 * GUARD_MEASURED, f"EPE {epe:.3f} px > 1.3 x the recorded clean {GUARD_MEASURED:.3f} px"
     with pytest.raises(whvs.Error, match="mask_right"):
         whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
