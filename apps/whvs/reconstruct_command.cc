@@ -57,7 +57,16 @@ void setup_reconstruct(CLI::App& app, ReconstructCommand& c) {
   app.add_option("--mask,--mask0", o.mask, "cam0 mask image (0 = not sea: ship, railing), raw geometry");
   app.add_option("--mask1", o.mask1, "cam1 mask image (0 = not sea), raw geometry");
   app.add_flag("--mask-fill", o.mask_fill,
-               "whvs: the network sees masked pixels as a smooth fill of their surroundings, not as they are");
+               "whvs: the network sees masked pixels as a smooth fill of their surroundings, not as they are "
+               "(with --mask-paint-radius > 0, regions that wide painted --mask-paint-dn)");
+  app.add_option("--mask-paint-radius", o.mask_paint_radius,
+                 "with --mask-fill: px; masked regions holding a disk this wide are painted (0 = none)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--mask-paint-dn", o.mask_paint_dn,
+                 "with --mask-fill: the grey painted (WHVS-Net is trained with occluders of DN 160-255)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 255));
   app.add_option("--region", c.region,
                  "reconstruction region U0 V0 U1 V1 of the rectified reference image, px (default: the paper's, scaled)")
       ->expected(4);

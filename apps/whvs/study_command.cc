@@ -21,6 +21,11 @@ CLI::App* setup_study(CLI::App& study, StudyOcclusionCommand& c) {
                  "unknown: NN sees the painted images only; known: NN also gets the occlusion masks, as SV does "
                  "(masked pixels filled smoothly before the network, their disparities dropped)")
       ->capture_default_str();
+  app.add_option("--nn-mask-paint-radius", o.nn_mask_paint_radius,
+                 "known: masked regions holding a disk of this radius (px) painted DN 235 (as trained) for NN "
+                 "instead of filled (whvs reconstruct --mask-paint-radius; 0 = none)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   app.add_flag("--no-non-overlap", c.no_non_overlap, "skip the non-overlapping field-of-view case");
   app.add_option("--preset", o.preset, "Table 1 preset of sea state and rig (A1..B3)")->capture_default_str();
   app.add_option("--scene", o.scene_file, "scene JSON applied on top of the preset (as whvs synth --scene)");

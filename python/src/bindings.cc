@@ -39,6 +39,7 @@
 #include "whvs/pipeline/spectrum.h"
 #include "whvs/pipeline/velocity.h"
 #include "whvs/stereo/disparity_estimator.h"
+#include "whvs/stereo/photometric.h"
 #include "whvs/stereo/plane_prior.h"
 #include "whvs/stereo/rectified_pair.h"
 #include "whvs/waves/psd.h"
@@ -343,10 +344,15 @@ py::array Disparity(const py::array& left, const py::array& right, const py::kwa
   for (int i = 0; i < 2; ++i)
     if (k.Has(mask_names[i]))
       masks[i] = ImageFromNumpy(k.Raw(mask_names[i]).cast<py::array>(), std::string("disparity: ") + mask_names[i]).clone();
+  bool mask_fill = false;
+  int paint_radius = 0, paint_dn = 235;
+  k.Get("mask_fill", &mask_fill);
+  k.Get("mask_paint_radius", &paint_radius);
+  k.Get("mask_paint_dn", &paint_dn);
   k.Finish();
   WHVS_CHECK(plane.empty() || plane.size() == 3, "disparity: keyword plane: expected (a, b, c) of d = a u + b v + c, got ",
              plane.size(), " values");
-  const cv::Mat l = ImageFromNumpy(left, "disparity: left"), r = ImageFromNumpy(right, "disparity: right");
+  cv::Mat l = ImageFromNumpy(left, "disparity: left"), r = ImageFromNumpy(right, "disparity: right");
   cv::Mat d;
   {
     py::gil_scoped_release release;
@@ -355,6 +361,10 @@ py::array Disparity(const py::array& left, const py::array& right, const py::kwa
     for (int i = 0; i < 2; ++i)
       WHVS_CHECK(masks[i].empty() || masks[i].size() == l.size(), "disparity: keyword ", mask_names[i],
                  ": expected the images' shape ", l.rows, " x ", l.cols, ", got ", masks[i].rows, " x ", masks[i].cols);
+    if (mask_fill) {  // as whvs reconstruct --mask-fill
+      if (!masks[0].empty()) l = PrepareMaskedPixels(l, masks[0], paint_radius, paint_dn);
+      if (!masks[1].empty()) r = PrepareMaskedPixels(r, masks[1], paint_radius, paint_dn);
+    }
     auto est = DisparityEstimator::Create(o);
     est->SetMasks(masks[0], masks[1]);
     if (!plane.empty()) {
@@ -430,6 +440,8 @@ py::object Reconstruct(const fs::path& input, const fs::path& out, const py::kwa
   k.Get("mask0", &o.mask);
   k.Get("mask1", &o.mask1);
   k.Get("mask_fill", &o.mask_fill);
+  k.Get("mask_paint_radius", &o.mask_paint_radius);
+  k.Get("mask_paint_dn", &o.mask_paint_dn);
   k.Get("write_disparity", &o.write_disparity);
   k.Get("write_ply", &o.write_ply);
   k.Get("write_rectified", &o.write_rectified);
@@ -877,7 +889,9 @@ Keyword arguments (the fields of whvs::DisparityOptions, stereo/disparity_estima
   plane=(a, b, c) (the sea-plane disparity guess d = a u + b v + c that sets each strip's shift; without it every
   strip is shifted by min_disparity), strip_rows=256, strip_overlap=64, guess_margin=32, search_window=192 (min_disparity = the shift),
   mask_left, mask_right (2-D uint8 arrays of the images' shape, 0 = occluded: no attention keys and no correlation
-  candidates there, stereo/whvs_estimator.h SetMasks; other methods ignore them), key_mask_margin=16.
+  candidates there, stereo/whvs_estimator.h SetMasks; other methods ignore them), key_mask_margin=16,
+  mask_fill=False (True: the masked pixels prepared as whvs reconstruct --mask-fill does, with
+  mask_paint_radius=0, mask_paint_dn=235).
 Unknown keywords and bad values raise whvs.Error.)doc");
   m.def("disparity_methods", &DisparityEstimator::Methods, "The disparity methods of this build (\"sgbm\", \"bm\", ...).");
   m.def("disparity_range", &DisparityRangeOf, py::arg("left"), py::arg("right"), py::arg("margin") = 0.25,
@@ -896,7 +910,8 @@ errors). Keyword arguments map to ReconstructOptions (pipeline/reconstruct.h) an
   (method, block_size, min_disparity, num_disparities, ...); plane_prior=True, match_focus=True,
   plane="sequence" | "frame" | "auto", plane_agreement_deg, max_plane_tilt_deg, baseline (m),
   grid_dx=0.1, grid=(x_min, x_max, y_min, y_max), grid_like (an eta.nc), interpolator="mean" | "idw" | "linear",
-  region=(u0, v0, u1, v1) px, stride, mask0, mask1 (images), mask_fill (whvs: masked pixels seen as a smooth fill), write_disparity, write_ply, write_rectified,
+  region=(u0, v0, u1, v1) px, stride, mask0, mask1 (images), mask_fill (whvs: masked pixels seen as a smooth fill;
+  mask_paint_radius=0 px: masked regions that wide painted mask_paint_dn=235 instead), write_disparity, write_ply, write_rectified,
   wass_compat, fail_on_bad_frame, threads, quiet=True (no progress output).
 Raises whvs.Error (nothing written) on bad input.)doc");
 

@@ -84,7 +84,9 @@ def test_known_right_occluders_are_no_candidates():
     attention keys, so over the pixels that are visible in both views (left unoccluded, true
     match unoccluded) the EPE is back at the clean crop's level (measured 0.70 px against
     10.85 px with the occluders unknown, printed with -s; the bound is 1.3 x the recorded
-    clean EPE). Bad mask shapes are an error naming the keyword."""
+    clean EPE). Both views' masks known, with mask_fill (the smooth fill of reconstruct
+    --mask-fill; the masks then also leave the encoders' GroupNorm statistics): measured 0.72 px,
+    same bound. Bad mask shapes are an error naming the keyword."""
     whvs = import_whvs()
     if "whvs" not in whvs.disparity_methods():
         pytest.skip("built without libtorch: no WHVS-Net")
@@ -114,6 +116,15 @@ def test_known_right_occluders_are_no_candidates():
           f"({epe_unknown:.3f} px with the occluders unknown)")
     assert epe < epe_unknown
     assert epe <= 1.3 * GUARD_MEASURED, f"EPE {epe:.3f} px > 1.3 x the recorded clean {GUARD_MEASURED:.3f} px"
+    mask_left = np.where(ol, 0, 255).astype(np.uint8)
+    both = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
+                          plane=tuple(plane), mask_left=mask_left, mask_right=mask_right, mask_fill=True)
+    ok = visible & np.isfinite(both)
+    assert ok.sum() > 0.99 * visible.sum()
+    epe_both = float(np.abs(both - gt)[ok].mean())
+    print(f"guard crop, both views' occluders known and filled: WHVS-Net EPE {epe_both:.3f} px")
+    assert epe_both <= 1.3 * GUARD_MEASURED, (
+        f"EPE {epe_both:.3f} px > 1.3 x the recorded clean {GUARD_MEASURED:.3f} px")
     with pytest.raises(whvs.Error, match="mask_right"):
         whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
                        mask_right=mask_right[:10])

@@ -39,6 +39,14 @@ nn::Sequential Stem(int64_t in_channels, int64_t stem, int64_t half, int64_t mid
   return seq;
 }
 
+void CheckWeight(const torch::Tensor& weight, const torch::Tensor& image, const char* name) {
+  if (!weight.defined()) return;
+  WHVS_CHECK(weight.dim() == 4 && weight.size(0) == image.size(0) && weight.size(1) == 1 &&
+                 weight.size(2) == image.size(2) && weight.size(3) == image.size(3),
+             name, ": expected [", image.size(0), ", 1, ", image.size(2), ", ", image.size(3), "], got ",
+             weight.sizes());
+}
+
 void CheckImage(const torch::Tensor& image, int64_t channels, int64_t multiple, const char* name) {
   CheckDim(image, 4, name, "[B, C, H, W]");
   CheckSize(image, 1, channels, name, "[B, C, H, W]");
@@ -47,6 +55,18 @@ void CheckImage(const torch::Tensor& image, int64_t channels, int64_t multiple, 
 }
 
 }  // namespace
+
+torch::Tensor ForwardWeighted(nn::Sequential& seq, torch::Tensor x, const torch::Tensor& position_weight) {
+  for (auto& m : *seq) {
+    if (auto* norm = m.ptr()->as<FloatGroupNormImpl>())
+      x = norm->forward(x, position_weight);
+    else if (auto* block = m.ptr()->as<ResidualBlockImpl>())
+      x = block->forward(x, position_weight);
+    else
+      x = m.forward(x);
+  }
+  return x;
+}
 
 ResidualBlockImpl::ResidualBlockImpl(const ResidualBlockOptions& o) : options(o) {
   WHVS_CHECK(o.stride() == 1 || o.stride() == 2, "ResidualBlockOptions.stride: expected 1 or 2, got ",
@@ -61,10 +81,10 @@ ResidualBlockImpl::ResidualBlockImpl(const ResidualBlockOptions& o) : options(o)
   }
 }
 
-torch::Tensor ResidualBlockImpl::forward(const torch::Tensor& x) {
-  auto y = torch::relu(norm1_(conv1_(x)));
-  y = norm2_(conv2_(y));
-  auto s = shortcut_ ? norm_shortcut_(shortcut_(x)) : x;
+torch::Tensor ResidualBlockImpl::forward(const torch::Tensor& x, const torch::Tensor& position_weight) {
+  auto y = torch::relu(norm1_(conv1_(x), position_weight));
+  y = norm2_(conv2_(y), position_weight);
+  auto s = shortcut_ ? norm_shortcut_(shortcut_(x), position_weight) : x;
   return torch::relu(y + s);
 }
 
@@ -79,9 +99,10 @@ SharedEncoderImpl::SharedEncoderImpl(const SharedEncoderOptions& o) : options(o)
   net_ = register_module("net", seq);
 }
 
-torch::Tensor SharedEncoderImpl::forward(const torch::Tensor& image) {
+torch::Tensor SharedEncoderImpl::forward(const torch::Tensor& image, const torch::Tensor& position_weight) {
   CheckImage(image, options.in_channels(), 8, "SharedEncoder image");
-  return net_->forward(image);
+  CheckWeight(position_weight, image, "SharedEncoder position_weight");
+  return ForwardWeighted(net_, image, position_weight);
 }
 
 ReferenceEncoderImpl::ReferenceEncoderImpl(const ReferenceEncoderOptions& o) : options(o) {
@@ -102,11 +123,13 @@ ReferenceEncoderImpl::ReferenceEncoderImpl(const ReferenceEncoderOptions& o) : o
   }
 }
 
-std::vector<torch::Tensor> ReferenceEncoderImpl::forward(const torch::Tensor& left) {
+std::vector<torch::Tensor> ReferenceEncoderImpl::forward(const torch::Tensor& left,
+                                                         const torch::Tensor& position_weight) {
   CheckImage(left, options.in_channels(), 8 << (options.num_scales() - 1), "ReferenceEncoder left");
+  CheckWeight(position_weight, left, "ReferenceEncoder position_weight");
   std::vector<torch::Tensor> out;
-  out.push_back(stem_->forward(left));
-  for (auto& d : down_) out.push_back(d->forward(out.back()));
+  out.push_back(ForwardWeighted(stem_, left, position_weight));
+  for (auto& d : down_) out.push_back(ForwardWeighted(d, out.back(), position_weight));
   return out;
 }
 

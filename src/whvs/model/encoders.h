@@ -11,7 +11,11 @@
 //
 // Normalisation: GroupNorm (8 groups) rather than BatchNorm, so that training with batch 1-2
 // on 1632x1280 crops behaves the same as inference; the choice can be revisited with the
-// training loop. Inputs are [B, C, H, W] images in [-1, 1] with H, W multiples of 8 (32 for
+// training loop. GroupNorm's statistics span the whole image, so an occluder changes the
+// features everywhere; every forward() therefore takes an optional position weight
+// [B, 1, H, W] in [0, 1] at the input's resolution (0 = masked: occluded or cropped), which
+// the GroupNorms use for their statistics (FloatGroupNorm, precision.h). Without it, or with
+// all weights 1, the encoders are as trained. Inputs are [B, C, H, W] images in [-1, 1] with H, W multiples of 8 (32 for
 // the reference encoder at 3 scales).
 #pragma once
 
@@ -34,15 +38,22 @@ struct ResidualBlockOptions {
 class ResidualBlockImpl : public torch::nn::Module {
  public:
   explicit ResidualBlockImpl(const ResidualBlockOptions& options);
-  torch::Tensor forward(const torch::Tensor& x);
+  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& position_weight = {});
 
   ResidualBlockOptions options;
+
+ protected:
+  FORWARD_HAS_DEFAULT_ARGS({1, torch::nn::AnyValue(torch::Tensor())})  // so a Sequential can call forward(x)
 
  private:
   torch::nn::Conv2d conv1_{nullptr}, conv2_{nullptr}, shortcut_{nullptr};
   FloatGroupNorm norm1_{nullptr}, norm2_{nullptr}, norm_shortcut_{nullptr};
 };
 TORCH_MODULE(ResidualBlock);
+
+// seq->forward(x), with the position weight (may be undefined) handed to every FloatGroupNorm
+// and ResidualBlock of the sequence.
+torch::Tensor ForwardWeighted(torch::nn::Sequential& seq, torch::Tensor x, const torch::Tensor& position_weight);
 
 // Widths and depths are set by cost: at 1632x1280 one 3x3 32->32 conv at 1/2 resolution is
 // 4.8 GMAC, so a RAFT-like encoder with residual blocks at 1/2 costs ~100 GFLOP per image and
@@ -64,7 +75,7 @@ struct SharedEncoderOptions {
 class SharedEncoderImpl : public torch::nn::Module {
  public:
   explicit SharedEncoderImpl(const SharedEncoderOptions& options = {});
-  torch::Tensor forward(const torch::Tensor& image);
+  torch::Tensor forward(const torch::Tensor& image, const torch::Tensor& position_weight = {});
 
   SharedEncoderOptions options;
 
@@ -86,7 +97,7 @@ struct ReferenceEncoderOptions {
 class ReferenceEncoderImpl : public torch::nn::Module {
  public:
   explicit ReferenceEncoderImpl(const ReferenceEncoderOptions& options = {});
-  std::vector<torch::Tensor> forward(const torch::Tensor& left);
+  std::vector<torch::Tensor> forward(const torch::Tensor& left, const torch::Tensor& position_weight = {});
 
   ReferenceEncoderOptions options;
 

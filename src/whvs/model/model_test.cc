@@ -11,6 +11,7 @@
 #include "whvs/model/attention.h"
 #include "whvs/model/correlation.h"
 #include "whvs/model/decoder.h"
+#include "whvs/model/encoders.h"
 #include "whvs/model/film.h"
 #include "whvs/model/loss.h"
 #include "whvs/model/refine.h"
@@ -164,6 +165,52 @@ TEST_F(ModelTest, AttentionKeyWeightsRemoveKeys) {
   auto one = torch::zeros({1, 1, 6, 9});
   one[0][0][4][5] = 1;
   EXPECT_LT(MaxAbs(attn(refmap, vals, one) - vals[0][0][4][5].item<float>()), 1e-4);
+}
+
+// GroupNorm with position weights (precision.h): all weights 1 is torch's GroupNorm; with a
+// masked block the statistics are those of the other positions (so changing the masked
+// values leaves every other output unchanged) and a weight map at twice the resolution is
+// average-pooled. In the shared encoder a bright blob on one side of the image changes the
+// features far from it (beyond the receptive field) through the statistics; with the blob
+// masked that change is mostly gone.
+TEST_F(ModelTest, GroupNormPositionWeights) {
+  torch::InferenceMode im;
+  FloatGroupNorm gn(torch::nn::GroupNormOptions(4, 8));
+  {
+    torch::NoGradGuard ng;
+    gn->weight.uniform_(0.5, 1.5);
+    gn->bias.uniform_(-0.5, 0.5);
+  }
+  auto x = torch::randn({2, 8, 10, 12});
+  EXPECT_LT(MaxAbs(gn(x, torch::ones({2, 1, 10, 12})) - gn(x)), 1e-5);
+  auto w = torch::ones({2, 1, 10, 12});
+  w.narrow(2, 0, 4).zero_();  // rows 0..3 masked
+  auto polluted = x.clone();
+  polluted.narrow(2, 0, 4).fill_(50.0);
+  auto a = gn(x, w), b = gn(polluted, w);
+  EXPECT_LT(MaxAbs((a - b).narrow(2, 4, 6)), 1e-4);
+  EXPECT_GT(MaxAbs((gn(x) - gn(polluted)).narrow(2, 4, 6)), 0.5);  // unweighted: every output moves
+  // Rows 4..9 normalised by their own statistics: GroupNorm of those rows alone.
+  EXPECT_LT(MaxAbs(a.narrow(2, 4, 6) - gn(x.narrow(2, 4, 6).contiguous())), 1e-4);
+  EXPECT_LT(MaxAbs(gn(x, torch::nn::functional::interpolate(
+                             w, torch::nn::functional::InterpolateFuncOptions().scale_factor(std::vector<double>{2, 2}))) -
+                   a),
+            1e-5);
+  EXPECT_THROW(SharedEncoder()(torch::zeros({1, 1, 64, 64}), torch::ones({1, 1, 32, 64})), Error);
+
+  SharedEncoder enc;
+  enc->eval();
+  auto img = torch::rand({1, 1, 64, 512}) * 0.6 - 0.5;
+  auto blob = img.clone();
+  blob.narrow(3, 384, 128).fill_(0.85);  // DN ~235 on the right quarter
+  auto mask = torch::ones({1, 1, 64, 512});
+  mask.narrow(3, 384, 128).zero_();
+  const auto far = [](const torch::Tensor& f) { return f.narrow(3, 0, 24); };  // columns 0..191 px, 1/8
+  const double unmasked = (far(enc(blob)) - far(enc(img))).abs().mean().item<double>();
+  const double masked = (far(enc(blob, mask)) - far(enc(img, mask))).abs().mean().item<double>();
+  std::printf("shared encoder, far features moved by a blob: %.4f unmasked, %.4f with the mask\n", unmasked, masked);
+  EXPECT_GT(unmasked, 0.02);
+  EXPECT_LT(masked, 0.1 * unmasked);
 }
 
 // ω = α + (1-α)(1-r)^β with α = 0.3, β = 2 on 5 rows: r = 0, .25, .5, .75, 1.

@@ -57,10 +57,38 @@ class BFloat16Autocast {
 
 // GroupNorm that normalises in float32 whatever the input's type (same parameters and
 // checkpoint names as torch::nn::GroupNorm).
+//
+// forward(x, position_weight): the group statistics (mean, variance) are weighted means over
+// the positions, position_weight [B, 1, h, w] in [0, 1] at the input's resolution or at a
+// multiple of it (then average-pooled to it), so that masked positions (weight 0: an occluder, a crop) do not
+// shift the normalisation of every other position of the image; every position is still
+// normalised. A sample whose weights sum to under 1% of its positions uses plain statistics.
+// Without a weight it is torch's GroupNorm; with all weights 1 the same within rounding.
 class FloatGroupNormImpl : public torch::nn::GroupNormImpl {
  public:
   using torch::nn::GroupNormImpl::GroupNormImpl;
-  torch::Tensor forward(const torch::Tensor& x) { return torch::nn::GroupNormImpl::forward(Float(x)); }
+  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& position_weight = {}) {
+    if (!position_weight.defined()) return torch::nn::GroupNormImpl::forward(Float(x));
+    namespace F = torch::nn::functional;
+    const auto xf = Float(x);
+    const int64_t b = xf.size(0), c = xf.size(1), h = xf.size(2), w = xf.size(3), g = options.num_groups();
+    auto wt = Float(position_weight);
+    if (wt.size(2) != h || wt.size(3) != w) wt = F::adaptive_avg_pool2d(wt, F::AdaptiveAvgPool2dFuncOptions({h, w}));
+    wt = wt.reshape({b, 1, 1, h * w});
+    const auto total = wt.sum(-1, true);  // [b, 1, 1, 1]
+    wt = torch::where(total < 0.01 * double(h * w), torch::ones_like(wt), wt);
+    const auto n = wt.sum(-1, true) * double(c / g);
+    const auto xg = xf.reshape({b, g, c / g, h * w});
+    const auto mean = (xg * wt).sum({2, 3}, true) / n;
+    const auto centred = xg - mean;
+    const auto var = (centred * centred * wt).sum({2, 3}, true) / n;
+    auto y = (centred * torch::rsqrt(var + options.eps())).reshape({b, c, h, w});
+    if (options.affine()) y = y * this->weight.view({1, c, 1, 1}) + bias.view({1, c, 1, 1});
+    return y.contiguous(x.suggest_memory_format());
+  }
+
+ protected:
+  FORWARD_HAS_DEFAULT_ARGS({1, torch::nn::AnyValue(torch::Tensor())})  // so a Sequential can call forward(x)
 };
 TORCH_MODULE(FloatGroupNorm);
 

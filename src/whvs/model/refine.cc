@@ -142,7 +142,8 @@ RefineImpl::RefineImpl(const RefineOptions& o) : options(o) {
                                                  nn::Conv2d(nn::Conv2dOptions(2 * hdn, 9 * 16, 1))));
 }
 
-RefineOutput RefineImpl::forward(const torch::Tensor& left, const torch::Tensor& right, const torch::Tensor& d8) {
+RefineOutput RefineImpl::forward(const torch::Tensor& left, const torch::Tensor& right, const torch::Tensor& d8,
+                                 const torch::Tensor& position_weight) {
   CheckDim(left, 4, "Refine left", "[B, C, H, W]");
   WHVS_CHECK(right.sizes() == left.sizes(), "Refine right: expected the shape of left ", left.sizes(), ", got ",
              right.sizes());
@@ -153,7 +154,13 @@ RefineOutput RefineImpl::forward(const torch::Tensor& left, const torch::Tensor&
   const int64_t b = left.size(0), h = left.size(2) / 4, w = left.size(3) / 4;
   WHVS_CHECK(d8.size(0) == b && d8.size(1) == 1 && d8.size(2) * 2 == h && d8.size(3) * 2 == w,
              "Refine d8: expected [", b, ", 1, ", h / 2, ", ", w / 2, "], got ", d8.sizes());
-  auto feats = Float(encoder_->forward(torch::cat({left, right}, 0).contiguous(torch::MemoryFormat::ChannelsLast)))
+  if (position_weight.defined())
+    WHVS_CHECK(position_weight.dim() == 4 && position_weight.size(0) == 2 * b && position_weight.size(1) == 1 &&
+                   position_weight.size(2) == left.size(2) && position_weight.size(3) == left.size(3),
+               "Refine position_weight: expected [", 2 * b, ", 1, ", left.size(2), ", ", left.size(3), "], got ",
+               position_weight.sizes());
+  auto feats = Float(ForwardWeighted(encoder_, torch::cat({left, right}, 0).contiguous(torch::MemoryFormat::ChannelsLast),
+                                     position_weight))
                    .contiguous();
   auto fl = feats.narrow(0, 0, b), fr = feats.narrow(0, b, b);
   auto d = 2.0 * F::interpolate(d8.detach(), F::InterpolateFuncOptions()

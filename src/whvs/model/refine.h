@@ -57,7 +57,10 @@ class RefineImpl : public torch::nn::Module {
  public:
   explicit RefineImpl(const RefineOptions& options = {});
   // left, right [B, C, H, W] (H, W multiples of 8), d8 [B, 1, H/8, W/8] in px of 1/8.
-  RefineOutput forward(const torch::Tensor& left, const torch::Tensor& right, const torch::Tensor& d8);
+  // position_weight [2B, 1, H, W] (optional): the left then the right images' position weights
+  // for the encoder's GroupNorm statistics (encoders.h).
+  RefineOutput forward(const torch::Tensor& left, const torch::Tensor& right, const torch::Tensor& d8,
+                       const torch::Tensor& position_weight = {});
 
   RefineOptions options;
 

@@ -81,7 +81,7 @@ WhvsNetImpl::WhvsNetImpl(const WhvsNetOptions& o) : options(o) {
 
 WhvsNetOutput WhvsNetImpl::forward(const torch::Tensor& left_in, const torch::Tensor& right_in,
                                    const torch::Tensor& extrinsics, const torch::Tensor& key_weight,
-                                   const torch::Tensor& right_weight) {
+                                   const torch::Tensor& right_weight, const torch::Tensor& norm_weight) {
   CheckDim(left_in, 4, "WhvsNet left", "[B, C, H, W]");
   CheckDim(right_in, 4, "WhvsNet right", "[B, C, H, W]");
   WHVS_CHECK(left_in.sizes() == right_in.sizes(), "WhvsNet right: expected the shape of left ", left_in.sizes(),
@@ -113,14 +113,26 @@ WhvsNetOutput WhvsNetImpl::forward(const torch::Tensor& left_in, const torch::Te
                "WhvsNet right_weight: expected [", b, ", 1, ", left.size(2), ", ", left.size(3), "], got ",
                right_weight.sizes());
 
+  // The GroupNorms' position weights: [left; right] for the shared encoder and the refinement,
+  // the left half for the reference encoder.
+  torch::Tensor norm_pair, norm_left;
+  if (norm_weight.defined()) {
+    WHVS_CHECK(norm_weight.dim() == 4 && norm_weight.size(0) == 2 * b && norm_weight.size(1) == 1 &&
+                   norm_weight.size(2) == left.size(2) && norm_weight.size(3) == left.size(3),
+               "WhvsNet norm_weight: expected [", 2 * b, ", 1, ", left.size(2), ", ", left.size(3), "], got ",
+               norm_weight.sizes());
+    norm_pair = norm_weight.to(torch::kFloat32);
+    norm_left = norm_pair.narrow(0, 0, b);
+  }
+
   const auto fmt = options.channels_last() ? torch::MemoryFormat::ChannelsLast : torch::MemoryFormat::Contiguous;
   auto pair = torch::cat({left, right}, 0).contiguous(fmt);
-  auto feats = encoder(pair);
+  auto feats = encoder(pair, norm_pair);
   feats = film(feats, torch::cat({ext, ext}, 0));
   auto fl = feats.narrow(0, 0, b), fr = feats.narrow(0, b, b);
 
   std::vector<torch::Tensor> ref;
-  if (options.use_attention()) ref = reference(left.contiguous(fmt));
+  if (options.use_attention()) ref = reference(left.contiguous(fmt), norm_left);
 
   WhvsNetOutput out;
   std::vector<torch::Tensor> context;
@@ -146,7 +158,7 @@ WhvsNetOutput WhvsNetImpl::forward(const torch::Tensor& left_in, const torch::Te
   auto dec = decoder(context, out.d_scale, out.d_match);
   out.d_decoded = dec.per_scale;
   if (refine) {
-    auto r = refine(left.contiguous(), right.contiguous(), out.d_decoded[0]);
+    auto r = refine(left.contiguous(), right.contiguous(), out.d_decoded[0], norm_pair);
     out.d_refined = r.quarter;
     out.disparity = r.full.contiguous();
   } else {

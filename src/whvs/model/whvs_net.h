@@ -85,8 +85,12 @@ class WhvsNetImpl : public torch::nn::Module {
   // the right one). right_weight [B, 1, H, W] in [0, 1] (optional): how far each right pixel
   // may serve as a correlation candidate (0 = occluded in the right view). Both are
   // average-pooled to each scale; without them every key and candidate weighs 1 (as trained).
+  // norm_weight [2B, 1, H, W] in [0, 1] (optional): the position weights of the left then the
+  // right images for every encoder's GroupNorm statistics (encoders.h; 0 = occluded), so that
+  // an occluder does not shift the normalisation of the whole image; without it, as trained.
   WhvsNetOutput forward(const torch::Tensor& left, const torch::Tensor& right, const torch::Tensor& extrinsics,
-                        const torch::Tensor& key_weight = {}, const torch::Tensor& right_weight = {});
+                        const torch::Tensor& key_weight = {}, const torch::Tensor& right_weight = {},
+                        const torch::Tensor& norm_weight = {});
 
   // Temporal fusion of the disparities of t-1, t, t+1 (either neighbour may be undefined);
   // returns d_t unchanged when use_temporal is false.

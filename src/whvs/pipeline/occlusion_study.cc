@@ -149,6 +149,7 @@ void OcclusionStudyOptions::Check() const {
   WHVS_CHECK(fps > 0 && std::isfinite(fps), "--fps: must be > 0, got ", fps);
   WHVS_CHECK(!patterns.empty(), "--patterns: at least one of localized, distributed");
   WHVS_CHECK(nn_mask == "unknown" || nn_mask == "known", "--nn-mask: expected unknown or known, got '", nn_mask, "'");
+  WHVS_CHECK(nn_mask_paint_radius >= 0, "--nn-mask-paint-radius: must be >= 0, got ", nn_mask_paint_radius);
   for (const auto& p : patterns)
     WHVS_CHECK(p == "localized" || p == "distributed", "--patterns: expected localized or distributed, got '", p, "'");
   for (const auto* list : {&ratios, &nn_ratios})
@@ -350,6 +351,7 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
           ro.mask = input / "sea_mask_cam0.png";
           ro.mask1 = input / "sea_mask_cam1.png";
           ro.mask_fill = true;
+          ro.mask_paint_radius = o.nn_mask_paint_radius;
         }
       }
       ro.fixed_plane = plane;
@@ -639,7 +641,8 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
                          {"scale", o.scale}, {"region_fraction", o.region_fraction}, {"frames", o.frames},
                          {"fps", o.fps}, {"patterns", o.patterns}, {"sv_ratios", sv_ratios},
                          {"nn_ratios", nn_ratios}, {"non_overlap", o.non_overlap}, {"plane", o.plane}, {"nn", o.nn},
-                         {"model", model_path}, {"nn_temporal", o.nn_temporal}, {"nn_mask", o.nn_mask}, {"mask_seed", o.mask_seed},
+                         {"model", model_path}, {"nn_temporal", o.nn_temporal}, {"nn_mask", o.nn_mask},
+                         {"nn_mask_paint_radius", o.nn_mask_paint_radius}, {"mask_seed", o.mask_seed},
                          {"fill_dn", o.fill_dn}, {"map_ratio", o.map_ratio}, {"centre_fraction", o.centre_fraction}};
     result["image_size"] = {size.width, size.height};
     result["region_px"] = {region.x, region.y, region.width, region.height};
@@ -651,10 +654,12 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
                "cam1 pixel; grid cells without points are holes, filled for the comparisons with the harmonic "
                "interpolant of the surrounding values (\"raw\": the holes left out)"},
         {"NN", o.nn_mask == "known"
-                   ? "told the occlusion masks: masked pixels replaced by a smooth fill before the network, no "
-                     "attention key on a masked pixel or on one whose match (by the sea-plane guess) lands on a masked "
-                     "cam1 pixel, no correlation candidate on a masked cam1 pixel; disparities dropped as SV's and "
-                     "holes filled alike (non-overlap: the crop as masks, as SV)"
+                   ? "told the occlusion masks: masked pixels replaced by a smooth fill before the network (regions "
+                     "holding a disk of nn_mask_paint_radius px painted instead, when > 0), no attention key on a "
+                     "masked pixel or on one whose match (by the sea-plane guess) lands on a masked cam1 pixel, no "
+                     "correlation candidate on a masked cam1 pixel, masked pixels left out of the encoders' GroupNorm "
+                     "statistics; disparities dropped as SV's and holes filled alike (non-overlap: the crop as "
+                     "masks, as SV)"
                    : "not told the masks: WHVS-Net sees the painted (or cropped) images; all its points are used"},
         {"occluded_area", "footprint nodes whose exact surface point projects onto a masked pixel of cam0 or cam1"},
         {"non_overlap", "both raw images cropped to the region (0 outside); band = footprint nodes whose exact point "

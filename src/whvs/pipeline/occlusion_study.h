@@ -34,8 +34,10 @@
 //    paper's setting: run on occluded images). The same hole filling is applied to its grid
 //    (it rarely has holes). With nn_mask = "known" it gets the occlusion masks as SV does
 //    (`whvs reconstruct --mask --mask1 --mask-fill`): the masked pixels are replaced by a
-//    smooth fill before the network (FillMaskedPixels), they are no attention keys and no
-//    correlation candidates (stereo/whvs_estimator.h SetMasks), their disparities are
+//    smooth fill before the network (PrepareMaskedPixels; nn_mask_paint_radius > 0: regions
+//    that wide painted instead), they are no attention keys and no correlation candidates,
+//    the encoders' GroupNorm statistics leave them out (stereo/whvs_estimator.h SetMasks),
+//    their disparities are
 //    dropped, and the holes are filled as SV's (non-overlap: the crop as masks, as SV). (The
 //    shipped model was trained with painted occluders, train/dataset.h, not on unoccluded
 //    data only.)
@@ -99,6 +101,7 @@ struct OcclusionStudyOptions {
   // and their disparities are dropped, so gridding fills the holes as for SV (`whvs
   // reconstruct --mask --mask1 --mask-fill`).
   std::string nn_mask = "unknown";
+  int nn_mask_paint_radius = 0;               // known: ReconstructOptions::mask_paint_radius
   long long mask_seed = 3;
   double fill_dn = 235;                       // DN painted into occluded pixels
   double map_ratio = 0.15;                    // ratio of the Fig. 5d maps (nearest NN ratio > 0)

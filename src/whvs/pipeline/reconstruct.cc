@@ -261,6 +261,8 @@ nlohmann::json OptionsJson(const ReconstructOptions& o, const SequenceOptions& s
   j["mask"] = o.mask.empty() ? "" : fs::absolute(o.mask).string();
   j["mask1"] = o.mask1.empty() ? "" : fs::absolute(o.mask1).string();
   j["mask_fill"] = o.mask_fill;
+  j["mask_paint_radius"] = o.mask_paint_radius;
+  j["mask_paint_dn"] = o.mask_paint_dn;
   j["write"] = {o.write_disparity, o.write_ply, o.write_rectified, o.wass_compat};
   return j;
 }
@@ -572,13 +574,15 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
       t_rect += Since(t0);
       l = &lj, r = &rj;
     }
-    // With --mask-fill the network sees a smooth fill instead of the masked pixels (whose
-    // disparities are dropped afterwards, as for SGBM) (stereo/photometric.h). Off by
-    // default: in the occlusion study it helps under speckles and hurts under large blobs
-    // (README).
+    // With --mask-fill the network sees the masked pixels prepared (small holes a smooth
+    // fill, large regions painted as the occluders it was trained with; their disparities are
+    // dropped afterwards, as for SGBM) (stereo/photometric.h PrepareMaskedPixels). Off by
+    // default, for masks of things that are in every frame as they are (a ship's rail).
     cv::Mat lf, rf;
-    if (o.mask_fill && !mask_left.empty()) l = &(lf = FillMaskedPixels(*l, mask_left));
-    if (o.mask_fill && !mask_right.empty()) r = &(rf = FillMaskedPixels(*r, mask_right));
+    if (o.mask_fill && !mask_left.empty())
+      l = &(lf = PrepareMaskedPixels(*l, mask_left, o.mask_paint_radius, o.mask_paint_dn));
+    if (o.mask_fill && !mask_right.empty())
+      r = &(rf = PrepareMaskedPixels(*r, mask_right, o.mask_paint_radius, o.mask_paint_dn));
     try {
       estimator->SetDisparityGuess(EstimateDisparityPlane(*l, *r, band).plane);
     } catch (const Error& e) {

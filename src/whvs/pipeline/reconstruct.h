@@ -86,8 +86,12 @@ struct ReconstructOptions {
   std::filesystem::path mask;           // optional cam0 mask image (0 = not sea), raw geometry
   std::filesystem::path mask1;          // optional cam1 mask image, raw geometry: a left pixel whose
                                         // match lands there is dropped (and no features there)
-  bool mask_fill = false;               // whvs: the network sees masked pixels as a smooth fill
-                                        // (stereo/photometric.h FillMaskedPixels), not as they are
+  bool mask_fill = false;               // whvs: the network sees masked pixels prepared, not as they
+                                        // are (stereo/photometric.h PrepareMaskedPixels): a smooth
+                                        // fill, and with mask_paint_radius > 0 the regions holding a
+                                        // disk of that radius painted mask_paint_dn (as trained)
+  int mask_paint_radius = 0;            // px; 0 = the smooth fill everywhere
+  int mask_paint_dn = 235;
   bool write_disparity = false;
   bool write_ply = false;
   bool write_rectified = false;         // rectified/left, rectified/right PNGs (left = reference camera)

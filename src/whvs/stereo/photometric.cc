@@ -138,4 +138,20 @@ cv::Mat FillMaskedPixels(const cv::Mat& image, const cv::Mat& keep) {
   return out;
 }
 
+cv::Mat PrepareMaskedPixels(const cv::Mat& image, const cv::Mat& keep, int paint_radius, int paint_dn) {
+  WHVS_CHECK(paint_radius >= 0, "mask fill: paint radius must be >= 0, got ", paint_radius);
+  WHVS_CHECK(paint_dn >= 0 && paint_dn <= 255, "mask fill: paint DN must be in [0, 255], got ", paint_dn);
+  cv::Mat out = FillMaskedPixels(image, keep);
+  if (paint_radius == 0) return out;
+  cv::Mat large = keep == 0;
+  const cv::Mat disk = cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * paint_radius + 1, 2 * paint_radius + 1});
+  // Opening = erosion then dilation; outside the image counts as masked for the erosion, so
+  // a region at the image's edge is judged by its own width, not clipped by the edge.
+  cv::erode(large, large, disk, {-1, -1}, 1, cv::BORDER_CONSTANT, cv::Scalar(255));
+  cv::dilate(large, large, disk, {-1, -1}, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+  large &= keep == 0;
+  out.setTo(paint_dn, large);
+  return out;
+}
+
 }  // namespace whvs

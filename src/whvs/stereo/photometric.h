@@ -53,4 +53,14 @@ double NormalizedSharpness(const cv::Mat& image, const cv::Rect& window, double 
 // image's size; all-masked input is returned as mid-grey.
 cv::Mat FillMaskedPixels(const cv::Mat& image, const cv::Mat& keep);
 
+// What WHVS-Net is shown at the masked pixels of a view (`whvs reconstruct --method whvs
+// --mask-fill`): the smooth fill above, and with paint_radius > 0 the grey `paint_dn` for
+// every masked region that holds a disk of radius `paint_radius` px (the morphological
+// opening of the masked pixels by that disk: blobs of spray, a crop; speckles keep the fill),
+// i.e. an occluder as the network was trained with (`whvs train --occlusion` paints DN
+// 160-255). Which is better depends on the scene (README, occlusion study: painting the
+// study's large blobs helps there, and hurts on the guard crop); the default is the fill.
+// Kept pixels are returned unchanged.
+cv::Mat PrepareMaskedPixels(const cv::Mat& image, const cv::Mat& keep, int paint_radius, int paint_dn);
+
 }  // namespace whvs

@@ -154,5 +154,32 @@ TEST(MaskFill, FillsHolesSmoothlyAndKeepsTheRest) {
   EXPECT_THROW(FillMaskedPixels(ramp, cv::Mat(10, 10, CV_8UC1, cv::Scalar(255))), Error);
 }
 
+// PrepareMaskedPixels: a speckle (3 px radius) is filled as FillMaskedPixels fills it; a disc of
+// 20 px radius and a 12-px band at the image's edge, both wider than the paint radius (8 px),
+// are painted with the DN (but for a few rim pixels); kept pixels are unchanged; radius 0 is
+// FillMaskedPixels exactly.
+TEST(MaskFill, PaintsLargeRegionsAndFillsSpeckles) {
+  cv::Mat ramp(120, 160, CV_8UC1);
+  for (int v = 0; v < ramp.rows; ++v)
+    for (int u = 0; u < ramp.cols; ++u) ramp.at<uint8_t>(v, u) = uint8_t(40 + u);
+  cv::Mat keep(ramp.size(), CV_8UC1, cv::Scalar(255));
+  cv::circle(keep, {40, 40}, 3, cv::Scalar(0), cv::FILLED);     // speckle
+  cv::circle(keep, {100, 60}, 20, cv::Scalar(0), cv::FILLED);   // blob
+  keep(cv::Rect(0, 108, 160, 12)).setTo(0);                      // band at the bottom edge
+  const cv::Mat smooth = FillMaskedPixels(ramp, keep);
+  const cv::Mat p = PrepareMaskedPixels(ramp, keep, 8, 235);
+  EXPECT_EQ(cv::countNonZero((p != ramp) & (keep != 0)), 0);    // kept pixels unchanged
+  cv::Mat speckle = cv::Mat::zeros(ramp.size(), CV_8UC1), blob = speckle.clone();
+  cv::circle(speckle, {40, 40}, 3, cv::Scalar(255), cv::FILLED);
+  cv::circle(blob, {100, 60}, 20, cv::Scalar(255), cv::FILLED);
+  EXPECT_EQ(cv::countNonZero((p != smooth) & speckle), 0);      // the speckle: the smooth fill
+  EXPECT_LT(cv::countNonZero((p != 235) & blob), 0.02 * cv::countNonZero(blob));  // the blob: painted
+  // (but for a few rim pixels the digital disc of the opening misses)
+  EXPECT_EQ(cv::countNonZero(p(cv::Rect(0, 108, 160, 12)) != 235), 0);  // the edge band too
+  EXPECT_EQ(cv::countNonZero(PrepareMaskedPixels(ramp, keep, 0, 235) != smooth), 0);
+  EXPECT_THROW(PrepareMaskedPixels(ramp, keep, -1, 235), Error);
+  EXPECT_THROW(PrepareMaskedPixels(ramp, keep, 8, 300), Error);
+}
+
 }  // namespace
 }  // namespace whvs

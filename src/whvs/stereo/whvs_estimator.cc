@@ -123,16 +123,18 @@ torch::Tensor KeyWeights(const cv::Mat& key_left, const cv::Mat& key_right, cons
   return sum >= 0.05 * double(w) * h ? t : torch::Tensor();
 }
 
-// The correlation candidate weights [1, 1, h, w] of the right window at (x0, y0): 1 where
-// the right mask (as given) is usable, edge pixels replicated as Window does; undefined
-// when under 5% are.
-torch::Tensor CandidateWeights(const cv::Mat& right, int x0, int y0, int w, int h) {
+// The weights [1, 1, h, w] of a mask's window at (x0, y0): 1 where the mask is usable, edge
+// pixels replicated as Window does; undefined when the mask is empty or under 5% are usable.
+// Used for the right view's correlation candidates and, for both views, as the position
+// weights of the encoders' GroupNorm statistics.
+torch::Tensor MaskWeights(const cv::Mat& mask, int x0, int y0, int w, int h) {
+  if (mask.empty()) return {};
   auto t = torch::empty({1, 1, h, w}, torch::kFloat32);
   float* p = t.data_ptr<float>();
   double sum = 0;
   for (int y = 0; y < h; ++y) {
-    const uint8_t* m = right.ptr<uint8_t>(std::clamp(y0 + y, 0, right.rows - 1));
-    for (int x = 0; x < w; ++x) sum += p[int64_t(y) * w + x] = m[std::clamp(x0 + x, 0, right.cols - 1)] ? 1.f : 0.f;
+    const uint8_t* m = mask.ptr<uint8_t>(std::clamp(y0 + y, 0, mask.rows - 1));
+    for (int x = 0; x < w; ++x) sum += p[int64_t(y) * w + x] = m[std::clamp(x0 + x, 0, mask.cols - 1)] ? 1.f : 0.f;
   }
   return sum >= 0.05 * double(w) * h ? t : torch::Tensor();
 }
@@ -150,6 +152,7 @@ void WhvsEstimator::SetMasks(const cv::Mat& left, const cv::Mat& right) {
   };
   // The left mask as given (grown, speckle would leave few keys: measured worse), the right one
   // grown for the keys' matches (a match by the guess is a few px off), as given for candidates.
+  masks_both_ = !left.empty() && !right.empty();
   key_left_ = grow(left, 0);
   key_right_ = grow(right, options_.key_mask_margin);
   candidates_right_ = grow(right, 0);
@@ -188,14 +191,25 @@ cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
     auto l = Window(left, roi.x, y0, W, strip).to(impl_->device);
     auto r = Window(right, roi.x - shift, y0, W, strip).to(impl_->device);
     torch::Tensor kw = KeyWeights(key_left_, key_right_, has_guess_ ? &guess_ : nullptr, left.size(), roi.x, y0, W, strip);
-    torch::Tensor rw =
-        candidates_right_.empty() ? torch::Tensor() : CandidateWeights(candidates_right_, roi.x - shift, y0, W, strip);
+    torch::Tensor rw = MaskWeights(candidates_right_, roi.x - shift, y0, W, strip);
+    // GroupNorm position weights only with both views' masks given (either may be all usable):
+    // with one view's occluders unknown, the two views would be normalised over different
+    // content and their features compared unlike with like (measured worse, README).
+    torch::Tensor nw;
+    if (masks_both_) {
+      auto lw = MaskWeights(key_left_, roi.x, y0, W, strip), rn = rw;
+      if (lw.defined() || rn.defined()) {
+        if (!lw.defined()) lw = torch::ones({1, 1, strip, W});
+        if (!rn.defined()) rn = torch::ones({1, 1, strip, W});
+        nw = torch::cat({lw, rn}, 0).to(impl_->device);
+      }
+    }
     if (kw.defined()) kw = kw.to(impl_->device);
     if (rw.defined()) rw = rw.to(impl_->device);
     torch::Tensor d;
     {
       model::BFloat16Autocast bf16(bf16_);
-      d = impl_->net->forward(l, r, impl_->extrinsics, kw, rw).disparity.to(torch::kCPU).to(torch::kFloat32).contiguous();
+      d = impl_->net->forward(l, r, impl_->extrinsics, kw, rw, nw).disparity.to(torch::kCPU).to(torch::kFloat32).contiguous();
     }
     const float* p = d.data_ptr<float>();
     // Rows this strip owns: from the middle of the overlap with the previous strip to the

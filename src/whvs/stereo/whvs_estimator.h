@@ -31,7 +31,12 @@
 // a few px off the true match), and a masked right pixel is no correlation candidate (weight
 // 0 in Eq. 11's softmax). The left mask and the candidates' right mask are used as given:
 // grown, speckle leaves few keys or candidates (measured worse, README). A strip with under
-// 5% usable keys (or candidates) keeps the trained weighting for them. Queries are
+// 5% usable keys (or candidates) keeps the trained weighting for them. When both views'
+// masks are given (either may be all usable), they are also the position weights of the
+// encoders' GroupNorm statistics (model/encoders.h): without them a bright blob or a black
+// crop changes the normalisation, and so the features, of every pixel of the strip; with
+// one view's occluders unknown the two views would be normalised over different content,
+// which was measured worse. Queries are
 // unchanged, so masked pixels still get values (the pipeline drops them). Without masks the
 // network runs exactly as trained.
 #pragma once
@@ -71,6 +76,7 @@ class WhvsEstimator : public DisparityEstimator {
   std::string model_path_;
   DisparityPlane guess_;
   bool has_guess_ = false;
+  bool masks_both_ = false;  // SetMasks got a mask for each view (GroupNorm position weights)
   cv::Mat key_left_, key_right_, candidates_right_;  // candidates: the right mask as given (not grown)  // SetMasks, grown by key_mask_margin (255 = usable, 0 = masked)
   bool bf16_ = false;
 };

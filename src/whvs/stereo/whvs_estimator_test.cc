@@ -117,6 +117,16 @@ TEST(WhvsEstimatorTest, MasksRemoveAttentionKeys) {
     }
   EXPECT_GT(finite, o.roi.area() / 2);
   EXPECT_GT(changed, 1e-3);
+  // The right view's mask given as all usable: the masks of both views are known, so the left
+  // block also leaves the encoders' GroupNorm statistics (one view's mask alone does not).
+  est->SetMasks(left_mask, all);
+  const cv::Mat both = est->Compute(l, r);
+  double moved = 0;
+  for (int v = o.roi.y; v < o.roi.br().y; ++v)
+    for (int u = o.roi.x; u < o.roi.br().x; ++u)
+      if (std::isfinite(both.at<float>(v, u)) && std::isfinite(masked.at<float>(v, u)))
+        moved = std::max(moved, double(std::abs(both.at<float>(v, u) - masked.at<float>(v, u))));
+  EXPECT_GT(moved, 1e-3);
   est->SetMasks(cv::Mat(10, 10, CV_8UC1, cv::Scalar(0)), cv::Mat());
   testing::ExpectError([&] { est->Compute(l, r); }, {"mask size", "differs"});
 }
