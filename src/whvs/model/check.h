@@ -26,4 +26,12 @@ inline void CheckSize(const torch::Tensor& t, int64_t d, int64_t size, const std
              " in dimension ", d, ", got ", t.sizes());
 }
 
+// Throws unless the optional map `t` (undefined passes) is [n, 1, h, w]: the per-pixel weights
+// (attention keys, correlation candidates, GroupNorm positions) that go with an image.
+inline void CheckMap(const torch::Tensor& t, int64_t n, int64_t h, int64_t w, const std::string& name) {
+  if (!t.defined()) return;
+  WHVS_CHECK(t.dim() == 4 && t.size(0) == n && t.size(1) == 1 && t.size(2) == h && t.size(3) == w, name,
+             ": expected [", n, ", 1, ", h, ", ", w, "], got ", t.sizes());
+}
+
 }  // namespace whvs::model

@@ -39,14 +39,6 @@ nn::Sequential Stem(int64_t in_channels, int64_t stem, int64_t half, int64_t mid
   return seq;
 }
 
-void CheckWeight(const torch::Tensor& weight, const torch::Tensor& image, const char* name) {
-  if (!weight.defined()) return;
-  WHVS_CHECK(weight.dim() == 4 && weight.size(0) == image.size(0) && weight.size(1) == 1 &&
-                 weight.size(2) == image.size(2) && weight.size(3) == image.size(3),
-             name, ": expected [", image.size(0), ", 1, ", image.size(2), ", ", image.size(3), "], got ",
-             weight.sizes());
-}
-
 void CheckImage(const torch::Tensor& image, int64_t channels, int64_t multiple, const char* name) {
   CheckDim(image, 4, name, "[B, C, H, W]");
   CheckSize(image, 1, channels, name, "[B, C, H, W]");
@@ -101,7 +93,7 @@ SharedEncoderImpl::SharedEncoderImpl(const SharedEncoderOptions& o) : options(o)
 
 torch::Tensor SharedEncoderImpl::forward(const torch::Tensor& image, const torch::Tensor& position_weight) {
   CheckImage(image, options.in_channels(), 8, "SharedEncoder image");
-  CheckWeight(position_weight, image, "SharedEncoder position_weight");
+  CheckMap(position_weight, image.size(0), image.size(2), image.size(3), "SharedEncoder position_weight");
   return ForwardWeighted(net_, image, position_weight);
 }
 
@@ -126,7 +118,7 @@ ReferenceEncoderImpl::ReferenceEncoderImpl(const ReferenceEncoderOptions& o) : o
 std::vector<torch::Tensor> ReferenceEncoderImpl::forward(const torch::Tensor& left,
                                                          const torch::Tensor& position_weight) {
   CheckImage(left, options.in_channels(), 8 << (options.num_scales() - 1), "ReferenceEncoder left");
-  CheckWeight(position_weight, left, "ReferenceEncoder position_weight");
+  CheckMap(position_weight, left.size(0), left.size(2), left.size(3), "ReferenceEncoder position_weight");
   std::vector<torch::Tensor> out;
   out.push_back(ForwardWeighted(stem_, left, position_weight));
   for (auto& d : down_) out.push_back(ForwardWeighted(d, out.back(), position_weight));

@@ -60,9 +60,9 @@ class BFloat16Autocast {
 //
 // forward(x, position_weight): the group statistics (mean, variance) are weighted means over
 // the positions, position_weight [B, 1, h, w] in [0, 1] at the input's resolution or at a
-// multiple of it (then average-pooled to it), so that masked positions (weight 0: an occluder, a crop) do not
-// shift the normalisation of every other position of the image; every position is still
-// normalised. A sample whose weights sum to under 1% of its positions uses plain statistics.
+// multiple of it (then average-pooled to it), so that masked positions (weight 0: an
+// occluder, a crop) do not shift the normalisation of every other position of the image;
+// every position is still normalised. A sample whose weights sum to under 1% of its positions uses plain statistics.
 // Without a weight it is torch's GroupNorm; with all weights 1 the same within rounding.
 class FloatGroupNormImpl : public torch::nn::GroupNormImpl {
  public:

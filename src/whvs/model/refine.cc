@@ -154,11 +154,7 @@ RefineOutput RefineImpl::forward(const torch::Tensor& left, const torch::Tensor&
   const int64_t b = left.size(0), h = left.size(2) / 4, w = left.size(3) / 4;
   WHVS_CHECK(d8.size(0) == b && d8.size(1) == 1 && d8.size(2) * 2 == h && d8.size(3) * 2 == w,
              "Refine d8: expected [", b, ", 1, ", h / 2, ", ", w / 2, "], got ", d8.sizes());
-  if (position_weight.defined())
-    WHVS_CHECK(position_weight.dim() == 4 && position_weight.size(0) == 2 * b && position_weight.size(1) == 1 &&
-                   position_weight.size(2) == left.size(2) && position_weight.size(3) == left.size(3),
-               "Refine position_weight: expected [", 2 * b, ", 1, ", left.size(2), ", ", left.size(3), "], got ",
-               position_weight.sizes());
+  CheckMap(position_weight, 2 * b, left.size(2), left.size(3), "Refine position_weight");
   auto feats = Float(ForwardWeighted(encoder_, torch::cat({left, right}, 0).contiguous(torch::MemoryFormat::ChannelsLast),
                                      position_weight))
                    .contiguous();

@@ -102,25 +102,14 @@ WhvsNetOutput WhvsNetImpl::forward(const torch::Tensor& left_in, const torch::Te
   WHVS_CHECK(ext.size(0) == b && ext.size(1) == 12, "WhvsNet extrinsics: expected [", b, ", 12], got ",
              extrinsics.sizes());
   ext = ext.to(left.dtype());
-  if (key_weight.defined())
-    WHVS_CHECK(key_weight.dim() == 4 && key_weight.size(0) == b && key_weight.size(1) == 1 &&
-                   key_weight.size(2) == left.size(2) && key_weight.size(3) == left.size(3),
-               "WhvsNet key_weight: expected [", b, ", 1, ", left.size(2), ", ", left.size(3), "], got ",
-               key_weight.sizes());
-  if (right_weight.defined())
-    WHVS_CHECK(right_weight.dim() == 4 && right_weight.size(0) == b && right_weight.size(1) == 1 &&
-                   right_weight.size(2) == left.size(2) && right_weight.size(3) == left.size(3),
-               "WhvsNet right_weight: expected [", b, ", 1, ", left.size(2), ", ", left.size(3), "], got ",
-               right_weight.sizes());
+  CheckMap(key_weight, b, left.size(2), left.size(3), "WhvsNet key_weight");
+  CheckMap(right_weight, b, left.size(2), left.size(3), "WhvsNet right_weight");
+  CheckMap(norm_weight, 2 * b, left.size(2), left.size(3), "WhvsNet norm_weight");
 
   // The GroupNorms' position weights: [left; right] for the shared encoder and the refinement,
   // the left half for the reference encoder.
   torch::Tensor norm_pair, norm_left;
   if (norm_weight.defined()) {
-    WHVS_CHECK(norm_weight.dim() == 4 && norm_weight.size(0) == 2 * b && norm_weight.size(1) == 1 &&
-                   norm_weight.size(2) == left.size(2) && norm_weight.size(3) == left.size(3),
-               "WhvsNet norm_weight: expected [", 2 * b, ", 1, ", left.size(2), ", ", left.size(3), "], got ",
-               norm_weight.sizes());
     norm_pair = norm_weight.to(torch::kFloat32);
     norm_left = norm_pair.narrow(0, 0, b);
   }

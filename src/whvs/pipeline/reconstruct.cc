@@ -574,10 +574,10 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
       t_rect += Since(t0);
       l = &lj, r = &rj;
     }
-    // With --mask-fill the network sees the masked pixels prepared (small holes a smooth
-    // fill, large regions painted as the occluders it was trained with; their disparities are
-    // dropped afterwards, as for SGBM) (stereo/photometric.h PrepareMaskedPixels). Off by
-    // default, for masks of things that are in every frame as they are (a ship's rail).
+    // With --mask-fill the network sees the masked pixels as a smooth fill (with
+    // --mask-paint-radius, wide masked regions painted as the training occluders), not as they
+    // are; their disparities are dropped afterwards, as for SGBM (stereo/photometric.h
+    // PrepareMaskedPixels). Off by default.
     cv::Mat lf, rf;
     if (o.mask_fill && !mask_left.empty())
       l = &(lf = PrepareMaskedPixels(*l, mask_left, o.mask_paint_radius, o.mask_paint_dn));

@@ -197,12 +197,10 @@ cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
     // content and their features compared unlike with like (measured worse, README).
     torch::Tensor nw;
     if (masks_both_) {
-      auto lw = MaskWeights(key_left_, roi.x, y0, W, strip), rn = rw;
-      if (lw.defined() || rn.defined()) {
-        if (!lw.defined()) lw = torch::ones({1, 1, strip, W});
-        if (!rn.defined()) rn = torch::ones({1, 1, strip, W});
-        nw = torch::cat({lw, rn}, 0).to(impl_->device);
-      }
+      const auto lw = MaskWeights(key_left_, roi.x, y0, W, strip);
+      const auto ones = [&] { return torch::ones({1, 1, strip, W}); };
+      if (lw.defined() || rw.defined())
+        nw = torch::cat({lw.defined() ? lw : ones(), rw.defined() ? rw : ones()}, 0).to(impl_->device);
     }
     if (kw.defined()) kw = kw.to(impl_->device);
     if (rw.defined()) rw = rw.to(impl_->device);
