@@ -86,7 +86,9 @@ def test_known_right_occluders_are_no_candidates():
     10.85 px with the occluders unknown, printed with -s; the bound is 1.3 x the recorded
     clean EPE). Both views' masks known, with mask_fill (the smooth fill of reconstruct
     --mask-fill; the masks then also leave the encoders' GroupNorm statistics): measured 0.72 px,
-    same bound. Bad mask shapes are an error naming the keyword."""
+    same bound; painting the blobs instead (mask_paint_radius=8, as the training occluders) is
+    worse here (measured 3.23 px), which is why the fill is the default. Bad mask shapes are an
+    error naming the keyword."""
     whvs = import_whvs()
     if "whvs" not in whvs.disparity_methods():
         pytest.skip("built without libtorch: no WHVS-Net")
@@ -122,9 +124,16 @@ def test_known_right_occluders_are_no_candidates():
     ok = visible & np.isfinite(both)
     assert ok.sum() > 0.99 * visible.sum()
     epe_both = float(np.abs(both - gt)[ok].mean())
-    print(f"guard crop, both views' occluders known and filled: WHVS-Net EPE {epe_both:.3f} px")
+    painted = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
+                             plane=tuple(plane), mask_left=mask_left, mask_right=mask_right, mask_fill=True,
+                             mask_paint_radius=8)
+    ok_p = visible & np.isfinite(painted)
+    epe_painted = float(np.abs(painted - gt)[ok_p].mean())
+    print(f"guard crop, both views' occluders known and filled: WHVS-Net EPE {epe_both:.3f} px "
+          f"(blobs painted instead, mask_paint_radius=8: {epe_painted:.3f} px)")
     assert epe_both <= 1.3 * GUARD_MEASURED, (
         f"EPE {epe_both:.3f} px > 1.3 x the recorded clean {GUARD_MEASURED:.3f} px")
+    assert epe_both < epe_painted, "the default (fill) should beat painting on the guard crop"
     with pytest.raises(whvs.Error, match="mask_right"):
         whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
                        mask_right=mask_right[:10])
