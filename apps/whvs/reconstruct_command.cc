@@ -63,6 +63,14 @@ void setup_reconstruct(CLI::App& app, ReconstructCommand& c) {
                  "with --mask-fill: px; masked regions holding a disk this wide are painted (0 = none)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--mask-drop-margin", o.mask_drop_margin,
+                 "px: also drop disparities within this of a masked region that holds a disk this wide (left "
+                 "view; right view: where the match lands); speckles keep no margin (0 = none)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  app.add_flag("--mask-cross-fill", o.mask_cross_fill,
+               "with --mask-fill: a masked pixel whose match by the frame's sea-plane guess is visible in the other "
+               "view shows that view's pixel (the rest is filled or painted)");
   app.add_option("--mask-paint-dn", o.mask_paint_dn,
                  "with --mask-fill: the grey painted (WHVS-Net is trained with occluders of DN 160-255)")
       ->capture_default_str()

@@ -18,12 +18,20 @@ CLI::App* setup_study(CLI::App& study, StudyOcclusionCommand& c) {
   app.add_flag("--no-nn", c.no_nn, "SV only (no WHVS-Net)");
   app.add_flag("--no-temporal", c.no_temporal, "NN without temporal fusion");
   app.add_option("--nn-mask", o.nn_mask,
-                 "unknown: NN sees the painted images only; known: NN also gets the occlusion masks, as SV does "
-                 "(masked pixels filled smoothly before the network, their disparities dropped)")
+                 "known: NN gets the occlusion masks, as SV does (masked pixels cross-filled / filled before the "
+                 "network, no keys or candidates there, their disparities dropped); unknown: the painted images only")
       ->capture_default_str();
   app.add_option("--nn-mask-paint-radius", o.nn_mask_paint_radius,
                  "known: masked regions holding a disk of this radius (px) painted DN 235 (as trained) for NN "
                  "instead of filled (whvs reconstruct --mask-paint-radius; 0 = none)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  app.add_flag("--nn-mask-cross-fill,!--no-nn-mask-cross-fill", o.nn_mask_cross_fill,
+               "known: masked pixels whose sea-plane match the other view sees show that view's pixel "
+               "(whvs reconstruct --mask-cross-fill; default on)");
+  app.add_option("--nn-mask-drop-margin", o.nn_mask_drop_margin,
+                 "known: NN's disparities within this many px of a wide masked region dropped too "
+                 "(whvs reconstruct --mask-drop-margin; 0 = none)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   app.add_flag("--no-non-overlap", c.no_non_overlap, "skip the non-overlapping field-of-view case");

@@ -345,11 +345,17 @@ py::array Disparity(const py::array& left, const py::array& right, const py::kwa
     if (k.Has(mask_names[i]))
       masks[i] = ImageFromNumpy(k.Raw(mask_names[i]).cast<py::array>(), std::string("disparity: ") + mask_names[i]).clone();
   bool mask_fill = false;
-  int paint_radius = 0, paint_dn = 235;
+  MaskFillOptions fill;
   k.Get("mask_fill", &mask_fill);
-  k.Get("mask_paint_radius", &paint_radius);
-  k.Get("mask_paint_dn", &paint_dn);
+  k.Get("mask_paint_radius", &fill.paint_radius);
+  k.Get("mask_paint_dn", &fill.paint_dn);
+  k.Get("mask_cross_fill", &fill.cross);
+  std::vector<int> region;
+  k.Get("region", &region);
   k.Finish();
+  WHVS_CHECK(region.empty() || (region.size() == 4 && region[2] > region[0] && region[3] > region[1]),
+             "disparity: keyword region: expected (u0, v0, u1, v1) px with u1 > u0, v1 > v0");
+  if (!region.empty()) o.roi = cv::Rect(region[0], region[1], region[2] - region[0], region[3] - region[1]);
   WHVS_CHECK(plane.empty() || plane.size() == 3, "disparity: keyword plane: expected (a, b, c) of d = a u + b v + c, got ",
              plane.size(), " values");
   cv::Mat l = ImageFromNumpy(left, "disparity: left"), r = ImageFromNumpy(right, "disparity: right");
@@ -361,17 +367,16 @@ py::array Disparity(const py::array& left, const py::array& right, const py::kwa
     for (int i = 0; i < 2; ++i)
       WHVS_CHECK(masks[i].empty() || masks[i].size() == l.size(), "disparity: keyword ", mask_names[i],
                  ": expected the images' shape ", l.rows, " x ", l.cols, ", got ", masks[i].rows, " x ", masks[i].cols);
-    if (mask_fill) {  // as whvs reconstruct --mask-fill
-      if (!masks[0].empty()) l = PrepareMaskedPixels(l, masks[0], paint_radius, paint_dn);
-      if (!masks[1].empty()) r = PrepareMaskedPixels(r, masks[1], paint_radius, paint_dn);
+    DisparityPlane g;
+    if (!plane.empty()) g.a = plane[0], g.b = plane[1], g.c = plane[2];
+    WHVS_CHECK(!fill.cross || !plane.empty(), "disparity: keyword mask_cross_fill: needs plane=(a, b, c)");
+    if (mask_fill) {  // as whvs reconstruct --mask-fill (--mask-cross-fill: through `plane`)
+      l = l.clone(), r = r.clone();
+      PrepareMaskedPair(&l, &r, masks[0], masks[1], fill, plane.empty() ? nullptr : &g);
     }
     auto est = DisparityEstimator::Create(o);
     est->SetMasks(masks[0], masks[1]);
-    if (!plane.empty()) {
-      DisparityPlane g;
-      g.a = plane[0], g.b = plane[1], g.c = plane[2];
-      est->SetDisparityGuess(g);
-    }
+    if (!plane.empty()) est->SetDisparityGuess(g);
     d = est->Compute(l, r);
   }
   return ImageToNumpy(d);
@@ -442,6 +447,8 @@ py::object Reconstruct(const fs::path& input, const fs::path& out, const py::kwa
   k.Get("mask_fill", &o.mask_fill);
   k.Get("mask_paint_radius", &o.mask_paint_radius);
   k.Get("mask_paint_dn", &o.mask_paint_dn);
+  k.Get("mask_cross_fill", &o.mask_cross_fill);
+  k.Get("mask_drop_margin", &o.mask_drop_margin);
   k.Get("write_disparity", &o.write_disparity);
   k.Get("write_ply", &o.write_ply);
   k.Get("write_rectified", &o.write_rectified);
@@ -891,7 +898,9 @@ Keyword arguments (the fields of whvs::DisparityOptions, stereo/disparity_estima
   mask_left, mask_right (2-D uint8 arrays of the images' shape, 0 = occluded: no attention keys and no correlation
   candidates there, stereo/whvs_estimator.h SetMasks; other methods ignore them), key_mask_margin=16,
   mask_fill=False (True: the masked pixels prepared as whvs reconstruct --mask-fill does, with
-  mask_paint_radius=0, mask_paint_dn=235).
+  mask_paint_radius=0, mask_paint_dn=235, mask_cross_fill=False: True needs plane, through which masked
+  pixels show the other view's pixel where that one is kept), region=(u0, v0, u1, v1) px (WHVS-Net: only this
+  region gets values, NaN elsewhere; the image left of it is the network's context).
 Unknown keywords and bad values raise whvs.Error.)doc");
   m.def("disparity_methods", &DisparityEstimator::Methods, "The disparity methods of this build (\"sgbm\", \"bm\", ...).");
   m.def("disparity_range", &DisparityRangeOf, py::arg("left"), py::arg("right"), py::arg("margin") = 0.25,
@@ -911,7 +920,9 @@ errors). Keyword arguments map to ReconstructOptions (pipeline/reconstruct.h) an
   plane="sequence" | "frame" | "auto", plane_agreement_deg, max_plane_tilt_deg, baseline (m),
   grid_dx=0.1, grid=(x_min, x_max, y_min, y_max), grid_like (an eta.nc), interpolator="mean" | "idw" | "linear",
   region=(u0, v0, u1, v1) px, stride, mask0, mask1 (images), mask_fill (whvs: masked pixels seen as a smooth fill;
-  mask_paint_radius=0 px: masked regions that wide painted mask_paint_dn=235 instead), write_disparity, write_ply, write_rectified,
+  mask_paint_radius=0 px: masked regions that wide painted mask_paint_dn=235 instead; mask_cross_fill=False: True
+  shows the other view's pixel through the sea-plane guess where that one is kept), mask_drop_margin=0 (px:
+  disparities near wide masked regions dropped too), write_disparity, write_ply, write_rectified,
   wass_compat, fail_on_bad_frame, threads, quiet=True (no progress output).
 Raises whvs.Error (nothing written) on bad input.)doc");
 

@@ -134,6 +134,37 @@ def test_known_right_occluders_are_no_candidates():
     assert epe_both <= 1.3 * GUARD_MEASURED, (
         f"EPE {epe_both:.3f} px > 1.3 x the recorded clean {GUARD_MEASURED:.3f} px")
     assert epe_both < epe_painted, "the default (fill) should beat painting on the guard crop"
+    cross = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
+                           plane=tuple(plane), mask_left=mask_left, mask_right=mask_right, mask_fill=True,
+                           mask_cross_fill=True)
+    ok_c = visible & np.isfinite(cross)
+    assert ok_c.sum() > 0.99 * visible.sum()
+    epe_cross = float(np.abs(cross - gt)[ok_c].mean())
+    print(f"guard crop, both views' occluders known, cross-filled through the plane then filled: "
+          f"WHVS-Net EPE {epe_cross:.3f} px")
+    assert epe_cross <= 1.3 * GUARD_MEASURED, (
+        f"EPE {epe_cross:.3f} px > 1.3 x the recorded clean {GUARD_MEASURED:.3f} px")
+    with pytest.raises(whvs.Error, match="mask_cross_fill"):
+        whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
+                       mask_left=mask_left, mask_right=mask_right, mask_fill=True, mask_cross_fill=True)
     with pytest.raises(whvs.Error, match="mask_right"):
         whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
                        mask_right=mask_right[:10])
+
+
+
+def test_region_limits_the_values():
+    """disparity(region=...): values inside the region only (the image left of it is the
+    network's context, stereo/whvs_estimator.h); a bad region is an error naming it."""
+    whvs = import_whvs()
+    if "whvs" not in whvs.disparity_methods():
+        pytest.skip("built without libtorch: no WHVS-Net")
+    left = whvs.read_image(str(DATA / "left.png"))
+    right = whvs.read_image(str(DATA / "right.png"))
+    h, w = left.shape
+    d = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=1,
+                       region=(160, 32, w, h))
+    assert np.isnan(d[:, :160]).all() and np.isnan(d[:32]).all()
+    assert np.isfinite(d[32:, 160:]).mean() > 0.9
+    with pytest.raises(whvs.Error, match="region"):
+        whvs.disparity(left, right, method="whvs", model=str(MODEL), region=(10, 0, 5, h))

@@ -150,6 +150,7 @@ void OcclusionStudyOptions::Check() const {
   WHVS_CHECK(!patterns.empty(), "--patterns: at least one of localized, distributed");
   WHVS_CHECK(nn_mask == "unknown" || nn_mask == "known", "--nn-mask: expected unknown or known, got '", nn_mask, "'");
   WHVS_CHECK(nn_mask_paint_radius >= 0, "--nn-mask-paint-radius: must be >= 0, got ", nn_mask_paint_radius);
+  WHVS_CHECK(nn_mask_drop_margin >= 0, "--nn-mask-drop-margin: must be >= 0, got ", nn_mask_drop_margin);
   for (const auto& p : patterns)
     WHVS_CHECK(p == "localized" || p == "distributed", "--patterns: expected localized or distributed, got '", p, "'");
   for (const auto* list : {&ratios, &nn_ratios})
@@ -352,6 +353,8 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
           ro.mask1 = input / "sea_mask_cam1.png";
           ro.mask_fill = true;
           ro.mask_paint_radius = o.nn_mask_paint_radius;
+          ro.mask_cross_fill = o.nn_mask_cross_fill;
+          ro.mask_drop_margin = o.nn_mask_drop_margin;
         }
       }
       ro.fixed_plane = plane;
@@ -642,7 +645,9 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
                          {"fps", o.fps}, {"patterns", o.patterns}, {"sv_ratios", sv_ratios},
                          {"nn_ratios", nn_ratios}, {"non_overlap", o.non_overlap}, {"plane", o.plane}, {"nn", o.nn},
                          {"model", model_path}, {"nn_temporal", o.nn_temporal}, {"nn_mask", o.nn_mask},
-                         {"nn_mask_paint_radius", o.nn_mask_paint_radius}, {"mask_seed", o.mask_seed},
+                         {"nn_mask_paint_radius", o.nn_mask_paint_radius},
+                         {"nn_mask_cross_fill", o.nn_mask_cross_fill},
+                         {"nn_mask_drop_margin", o.nn_mask_drop_margin}, {"mask_seed", o.mask_seed},
                          {"fill_dn", o.fill_dn}, {"map_ratio", o.map_ratio}, {"centre_fraction", o.centre_fraction}};
     result["image_size"] = {size.width, size.height};
     result["region_px"] = {region.x, region.y, region.width, region.height};
@@ -654,12 +659,13 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
                "cam1 pixel; grid cells without points are holes, filled for the comparisons with the harmonic "
                "interpolant of the surrounding values (\"raw\": the holes left out)"},
         {"NN", o.nn_mask == "known"
-                   ? "told the occlusion masks: masked pixels replaced by a smooth fill before the network (regions "
+                   ? "told the occlusion masks: masked pixels whose match by the sea plane the other view sees show "
+                     "that view's pixel (nn_mask_cross_fill), the rest a smooth fill before the network (regions "
                      "holding a disk of nn_mask_paint_radius px painted instead, when > 0), no attention key on a "
                      "masked pixel or on one whose match (by the sea-plane guess) lands on a masked cam1 pixel, no "
                      "correlation candidate on a masked cam1 pixel, masked pixels left out of the encoders' GroupNorm "
-                     "statistics; disparities dropped as SV's and holes filled alike (non-overlap: the crop as "
-                     "masks, as SV)"
+                     "statistics; disparities dropped as SV's (and within nn_mask_drop_margin px of a masked region "
+                     "that wide) and holes filled alike (non-overlap: the crop as masks, as SV)"
                    : "not told the masks: WHVS-Net sees the painted (or cropped) images; all its points are used"},
         {"occluded_area", "footprint nodes whose exact surface point projects onto a masked pixel of cam0 or cam1"},
         {"non_overlap", "both raw images cropped to the region (0 outside); band = footprint nodes whose exact point "
@@ -727,7 +733,7 @@ std::string FormatOcclusionStudy(const nlohmann::json& r) {
   if (r.contains("options") && r["options"].contains("nn_mask"))
     s << "NN: occlusion masks " << std::string(r["options"]["nn_mask"]) << " to the network ("
       << (r["options"]["nn_mask"] == "known"
-              ? "masked pixels filled, no attention keys or correlation candidates there, their disparities dropped"
+              ? "masked pixels cross-filled or filled, no attention keys or correlation candidates there, their disparities dropped"
               : "painted images only")
       << ")\n";
   s << "pattern      ratio  method  mean|deta| vs SV0 (mm): all occl  visible | vs truth (mm): all occl  visible | coverage occl\n";

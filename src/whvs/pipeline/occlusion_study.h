@@ -95,13 +95,17 @@ struct OcclusionStudyOptions {
   bool nn = true;                             // run WHVS-Net (needs libtorch and a model)
   std::string model;                          // WHVS-Net weights; empty = $WHVS_MODEL or models/whvsnet.pt
   bool nn_temporal = true;                    // NN temporal fusion (t-1, t, t+1)
-  // What NN knows of the occluders: "unknown" = the painted images only, as the paper's
-  // network; "known" = the occlusion masks too, as SV has them: the network sees a smooth
-  // fill instead of the masked pixels, which are no attention keys or correlation candidates,
-  // and their disparities are dropped, so gridding fills the holes as for SV (`whvs
-  // reconstruct --mask --mask1 --mask-fill`).
-  std::string nn_mask = "unknown";
+  // What NN knows of the occluders: "known" (default) = the occlusion masks, as SV has them
+  // (`whvs reconstruct --mask --mask1 --mask-fill`): the network sees the masked pixels
+  // prepared (cross-filled from the other view through the sea plane, the rest a smooth fill),
+  // they are no attention keys or correlation candidates and leave the GroupNorm statistics,
+  // and their disparities are dropped (with a margin of nn_mask_drop_margin px around wide
+  // masked regions), so gridding fills the holes as for SV; "unknown" = the painted images
+  // only, as the paper's network.
+  std::string nn_mask = "known";
   int nn_mask_paint_radius = 0;               // known: ReconstructOptions::mask_paint_radius
+  bool nn_mask_cross_fill = true;             // known: ReconstructOptions::mask_cross_fill
+  int nn_mask_drop_margin = 8;                // known: ReconstructOptions::mask_drop_margin
   long long mask_seed = 3;
   double fill_dn = 235;                       // DN painted into occluded pixels
   double map_ratio = 0.15;                    // ratio of the Fig. 5d maps (nearest NN ratio > 0)

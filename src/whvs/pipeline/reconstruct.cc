@@ -85,6 +85,10 @@ void ReconstructOptions::Check() const {
   WHVS_CHECK(plane_agreement_deg > 0, "--plane-agreement: must be > 0 degrees");
   WHVS_CHECK(threads >= 0, "--threads: must be >= 0");
   WHVS_CHECK(stop_after_frames >= 0, "--stop-after-frames: must be >= 0");
+  WHVS_CHECK(mask_paint_radius >= 0, "--mask-paint-radius: must be >= 0, got ", mask_paint_radius);
+  WHVS_CHECK(mask_paint_dn >= 0 && mask_paint_dn <= 255, "--mask-paint-dn: must be in [0, 255], got ", mask_paint_dn);
+  WHVS_CHECK(mask_drop_margin >= 0, "--mask-drop-margin: must be >= 0, got ", mask_drop_margin);
+  WHVS_CHECK(!mask_cross_fill || mask_fill, "--mask-cross-fill: needs --mask-fill");
   sequence.Check();
   triangulation.Check();
   gridding.Check();
@@ -262,6 +266,8 @@ nlohmann::json OptionsJson(const ReconstructOptions& o, const SequenceOptions& s
   j["mask1"] = o.mask1.empty() ? "" : fs::absolute(o.mask1).string();
   j["mask_fill"] = o.mask_fill;
   j["mask_paint_radius"] = o.mask_paint_radius;
+  j["mask_cross_fill"] = o.mask_cross_fill;
+  j["mask_drop_margin"] = o.mask_drop_margin;
   j["mask_paint_dn"] = o.mask_paint_dn;
   j["write"] = {o.write_disparity, o.write_ply, o.write_rectified, o.wass_compat};
   return j;
@@ -490,6 +496,10 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
       cv::remap(user_mask[c], mask_rect[c], c == 0 ? rect.map0x : rect.map1x, c == 0 ? rect.map0y : rect.map1y,
                 cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
   const cv::Mat mask_left = mask_rect[swap ? 1 : 0], mask_right = mask_rect[swap ? 0 : 1];
+  // The masks that decide which disparities are dropped: with --mask-drop-margin, wide
+  // masked regions grown by the margin (stereo/photometric.h GrowLargeMaskedRegions).
+  const cv::Mat drop_left = GrowLargeMaskedRegions(mask_left, o.mask_drop_margin);
+  const cv::Mat drop_right = GrowLargeMaskedRegions(mask_right, o.mask_drop_margin);
   // Pixels of the rectified left image that come from inside the raw image.
   cv::Mat inside;
   {
@@ -578,16 +588,30 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     // --mask-paint-radius, wide masked regions painted as the training occluders), not as they
     // are; their disparities are dropped afterwards, as for SGBM (stereo/photometric.h
     // PrepareMaskedPixels). Off by default.
+    // With --mask-cross-fill, masked pixels whose sea-plane match is kept in the other view
+    // show that view's pixel first (plane_prior.h CrossFillMaskedPixels); the plane is the
+    // guess of the smoothly filled pair.
     cv::Mat lf, rf;
-    if (o.mask_fill && !mask_left.empty())
-      l = &(lf = PrepareMaskedPixels(*l, mask_left, o.mask_paint_radius, o.mask_paint_dn));
-    if (o.mask_fill && !mask_right.empty())
-      r = &(rf = PrepareMaskedPixels(*r, mask_right, o.mask_paint_radius, o.mask_paint_dn));
+    const bool fill = o.mask_fill && (!mask_left.empty() || !mask_right.empty());
+    MaskFillOptions mf;
+    mf.paint_radius = o.mask_paint_radius, mf.paint_dn = o.mask_paint_dn;
+    if (fill) {
+      lf = l->clone(), rf = r->clone();
+      PrepareMaskedPair(&lf, &rf, mask_left, mask_right, mf, nullptr);
+    }
+    std::optional<DisparityPlane> guess;
     try {
-      estimator->SetDisparityGuess(EstimateDisparityPlane(*l, *r, band).plane);
+      guess = EstimateDisparityPlane(fill ? lf : *l, fill ? rf : *r, band).plane;
+      estimator->SetDisparityGuess(*guess);
     } catch (const Error& e) {
       WHVS_LOG_DEBUG("frame ", j, ": no sea-plane disparity guess (", e.what(), "); shift from the sparse range");
     }
+    if (fill && o.mask_cross_fill && guess) {
+      mf.cross = true;
+      lf = l->clone(), rf = r->clone();
+      PrepareMaskedPair(&lf, &rf, mask_left, mask_right, mf, &*guess);
+    }
+    if (fill) l = &lf, r = &rf;
     cv::Mat d = estimator->Compute(*l, *r);
     for (auto it = raw_cache.begin(); it != raw_cache.end();) it = it->first < j - 2 ? raw_cache.erase(it) : std::next(it);
     raw_cache[j] = d;
@@ -635,13 +659,13 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     }
     if (!mask_left.empty()) {
       // A masked left pixel has no value (so the written disparity shows what can give points).
-      fd.disparity.setTo(std::numeric_limits<float>::quiet_NaN(), mask_left == 0);
+      fd.disparity.setTo(std::numeric_limits<float>::quiet_NaN(), drop_left == 0);
     }
     if (!mask_right.empty()) {
       // A left pixel whose match lands on a masked pixel of the right view is not sea.
       for (int v = 0; v < fd.disparity.rows; ++v) {
         float* d = fd.disparity.ptr<float>(v);
-        const uint8_t* m = mask_right.ptr<uint8_t>(v);
+        const uint8_t* m = drop_right.ptr<uint8_t>(v);
         for (int u = 0; u < fd.disparity.cols; ++u) {
           if (!std::isfinite(d[u])) continue;
           const long ur = std::lround(u - d[u]);

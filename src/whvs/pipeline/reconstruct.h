@@ -92,6 +92,12 @@ struct ReconstructOptions {
                                         // disk of that radius painted mask_paint_dn (as trained)
   int mask_paint_radius = 0;            // px; 0 = the smooth fill everywhere
   int mask_paint_dn = 235;
+  int mask_drop_margin = 0;             // px: disparities within this of a masked region at least
+                                        // 2 x this wide (left view; right view: the match) are dropped
+                                        // too (stereo/photometric.h GrowLargeMaskedRegions)
+  bool mask_cross_fill = false;         // with mask_fill: masked pixels whose sea-plane match the other
+                                        // view keeps take that view's pixel first
+                                        // (stereo/plane_prior.h CrossFillMaskedPixels)
   bool write_disparity = false;
   bool write_ply = false;
   bool write_rectified = false;         // rectified/left, rectified/right PNGs (left = reference camera)

@@ -143,15 +143,28 @@ cv::Mat PrepareMaskedPixels(const cv::Mat& image, const cv::Mat& keep, int paint
   WHVS_CHECK(paint_dn >= 0 && paint_dn <= 255, "mask fill: paint DN must be in [0, 255], got ", paint_dn);
   cv::Mat out = FillMaskedPixels(image, keep);
   if (paint_radius == 0) return out;
+  out.setTo(paint_dn, LargeMaskedRegions(keep, paint_radius));
+  return out;
+}
+
+cv::Mat LargeMaskedRegions(const cv::Mat& keep, int radius) {
+  WHVS_CHECK(radius >= 0, "masked regions: radius must be >= 0, got ", radius);
   cv::Mat large = keep == 0;
-  const cv::Mat disk = cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * paint_radius + 1, 2 * paint_radius + 1});
+  if (radius == 0) return large;
+  const cv::Mat disk = cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * radius + 1, 2 * radius + 1});
   // Opening = erosion then dilation; outside the image counts as masked for the erosion, so
   // a region at the image's edge is judged by its own width, not clipped by the edge.
   cv::erode(large, large, disk, {-1, -1}, 1, cv::BORDER_CONSTANT, cv::Scalar(255));
   cv::dilate(large, large, disk, {-1, -1}, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
-  large &= keep == 0;
-  out.setTo(paint_dn, large);
-  return out;
+  return large & (keep == 0);
+}
+
+cv::Mat GrowLargeMaskedRegions(const cv::Mat& keep, int margin) {
+  if (keep.empty() || margin <= 0) return keep.clone();
+  cv::Mat grown;
+  const cv::Mat disk = cv::getStructuringElement(cv::MORPH_ELLIPSE, {2 * margin + 1, 2 * margin + 1});
+  cv::dilate(LargeMaskedRegions(keep, margin), grown, disk);
+  return keep & ~grown;
 }
 
 }  // namespace whvs

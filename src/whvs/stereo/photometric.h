@@ -63,4 +63,14 @@ cv::Mat FillMaskedPixels(const cv::Mat& image, const cv::Mat& keep);
 // Kept pixels are returned unchanged.
 cv::Mat PrepareMaskedPixels(const cv::Mat& image, const cv::Mat& keep, int paint_radius, int paint_dn);
 
+// The masked pixels (keep == 0) of the regions that hold a disk of `radius` px: the
+// morphological opening of the masked pixels by that disk (255 = in such a region).
+cv::Mat LargeMaskedRegions(const cv::Mat& keep, int radius);
+
+// `keep` with every masked region that holds a disk of `margin` px grown by `margin` px
+// (speckles narrower than that stay as they are). What WHVS-Net computes within a few px of
+// a wide occluder saw the occluder's fill through its convolutions (`whvs reconstruct
+// --mask-drop-margin`, pipeline/reconstruct.h). margin <= 0 or an empty mask: a copy.
+cv::Mat GrowLargeMaskedRegions(const cv::Mat& keep, int margin);
+
 }  // namespace whvs

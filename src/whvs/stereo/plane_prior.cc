@@ -8,6 +8,7 @@
 
 #include "whvs/core/error.h"
 #include "whvs/stereo/disparity_estimator.h"
+#include "whvs/stereo/photometric.h"
 
 namespace whvs {
 namespace {
@@ -138,6 +139,59 @@ cv::Mat AddPlaneDisparity(const cv::Mat& residual, const DisparityPlane& p) {
     for (int u = 0; u < d.cols; ++u) o[u] = float(p.At(u, v) + scale * r[u]);  // NaN stays NaN
   }
   return d;
+}
+
+CrossFilledPair CrossFillMaskedPixels(const cv::Mat& left, const cv::Mat& right, const cv::Mat& keep_left,
+                                      const cv::Mat& keep_right, const DisparityPlane& p) {
+  WHVS_CHECK(!left.empty() && left.type() == CV_8UC1 && right.size() == left.size() && right.type() == CV_8UC1,
+             "cross fill: expected two 8-bit gray images of the same size");
+  for (const cv::Mat* k : {&keep_left, &keep_right})
+    WHVS_CHECK(k->empty() || (k->size() == left.size() && k->type() == CV_8UC1), "cross fill: a mask is ",
+               k->cols, "x", k->rows, " (type ", k->type(), "), expected ", left.cols, "x", left.rows, " CV_8UC1");
+  WHVS_CHECK(std::abs(1 - p.a) > 1e-6, "cross fill: degenerate sea plane (a = ", p.a, ")");
+  CrossFilledPair out{left.clone(), right.clone(), keep_left.empty() ? cv::Mat() : keep_left.clone(),
+                      keep_right.empty() ? cv::Mat() : keep_right.clone()};
+  const int w = left.cols;
+  // Fills `dst`'s masked pixels of row v from `src` at column x(u) where src is kept.
+  auto fill_row = [&](int v, const cv::Mat& src, const cv::Mat& src_keep, const cv::Mat& dst_keep, cv::Mat* dst,
+                      cv::Mat* new_keep, auto&& column, int64_t* count) {
+    const uint8_t* km = dst_keep.ptr<uint8_t>(v);
+    const uint8_t* s = src.ptr<uint8_t>(v);
+    const uint8_t* ks = src_keep.empty() ? nullptr : src_keep.ptr<uint8_t>(v);
+    uint8_t* o = dst->ptr<uint8_t>(v);
+    uint8_t* nk = new_keep->ptr<uint8_t>(v);
+    for (int u = 0; u < w; ++u) {
+      if (km[u] != 0) continue;
+      const double x = column(u);
+      if (!(x >= 0 && x <= w - 1)) continue;
+      const int i0 = std::min(int(x), w - 2), i1 = i0 + 1;
+      if (ks && (ks[i0] == 0 || ks[i1] == 0)) continue;
+      const double f = x - i0;
+      o[u] = cv::saturate_cast<uint8_t>((1 - f) * s[i0] + f * s[i1]);
+      nk[u] = 255;
+      ++*count;
+    }
+  };
+  for (int v = 0; v < left.rows; ++v) {
+    if (!keep_left.empty())
+      fill_row(v, right, keep_right, keep_left, &out.left, &out.keep_left, [&](int u) { return u - p.At(u, v); },
+               &out.filled_left);
+    if (!keep_right.empty())  // u - (a u + b v + c) = u'  =>  u = (u' + b v + c) / (1 - a)
+      fill_row(v, left, keep_left, keep_right, &out.right, &out.keep_right,
+               [&](int u) { return (u + p.b * v + p.c) / (1 - p.a); }, &out.filled_right);
+  }
+  return out;
+}
+
+void PrepareMaskedPair(cv::Mat* left, cv::Mat* right, const cv::Mat& keep_left, const cv::Mat& keep_right,
+                       const MaskFillOptions& o, const DisparityPlane* plane) {
+  cv::Mat kl = keep_left, kr = keep_right;
+  if (o.cross && plane && (!kl.empty() || !kr.empty())) {
+    CrossFilledPair c = CrossFillMaskedPixels(*left, *right, kl, kr, *plane);
+    *left = c.left, *right = c.right, kl = c.keep_left, kr = c.keep_right;
+  }
+  if (!kl.empty()) *left = PrepareMaskedPixels(*left, kl, o.paint_radius, o.paint_dn);
+  if (!kr.empty()) *right = PrepareMaskedPixels(*right, kr, o.paint_radius, o.paint_dn);
 }
 
 }  // namespace whvs

@@ -56,4 +56,35 @@ cv::Mat WarpRightByPlane(const cv::Mat& right, const DisparityPlane& plane);
 // d = d_p(u, v) + (1 - a) r, NaN stays NaN. CV_32FC1 in and out.
 cv::Mat AddPlaneDisparity(const cv::Mat& residual, const DisparityPlane& plane);
 
+// Masked pixels of a rectified pair filled from the other view through the sea plane
+// (WHVS-Net with known masks, `whvs reconstruct --mask-cross-fill`): a masked left pixel
+// (u, v) takes right(u - d_p(u, v), v) and a masked right pixel (u', v) takes left(u, v) at
+// the u with u - d_p(u, v) = u' (bilinear), wherever that pixel of the other view lies in the
+// image and is kept (both of its bilinear neighbours). The waves move the true match only a
+// few pixels off d_p (above), so the filled pixels show the sea's own texture, at the plane's
+// disparity, instead of a featureless patch that the network's convolutions see from
+// around it. Pixels that the other view cannot fill (masked there too, or outside it) keep
+// their values and stay masked in the returned keep maps (255 = kept or filled), for a
+// smooth fill after (PrepareMaskedPixels). keep_left / keep_right: CV_8UC1 of the images'
+// size, 0 = masked; either may be empty (nothing masked in that view).
+struct CrossFilledPair {
+  cv::Mat left, right;            // 8-bit, the inputs with their fillable masked pixels filled
+  cv::Mat keep_left, keep_right;  // 255 = kept or filled, 0 = still masked (empty stays empty)
+  int64_t filled_left = 0, filled_right = 0;  // pixels filled from the other view
+};
+CrossFilledPair CrossFillMaskedPixels(const cv::Mat& left, const cv::Mat& right, const cv::Mat& keep_left,
+                                      const cv::Mat& keep_right, const DisparityPlane& plane);
+
+// What WHVS-Net is shown at the masked pixels of both views (`whvs reconstruct --mask-fill`):
+// with `cross` and a plane, first CrossFillMaskedPixels, then, for what is still masked,
+// PrepareMaskedPixels (photometric.h: the smooth fill, or paint for regions holding a disk
+// of paint_radius px). An empty mask leaves its view unchanged.
+struct MaskFillOptions {
+  bool cross = false;
+  int paint_radius = 0;  // px; 0 = the smooth fill everywhere
+  int paint_dn = 235;
+};
+void PrepareMaskedPair(cv::Mat* left, cv::Mat* right, const cv::Mat& keep_left, const cv::Mat& keep_right,
+                       const MaskFillOptions& options, const DisparityPlane* plane);
+
 }  // namespace whvs

@@ -181,5 +181,71 @@ TEST(MaskFill, PaintsLargeRegionsAndFillsSpeckles) {
   EXPECT_THROW(PrepareMaskedPixels(ramp, keep, 8, 300), Error);
 }
 
+TEST(MaskFill, DropMarginGrowsWideRegionsOnly) {
+  cv::Mat keep(120, 160, CV_8UC1, cv::Scalar(255));
+  cv::circle(keep, {40, 40}, 3, cv::Scalar(0), cv::FILLED);    // speckle, narrower than 2 x 8 px
+  cv::circle(keep, {100, 60}, 20, cv::Scalar(0), cv::FILLED);  // blob
+  const cv::Mat g = GrowLargeMaskedRegions(keep, 8);
+  cv::Mat speckle_box = cv::Mat::zeros(keep.size(), CV_8UC1);
+  speckle_box(cv::Rect(30, 30, 21, 21)).setTo(255);
+  EXPECT_EQ(cv::countNonZero((g != keep) & speckle_box), 0);  // the speckle keeps no margin
+  EXPECT_EQ(cv::countNonZero(g & (keep == 0)), 0);            // masked stays masked
+  // The blob: a disk of radius 20 + 8 (digital discs: within a pixel of the rim).
+  cv::Mat r27 = cv::Mat::zeros(keep.size(), CV_8UC1), r29 = r27.clone();
+  cv::circle(r27, {100, 60}, 27, cv::Scalar(255), cv::FILLED);
+  cv::circle(r29, {100, 60}, 29, cv::Scalar(255), cv::FILLED);
+  EXPECT_EQ(cv::countNonZero(g & r27 & ~speckle_box), 0);
+  EXPECT_EQ(cv::countNonZero((g == 0) & ~r29 & ~speckle_box), 0);
+  EXPECT_EQ(cv::countNonZero(GrowLargeMaskedRegions(keep, 0) != keep), 0);
+  EXPECT_TRUE(GrowLargeMaskedRegions(cv::Mat(), 8).empty());
+}
+
+TEST(MaskFill, CrossFillShowsTheOtherViewThroughThePlane) {
+  // A pair of an exact plane disparity: a blob masked in each view is filled from the other
+  // view where that view sees the point; where both views lose it, it stays masked.
+  const DisparityPlane p{0.02, 0.35, 20.0};
+  const cv::Mat left = Texture(640, 480, 5);
+  const cv::Mat right = RightView(left, p);
+  cv::Mat keep_l(left.size(), CV_8UC1, cv::Scalar(255)), keep_r = keep_l.clone();
+  cv::circle(keep_l, {420, 200}, 30, cv::Scalar(0), cv::FILLED);  // left blob: visible in the right view
+  cv::circle(keep_r, {300, 330}, 30, cv::Scalar(0), cv::FILLED);  // right blob: visible in the left view
+  // A left blob whose match is masked in the right view too: (u, v) = (440, 330) matches
+  // right u = 440 - d_p = 440 - (8.8 + 115.5 + 20) = 295.7, inside the right blob.
+  cv::circle(keep_l, {440, 330}, 10, cv::Scalar(0), cv::FILLED);
+  cv::Mat l = left.clone(), r = right.clone();
+  l.setTo(235, keep_l == 0), r.setTo(235, keep_r == 0);  // occluders painted
+  const CrossFilledPair c = CrossFillMaskedPixels(l, r, keep_l, keep_r, p);
+  EXPECT_EQ(cv::countNonZero((c.left != l) & (keep_l != 0)), 0);   // kept pixels unchanged
+  EXPECT_EQ(cv::countNonZero((c.right != r) & (keep_r != 0)), 0);
+  cv::Mat dl, dr;
+  cv::absdiff(c.left, left, dl);
+  cv::absdiff(c.right, right, dr);
+  cv::Mat blob_l = cv::Mat::zeros(left.size(), CV_8UC1), blob_r = blob_l.clone(), both = blob_l.clone();
+  cv::circle(blob_l, {420, 200}, 30, cv::Scalar(255), cv::FILLED);
+  cv::circle(blob_r, {300, 330}, 30, cv::Scalar(255), cv::FILLED);
+  cv::circle(both, {440, 330}, 10, cv::Scalar(255), cv::FILLED);
+  // The filled blobs are the true views (bilinear against the cubic of RightView: a few DN).
+  EXPECT_LT(cv::mean(dl, blob_l)[0], 4.0);
+  EXPECT_LT(cv::mean(dr, blob_r & c.keep_right)[0], 4.0);
+  EXPECT_EQ(cv::countNonZero(c.keep_left(cv::Rect(390, 170, 61, 61)) == 0), 0);
+  // The right blob: filled but where its left match is the small left blob (~ pi 10^2 (1 - a) px).
+  const int unfilled_r = cv::countNonZero(c.keep_right == 0);
+  EXPECT_EQ(c.filled_right + unfilled_r, cv::countNonZero(blob_r));
+  EXPECT_NEAR(unfilled_r, 3.14159 * 100 * 0.98, 0.35 * 3.14159 * 100);
+  // The doubly occluded blob: not filled, still masked, its painted value kept.
+  EXPECT_EQ(cv::countNonZero(c.keep_left & both), 0);
+  EXPECT_EQ(cv::countNonZero((c.left != 235) & both), 0);
+  EXPECT_EQ(c.filled_left, cv::countNonZero(blob_l));
+  // PrepareMaskedPair: cross fill, then the smooth fill of the rest; without a plane the fill only.
+  cv::Mat pl = l.clone(), pr = r.clone();
+  PrepareMaskedPair(&pl, &pr, keep_l, keep_r, MaskFillOptions{true, 0, 235}, &p);
+  EXPECT_EQ(cv::countNonZero((pl != c.left) & blob_l), 0);
+  EXPECT_EQ(cv::countNonZero((pl != FillMaskedPixels(c.left, c.keep_left)) & both), 0);
+  cv::Mat sl = l.clone(), sr = r.clone();
+  PrepareMaskedPair(&sl, &sr, keep_l, keep_r, MaskFillOptions{true, 0, 235}, nullptr);
+  EXPECT_EQ(cv::countNonZero(sl != FillMaskedPixels(l, keep_l)), 0);
+  EXPECT_THROW(CrossFillMaskedPixels(l, r, keep_l(cv::Rect(0, 0, 10, 10)), keep_r, p), Error);
+}
+
 }  // namespace
 }  // namespace whvs

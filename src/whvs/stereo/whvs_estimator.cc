@@ -164,7 +164,6 @@ cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
                                                : cv::Rect(0, 0, left.cols, left.rows);
   WHVS_CHECK(roi.area() > 0, "whvs: the region ", options_.roi, " is outside the ", left.cols, "x", left.rows, " image");
   const int m = static_cast<int>(impl_->net->size_multiple());
-  const int W = (roi.width + m - 1) / m * m;
   const int strip = std::min(options_.strip_rows, (roi.height + m - 1) / m * m) / m * m;
   const int overlap = std::min(options_.strip_overlap, strip / 4);
   cv::Mat out(left.size(), CV_32FC1, cv::Scalar(std::numeric_limits<float>::quiet_NaN()));
@@ -188,16 +187,26 @@ cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
       shift = static_cast<int>(std::floor(lo)) - options_.guess_margin;
     }
     shift = std::max(0, shift);
-    auto l = Window(left, roi.x, y0, W, strip).to(impl_->device);
-    auto r = Window(right, roi.x - shift, y0, W, strip).to(impl_->device);
-    torch::Tensor kw = KeyWeights(key_left_, key_right_, has_guess_ ? &guess_ : nullptr, left.size(), roi.x, y0, W, strip);
-    torch::Tensor rw = MaskWeights(candidates_right_, roi.x - shift, y0, W, strip);
+    // Left context: a left pixel of the window's first d - shift columns has its match left of
+    // the right window, so the network cannot find it (measured: +2-4 px over the region's
+    // first ~60 columns). The window therefore starts `pad` px left of the region, as far as
+    // the image allows: the largest d - shift at the region's left edge (by the guess; without
+    // one, 2 guess_margin) plus 16 px.
+    int pad = 2 * options_.guess_margin;
+    if (has_guess_) pad = int(std::ceil(std::max(guess_.At(roi.x, y0), guess_.At(roi.x, y0 + strip - 1)))) - shift + 16;
+    pad = std::clamp(pad, 0, roi.x);
+    const int x0 = roi.x - pad;
+    const int W = (roi.width + pad + m - 1) / m * m;
+    auto l = Window(left, x0, y0, W, strip).to(impl_->device);
+    auto r = Window(right, x0 - shift, y0, W, strip).to(impl_->device);
+    torch::Tensor kw = KeyWeights(key_left_, key_right_, has_guess_ ? &guess_ : nullptr, left.size(), x0, y0, W, strip);
+    torch::Tensor rw = MaskWeights(candidates_right_, x0 - shift, y0, W, strip);
     // GroupNorm position weights only with both views' masks given (either may be all usable):
     // with one view's occluders unknown, the two views would be normalised over different
     // content and their features compared unlike with like (measured worse, README).
     torch::Tensor nw;
     if (masks_both_) {
-      const auto lw = MaskWeights(key_left_, roi.x, y0, W, strip);
+      const auto lw = MaskWeights(key_left_, x0, y0, W, strip);
       const auto ones = [&] { return torch::ones({1, 1, strip, W}); };
       if (lw.defined() || rw.defined())
         nw = torch::cat({lw.defined() ? lw : ones(), rw.defined() ? rw : ones()}, 0).to(impl_->device);
@@ -216,7 +225,7 @@ cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
     const int own1 = k + 1 == starts.size() ? std::min(roi.br().y, y0 + strip) : (y0 + strip + starts[k + 1]) / 2;
     for (int y = own0; y < own1; ++y) {
       float* o = out.ptr<float>(y);
-      const float* q = p + int64_t(y - y0) * W;
+      const float* q = p + int64_t(y - y0) * W + pad;
       for (int x = 0; x < roi.width; ++x) {
         const float dv = q[x] + static_cast<float>(shift);
         const int u = roi.x + x;

@@ -84,6 +84,31 @@ TEST(WhvsEstimatorTest, RegionStripsAndShift) {
   EXPECT_GE(lo, 26.0 - 1e-3);
 }
 
+// Left context: the network's window starts left of the region (by 2 guess_margin without a
+// guess), so the image just left of the region changes the region's values, and the image
+// left of the window does not (bit for bit).
+TEST(WhvsEstimatorTest, WindowStartsLeftOfTheRegion) {
+  const auto dir = testing::TestDir();
+  DisparityOptions o = TinyOptions(dir, 0, 64);
+  o.roi = cv::Rect(160, 16, 128, 64);
+  o.guess_margin = 32;  // window from 160 - 64 = 96
+  o.threads = 1;
+  auto est = DisparityEstimator::Create(o);
+  const cv::Mat l = Texture(320, 96, 1), r = Texture(320, 96, 2);
+  const cv::Mat d = est->Compute(l, r);
+  auto changed = [&](int x0, int x1) {
+    cv::Mat l2 = l.clone(), r2 = r.clone();
+    l2.colRange(x0, x1).setTo(0), r2.colRange(x0, x1).setTo(0);
+    const cv::Mat d2 = est->Compute(l2, r2);
+    double diff = 0;
+    for (int v = o.roi.y; v < o.roi.br().y; ++v)
+      for (int u = o.roi.x; u < o.roi.br().x; ++u) diff += std::fabs(d2.at<float>(v, u) - d.at<float>(v, u));
+    return diff;
+  };
+  EXPECT_EQ(changed(0, 96), 0.0);  // left of the window
+  EXPECT_GT(changed(100, 160), 1.0);  // inside the window, left of the region
+}
+
 // SetMasks: masks with nothing masked change nothing (bit for bit); a masked block changes
 // the network's output (its attention keys are gone) but leaves it finite; a mask of the
 // wrong size is an error naming it.
