@@ -26,6 +26,8 @@ void setup_reconstruct(CLI::App& app, ReconstructCommand& c) {
       ->capture_default_str();
   app.add_flag("!--no-temporal", o.disparity.temporal, "whvs: no temporal fusion of t-1, t, t+1 (Eqs. 15-16)");
   app.add_option("--strip-rows", o.disparity.strip_rows, "whvs: rows per network pass")->capture_default_str();
+  app.add_flag("!--no-left-context", o.disparity.left_context,
+               "whvs: the network's window starts at the region's left edge (as before session 10), not left of it");
   app.add_option("--strip-overlap", o.disparity.strip_overlap,
                  "whvs: rows shared by neighbouring strips (each row is taken from the strip where it is "
                  "furthest from an edge)")
@@ -58,7 +60,8 @@ void setup_reconstruct(CLI::App& app, ReconstructCommand& c) {
   app.add_option("--mask1", o.mask1, "cam1 mask image (0 = not sea), raw geometry");
   app.add_flag("--mask-fill", o.mask_fill,
                "whvs: the network sees masked pixels as a smooth fill of their surroundings, not as they are "
-               "(with --mask-paint-radius > 0, regions that wide painted --mask-paint-dn)");
+               "(with --mask-cross-fill, the other view's pixel first; with --mask-paint-radius > 0, regions that "
+               "wide painted --mask-paint-dn)");
   app.add_option("--mask-paint-radius", o.mask_paint_radius,
                  "with --mask-fill: px; masked regions holding a disk this wide are painted (0 = none)")
       ->capture_default_str()

@@ -198,6 +198,7 @@ void ApplyDisparityKwargs(Kwargs& k, DisparityOptions* o) {
   k.Get("device", &o->device);
   k.Get("precision", &o->precision);
   k.Get("strip_rows", &o->strip_rows);
+  k.Get("left_context", &o->left_context);
   k.Get("strip_overlap", &o->strip_overlap);
   k.Get("guess_margin", &o->guess_margin);
   k.Get("key_mask_margin", &o->key_mask_margin);
@@ -894,7 +895,8 @@ Keyword arguments (the fields of whvs::DisparityOptions, stereo/disparity_estima
   bm_prefilter="normalized" | "xsobel", bm_prefilter_size=9, bm_texture_threshold=10;
   WHVS-Net: model="" (weights file; default $WHVS_MODEL or models/whvsnet.pt), device="cpu", precision="auto" (fp32 | bf16: bfloat16 convolutions on CPU; auto = bf16 with AVX512-BF16),
   plane=(a, b, c) (the sea-plane disparity guess d = a u + b v + c that sets each strip's shift; without it every
-  strip is shifted by min_disparity), strip_rows=256, strip_overlap=64, guess_margin=32, search_window=192 (min_disparity = the shift),
+  strip is shifted by min_disparity), strip_rows=256, strip_overlap=64, guess_margin=32, search_window=192 (min_disparity = the shift), left_context=True
+  (the network's window starts left of the region),
   mask_left, mask_right (2-D uint8 arrays of the images' shape, 0 = occluded: no attention keys and no correlation
   candidates there, stereo/whvs_estimator.h SetMasks; other methods ignore them), key_mask_margin=16,
   mask_fill=False (True: the masked pixels prepared as whvs reconstruct --mask-fill does, with

@@ -229,7 +229,7 @@ nlohmann::json OptionsJson(const ReconstructOptions& o, const SequenceOptions& s
     const std::string model_hash;
 #endif
     j["disparity"]["whvs"] = {{"model_fnv1a64", model_hash}, {"device", d.device},
-                              {"temporal", d.temporal}, {"strip_rows", d.strip_rows},
+                              {"temporal", d.temporal}, {"strip_rows", d.strip_rows}, {"left_context", d.left_context},
                               {"precision", WhvsEstimator::ResolvePrecision(d)},
                               {"strip_overlap", d.strip_overlap}, {"guess_margin", d.guess_margin},
                               {"key_mask_margin", d.key_mask_margin},

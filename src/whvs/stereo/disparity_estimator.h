@@ -43,6 +43,7 @@ struct DisparityOptions {
   std::vector<float> extrinsics; // [vec(R), T] cam0 -> cam1 for the FiLM layer; empty = R = I, T = (-1, 0, 0)
   bool temporal = true;          // fuse t-1, t, t+1 (Eqs. 15-16) in the sequence pipeline
   int strip_rows = 256, strip_overlap = 64, guess_margin = 32;  // px
+  bool left_context = true;      // the network's window starts left of the region (whvs_estimator.h)
   int key_mask_margin = 16;      // px: the right mask grown by this for the attention keys' matches (SetMasks)
   int search_window = 192;       // px: candidates k in [j - window, j] of the shifted pair (0 = whole row)
   void Check() const;            // throws whvs::Error naming the field

@@ -194,7 +194,7 @@ cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
     // one, 2 guess_margin) plus 16 px.
     int pad = 2 * options_.guess_margin;
     if (has_guess_) pad = int(std::ceil(std::max(guess_.At(roi.x, y0), guess_.At(roi.x, y0 + strip - 1)))) - shift + 16;
-    pad = std::clamp(pad, 0, roi.x);
+    pad = options_.left_context ? std::clamp(pad, 0, roi.x) : 0;
     const int x0 = roi.x - pad;
     const int W = (roi.width + pad + m - 1) / m * m;
     auto l = Window(left, x0, y0, W, strip).to(impl_->device);

@@ -7,8 +7,15 @@
 // strip_overlap rows; each output row is taken from the strip where it is furthest from a
 // strip edge), each with its own shift = floor(min of the disparity guess over the strip)
 // - guess_margin, where the guess is the sea-plane disparity d = a u + b v + c of the frame
-// (SetDisparityGuess; stereo/plane_prior.h), or min_disparity when no guess was set. Strip
-// width and height are padded to the network's multiple (replicated edge pixels). Output:
+// (SetDisparityGuess; stereo/plane_prior.h), or min_disparity when no guess was set. The
+// window of a strip starts `pad` px left of the region, as far as the image allows (pad = the
+// largest d - shift on the region's left edge by the guess, + 16 px; 2 guess_margin without a
+// guess): the first d - shift columns of a window have their matches left of the right window,
+// where the network cannot see them (session 10: without the pad the region's first ~60
+// columns were 2-4 px off; with it, scripts/whvsnet-table.sh gives A1 EPE 0.747 -> 0.603 px,
+// B1 0.476 -> 0.405 px, README; DisparityOptions.left_context = false restores the old
+// window). Strip width and height are
+// padded to the network's multiple (replicated edge pixels). Output:
 // d = d_net + shift inside the region, NaN outside it and where u - d < 0 (the match is
 // outside the right image). The correlation's candidates are limited to search_window px
 // left of each pixel (training crops are 512 px wide with disparities mostly below 128 px).

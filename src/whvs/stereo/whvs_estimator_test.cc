@@ -107,6 +107,15 @@ TEST(WhvsEstimatorTest, WindowStartsLeftOfTheRegion) {
   };
   EXPECT_EQ(changed(0, 96), 0.0);  // left of the window
   EXPECT_GT(changed(100, 160), 1.0);  // inside the window, left of the region
+  o.left_context = false;  // the window starts at the region
+  est = DisparityEstimator::Create(o);
+  const cv::Mat d0 = est->Compute(l, r);
+  EXPECT_GT(cv::norm(d0(o.roi), d(o.roi), cv::NORM_L1), 1.0);
+  // The left view left of the region is now outside the window (the right window still starts
+  // at 160 - shift: only the left view's change must not show).
+  cv::Mat l2 = l.clone();
+  l2.colRange(0, 160).setTo(0);
+  EXPECT_EQ(cv::norm(est->Compute(l2, r)(o.roi), d0(o.roi), cv::NORM_L1), 0.0);
 }
 
 // SetMasks: masks with nothing masked change nothing (bit for bit); a masked block changes
