@@ -168,3 +168,31 @@ def test_region_limits_the_values():
     assert np.isfinite(d[32:, 160:]).mean() > 0.9
     with pytest.raises(whvs.Error, match="region"):
         whvs.disparity(left, right, method="whvs", model=str(MODEL), region=(10, 0, 5, h))
+
+
+def test_left_context_helps_the_first_columns_of_a_region():
+    """A region starting at column 192 of the guard crop: with the left context (the network's
+    window starting left of the region, stereo/whvs_estimator.h) its first 64 columns are far
+    better than with the window at the region's edge (left_context=False), where their matches
+    lie left of the right window. Printed with -s."""
+    whvs = import_whvs()
+    if "whvs" not in whvs.disparity_methods():
+        pytest.skip("built without libtorch: no WHVS-Net")
+    left = whvs.read_image(str(DATA / "left.png"))
+    right = whvs.read_image(str(DATA / "right.png"))
+    gt = np.load(DATA / "disparity.npy").astype(np.float32)
+    rows, cols = np.indices(gt.shape)
+    valid = np.isfinite(gt)
+    plane = np.linalg.lstsq(np.c_[cols[valid], rows[valid], np.ones(valid.sum())], gt[valid], rcond=None)[0]
+    threads = int(os.environ.get("WHVS_TEST_THREADS", "1"))
+    h, w = gt.shape
+    epe = {}
+    for context in (True, False):
+        d = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
+                           plane=tuple(plane), region=(192, 0, w, h), left_context=context)
+        first = valid & (cols >= 192) & (cols < 256) & np.isfinite(d)
+        assert first.sum() > 0.9 * (valid & (cols >= 192) & (cols < 256)).sum()
+        epe[context] = float(np.abs(d - gt)[first].mean())
+    print(f"guard crop, region from column 192: EPE of its first 64 columns {epe[True]:.3f} px with the left "
+          f"context, {epe[False]:.3f} px without")
+    assert epe[True] < 0.5 * epe[False]
