@@ -29,18 +29,20 @@
 //    edge bands extended from their one side); the table also gives SV's coverage and its
 //    errors over the nodes it really measured ("raw"). In the non-overlap case SV is told
 //    the crop (masks = the region in both views).
-//  - NN with nn_mask = "unknown" (default) is not told the masks: WHVS-Net sees the painted
-//    (or cropped) images and predicts a disparity everywhere; all its points are used (the
-//    paper's setting: run on occluded images). The same hole filling is applied to its grid
-//    (it rarely has holes). With nn_mask = "known" it gets the occlusion masks as SV does
-//    (`whvs reconstruct --mask --mask1 --mask-fill`): the masked pixels are replaced by a
-//    smooth fill before the network (PrepareMaskedPixels; nn_mask_paint_radius > 0: regions
-//    that wide painted instead), they are no attention keys and no correlation candidates,
-//    the encoders' GroupNorm statistics leave them out (stereo/whvs_estimator.h SetMasks),
-//    their disparities are
-//    dropped, and the holes are filled as SV's (non-overlap: the crop as masks, as SV). (The
-//    shipped model was trained with painted occluders, train/dataset.h, not on unoccluded
-//    data only.)
+//  - NN with nn_mask = "known" (default) gets the occlusion masks as SV does (`whvs
+//    reconstruct --mask --mask1 --mask-fill --mask-cross-fill --mask-drop-margin 8`): a
+//    masked pixel whose match by the sea plane the other view keeps shows that view's pixel
+//    (nn_mask_cross_fill; stereo/plane_prior.h CrossFillMaskedPixels), the rest a smooth fill
+//    (PrepareMaskedPixels; nn_mask_paint_radius > 0: regions that wide painted instead); the
+//    masked pixels are no attention keys and no correlation candidates, the encoders'
+//    GroupNorm statistics leave them out (stereo/whvs_estimator.h SetMasks); their
+//    disparities are dropped, and those within nn_mask_drop_margin px of a masked region that
+//    wide too (stereo/photometric.h GrowLargeMaskedRegions), and the holes are filled as SV's
+//    (non-overlap: the crop as masks, as SV). With nn_mask = "unknown" it is not told the
+//    masks: WHVS-Net sees the painted (or cropped) images and predicts a disparity everywhere;
+//    all its points are used (the paper's setting: run on occluded images), and the same hole
+//    filling is applied to its grid (it rarely has holes). (The shipped model was trained
+//    with painted occluders, train/dataset.h, not on unoccluded data only.)
 //
 // Areas on the grid (per frame, from the exact surface): a footprint node (gt valid) is
 // "occluded" when its exact surface point (x, y, η) projects onto a masked pixel of cam0 or
