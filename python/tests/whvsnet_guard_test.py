@@ -23,6 +23,14 @@ GUARD_MEASURED = RECORD.get("guard_crop_epe_px")
 GUARD_OCCLUDED_MEASURED = RECORD.get("guard_crop_occluded_epe_px")
 
 
+def sea_plane_of(gt):
+    """The crop's sea-plane disparity guess (a, b, c) of d = a u + b v + c: least squares on the
+    exact disparities (what whvs reconstruct's sparse fit estimates)."""
+    rows, cols = np.indices(gt.shape)
+    valid = np.isfinite(gt)
+    return tuple(np.linalg.lstsq(np.c_[cols[valid], rows[valid], np.ones(valid.sum())], gt[valid], rcond=None)[0])
+
+
 def test_shipped_model_stays_under_its_epe_on_a_held_out_crop():
     whvs = import_whvs()
     if "whvs" not in whvs.disparity_methods():
@@ -100,19 +108,19 @@ def test_known_right_occluders_are_no_candidates():
     gt = np.load(DATA / "disparity.npy").astype(np.float32)
     rows, cols = np.indices(gt.shape)
     valid = np.isfinite(gt)
-    plane = np.linalg.lstsq(np.c_[cols[valid], rows[valid], np.ones(valid.sum())], gt[valid], rcond=None)[0]
+    plane = sea_plane_of(gt)
     inside = valid & (cols - gt >= 1)
     match = np.clip(np.round(cols - np.nan_to_num(gt)).astype(int), 0, gt.shape[1] - 1)
     visible = inside & ~ol & ~orr[rows, match]
     mask_right = np.where(orr, 0, 255).astype(np.uint8)
     threads = int(os.environ.get("WHVS_TEST_THREADS", "1"))
     d = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
-                       plane=tuple(plane), mask_right=mask_right)
+                       plane=plane, mask_right=mask_right)
     ok = visible & np.isfinite(d)
     assert ok.sum() > 0.99 * visible.sum()
     epe = float(np.abs(d - gt)[ok].mean())
     unknown = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
-                             plane=tuple(plane))
+                             plane=plane)
     epe_unknown = float(np.abs(unknown - gt)[ok & np.isfinite(unknown)].mean())
     print(f"guard crop, cam1 occluders known: WHVS-Net EPE {epe:.3f} px on the pixels visible in both views "
           f"({epe_unknown:.3f} px with the occluders unknown)")
@@ -120,12 +128,12 @@ def test_known_right_occluders_are_no_candidates():
     assert epe <= 1.3 * GUARD_MEASURED, f"EPE {epe:.3f} px > 1.3 x the recorded clean {GUARD_MEASURED:.3f} px"
     mask_left = np.where(ol, 0, 255).astype(np.uint8)
     both = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
-                          plane=tuple(plane), mask_left=mask_left, mask_right=mask_right, mask_fill=True)
+                          plane=plane, mask_left=mask_left, mask_right=mask_right, mask_fill=True)
     ok = visible & np.isfinite(both)
     assert ok.sum() > 0.99 * visible.sum()
     epe_both = float(np.abs(both - gt)[ok].mean())
     painted = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
-                             plane=tuple(plane), mask_left=mask_left, mask_right=mask_right, mask_fill=True,
+                             plane=plane, mask_left=mask_left, mask_right=mask_right, mask_fill=True,
                              mask_paint_radius=8)
     ok_p = visible & np.isfinite(painted)
     epe_painted = float(np.abs(painted - gt)[ok_p].mean())
@@ -135,7 +143,7 @@ def test_known_right_occluders_are_no_candidates():
         f"EPE {epe_both:.3f} px > 1.3 x the recorded clean {GUARD_MEASURED:.3f} px")
     assert epe_both < epe_painted, "the default (fill) should beat painting on the guard crop"
     cross = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
-                           plane=tuple(plane), mask_left=mask_left, mask_right=mask_right, mask_fill=True,
+                           plane=plane, mask_left=mask_left, mask_right=mask_right, mask_fill=True,
                            mask_cross_fill=True)
     ok_c = visible & np.isfinite(cross)
     assert ok_c.sum() > 0.99 * visible.sum()
@@ -183,13 +191,13 @@ def test_left_context_helps_the_first_columns_of_a_region():
     gt = np.load(DATA / "disparity.npy").astype(np.float32)
     rows, cols = np.indices(gt.shape)
     valid = np.isfinite(gt)
-    plane = np.linalg.lstsq(np.c_[cols[valid], rows[valid], np.ones(valid.sum())], gt[valid], rcond=None)[0]
+    plane = sea_plane_of(gt)
     threads = int(os.environ.get("WHVS_TEST_THREADS", "1"))
     h, w = gt.shape
     epe = {}
     for context in (True, False):
         d = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
-                           plane=tuple(plane), region=(192, 0, w, h), left_context=context)
+                           plane=plane, region=(192, 0, w, h), left_context=context)
         first = valid & (cols >= 192) & (cols < 256) & np.isfinite(d)
         assert first.sum() > 0.9 * (valid & (cols >= 192) & (cols < 256)).sum()
         epe[context] = float(np.abs(d - gt)[first].mean())

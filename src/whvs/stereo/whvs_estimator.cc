@@ -188,10 +188,9 @@ cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
     }
     shift = std::max(0, shift);
     // Left context: a left pixel of the window's first d - shift columns has its match left of
-    // the right window, so the network cannot find it (measured: +2-4 px over the region's
-    // first ~60 columns). The window therefore starts `pad` px left of the region, as far as
-    // the image allows: the largest d - shift at the region's left edge (by the guess; without
-    // one, 2 guess_margin) plus 16 px.
+    // the right window, so the network cannot find it (whvs_estimator.h). The window therefore
+    // starts `pad` px left of the region, as far as the image allows: the largest d - shift at
+    // the region's left edge (by the guess; without one, 2 guess_margin) plus 16 px.
     int pad = 2 * options_.guess_margin;
     if (has_guess_) pad = int(std::ceil(std::max(guess_.At(roi.x, y0), guess_.At(roi.x, y0 + strip - 1)))) - shift + 16;
     pad = options_.left_context ? std::clamp(pad, 0, roi.x) : 0;

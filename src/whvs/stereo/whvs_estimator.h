@@ -11,8 +11,8 @@
 // window of a strip starts `pad` px left of the region, as far as the image allows (pad = the
 // largest d - shift on the region's left edge by the guess, + 16 px; 2 guess_margin without a
 // guess): the first d - shift columns of a window have their matches left of the right window,
-// where the network cannot see them (session 10: without the pad the region's first ~60
-// columns were 2-4 px off; with it, scripts/whvsnet-table.sh gives A1 EPE 0.747 -> 0.603 px,
+// where the network cannot see them (session 10: without the pad those columns were biased;
+// with it, scripts/whvsnet-table.sh gives A1 EPE 0.747 -> 0.603 px,
 // B1 0.476 -> 0.405 px, README; DisparityOptions.left_context = false restores the old
 // window). Strip width and height are
 // padded to the network's multiple (replicated edge pixels). Output:
