@@ -19,7 +19,8 @@ CLI::App* setup_study(CLI::App& study, StudyOcclusionCommand& c) {
   app.add_flag("--no-temporal", c.no_temporal, "NN without temporal fusion");
   app.add_option("--nn-mask", o.nn_mask,
                  "known: NN gets the occlusion masks, as SV does (masked pixels cross-filled / filled before the "
-                 "network, no keys or candidates there, their disparities dropped); unknown: the painted images only")
+                 "network, the sea plane as their attention cue, no candidates there, their disparities dropped); "
+                 "unknown: the painted images only")
       ->capture_default_str();
   app.add_option("--nn-mask-paint-radius", o.nn_mask_paint_radius,
                  "known: masked regions holding a disk of this radius (px) painted DN 235 (as trained) for NN "
@@ -34,6 +35,9 @@ CLI::App* setup_study(CLI::App& study, StudyOcclusionCommand& c) {
                  "(whvs reconstruct --mask-drop-margin; 0 = none)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
+  app.add_flag("!--no-nn-mask-key-prior", o.nn_mask_key_prior,
+               "known: masked pixels are no attention keys, rather than keys with the sea-plane disparity as cue "
+               "(whvs reconstruct --no-mask-key-prior)");
   app.add_flag("--no-non-overlap", c.no_non_overlap, "skip the non-overlapping field-of-view case");
   app.add_option("--preset", o.preset, "Table 1 preset of sea state and rig (A1..B3)")->capture_default_str();
   app.add_option("--scene", o.scene_file, "scene JSON applied on top of the preset (as whvs synth --scene)");

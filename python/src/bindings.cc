@@ -199,6 +199,8 @@ void ApplyDisparityKwargs(Kwargs& k, DisparityOptions* o) {
   k.Get("precision", &o->precision);
   k.Get("strip_rows", &o->strip_rows);
   k.Get("left_context", &o->left_context);
+  k.Get("key_prior", &o->key_prior);
+  k.Get("key_prior_radius", &o->key_prior_radius);
   k.Get("strip_overlap", &o->strip_overlap);
   k.Get("guess_margin", &o->guess_margin);
   k.Get("key_mask_margin", &o->key_mask_margin);
@@ -897,8 +899,10 @@ Keyword arguments (the fields of whvs::DisparityOptions, stereo/disparity_estima
   plane=(a, b, c) (the sea-plane disparity guess d = a u + b v + c that sets each strip's shift; without it every
   strip is shifted by min_disparity), strip_rows=256, strip_overlap=64, guess_margin=32, search_window=192 (min_disparity = the shift), left_context=True
   (the network's window starts left of the region),
-  mask_left, mask_right (2-D uint8 arrays of the images' shape, 0 = occluded: no attention keys and no correlation
-  candidates there, stereo/whvs_estimator.h SetMasks; other methods ignore them), key_mask_margin=16,
+  mask_left, mask_right (2-D uint8 arrays of the images' shape, 0 = occluded: no attention keys there, or, in
+  regions holding a disk of key_prior_radius=8 px and with plane and key_prior=True, keys with the sea-plane
+  guess as cue; no correlation candidates; stereo/whvs_estimator.h SetMasks; other methods ignore them),
+  key_mask_margin=16,
   mask_fill=False (True: the masked pixels prepared as whvs reconstruct --mask-fill does, with
   mask_paint_radius=0, mask_paint_dn=235, mask_cross_fill=False: True needs plane, through which masked
   pixels show the other view's pixel where that one is kept), region=(u0, v0, u1, v1) px (WHVS-Net: only this

@@ -93,10 +93,12 @@ def test_known_right_occluders_are_no_candidates():
     match unoccluded) the EPE is back at the clean crop's level (measured 0.70 px against
     10.85 px with the occluders unknown, printed with -s; the bound is 1.3 x the recorded
     clean EPE). Both views' masks known, with mask_fill (the smooth fill of reconstruct
-    --mask-fill; the masks then also leave the encoders' GroupNorm statistics): measured 0.72 px,
-    same bound; painting the blobs instead (mask_paint_radius=8, as the training occluders) is
-    worse here (measured 3.23 px), which is why the fill is the default. Bad mask shapes are an
-    error naming the keyword."""
+    --mask-fill; the masks then also leave the encoders' GroupNorm statistics, and the keys in
+    the blobs keep their place with the sea plane as cue, key_prior): measured 0.57 px (0.72
+    before the key prior, session 10), same bound; painting the blobs instead
+    (mask_paint_radius=8, as the training occluders) is worse here (measured 0.60 px; 3.23 px
+    before the key prior), which is why the fill is the default; the cross fill 0.75 px (0.89).
+    Bad mask shapes are an error naming the keyword."""
     whvs = import_whvs()
     if "whvs" not in whvs.disparity_methods():
         pytest.skip("built without libtorch: no WHVS-Net")
@@ -204,3 +206,46 @@ def test_left_context_helps_the_first_columns_of_a_region():
     print(f"guard crop, region from column 192: EPE of its first 64 columns {epe[True]:.3f} px with the left "
           f"context, {epe[False]:.3f} px without")
     assert epe[True] < 0.5 * epe[False]
+
+
+def test_key_prior_keeps_a_cropped_right_view_accurate():
+    """The non-overlap case of `whvs study occlusion` on the guard crop: the right view's first
+    160 columns are cropped away (black, masked), so a band of left pixels has its match outside
+    the right view. Masked keys then keep their place with the sea-plane guess as their cue
+    (key_prior, stereo/whvs_estimator.h): over the pixels whose match is visible, at least 16 px
+    inside the crop, the EPE stays near the clean crop's on the same pixels, while removing
+    those keys (key_prior=False, as before session 11) moves the mean cue every query sees and
+    is worse. Printed with -s."""
+    whvs = import_whvs()
+    if "whvs" not in whvs.disparity_methods():
+        pytest.skip("built without libtorch: no WHVS-Net")
+    left = whvs.read_image(str(DATA / "left.png"))
+    right = whvs.read_image(str(DATA / "right.png"))
+    gt = np.load(DATA / "disparity.npy").astype(np.float32)
+    rows, cols = np.indices(gt.shape)
+    valid = np.isfinite(gt)
+    plane = sea_plane_of(gt)
+    threads = int(os.environ.get("WHVS_TEST_THREADS", "1"))
+    crop = 160
+    right_cropped = right.copy()
+    right_cropped[:, :crop] = 0
+    mask_left = np.full(gt.shape, 255, np.uint8)  # the left view is whole (both masks given, as the study)
+    mask_right = mask_left.copy()
+    mask_right[:, :crop] = 0
+    visible = valid & (cols - gt >= crop + 16)
+    band = valid & (cols - gt < crop)
+    assert visible.mean() > 0.3 and band.mean() > 0.2
+    clean = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
+                           plane=plane)
+    epe = {"clean": float(np.abs(clean - gt)[visible].mean())}
+    for prior in (True, False):
+        d = whvs.disparity(left, right_cropped, method="whvs", model=str(MODEL), min_disparity=0,
+                           threads=threads, plane=plane, mask_left=mask_left, mask_right=mask_right, mask_fill=True,
+                           key_prior=prior)
+        ok = visible & np.isfinite(d)
+        assert ok.sum() > 0.99 * visible.sum()
+        epe[prior] = float(np.abs(d - gt)[ok].mean())
+    print(f"guard crop, right view cropped at column {crop}: EPE where the match is visible {epe[True]:.3f} px "
+          f"with the key prior, {epe[False]:.3f} px without, {epe['clean']:.3f} px uncropped")
+    assert epe[True] <= 1.3 * epe["clean"]
+    assert epe[True] < epe[False]

@@ -331,6 +331,41 @@ TEST_F(ModelTest, ShapesAndDisparityScaling) {
   }
 }
 
+// cue_prior / cue_weight (whvs_net.h): weight 0 changes nothing; weight 1 everywhere makes
+// every attention value the prior, so d_scale is the prior in px of its scale (a convex
+// combination of a constant) while d_match is untouched; weight 1 on half the positions moves
+// d_scale towards the prior; a prior without its weight is an error.
+TEST_F(ModelTest, CuePriorReplacesOccludedCues) {
+  WhvsNet net(WhvsNetOptions{});
+  auto left = torch::rand({1, 1, 64, 96}) * 2 - 1, right = torch::rand({1, 1, 64, 96}) * 2 - 1;
+  auto ext = torch::randn({1, 12});
+  torch::InferenceMode im;
+  const torch::Tensor none;
+  const auto zeros = torch::zeros({1, 1, 64, 96}), ones = torch::ones({1, 1, 64, 96});
+  const auto prior = torch::full({1, 1, 64, 96}, 20.0);
+  const auto plain = net->forward(left, right, ext);
+  const auto kept = net->forward(left, right, ext, none, none, none, prior, zeros);
+  for (int s = 0; s < 3; ++s) EXPECT_LT(MaxAbs(kept.d_scale[s] - plain.d_scale[s]), 1e-5) << s;
+  EXPECT_LT(MaxAbs(kept.disparity - plain.disparity), 1e-4);
+  const auto all = net->forward(left, right, ext, none, none, none, prior, ones);
+  for (int s = 0; s < 3; ++s) {
+    EXPECT_LT(MaxAbs(all.d_scale[s] - 20.0 / double(8 << s)), 1e-4) << s;
+    EXPECT_LT(MaxAbs(all.d_match[s] - plain.d_match[s]), 1e-5) << s;
+  }
+  auto half = zeros.clone();
+  half.narrow(3, 0, 48).fill_(1.0);
+  const auto towards = net->forward(left, right, ext, none, none, none, prior, half);
+  const double moved = (towards.d_scale[0] - 2.5).abs().mean().item<double>();
+  EXPECT_LT(moved, (plain.d_scale[0] - 2.5).abs().mean().item<double>());
+  // Keys of weight 0 stay absent whatever their prior (a block aligned to every scale's cells).
+  auto kw = ones.clone();
+  kw.narrow(3, 64, 32).zero_();
+  const auto absent = net->forward(left, right, ext, kw);
+  const auto absent_prior = net->forward(left, right, ext, kw, none, none, prior, ones - kw);
+  for (int s = 0; s < 3; ++s) EXPECT_LT(MaxAbs(absent_prior.d_scale[s] - absent.d_scale[s]), 1e-4) << s;
+  EXPECT_THROW(net->forward(left, right, ext, none, none, none, prior), whvs::Error);
+}
+
 // WarpHorizontal samples f at x - shift: exact for a linear ramp (bilinear), zero outside.
 // LocalCorrelation: with right(k) = left(k + s) the candidate o = s - d matches exactly, so on
 // white-noise features the correlation peaks there (autocorrelation 1 vs ~1/sqrt(C) elsewhere).

@@ -81,7 +81,8 @@ WhvsNetImpl::WhvsNetImpl(const WhvsNetOptions& o) : options(o) {
 
 WhvsNetOutput WhvsNetImpl::forward(const torch::Tensor& left_in, const torch::Tensor& right_in,
                                    const torch::Tensor& extrinsics, const torch::Tensor& key_weight,
-                                   const torch::Tensor& right_weight, const torch::Tensor& norm_weight) {
+                                   const torch::Tensor& right_weight, const torch::Tensor& norm_weight,
+                                   const torch::Tensor& cue_prior, const torch::Tensor& cue_weight) {
   CheckDim(left_in, 4, "WhvsNet left", "[B, C, H, W]");
   CheckDim(right_in, 4, "WhvsNet right", "[B, C, H, W]");
   WHVS_CHECK(left_in.sizes() == right_in.sizes(), "WhvsNet right: expected the shape of left ", left_in.sizes(),
@@ -105,6 +106,9 @@ WhvsNetOutput WhvsNetImpl::forward(const torch::Tensor& left_in, const torch::Te
   CheckMap(key_weight, b, left.size(2), left.size(3), "WhvsNet key_weight");
   CheckMap(right_weight, b, left.size(2), left.size(3), "WhvsNet right_weight");
   CheckMap(norm_weight, 2 * b, left.size(2), left.size(3), "WhvsNet norm_weight");
+  CheckMap(cue_prior, b, left.size(2), left.size(3), "WhvsNet cue_prior");
+  CheckMap(cue_weight, b, left.size(2), left.size(3), "WhvsNet cue_weight");
+  WHVS_CHECK(cue_prior.defined() == cue_weight.defined(), "WhvsNet cue_prior and cue_weight: give both or neither");
 
   // The GroupNorms' position weights: [left; right] for the shared encoder and the refinement,
   // the left half for the reference encoder.
@@ -134,10 +138,16 @@ WhvsNetOutput WhvsNetImpl::forward(const torch::Tensor& left_in, const torch::Te
     auto dm = correlation[s](fls, frs, rw).disparity;
     out.d_match.push_back(dm);
     if (options.use_attention()) {
-      torch::Tensor kw;
+      torch::Tensor kw, values = dm;
       if (key_weight.defined())
         kw = F::avg_pool2d(key_weight.to(torch::kFloat32), F::AvgPool2dFuncOptions(8 << s));
-      out.d_scale.push_back(attention[s](ref[s], dm, kw));
+      if (cue_prior.defined()) {  // occluded keys with the prior's cue (whvs_net.h)
+        const auto pool = F::AvgPool2dFuncOptions(8 << s);
+        const auto prior = F::avg_pool2d(cue_prior.to(torch::kFloat32), pool) / double(8 << s);
+        const auto p = F::avg_pool2d(cue_weight.to(torch::kFloat32), pool);
+        values = ((1 - p) * dm.to(torch::kFloat32) + p * prior).to(dm.dtype());
+      }
+      out.d_scale.push_back(attention[s](ref[s], values, kw));
       context.push_back(ref[s]);
     } else {
       out.d_scale.push_back(dm);

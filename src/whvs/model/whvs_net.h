@@ -88,9 +88,18 @@ class WhvsNetImpl : public torch::nn::Module {
   // norm_weight [2B, 1, H, W] in [0, 1] (optional): the position weights of the left then the
   // right images for every encoder's GroupNorm statistics (encoders.h; 0 = occluded), so that
   // an occluder does not shift the normalisation of the whole image; without it, as trained.
+  // cue_prior [B, 1, H, W] with cue_weight [B, 1, H, W] in [0, 1] (optional, together): the
+  // caller's estimate of each left pixel's disparity (full-resolution px, as the output) and
+  // how far it replaces the pixel's own cue as the attention's value: at scale s the value is
+  // (1 - p) d_match + p prior (p = cue_weight pooled to s, prior pooled and in px of s); keys
+  // are still weighted by key_weight. The attention's value is a disparity, so removing a wide
+  // block of keys moves the weighted mean that every query sees (the non-overlap band of the
+  // occlusion study: +1-4 px over whole strips, session 11); keeping them with a plausible cue
+  // does not.
   WhvsNetOutput forward(const torch::Tensor& left, const torch::Tensor& right, const torch::Tensor& extrinsics,
                         const torch::Tensor& key_weight = {}, const torch::Tensor& right_weight = {},
-                        const torch::Tensor& norm_weight = {});
+                        const torch::Tensor& norm_weight = {}, const torch::Tensor& cue_prior = {},
+                        const torch::Tensor& cue_weight = {});
 
   // Temporal fusion of the disparities of t-1, t, t+1 (either neighbour may be undefined);
   // returns d_t unchanged when use_temporal is false.

@@ -355,6 +355,7 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
           ro.mask_paint_radius = o.nn_mask_paint_radius;
           ro.mask_cross_fill = o.nn_mask_cross_fill;
           ro.mask_drop_margin = o.nn_mask_drop_margin;
+          ro.disparity.key_prior = o.nn_mask_key_prior;
         }
       }
       ro.fixed_plane = plane;
@@ -624,6 +625,17 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
           nc.SetAttribute(name, "units", "m");
           nc.SetAttribute(name, "long_name", "|eta - eta of SV without occlusion|, frame 0: " + label);
         }
+        // The nodes each scenario's metrics call occluded (the band for the non-overlap case).
+        std::vector<std::string> mask_names;
+        for (const auto& [label, c] : scen) {
+          std::string name = "occluded_" + label;
+          for (char& ch : name)
+            if (!std::isalnum(static_cast<unsigned char>(ch))) ch = '_';
+          mask_names.push_back(name);
+          nc.AddVariable(name, NcType::kInt, {"y", "x"});
+          nc.SetAttribute(name, "long_name", "1 where the node counts as occluded, frame 0: " + label +
+                                                 (c->pattern == "non-overlap" ? " (the band cam1's crop does not see)" : ""));
+        }
         nc.SetAttribute("", "title", "WHVS occlusion study: per-node error maps of frame 0 (Fig. 5d)");
         nc.EndDefine();
         nc.Write("x", truth.x);
@@ -632,6 +644,8 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
           std::vector<float> f(maps[k].second.begin(), maps[k].second.end());
           nc.Write(names[k], f);
         }
+        for (size_t k = 0; k < scen.size(); ++k)
+          nc.Write(mask_names[k], std::vector<int>(scen[k].second->nodes.begin(), scen[k].second->nodes.begin() + long(n2)));
         nc.Close();
         figures.push_back("error_maps.nc");
       }
@@ -647,7 +661,8 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
                          {"model", model_path}, {"nn_temporal", o.nn_temporal}, {"nn_mask", o.nn_mask},
                          {"nn_mask_paint_radius", o.nn_mask_paint_radius},
                          {"nn_mask_cross_fill", o.nn_mask_cross_fill},
-                         {"nn_mask_drop_margin", o.nn_mask_drop_margin}, {"mask_seed", o.mask_seed},
+                         {"nn_mask_drop_margin", o.nn_mask_drop_margin},
+                         {"nn_mask_key_prior", o.nn_mask_key_prior}, {"mask_seed", o.mask_seed},
                          {"fill_dn", o.fill_dn}, {"map_ratio", o.map_ratio}, {"centre_fraction", o.centre_fraction}};
     result["image_size"] = {size.width, size.height};
     result["region_px"] = {region.x, region.y, region.width, region.height};
@@ -661,9 +676,10 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
         {"NN", o.nn_mask == "known"
                    ? "told the occlusion masks: masked pixels whose match by the sea plane the other view sees show "
                      "that view's pixel (nn_mask_cross_fill), the rest a smooth fill before the network (regions "
-                     "holding a disk of nn_mask_paint_radius px painted instead, when > 0), no attention key on a "
-                     "masked pixel or on one whose match (by the sea-plane guess) lands on a masked cam1 pixel, no "
-                     "correlation candidate on a masked cam1 pixel, masked pixels left out of the encoders' GroupNorm "
+                     "holding a disk of nn_mask_paint_radius px painted instead, when > 0), the attention value of "
+                     "a masked pixel or of one whose match (by the sea-plane guess) lands on a masked cam1 pixel set "
+                     "to the sea-plane guess (nn_mask_key_prior; off: no attention key there), no correlation "
+                     "candidate on a masked cam1 pixel, masked pixels left out of the encoders' GroupNorm "
                      "statistics; disparities dropped as SV's (and within nn_mask_drop_margin px of a masked region "
                      "that wide) and holes filled alike (non-overlap: the crop as masks, as SV)"
                    : "not told the masks: WHVS-Net sees the painted (or cropped) images; all its points are used"},

@@ -34,8 +34,10 @@
 //    masked pixel whose match by the sea plane the other view keeps shows that view's pixel
 //    (nn_mask_cross_fill; stereo/plane_prior.h CrossFillMaskedPixels), the rest a smooth fill
 //    (PrepareMaskedPixels; nn_mask_paint_radius > 0: regions that wide painted instead); the
-//    masked pixels are no attention keys and no correlation candidates, the encoders'
-//    GroupNorm statistics leave them out (stereo/whvs_estimator.h SetMasks); their
+//    attention's value at a masked pixel (or at one whose sea-plane match is masked) is the
+//    sea-plane guess (nn_mask_key_prior; without it those pixels are no keys), masked right
+//    pixels are no correlation candidates, the encoders' GroupNorm statistics leave them out
+//    (stereo/whvs_estimator.h SetMasks); their
 //    disparities are dropped, and those within nn_mask_drop_margin px of a masked region that
 //    wide too (stereo/photometric.h GrowLargeMaskedRegions), and the holes are filled as SV's
 //    (non-overlap: the crop as masks, as SV). With nn_mask = "unknown" it is not told the
@@ -100,7 +102,8 @@ struct OcclusionStudyOptions {
   // What NN knows of the occluders: "known" (default) = the occlusion masks, as SV has them
   // (`whvs reconstruct --mask --mask1 --mask-fill`): the network sees the masked pixels
   // prepared (cross-filled from the other view through the sea plane, the rest a smooth fill),
-  // they are no attention keys or correlation candidates and leave the GroupNorm statistics,
+  // their attention values are the sea-plane guess, they are no correlation candidates and
+  // leave the GroupNorm statistics,
   // and their disparities are dropped (with a margin of nn_mask_drop_margin px around wide
   // masked regions), so gridding fills the holes as for SV; "unknown" = the painted images
   // only, as the paper's network.
@@ -108,6 +111,7 @@ struct OcclusionStudyOptions {
   int nn_mask_paint_radius = 0;               // known: ReconstructOptions::mask_paint_radius
   bool nn_mask_cross_fill = true;             // known: ReconstructOptions::mask_cross_fill
   int nn_mask_drop_margin = 8;                // known: ReconstructOptions::mask_drop_margin
+  bool nn_mask_key_prior = true;              // known: DisparityOptions::key_prior
   long long mask_seed = 3;
   double fill_dn = 235;                       // DN painted into occluded pixels
   double map_ratio = 0.15;                    // ratio of the Fig. 5d maps (nearest NN ratio > 0)

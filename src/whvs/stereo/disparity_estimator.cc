@@ -142,6 +142,8 @@ void DisparityOptions::Check() const {
                strip_rows, ", ", strip_overlap);
     WHVS_CHECK(key_mask_margin >= 0 && key_mask_margin <= 256, "disparity.key_mask_margin: expected 0..256 px, got ",
                key_mask_margin);
+    WHVS_CHECK(key_prior_radius >= 0 && key_prior_radius <= 256,
+               "disparity.key_prior_radius: expected 0..256 px, got ", key_prior_radius);
   }
   WHVS_CHECK(block_size >= 1 && block_size <= 255 && block_size % 2 == 1,
              "disparity.block_size: must be odd and in [1, 255] px, got ", block_size);

@@ -15,6 +15,7 @@
 #include "whvs/model/precision.h"
 #include "whvs/model/threads.h"
 #include "whvs/model/whvs_net.h"
+#include "whvs/stereo/photometric.h"
 
 #ifndef WHVS_MODELS_DIR
 #define WHVS_MODELS_DIR "models"
@@ -93,34 +94,49 @@ torch::Tensor Window(const cv::Mat& img, int x0, int y0, int w, int h) {
   return t;
 }
 
-// The attention key weights [1, 1, h, w] of the window at (x0, y0), edge pixels replicated
-// as Window does (undefined: no masks; see the header). guess: nullptr = none.
-torch::Tensor KeyWeights(const cv::Mat& key_left, const cv::Mat& key_right, const DisparityPlane* guess,
-                         const cv::Size& size, int x0, int y0, int w, int h) {
+// The attention keys of the window at (x0, y0), [1, 1, h, w] each, edge pixels replicated as
+// Window does (see the header): `weight` 0 where a masked position is no key, `prior` 1 where
+// a masked position stays a key with the sea-plane guess as its cue (in a wide masked region
+// of prior_left, or its match by the guess in prior_right). Both undefined without masks;
+// weight undefined when under 5% of the positions are keys, prior when none has the prior.
+struct Keys {
+  torch::Tensor weight, prior;
+};
+Keys KeyWeights(const cv::Mat& key_left, const cv::Mat& key_right, const cv::Mat& prior_left,
+                const cv::Mat& prior_right, const DisparityPlane* guess, const cv::Size& size, int x0, int y0,
+                int w, int h) {
   if (key_left.empty() && key_right.empty()) return {};
-  for (const cv::Mat* m : {&key_left, &key_right})
+  for (const cv::Mat* m : {&key_left, &key_right, &prior_left, &prior_right})
     WHVS_CHECK(m->empty() || m->size() == size, "whvs: mask size ", m->size(), " differs from the image's ", size);
-  auto t = torch::empty({1, 1, h, w}, torch::kFloat32);
+  auto t = torch::empty({1, 1, h, w}, torch::kFloat32), pt = torch::zeros({1, 1, h, w}, torch::kFloat32);
   float* p = t.data_ptr<float>();
-  double sum = 0;
+  float* pp = pt.data_ptr<float>();
+  double sum = 0, priors = 0;
   for (int y = 0; y < h; ++y) {
     const int v = std::clamp(y0 + y, 0, size.height - 1);
     const uint8_t* ml = key_left.empty() ? nullptr : key_left.ptr<uint8_t>(v);
     const uint8_t* mr = key_right.empty() ? nullptr : key_right.ptr<uint8_t>(v);
+    const uint8_t* pl = prior_left.empty() || !guess ? nullptr : prior_left.ptr<uint8_t>(v);
+    const uint8_t* pr = prior_right.empty() || !guess ? nullptr : prior_right.ptr<uint8_t>(v);
     for (int x = 0; x < w; ++x) {
       const int u = std::clamp(x0 + x, 0, size.width - 1);
-      bool ok = !ml || ml[u];
-      if (ok && mr && guess) {  // the match by the sea-plane guess (without one: the left mask only)
+      bool ok = !ml || ml[u], prior = !ok && pl && pl[u];
+      if (mr && guess) {  // the match by the sea-plane guess (without one: the left mask only)
         const long ur = std::lround(u - guess->At(u, v));
-        ok = ur >= 0 && ur < size.width && mr[ur];
+        const bool in = ur >= 0 && ur < size.width;
+        if (ok && !(in && mr[ur])) ok = false, prior = pr && (!in || pr[ur]);
       }
+      if (prior) ok = true, pp[int64_t(y) * w + x] = 1.f, priors += 1;
       p[int64_t(y) * w + x] = ok ? 1.f : 0.f;
       sum += ok;
     }
   }
   // A strip with almost no usable key: leave the attention as trained rather than average
   // over a handful of positions.
-  return sum >= 0.05 * double(w) * h ? t : torch::Tensor();
+  Keys k;
+  if (sum >= 0.05 * double(w) * h) k.weight = t;
+  if (k.weight.defined() && priors > 0) k.prior = pt;
+  return k;
 }
 
 // The weights [1, 1, h, w] of a mask's window at (x0, y0): 1 where the mask is usable, edge
@@ -137,6 +153,19 @@ torch::Tensor MaskWeights(const cv::Mat& mask, int x0, int y0, int w, int h) {
     for (int x = 0; x < w; ++x) sum += p[int64_t(y) * w + x] = m[std::clamp(x0 + x, 0, mask.cols - 1)] ? 1.f : 0.f;
   }
   return sum >= 0.05 * double(w) * h ? t : torch::Tensor();
+}
+
+// The guess's disparity minus `shift` [1, 1, h, w] over the window at (x0, y0), edge positions
+// replicated as Window does: the network's d - shift there (the cue_prior of model/whvs_net.h).
+torch::Tensor GuessWindow(const DisparityPlane& guess, const cv::Size& size, int x0, int y0, int w, int h, int shift) {
+  auto t = torch::empty({1, 1, h, w}, torch::kFloat32);
+  float* p = t.data_ptr<float>();
+  for (int y = 0; y < h; ++y) {
+    const int v = std::clamp(y0 + y, 0, size.height - 1);
+    for (int x = 0; x < w; ++x)
+      p[int64_t(y) * w + x] = static_cast<float>(guess.At(std::clamp(x0 + x, 0, size.width - 1), v) - shift);
+  }
+  return t;
 }
 
 }  // namespace
@@ -156,6 +185,19 @@ void WhvsEstimator::SetMasks(const cv::Mat& left, const cv::Mat& right) {
   key_left_ = grow(left, 0);
   key_right_ = grow(right, options_.key_mask_margin);
   candidates_right_ = grow(right, 0);
+  // The masked regions whose keys keep their place with the guess as cue: those holding a disk
+  // of key_prior_radius px (speckles narrower than that are no keys); the right one grown as
+  // the keys' right mask is. Only with both views' masks given (header).
+  prior_left_ = prior_right_ = cv::Mat();
+  if (options_.key_prior && masks_both_) {
+    if (!key_left_.empty()) prior_left_ = LargeMaskedRegions(key_left_, options_.key_prior_radius);
+    if (!candidates_right_.empty()) {
+      prior_right_ = LargeMaskedRegions(candidates_right_, options_.key_prior_radius);
+      if (options_.key_mask_margin > 0)
+        cv::dilate(prior_right_, prior_right_,
+                   cv::getStructuringElement(cv::MORPH_RECT, {2 * options_.key_mask_margin + 1, 2 * options_.key_mask_margin + 1}));
+    }
+  }
 }
 
 cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
@@ -198,7 +240,9 @@ cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
     const int W = (roi.width + pad + m - 1) / m * m;
     auto l = Window(left, x0, y0, W, strip).to(impl_->device);
     auto r = Window(right, x0 - shift, y0, W, strip).to(impl_->device);
-    torch::Tensor kw = KeyWeights(key_left_, key_right_, has_guess_ ? &guess_ : nullptr, left.size(), x0, y0, W, strip);
+    const Keys keys = KeyWeights(key_left_, key_right_, prior_left_, prior_right_, has_guess_ ? &guess_ : nullptr,
+                                 left.size(), x0, y0, W, strip);
+    torch::Tensor kw = keys.weight, pw = keys.prior;
     torch::Tensor rw = MaskWeights(candidates_right_, x0 - shift, y0, W, strip);
     // GroupNorm position weights only with both views' masks given (either may be all usable):
     // with one view's occluders unknown, the two views would be normalised over different
@@ -210,12 +254,18 @@ cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
       if (lw.defined() || rw.defined())
         nw = torch::cat({lw.defined() ? lw : ones(), rw.defined() ? rw : ones()}, 0).to(impl_->device);
     }
+    // A key with the prior: its cue is the guess's d - shift at its position (header).
+    torch::Tensor prior;
+    if (pw.defined()) {
+      prior = GuessWindow(guess_, left.size(), x0, y0, W, strip, shift).to(impl_->device);
+      pw = pw.to(impl_->device);
+    }
     if (kw.defined()) kw = kw.to(impl_->device);
     if (rw.defined()) rw = rw.to(impl_->device);
     torch::Tensor d;
     {
       model::BFloat16Autocast bf16(bf16_);
-      d = impl_->net->forward(l, r, impl_->extrinsics, kw, rw, nw).disparity.to(torch::kCPU).to(torch::kFloat32).contiguous();
+      d = impl_->net->forward(l, r, impl_->extrinsics, kw, rw, nw, prior, pw).disparity.to(torch::kCPU).to(torch::kFloat32).contiguous();
     }
     const float* p = d.data_ptr<float>();
     // Rows this strip owns: from the middle of the overlap with the previous strip to the

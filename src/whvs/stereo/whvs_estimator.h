@@ -33,12 +33,22 @@
 // over the whole strip, so an occluder's wrong matches pull every similar-looking pixel of
 // the strip (an unmasked blob of spray in one view moved a whole 256-row strip by ~20 px in
 // the occlusion study). With masks, a left pixel is no attention key (weight 0, average-pooled
-// to each scale) when it is masked, or when its match by the frame's sea-plane guess lands
-// on a masked right pixel (the right mask grown by key_mask_margin px for this: the guess is
-// a few px off the true match), and a masked right pixel is no correlation candidate (weight
-// 0 in Eq. 11's softmax). The left mask and the candidates' right mask are used as given:
-// grown, speckle leaves few keys or candidates (measured worse, README). A strip with under
-// 5% usable keys (or candidates) keeps the trained weighting for them. When both views'
+// to each scale) when it is masked, or when its match by the frame's sea-plane guess lands on
+// a masked right pixel (the right mask grown by key_mask_margin px for this: the guess is a
+// few px off the true match); except in a wide masked region (one holding a disk of
+// key_prior_radius px, in the left mask or, for the match, in the right mask grown as above):
+// with a guess, both views' masks given and DisparityOptions.key_prior (the default) such a
+// position stays a key whose value is the guess's d - shift (model/whvs_net.h cue_prior). The
+// attention's value is a disparity, so removing a wide block of keys moves the mean every
+// query sees: in the occlusion study's non-overlap case (a band ~250 px wide at the bottom of
+// the region) the removed keys raised the disparity of whole strips by 1-4 px; with the prior
+// the frame is as accurate as without masks (session 11, README). Speckles stay removed (with
+// the prior on them the 15% speckle row was worse, 60.7 against 56.6 mm); with the right mask
+// only, the prior was worse on the guard crop (0.70 -> 1.05 px), hence both masks. A masked
+// right pixel is no correlation candidate (weight 0 in Eq. 11's softmax). The left mask and
+// the candidates' right mask are used as given: grown, speckle leaves few keys or candidates
+// (measured worse, README). A strip with under 5% usable keys (or candidates) keeps the
+// trained weighting for them. When both views'
 // masks are given (either may be all usable), they are also the position weights of the
 // encoders' GroupNorm statistics (model/encoders.h): without them a bright blob or a black
 // crop changes the normalisation, and so the features, of every pixel of the strip; with
@@ -84,6 +94,7 @@ class WhvsEstimator : public DisparityEstimator {
   DisparityPlane guess_;
   bool has_guess_ = false;
   bool masks_both_ = false;  // SetMasks got a mask for each view (GroupNorm position weights)
+  cv::Mat prior_left_, prior_right_;  // SetMasks: 255 = a masked region whose keys get the guess as cue
   cv::Mat key_left_, key_right_, candidates_right_;  // candidates: the right mask as given (not grown)  // SetMasks, grown by key_mask_margin (255 = usable, 0 = masked)
   bool bf16_ = false;
 };
