@@ -43,8 +43,8 @@
 // query sees: in the occlusion study's non-overlap case (a band ~250 px wide at the bottom of
 // the region) the removed keys raised the disparity of whole strips by 1-4 px; with the prior
 // the frame is as accurate as without masks (session 11, README). Speckles stay removed (with
-// the prior on them the 15% speckle row was worse, 60.7 against 56.6 mm); with the right mask
-// only, the prior was worse on the guard crop (0.70 -> 1.05 px), hence both masks. A masked
+// the prior on them too, the study's 15% speckle row was worse in a scratch build), and with
+// the right mask only the prior was worse on the guard crop (scratch), hence both masks. A masked
 // right pixel is no correlation candidate (weight 0 in Eq. 11's softmax). The left mask and
 // the candidates' right mask are used as given: grown, speckle leaves few keys or candidates
 // (measured worse, README). A strip with under 5% usable keys (or candidates) keeps the
