@@ -19,13 +19,12 @@ void CheckQkv(const torch::Tensor& q, const torch::Tensor& k, const torch::Tenso
   WHVS_CHECK(v.size(0) == k.size(0) && v.size(1) == k.size(1), "attention v: expected [",
              k.size(0), ", ", k.size(1), ", Cv], got ", v.sizes());
 }
-// log w as an additive score bias [B, 1, M] (undefined without weights); log 0 -> -1e30
-// rather than -inf so that a row of zero weights stays finite.
+// log w as an additive score bias [B, 1, M] (undefined without weights; precision.h LogWeight).
 torch::Tensor LogWeights(const torch::Tensor& w, const torch::Tensor& k) {
   if (!w.defined()) return {};
   WHVS_CHECK(w.dim() == 2 && w.size(0) == k.size(0) && w.size(1) == k.size(1), "attention key weights: expected [",
              k.size(0), ", ", k.size(1), "], got ", w.sizes());
-  return torch::where(w > 0, torch::log(w.clamp_min(1e-30)), torch::full({}, -1e30, w.options())).unsqueeze(1);
+  return LogWeight(w).unsqueeze(1);
 }
 }  // namespace
 

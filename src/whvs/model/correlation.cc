@@ -32,9 +32,8 @@ CorrelationOutput CorrelationImpl::forward(const torch::Tensor& left, const torc
                    right_weight.size(2) == left.size(2) && right_weight.size(3) == w,
                "Correlation right_weight: expected [", left.size(0), ", 1, ", left.size(2), ", ", w, "], got ",
                right_weight.sizes());
-    // log w per candidate k, [B, H, 1, W(k)]; log 0 -> -1e30 (finite: an all-occluded row stays finite)
-    auto rw = Float(right_weight).permute({0, 2, 1, 3});
-    scores.add_(torch::where(rw > 0, torch::log(rw.clamp_min(1e-30)), torch::full({}, -1e30, rw.options())));
+    // log w per candidate k, [B, H, 1, W(k)] (precision.h LogWeight: an all-occluded row stays finite)
+    scores.add_(LogWeight(right_weight).permute({0, 2, 1, 3}));
   }
   scores.masked_fill_(invalid, -std::numeric_limits<float>::infinity());
   auto weights = torch::softmax(scores, -1);

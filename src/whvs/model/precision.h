@@ -23,6 +23,14 @@ inline torch::Tensor Float(const torch::Tensor& t) {
   return t.scalar_type() == torch::kFloat32 ? t : t.to(torch::kFloat32);
 }
 
+// log w of weights w in [0, 1] as an additive softmax-score bias (attention keys, correlation
+// candidates), in float32; log 0 -> -1e30 rather than -inf, so that a row whose weights are
+// all 0 stays finite (its softmax is then uniform, not NaN).
+inline torch::Tensor LogWeight(const torch::Tensor& w) {
+  const auto f = Float(w);
+  return torch::where(f > 0, torch::log(f.clamp_min(1e-30)), torch::full({}, -1e30, f.options()));
+}
+
 // Autocast off inside the scope (restored at its end).
 class Float32Scope {
  public:
