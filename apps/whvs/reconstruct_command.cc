@@ -28,6 +28,11 @@ void setup_reconstruct(CLI::App& app, ReconstructCommand& c) {
   app.add_option("--strip-rows", o.disparity.strip_rows, "whvs: rows per network pass")->capture_default_str();
   app.add_flag("!--no-left-context", o.disparity.left_context,
                "whvs: the network's window starts at the region's left edge (as before session 10), not left of it");
+  app.add_option("--candidate-window", o.disparity.candidate_window,
+                 "whvs: px; the correlation's candidates only within this of the sea-plane disparity (0 = the whole "
+                 "search window, as before session 11)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   app.add_flag("!--no-mask-key-prior", o.disparity.key_prior,
                "whvs with masks: masked pixels are no attention keys, rather than keys with the sea-plane disparity "
                "as cue (as before session 11)");

@@ -92,13 +92,17 @@ def test_known_right_occluders_are_no_candidates():
     attention keys, so over the pixels that are visible in both views (left unoccluded, true
     match unoccluded) the EPE is back at the clean crop's level (measured 0.70 px against
     10.85 px with the occluders unknown, printed with -s; the bound is 1.3 x the recorded
-    clean EPE). Both views' masks known, with mask_fill (the smooth fill of reconstruct
+    clean EPE; with the right mask only, the candidate window is off, stereo/whvs_estimator.h).
+    With the occluders unknown but the candidates kept within candidate_window = 32 px of the
+    plane's disparity (the default with a plane), the wrong matches in the blobs are out of
+    reach too (measured 0.61 px, same bound). Both views' masks known, with mask_fill (the smooth fill of reconstruct
     --mask-fill; the masks then also leave the encoders' GroupNorm statistics, and the keys in
-    the blobs keep their place with the sea plane as cue, key_prior): measured 0.57 px (0.72
+    the blobs keep their place with the sea plane as cue, key_prior): measured 0.56 px (0.72
     before the key prior, session 10), same bound; painting the blobs instead
-    (mask_paint_radius=8, as the training occluders) is worse here (measured 0.60 px; 3.23 px
-    before the key prior), which is why the fill is the default; the cross fill 0.75 px (0.89).
-    Bad mask shapes are an error naming the keyword."""
+    (mask_paint_radius=8, as the training occluders): 0.54 px since the candidate window
+    (session 11; 3.23 px in session 10, which is why the smooth fill became reconstruct's
+    default; the study uses the cross fill, below), same bound; the cross fill 0.73 px (0.89 in
+    session 10), same bound. Bad mask shapes are an error naming the keyword."""
     whvs = import_whvs()
     if "whvs" not in whvs.disparity_methods():
         pytest.skip("built without libtorch: no WHVS-Net")
@@ -122,11 +126,18 @@ def test_known_right_occluders_are_no_candidates():
     assert ok.sum() > 0.99 * visible.sum()
     epe = float(np.abs(d - gt)[ok].mean())
     unknown = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
-                             plane=plane)
+                             plane=plane, candidate_window=0)
     epe_unknown = float(np.abs(unknown - gt)[ok & np.isfinite(unknown)].mean())
+    windowed = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
+                              plane=plane)
+    epe_windowed = float(np.abs(windowed - gt)[ok & np.isfinite(windowed)].mean())
     print(f"guard crop, cam1 occluders known: WHVS-Net EPE {epe:.3f} px on the pixels visible in both views "
-          f"({epe_unknown:.3f} px with the occluders unknown)")
+          f"({epe_unknown:.3f} px with the occluders unknown and the whole search window, {epe_windowed:.3f} px "
+          f"unknown with the candidates around the plane, candidate_window=32)")
     assert epe < epe_unknown
+    # The candidate window alone keeps the occluders' wrong matches out (they are far from the plane).
+    assert epe_windowed <= 1.3 * GUARD_MEASURED, (
+        f"EPE {epe_windowed:.3f} px > 1.3 x the recorded clean {GUARD_MEASURED:.3f} px")
     assert epe <= 1.3 * GUARD_MEASURED, f"EPE {epe:.3f} px > 1.3 x the recorded clean {GUARD_MEASURED:.3f} px"
     mask_left = np.where(ol, 0, 255).astype(np.uint8)
     both = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
@@ -143,7 +154,8 @@ def test_known_right_occluders_are_no_candidates():
           f"(blobs painted instead, mask_paint_radius=8: {epe_painted:.3f} px)")
     assert epe_both <= 1.3 * GUARD_MEASURED, (
         f"EPE {epe_both:.3f} px > 1.3 x the recorded clean {GUARD_MEASURED:.3f} px")
-    assert epe_both < epe_painted, "the default (fill) should beat painting on the guard crop"
+    assert epe_painted <= 1.3 * GUARD_MEASURED, (
+        f"EPE {epe_painted:.3f} px > 1.3 x the recorded clean {GUARD_MEASURED:.3f} px")
     cross = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
                            plane=plane, mask_left=mask_left, mask_right=mask_right, mask_fill=True,
                            mask_cross_fill=True)

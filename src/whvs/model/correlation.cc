@@ -10,7 +10,8 @@
 namespace whvs::model {
 
 CorrelationOutput CorrelationImpl::forward(const torch::Tensor& left, const torch::Tensor& right,
-                                           const torch::Tensor& right_weight) {
+                                           const torch::Tensor& right_weight, const torch::Tensor& centre,
+                                           double half_window) {
   CheckDim(left, 4, "Correlation left", "[B, D, H, W]");
   CheckDim(right, 4, "Correlation right", "[B, D, H, W]");
   WHVS_CHECK(left.sizes() == right.sizes(), "Correlation right: expected the shape of left ",
@@ -27,6 +28,15 @@ CorrelationOutput CorrelationImpl::forward(const torch::Tensor& left, const torc
   auto k = torch::arange(w, opts.dtype(torch::kLong)).view({1, w});
   auto invalid = k > j;
   if (options.max_disparity() > 0) invalid = invalid | (k < j - options.max_disparity());
+  if (centre.defined() && half_window > 0) {
+    CheckMap(centre, left.size(0), left.size(2), w, "Correlation centre");
+    // |j - k - c(j)| <= half_window, [B, H, W(j), W(k)]; rows left without a candidate keep the old mask
+    const auto c = Float(centre).squeeze(1).unsqueeze(-1);  // [B, H, W, 1]
+    const auto dist = ((j - k).to(torch::kFloat32).view({1, 1, w, w}) - c).abs();
+    auto windowed = invalid.view({1, 1, w, w}) | (dist > half_window);
+    const auto empty = windowed.all(-1, true);
+    invalid = torch::where(empty, invalid.view({1, 1, w, w}).expand_as(windowed), windowed);
+  }
   if (right_weight.defined()) {
     WHVS_CHECK(right_weight.dim() == 4 && right_weight.size(0) == left.size(0) && right_weight.size(1) == 1 &&
                    right_weight.size(2) == left.size(2) && right_weight.size(3) == w,

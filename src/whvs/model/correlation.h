@@ -37,8 +37,12 @@ class CorrelationImpl : public torch::nn::Module {
   // (optional): the weight of each right position as a candidate, W(i,j,k) ∝ w(i,k) e^C
   // (a known occluder in the right view: weight 0 = no candidate; a row without any
   // candidate of weight > 0 falls back to equal weights over its valid k).
+  // centre [B, 1, H, W] with half_window > 0 (optional; px of this scale): the candidates of
+  // left pixel j are only those with |j - k - centre(j)| <= half_window (a disparity guess
+  // and its margin); a pixel whose window holds no valid k keeps all k <= j.
   CorrelationOutput forward(const torch::Tensor& left, const torch::Tensor& right,
-                            const torch::Tensor& right_weight = {});
+                            const torch::Tensor& right_weight = {}, const torch::Tensor& centre = {},
+                            double half_window = 0);
   CorrelationOptions options;
 };
 TORCH_MODULE(Correlation);

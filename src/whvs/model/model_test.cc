@@ -83,6 +83,37 @@ TEST_F(ModelTest, CorrelationCausalMask) {
   EXPECT_NEAR(out.disparity[0][0][i][jj].item<double>(), dexp, 1e-4);
 }
 
+// The candidate window around a guess (correlation.h centre / half_window): flat features
+// (every score equal) make the soft-argmax the mean of the valid candidates, so d = j / 2
+// over all k <= j but d = the guess inside a window that fits in [0, j]; a window left of
+// every valid k falls back to all k <= j; peaked features inside the window are unaffected.
+TEST_F(ModelTest, CorrelationCandidateWindowAroundAGuess) {
+  const int64_t w = 64, d = 4;
+  auto flat = torch::ones({1, d, 1, w});
+  Correlation corr;
+  const torch::Tensor none;
+  auto centre = torch::full({1, 1, 1, w}, 10.0);
+  auto all = corr(flat, flat).disparity;
+  auto windowed = corr->forward(flat, flat, none, centre, 4.0).disparity;
+  for (int64_t j : {20, 40, 63}) {
+    EXPECT_NEAR(all[0][0][0][j].item<double>(), j / 2.0, 1e-3) << j;
+    EXPECT_NEAR(windowed[0][0][0][j].item<double>(), 10.0, 1e-3) << j;
+  }
+  // j = 3: the window [6, 14] px holds no k <= j: all k <= 3, d = 1.5.
+  EXPECT_NEAR(windowed[0][0][0][3].item<double>(), 1.5, 1e-3);
+  // Gaussian bumps at a shift of 11.75 px, guess 10 +- 8 px: the same sub-pixel answer.
+  const double amp = 4.25, sigma = 3.0, shift = 11.75;
+  const int64_t D = 64;
+  auto c = torch::arange(D, torch::kDouble).view({1, D, 1, 1});
+  auto x = torch::arange(w, torch::kDouble).view({1, 1, 1, w});
+  auto fr = (amp * torch::exp(-(x - c).pow(2) / (2 * sigma * sigma))).to(torch::kFloat);
+  auto fl = (amp * torch::exp(-(x - shift - c).pow(2) / (2 * sigma * sigma))).to(torch::kFloat);
+  auto peaked = corr->forward(fl, fr, none, centre, 8.0).disparity.narrow(3, 24, 28);
+  EXPECT_NEAR(peaked.min().item<double>(), shift, 0.02);
+  EXPECT_NEAR(peaked.max().item<double>(), shift, 0.02);
+  EXPECT_THROW(corr->forward(flat, flat, none, torch::ones({1, 1, 2, w}), 4.0), whvs::Error);
+}
+
 TEST_F(ModelTest, FilmIdentityAndAffine) {
   Film film(FilmOptions(16));
   auto f = torch::randn({2, 16, 5, 7});

@@ -31,6 +31,11 @@ namespace {
 int64_t ScaleMaxDisparity(int64_t px, int64_t s) { return px > 0 ? std::max<int64_t>(1, (px >> (3 + s)) + 1) : 0; }
 }  // namespace
 
+void WhvsNetImpl::set_candidate_window(double px) {
+  WHVS_CHECK(px >= 0, "WhvsNet candidate window: expected >= 0 px, got ", px);
+  candidate_window_ = px;
+}
+
 void WhvsNetImpl::set_max_disparity(int64_t px) {
   WHVS_CHECK(px >= 0, "WhvsNet max_disparity: expected >= 0, got ", px);
   options.max_disparity(px);
@@ -82,7 +87,8 @@ WhvsNetImpl::WhvsNetImpl(const WhvsNetOptions& o) : options(o) {
 WhvsNetOutput WhvsNetImpl::forward(const torch::Tensor& left_in, const torch::Tensor& right_in,
                                    const torch::Tensor& extrinsics, const torch::Tensor& key_weight,
                                    const torch::Tensor& right_weight, const torch::Tensor& norm_weight,
-                                   const torch::Tensor& cue_prior, const torch::Tensor& cue_weight) {
+                                   const torch::Tensor& cue_prior, const torch::Tensor& cue_weight,
+                                   const torch::Tensor& candidate_centre) {
   CheckDim(left_in, 4, "WhvsNet left", "[B, C, H, W]");
   CheckDim(right_in, 4, "WhvsNet right", "[B, C, H, W]");
   WHVS_CHECK(left_in.sizes() == right_in.sizes(), "WhvsNet right: expected the shape of left ", left_in.sizes(),
@@ -108,6 +114,7 @@ WhvsNetOutput WhvsNetImpl::forward(const torch::Tensor& left_in, const torch::Te
   CheckMap(norm_weight, 2 * b, left.size(2), left.size(3), "WhvsNet norm_weight");
   CheckMap(cue_prior, b, left.size(2), left.size(3), "WhvsNet cue_prior");
   CheckMap(cue_weight, b, left.size(2), left.size(3), "WhvsNet cue_weight");
+  CheckMap(candidate_centre, b, left.size(2), left.size(3), "WhvsNet candidate_centre");
   WHVS_CHECK(cue_prior.defined() == cue_weight.defined(), "WhvsNet cue_prior and cue_weight: give both or neither");
 
   // The GroupNorms' position weights: [left; right] for the shared encoder and the refinement,
@@ -135,7 +142,11 @@ WhvsNetOutput WhvsNetImpl::forward(const torch::Tensor& left_in, const torch::Te
     torch::Tensor rw;
     if (right_weight.defined())
       rw = F::avg_pool2d(right_weight.to(torch::kFloat32), F::AvgPool2dFuncOptions(8 << s));
-    auto dm = correlation[s](fls, frs, rw).disparity;
+    torch::Tensor centre;
+    const double px = double(8 << s);
+    if (candidate_centre.defined() && candidate_window_ > 0)
+      centre = F::avg_pool2d(candidate_centre.to(torch::kFloat32), F::AvgPool2dFuncOptions(8 << s)) / px;
+    auto dm = correlation[s](fls, frs, rw, centre, candidate_window_ / px).disparity;
     out.d_match.push_back(dm);
     if (options.use_attention()) {
       torch::Tensor kw, values = dm;

@@ -99,7 +99,7 @@ class WhvsNetImpl : public torch::nn::Module {
   WhvsNetOutput forward(const torch::Tensor& left, const torch::Tensor& right, const torch::Tensor& extrinsics,
                         const torch::Tensor& key_weight = {}, const torch::Tensor& right_weight = {},
                         const torch::Tensor& norm_weight = {}, const torch::Tensor& cue_prior = {},
-                        const torch::Tensor& cue_weight = {});
+                        const torch::Tensor& cue_weight = {}, const torch::Tensor& candidate_centre = {});
 
   // Temporal fusion of the disparities of t-1, t, t+1 (either neighbour may be undefined);
   // returns d_t unchanged when use_temporal is false.
@@ -108,6 +108,13 @@ class WhvsNetImpl : public torch::nn::Module {
   // Sets max_disparity (full-resolution px; 0 = none) on the options and every correlation
   // scale (they have no weights, so a trained network can be given another search window).
   void set_max_disparity(int64_t px);
+  // candidate_centre [B, 1, H, W] of forward (optional; full-resolution px, as the output): a
+  // disparity guess per left pixel; with a candidate window of half-width px > 0 the
+  // correlation of every scale keeps only the candidates within px / 2^(3+s) of the guess
+  // (correlation.h). Where the matching is flat (low texture), Eq. 12's soft-argmax drifts
+  // towards the middle of its candidates: around the guess rather than 96 px above the shift.
+  void set_candidate_window(double px);
+  double candidate_window() const { return candidate_window_; }
 
   // Multiple of which H and W must be.
   int64_t size_multiple() const { return 8 << (options.num_scales() - 1); }
@@ -121,6 +128,9 @@ class WhvsNetImpl : public torch::nn::Module {
   Decoder decoder{nullptr};
   Refine refine{nullptr};               // null when refine_iterations = 0
   TemporalFusion temporal{nullptr};
+
+ private:
+  double candidate_window_ = 0;  // full-resolution px; 0 = off
 };
 TORCH_MODULE(WhvsNet);
 

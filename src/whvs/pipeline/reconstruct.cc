@@ -231,6 +231,7 @@ nlohmann::json OptionsJson(const ReconstructOptions& o, const SequenceOptions& s
     j["disparity"]["whvs"] = {{"model_fnv1a64", model_hash}, {"device", d.device},
                               {"temporal", d.temporal}, {"strip_rows", d.strip_rows}, {"left_context", d.left_context},
                               {"key_prior", d.key_prior}, {"key_prior_radius", d.key_prior_radius},
+                              {"candidate_window", d.candidate_window},
                               {"precision", WhvsEstimator::ResolvePrecision(d)},
                               {"strip_overlap", d.strip_overlap}, {"guess_margin", d.guess_margin},
                               {"key_mask_margin", d.key_mask_margin},

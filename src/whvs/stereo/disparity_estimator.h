@@ -48,6 +48,7 @@ struct DisparityOptions {
   bool key_prior = true;         // wide masked regions' keys keep their place with the sea-plane guess as cue (whvs_estimator.h)
   int key_prior_radius = 8;      // px: ... regions that hold a disk this wide; narrower ones are no keys (0 = every masked pixel)
   int search_window = 192;       // px: candidates k in [j - window, j] of the shifted pair (0 = whole row)
+  int candidate_window = 32;     // px: with a guess, also only candidates within this of it (0 = off; whvs_estimator.h)
   void Check() const;            // throws whvs::Error naming the field
 };
 

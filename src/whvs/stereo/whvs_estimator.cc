@@ -71,6 +71,7 @@ WhvsEstimator::WhvsEstimator(const DisparityOptions& options) : impl_(std::make_
   // The soft-argmax (Eq. 12) of a wide row is pulled towards the middle of its candidates by
   // the probability left on far ones: keep the candidates to the window training saw.
   impl_->net->set_max_disparity(options.search_window);
+  impl_->net->set_candidate_window(options.candidate_window);
   std::vector<float> e = options.extrinsics;
   if (e.empty()) e = {1, 0, 0, 0, 1, 0, 0, 0, 1, -1, 0, 0};
   impl_->extrinsics = torch::from_blob(e.data(), {1, 12}, torch::kFloat32).clone().to(impl_->device);
@@ -255,17 +256,21 @@ cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
         nw = torch::cat({lw.defined() ? lw : ones(), rw.defined() ? rw : ones()}, 0).to(impl_->device);
     }
     // A key with the prior: its cue is the guess's d - shift at its position (header).
-    torch::Tensor prior;
-    if (pw.defined()) {
-      prior = GuessWindow(guess_, left.size(), x0, y0, W, strip, shift).to(impl_->device);
-      pw = pw.to(impl_->device);
+    // The candidates around the guess (header), except with the right view's occluders known
+    // but not the left's.
+    const bool window = has_guess_ && impl_->net->candidate_window() > 0 && (candidates_right_.empty() || masks_both_);
+    torch::Tensor prior, centre;
+    if (pw.defined() || window) {
+      const auto g = GuessWindow(guess_, left.size(), x0, y0, W, strip, shift).to(impl_->device);
+      if (pw.defined()) prior = g, pw = pw.to(impl_->device);
+      if (window) centre = g;
     }
     if (kw.defined()) kw = kw.to(impl_->device);
     if (rw.defined()) rw = rw.to(impl_->device);
     torch::Tensor d;
     {
       model::BFloat16Autocast bf16(bf16_);
-      d = impl_->net->forward(l, r, impl_->extrinsics, kw, rw, nw, prior, pw).disparity.to(torch::kCPU).to(torch::kFloat32).contiguous();
+      d = impl_->net->forward(l, r, impl_->extrinsics, kw, rw, nw, prior, pw, centre).disparity.to(torch::kCPU).to(torch::kFloat32).contiguous();
     }
     const float* p = d.data_ptr<float>();
     // Rows this strip owns: from the middle of the overlap with the previous strip to the

@@ -18,7 +18,14 @@
 // padded to the network's multiple (replicated edge pixels). Output:
 // d = d_net + shift inside the region, NaN outside it and where u - d < 0 (the match is
 // outside the right image). The correlation's candidates are limited to search_window px
-// left of each pixel (training crops are 512 px wide with disparities mostly below 128 px).
+// left of each pixel (training crops are 512 px wide with disparities mostly below 128 px),
+// and, with a guess, to candidate_window px (default 32 = guess_margin, so the window never
+// reaches below the shift) either side of the guess's disparity (model/whvs_net.h
+// set_candidate_window): where the matching is flat (low texture) Eq. 12's soft-argmax drifts
+// to the middle of its candidates, which with the 192 px window was ~100 px above the shift:
+// the bottom strip of one held-out A1 frame (seed 9002, frame 1) came out +5-10 px high, and
+// with the window it is within a few tenths (session 11; Table 2: A1 EPE 0.603 -> 0.487 px, README).
+// Not with the right view's occluders known but not the left's (worse on the guard crop).
 //
 // The model file: DisparityOptions.model, else $WHVS_MODEL, else models/whvsnet.pt of the
 // source tree (WHVS_MODELS_DIR, compiled in). Runs on CPU (or "cuda" when libtorch has it),
