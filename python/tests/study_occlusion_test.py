@@ -6,6 +6,7 @@ import json
 import math
 import subprocess
 
+import numpy as np
 import pytest
 
 
@@ -33,12 +34,18 @@ def test_outputs_agree_and_open(whvs_bin, tmp_path):
     import xarray as xr
 
     with xr.open_dataset(out / "error_maps.nc") as ds:
-        names = [v for v in ds.data_vars]
+        names = [v for v in ds.data_vars if v.startswith("abs_deta_")]
         assert len(names) == 2  # SV: localized 10%, non-overlap
         for v in names:
             assert ds[v].attrs["units"] == "m" and ds[v].dims == ("y", "x")
             vals = ds[v].values
             assert math.isfinite(float(vals[~(vals != vals)].max()))
+        # Each scenario's occluded nodes of frame 0 (the band for the non-overlap case): 0 / 1, not empty.
+        masks = sorted(v for v in ds.data_vars if v.startswith("occluded_"))
+        assert masks == ["occluded_localized_10_0_", "occluded_non_overlapping_field_of_view"]
+        for v in masks:
+            vals = ds[v].values
+            assert set(np.unique(vals)) <= {0, 1} and vals.sum() > 0
     assert (out / "fig5c_error_vs_ratio.png").stat().st_size > 1000
     assert (out / "fig5d_error_maps.png").stat().st_size > 1000
     # whvs report shows the study's Fig. 5 (its own figures and table), and no "Fig. 5 missing" note.

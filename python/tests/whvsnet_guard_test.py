@@ -31,6 +31,16 @@ def sea_plane_of(gt):
     return tuple(np.linalg.lstsq(np.c_[cols[valid], rows[valid], np.ones(valid.sum())], gt[valid], rcond=None)[0])
 
 
+def clean_crop(whvs):
+    """The guard crop without occluders: left, right, exact disparity, its column index, where
+    it is valid, its sea-plane guess and the test threads."""
+    left = whvs.read_image(str(DATA / "left.png"))
+    right = whvs.read_image(str(DATA / "right.png"))
+    gt = np.load(DATA / "disparity.npy").astype(np.float32)
+    cols = np.indices(gt.shape)[1]
+    return left, right, gt, cols, np.isfinite(gt), sea_plane_of(gt), int(os.environ.get("WHVS_TEST_THREADS", "1"))
+
+
 def test_shipped_model_stays_under_its_epe_on_a_held_out_crop():
     whvs = import_whvs()
     if "whvs" not in whvs.disparity_methods():
@@ -200,13 +210,7 @@ def test_left_context_helps_the_first_columns_of_a_region():
     whvs = import_whvs()
     if "whvs" not in whvs.disparity_methods():
         pytest.skip("built without libtorch: no WHVS-Net")
-    left = whvs.read_image(str(DATA / "left.png"))
-    right = whvs.read_image(str(DATA / "right.png"))
-    gt = np.load(DATA / "disparity.npy").astype(np.float32)
-    rows, cols = np.indices(gt.shape)
-    valid = np.isfinite(gt)
-    plane = sea_plane_of(gt)
-    threads = int(os.environ.get("WHVS_TEST_THREADS", "1"))
+    left, right, gt, cols, valid, plane, threads = clean_crop(whvs)
     h, w = gt.shape
     epe = {}
     for context in (True, False):
@@ -231,13 +235,7 @@ def test_key_prior_keeps_a_cropped_right_view_accurate():
     whvs = import_whvs()
     if "whvs" not in whvs.disparity_methods():
         pytest.skip("built without libtorch: no WHVS-Net")
-    left = whvs.read_image(str(DATA / "left.png"))
-    right = whvs.read_image(str(DATA / "right.png"))
-    gt = np.load(DATA / "disparity.npy").astype(np.float32)
-    rows, cols = np.indices(gt.shape)
-    valid = np.isfinite(gt)
-    plane = sea_plane_of(gt)
-    threads = int(os.environ.get("WHVS_TEST_THREADS", "1"))
+    left, right, gt, cols, valid, plane, threads = clean_crop(whvs)
     crop = 160
     right_cropped = right.copy()
     right_cropped[:, :crop] = 0

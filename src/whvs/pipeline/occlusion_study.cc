@@ -615,11 +615,14 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
         nc.AddVariable("y", NcType::kDouble, {"y"});
         nc.SetAttribute("y", "units", "m");
         nc.SetAttribute("y", "long_name", "sea-frame Y");
-        std::vector<std::string> names;
-        for (const auto& [label, m] : maps) {
-          std::string name = "abs_deta_" + label;
+        auto var_name = [](std::string name) {  // a NetCDF-safe name
           for (char& ch : name)
             if (!std::isalnum(static_cast<unsigned char>(ch))) ch = '_';
+          return name;
+        };
+        std::vector<std::string> names;
+        for (const auto& [label, m] : maps) {
+          const std::string name = var_name("abs_deta_" + label);
           names.push_back(name);
           nc.AddVariable(name, NcType::kFloat, {"y", "x"});
           nc.SetAttribute(name, "units", "m");
@@ -628,9 +631,7 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
         // The nodes each scenario's metrics call occluded (the band for the non-overlap case).
         std::vector<std::string> mask_names;
         for (const auto& [label, c] : scen) {
-          std::string name = "occluded_" + label;
-          for (char& ch : name)
-            if (!std::isalnum(static_cast<unsigned char>(ch))) ch = '_';
+          const std::string name = var_name("occluded_" + label);
           mask_names.push_back(name);
           nc.AddVariable(name, NcType::kInt, {"y", "x"});
           nc.SetAttribute(name, "long_name", "1 where the node counts as occluded, frame 0: " + label +
