@@ -94,8 +94,8 @@ class WhvsNetImpl : public torch::nn::Module {
   // (1 - p) d_match + p prior (p = cue_weight pooled to s, prior pooled and in px of s); keys
   // are still weighted by key_weight. The attention's value is a disparity, so removing a wide
   // block of keys moves the weighted mean that every query sees (the non-overlap band of the
-  // occlusion study: +1-4 px over whole strips, session 11); keeping them with a plausible cue
-  // does not.
+  // occlusion study: +1.0 / +1.7 px over the bottom bands, scripts/whvsnet-strip-bias.py);
+  // keeping them with a plausible cue does not.
   WhvsNetOutput forward(const torch::Tensor& left, const torch::Tensor& right, const torch::Tensor& extrinsics,
                         const torch::Tensor& key_weight = {}, const torch::Tensor& right_weight = {},
                         const torch::Tensor& norm_weight = {}, const torch::Tensor& cue_prior = {},

@@ -23,8 +23,9 @@
 // reaches below the shift) either side of the guess's disparity (model/whvs_net.h
 // set_candidate_window): where the matching is flat (low texture) Eq. 12's soft-argmax drifts
 // to the middle of its candidates, which with the 192 px window was ~100 px above the shift:
-// the bottom strip of one held-out A1 frame (seed 9002, frame 1) came out +5-10 px high, and
-// with the window it is within a few tenths (session 11; Table 2: A1 EPE 0.603 -> 0.487 px, README).
+// the bottom of one held-out A1 frame (seed 9002, frame 1) came out +1.9 and +6.9 px high over
+// the region's last two 128-row bands, and -0.1 / -0.0 px with the window (session 11,
+// scripts/whvsnet-strip-bias.py; Table 2: A1 EPE 0.603 -> 0.487 px, README).
 // Not with the right view's occluders known but not the left's (worse on the guard crop).
 //
 // The model file: DisparityOptions.model, else $WHVS_MODEL, else models/whvsnet.pt of the
@@ -47,9 +48,10 @@
 // with a guess, both views' masks given and DisparityOptions.key_prior (the default) such a
 // position stays a key whose value is the guess's d - shift (model/whvs_net.h cue_prior). The
 // attention's value is a disparity, so removing a wide block of keys moves the mean every
-// query sees: in the occlusion study's non-overlap case (a band ~250 px wide at the bottom of
-// the region) the removed keys raised the disparity of whole strips by 1-4 px; with the prior
-// the frame is as accurate as without masks (session 11, README). Speckles stay removed (with
+// query sees: in the occlusion study's non-overlap case (the band is widest at the bottom of
+// the region) the removed keys raised the region's last two 128-row bands by +1.0 / +1.7 px;
+// with the prior they are at +0.2 / +0.4 px, as without masks (session 11,
+// scripts/whvsnet-strip-bias.py, README). Speckles stay removed (with
 // the prior on them too, the study's 15% speckle row was worse in a scratch build), and with
 // the right mask only the prior was worse on the guard crop (scratch), hence both masks. A masked
 // right pixel is no correlation candidate (weight 0 in Eq. 11's softmax). The left mask and
