@@ -139,24 +139,21 @@ WhvsNetOutput WhvsNetImpl::forward(const torch::Tensor& left_in, const torch::Te
   for (int64_t s = 0; s < options.num_scales(); ++s) {
     auto fls = s == 0 ? fl : F::avg_pool2d(fl, F::AvgPool2dFuncOptions(1 << s));
     auto frs = s == 0 ? fr : F::avg_pool2d(fr, F::AvgPool2dFuncOptions(1 << s));
-    torch::Tensor rw;
-    if (right_weight.defined())
-      rw = F::avg_pool2d(right_weight.to(torch::kFloat32), F::AvgPool2dFuncOptions(8 << s));
-    torch::Tensor centre;
-    const double px = double(8 << s);
-    if (candidate_centre.defined() && candidate_window_ > 0)
-      centre = F::avg_pool2d(candidate_centre.to(torch::kFloat32), F::AvgPool2dFuncOptions(8 << s)) / px;
-    auto dm = correlation[s](fls, frs, rw, centre, candidate_window_ / px).disparity;
+    // A full-resolution map at this scale: its cell means (weights), or also in px of the scale
+    // (disparities).
+    const int64_t cell = 8 << s;
+    auto at_scale = [&](const torch::Tensor& m) { return F::avg_pool2d(m.to(torch::kFloat32), F::AvgPool2dFuncOptions(cell)); };
+    torch::Tensor rw, centre;
+    if (right_weight.defined()) rw = at_scale(right_weight);
+    if (candidate_centre.defined() && candidate_window_ > 0) centre = at_scale(candidate_centre) / double(cell);
+    auto dm = correlation[s](fls, frs, rw, centre, candidate_window_ / double(cell)).disparity;
     out.d_match.push_back(dm);
     if (options.use_attention()) {
       torch::Tensor kw, values = dm;
-      if (key_weight.defined())
-        kw = F::avg_pool2d(key_weight.to(torch::kFloat32), F::AvgPool2dFuncOptions(8 << s));
+      if (key_weight.defined()) kw = at_scale(key_weight);
       if (cue_prior.defined()) {  // occluded keys with the prior's cue (whvs_net.h)
-        const auto pool = F::AvgPool2dFuncOptions(8 << s);
-        const auto prior = F::avg_pool2d(cue_prior.to(torch::kFloat32), pool) / double(8 << s);
-        const auto p = F::avg_pool2d(cue_weight.to(torch::kFloat32), pool);
-        values = ((1 - p) * dm.to(torch::kFloat32) + p * prior).to(dm.dtype());
+        const auto p = at_scale(cue_weight);
+        values = ((1 - p) * dm.to(torch::kFloat32) + p * at_scale(cue_prior) / double(cell)).to(dm.dtype());
       }
       out.d_scale.push_back(attention[s](ref[s], values, kw));
       context.push_back(ref[s]);

@@ -255,9 +255,8 @@ cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
       if (lw.defined() || rw.defined())
         nw = torch::cat({lw.defined() ? lw : ones(), rw.defined() ? rw : ones()}, 0).to(impl_->device);
     }
-    // A key with the prior: its cue is the guess's d - shift at its position (header).
-    // The candidates around the guess (header), except with the right view's occluders known
-    // but not the left's.
+    // The guess's d - shift: the cue of a key with the prior, and the centre of the candidates
+    // (header; not with the right view's occluders known but not the left's).
     const bool window = has_guess_ && impl_->net->candidate_window() > 0 && (candidates_right_.empty() || masks_both_);
     torch::Tensor prior, centre;
     if (pw.defined() || window) {
