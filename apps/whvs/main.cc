@@ -4,8 +4,27 @@
 
 #include "commands.h"
 #include "whvs/core/error.h"
+#include "whvs/core/fs.h"
+#include "whvs/core/interrupt.h"
 #include "whvs/core/memory.h"
 #include "whvs/core/version.h"
+
+namespace {
+
+// What Ctrl-C (or SIGTERM) says for a command writing the output folder `out`.
+void SayWhatAnInterruptLeaves(const std::filesystem::path& out, bool resumable) {
+  if (out.empty()) return;
+  const std::string partial = whvs::PartialFolderFor(out).string();
+  if (resumable) {
+    whvs::ExitOnInterrupt(partial + " keeps the frames finished so far: run the same command again to continue "
+                          "(--restart discards them)");
+  } else {
+    whvs::ExitOnInterrupt("nothing was written to " + whvs::NormalizePath(out).string() + " (an earlier output there is "
+                          "unchanged; the incomplete " + partial + " is removed by the next run)");
+  }
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   whvs::TuneAllocatorForLargeBuffers();
@@ -50,6 +69,11 @@ int main(int argc, char** argv) {
     return code == 0 ? 0 : 1;
   }
   try {
+    if (*synth_app) SayWhatAnInterruptLeaves(synth.options.out, false);
+    if (*reconstruct_app) SayWhatAnInterruptLeaves(reconstruct.options.out, true);
+    if (*velocity_app) SayWhatAnInterruptLeaves(velocity.options.out, false);
+    if (*spectrum_app) SayWhatAnInterruptLeaves(spectrum.options.out, false);
+    if (*study_occlusion_app) SayWhatAnInterruptLeaves(study_occlusion.options.out, false);
     if (*synth_app) return whvs::cli::run_synth(synth);
     if (*calib_app) return whvs::cli::run_calib(calib);
     if (*reconstruct_app) return whvs::cli::run_reconstruct(reconstruct);

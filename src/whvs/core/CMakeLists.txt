@@ -1,4 +1,4 @@
-whvs_library(core SOURCES logging.cc progress.cc fs.cc memory.cc parallel.cc fftw_planner.cc)
+whvs_library(core SOURCES logging.cc progress.cc fs.cc interrupt.cc memory.cc parallel.cc fftw_planner.cc)
 if(WHVS_WITH_MPI)
   target_link_libraries(whvs_core PUBLIC MPI::MPI_CXX)
   target_compile_definitions(whvs_core PRIVATE WHVS_WITH_MPI=1)

@@ -47,22 +47,95 @@ TEST(Fs, WriteFolderAtomicallyReplacesOnlyWhenComplete) {
   const auto out = dir / "run";
   fs::create_directories(out);
   std::ofstream(out / "old.txt") << "previous run";
+  WriteOutputMarker(out, "test");
   // A failing fill leaves the previous folder as it was and no partial folder.
-  EXPECT_THROW(WriteFolderAtomically(out,
+  EXPECT_THROW(WriteFolderAtomically(out, "test",
                                      [](const fs::path& partial) {
-                                       EXPECT_TRUE(fs::is_empty(partial));
+                                       EXPECT_TRUE(IsWhvsOutputFolder(partial));  // only the marker
+                                       EXPECT_EQ(std::distance(fs::directory_iterator(partial),
+                                                               fs::directory_iterator()), 1);
                                        std::ofstream(partial / "eta.nc") << "half";
                                        WHVS_THROW("disk full");
                                      }),
                Error);
   EXPECT_EQ(ReadTextFile(out / "old.txt"), "previous run");
   EXPECT_FALSE(fs::exists(dir / "run.partial"));
-  // A complete fill replaces it.
-  WriteFolderAtomically(out, [](const fs::path& partial) { std::ofstream(partial / "eta.nc") << "whole"; });
+  // A complete fill replaces it, also when the path ends in a separator.
+  WriteFolderAtomically(out.string() + "/", "test",
+                        [](const fs::path& partial) { std::ofstream(partial / "eta.nc") << "whole"; });
   EXPECT_EQ(ReadTextFile(out / "eta.nc"), "whole");
+  EXPECT_TRUE(IsWhvsOutputFolder(out));
   EXPECT_FALSE(fs::exists(out / "old.txt"));
   EXPECT_FALSE(fs::exists(dir / "run.partial"));
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator()), 1);  // nothing set aside left
   fs::remove_all(dir);
+}
+
+TEST(Fs, AFolderWhvsDidNotWriteIsNeverReplaced) {
+  namespace fs = std::filesystem;
+  const auto dir = fs::temp_directory_path() / "whvs_core_test_foreign";
+  fs::remove_all(dir);
+  fs::create_directories(dir / "images");
+  std::ofstream(dir / "images" / "0001.png") << "a user's image";
+  try {
+    CheckOutputFolder(dir / "images", {}, /*overwrite=*/true);
+    FAIL() << "no exception";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("not written by WHVS"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(WriteFolderAtomically(dir / "images", "test", [](const fs::path&) {}), Error);
+  EXPECT_EQ(ReadTextFile(dir / "images" / "0001.png"), "a user's image");
+  // Nor a foreign folder that happens to have the partial folder's name.
+  fs::create_directories(dir / "x.partial");
+  std::ofstream(dir / "x.partial" / "notes.txt") << "mine";
+  EXPECT_THROW(WriteFolderAtomically(dir / "x", "test", [](const fs::path&) {}), Error);
+  EXPECT_EQ(ReadTextFile(dir / "x.partial" / "notes.txt"), "mine");
+  EXPECT_FALSE(fs::exists(dir / "x"));
+  fs::remove_all(dir);
+}
+
+TEST(Fs, AnOutputFolderMayNotBeContainOrLieInsideAnInput) {
+  namespace fs = std::filesystem;
+  const auto dir = fs::temp_directory_path() / "whvs_core_test_inputs";
+  fs::remove_all(dir);
+  fs::create_directories(dir / "seq" / "cam0");
+  std::ofstream(dir / "seq" / "eta.nc") << "x";
+  auto message = [&](const fs::path& out, const fs::path& input) -> std::string {
+    try {
+      CheckOutputFolder(out, {input}, /*overwrite=*/true);
+    } catch (const Error& e) {
+      return e.what();
+    }
+    return "";
+  };
+  const fs::path seq = dir / "seq";
+  EXPECT_NE(message(seq, seq).find("is the input"), std::string::npos);
+  EXPECT_NE(message(seq.string() + "/", seq).find("is the input"), std::string::npos);
+  EXPECT_NE(message(dir / "seq" / ".." / "seq" / ".", seq).find("is the input"), std::string::npos);
+  EXPECT_NE(message(dir, seq).find("contains the input"), std::string::npos);
+  EXPECT_NE(message(seq / "out", seq).find("lies inside the input"), std::string::npos);
+  EXPECT_NE(message(seq, seq / "eta.nc").find("contains the input"), std::string::npos);
+  EXPECT_NE(message(seq / "eta.nc", seq / "eta.nc").find("is the input"), std::string::npos);
+  // Beside a file input is fine (e.g. a spectrum folder next to the eta.nc it analyses).
+  EXPECT_EQ(message(seq / "spectrum", seq / "eta.nc"), "");
+  EXPECT_EQ(message(dir / "seq_out", seq), "");  // a sibling whose name starts alike
+  // Through a symbolic link too.
+  fs::create_directory_symlink(seq, dir / "link");
+  EXPECT_NE(message(dir / "link", seq).find("is the input"), std::string::npos);
+  fs::remove_all(dir);
+}
+
+TEST(Fs, NormalizePathAndTemporaryNames) {
+  namespace fs = std::filesystem;
+  EXPECT_EQ(NormalizePath("/a/b/"), fs::path("/a/b"));
+  EXPECT_EQ(NormalizePath("/a/./b//c/../d"), fs::path("/a/b/d"));
+  EXPECT_EQ(NormalizePath("/"), fs::path("/"));
+  EXPECT_TRUE(PathIsWithin("/a/b/c", "/a/b"));
+  EXPECT_FALSE(PathIsWithin("/a/bc", "/a/b"));
+  EXPECT_TRUE(IsTemporaryPath("/x/eta.nc.tmp.12345"));
+  EXPECT_TRUE(IsTemporaryPath(TemporaryPathFor("/x/summary.json")));
+  EXPECT_FALSE(IsTemporaryPath("/x/eta.nc"));
+  EXPECT_FALSE(IsTemporaryPath("/x/a.tmp.b"));
 }
 
 TEST(Progress, ResumedItemsCountAsDoneButNotInTheRate) {

@@ -18,6 +18,9 @@ class Progress {
   void Advance(long n = 1);
   // Marks `n` items done that took no time here (resumed work): not in the rate.
   void Skip(long n);
+  // Counts the time from `start` (e.g. the start of a run whose setup already computed part of
+  // the items) instead of from construction: the rate, the ETA and the final line's total.
+  void StartedAt(std::chrono::steady_clock::time_point start) { start_ = start; }
   // Non-terminal output: also print when this many seconds passed since the last line.
   void SetMinInterval(double seconds) { min_interval_s_ = seconds; }
   // Items per second over the items done here (excluding Skip()), and the remaining time.

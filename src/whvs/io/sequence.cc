@@ -95,8 +95,8 @@ std::vector<ImageFile> ListImages(const fs::path& dir) {
     if (!entry.is_regular_file(fec)) continue;
     const std::string ext = Lower(entry.path().extension().string());
     if (!IsImageExtension(ext)) continue;
-    const auto size = entry.file_size(fec);
-    WHVS_CHECK(!fec && size > 0, entry.path().string(), ": empty image file");
+    // An empty or damaged image is a frame that fails when it is read (a NaN frame of the
+    // reconstruction), not the end of the listing.
     extensions.emplace(ext, name);
     ImageFile f;
     f.path = entry.path();

@@ -80,13 +80,14 @@ const char* FrameFailureName(FrameFailure f) {
     case FrameFailure::kPlaneFit: return "plane_fit_failed";
     case FrameFailure::kNoGridPoints: return "no_grid_points";
     case FrameFailure::kOther: return "other";
+    case FrameFailure::kImageSize: return "image_size_mismatch";
   }
   return "other";
 }
 
 std::string FrameFailureMeanings() {
   std::string s;
-  for (int k = 0; k <= int(FrameFailure::kOther); ++k) s += std::string(k ? " " : "") + FrameFailureName(FrameFailure(k));
+  for (int k = 0; k <= int(FrameFailure::kLast); ++k) s += std::string(k ? " " : "") + FrameFailureName(FrameFailure(k));
   return s;
 }
 
@@ -180,8 +181,9 @@ std::optional<FrameRecord> ReadFrameRecord(const fs::path& path, int expected_po
   uint64_t length = 0, checksum = 0;
   std::memcpy(&length, buf.data() + buf.size() - tail, sizeof(uint64_t));
   std::memcpy(&checksum, buf.data() + buf.size() - sizeof(uint64_t), sizeof(uint64_t));
-  if (length != buf.size()) return fail("truncated (length " + std::to_string(buf.size()) + ", recorded " +
-                                        std::to_string(length) + ")");
+  if (length != buf.size())
+    return fail("truncated or damaged (" + std::to_string(buf.size()) + " bytes; its trailer does not record that "
+                "length)");
   if (Fnv1a64(buf.data(), buf.size() - sizeof(uint64_t)) != checksum) return fail("checksum mismatch (damaged)");
   Reader rd(buf, buf.size() - tail);
   char magic[8];
@@ -209,7 +211,7 @@ std::optional<FrameRecord> ReadFrameRecord(const fs::path& path, int expected_po
   r.position = position;
   f.index = index;
   f.ok = ok != 0;
-  r.failure = failure <= uint8_t(FrameFailure::kOther) ? FrameFailure(failure) : FrameFailure::kOther;
+  r.failure = failure <= uint8_t(FrameFailure::kLast) ? FrameFailure(failure) : FrameFailure::kOther;
   f.points = size_t(points);
   f.off_plane_points = size_t(off_plane);
   return r;

@@ -51,16 +51,18 @@ FrameBlock SplitFrames(int nframes, int rank, int ranks, int halo = 1);
 // Why a frame failed (FrameRecord::failure; eta.nc variable `failure`).
 enum class FrameFailure : uint8_t {
   kNone = 0,
-  kUnreadableImage = 1,   // missing, empty, corrupt or wrong-size image file
+  kUnreadableImage = 1,   // missing, empty or corrupt image file
   kMissingPartner = 2,    // the other camera has no image of this frame
   kDisparity = 3,         // disparity / sparse matching failed
   kTriangulation = 4,     // triangulation or outlier removal failed (e.g. no points)
   kPlaneFit = 5,          // the sea plane could not be fitted
   kNoGridPoints = 6,      // no grid cell received a point
   kOther = 7,
+  kImageSize = 8,         // an image of another size than the calibration's
+  kLast = kImageSize,
 };
 const char* FrameFailureName(FrameFailure f);  // e.g. "unreadable_image"
-// The CF flag_meanings string of codes 0..7.
+// The CF flag_meanings string of codes 0..kLast.
 std::string FrameFailureMeanings();
 
 struct FrameRecord {

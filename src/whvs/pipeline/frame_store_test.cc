@@ -149,7 +149,7 @@ TEST(FrameStore, SplitFramesIsContiguousCoversAllAndHasAHalo) {
 TEST(FrameStore, FailureNamesAreTheNetcdfFlagMeanings) {
   EXPECT_EQ(FrameFailureMeanings(),
             "none unreadable_image missing_partner disparity_failed triangulation_failed plane_fit_failed "
-            "no_grid_points other");
+            "no_grid_points other image_size_mismatch");
   EXPECT_STREQ(FrameFailureName(FrameFailure::kMissingPartner), "missing_partner");
 }
 

@@ -140,7 +140,7 @@ struct RunResult {
 
 void OcclusionStudyOptions::Check() const {
   WHVS_CHECK(!out.empty(), "--out: an output folder is required");
-  WHVS_CHECK(overwrite || !fs::exists(out), out.string(), ": exists (pass --overwrite to replace it)");
+  CheckOutputFolder(out, {scene_file, model}, overwrite);
   WHVS_CHECK(scene_file.empty() || fs::is_regular_file(scene_file), "--scene: ", scene_file.string(), " not found");
   WHVS_CHECK(scale > 0 && scale <= 1, "--scale: must be in (0, 1], got ", scale);
   WHVS_CHECK(region_fraction > 0.05 && region_fraction <= 1, "--region-fraction: must be in (0.05, 1], got ",
@@ -222,7 +222,7 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
 #endif
 
   nlohmann::json result;
-  WriteFolderAtomically(o.out, [&](const fs::path& partial) {
+  WriteFolderAtomically(o.out, "study occlusion", [&](const fs::path& partial) {
     SetLogLevel(LogLevel::kWarning);  // the reconstructions' own messages
     struct LevelGuard {
       LogLevel level;

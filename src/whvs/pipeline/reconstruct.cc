@@ -75,8 +75,7 @@ void WritePly(const fs::path& path, const std::vector<Eigen::Vector3f>& points) 
 void ReconstructOptions::Check() const {
   WHVS_CHECK(!input.empty(), "reconstruct: an input folder is required");
   WHVS_CHECK(!out.empty(), "--out: an output folder is required");
-  WHVS_CHECK(overwrite || !fs::exists(out), out.string(),
-             ": output folder exists (choose another --out or pass --overwrite)");
+  CheckOutputFolder(out, {input, sequence.config_dir, mask, mask1, grid_like, disparity.model}, overwrite);
   WHVS_CHECK(plane_mode == "auto" || plane_mode == "frame" || plane_mode == "sequence",
              "--plane: expected auto, frame or sequence, got '", plane_mode, "'");
   WHVS_CHECK(std::isfinite(grid_dx) && grid_dx > 0, "--grid-dx: must be > 0, got ", grid_dx);
@@ -312,10 +311,127 @@ nlohmann::json Manifest(const ReconstructOptions& o, const SequenceOptions& seq_
   return m;
 }
 
-fs::path PartialPath(const fs::path& out) {
-  fs::path p = out;
-  p += ".partial";
-  return p;
+// setup.json carries the checksum of its own content: a damaged or edited file is refused
+// instead of resuming with values the run did not compute.
+constexpr const char* kSetupChecksum = "content_fnv1a64";
+
+void WriteSetupRecord(const fs::path& path, nlohmann::json s) {
+  s.erase(kSetupChecksum);
+  const std::string body = s.dump();
+  s[kSetupChecksum] = Hex(Fnv1a64(body.data(), body.size()));
+  WriteJson(path, s);
+}
+
+nlohmann::json ReadSetupRecord(const fs::path& path) {
+  const std::string how = "; the interrupted run cannot be continued: pass --restart to discard it";
+  nlohmann::json s;
+  try {
+    s = nlohmann::json::parse(ReadTextFile(path));
+  } catch (const nlohmann::json::exception& e) {
+    WHVS_THROW(path.string(), ": damaged (not JSON: ", e.what(), ")", how);
+  }
+  WHVS_CHECK(s.is_object() && s.contains(kSetupChecksum) && s[kSetupChecksum].is_string(), path.string(),
+             ": damaged (no ", kSetupChecksum, " checksum)", how);
+  const std::string recorded = s[kSetupChecksum].get<std::string>();
+  s.erase(kSetupChecksum);
+  const std::string body = s.dump();
+  WHVS_CHECK(Hex(Fnv1a64(body.data(), body.size())) == recorded, path.string(),
+             ": checksum mismatch (the file was damaged or edited after the run wrote it)", how);
+  return s;
+}
+
+// The image size of a sequence. WASS calibrations do not store it, so it is the size that most
+// of up to 9 frames spread through the record have (both cameras; unreadable images skipped),
+// among the sizes whose middle half holds both cameras' principal points (cx, cy of the
+// intrinsics): a resized, damaged or foreign first frame does not decide it.
+cv::Size SequenceImageSize(const StereoSequence& seq, const StereoRig& rig) {
+  std::map<std::pair<int, int>, int> votes;
+  auto vote = [&](size_t i) {
+    for (const fs::path* p : {&seq.frames[i].cam0, &seq.frames[i].cam1}) {
+      if (p->empty()) continue;
+      try {
+        const cv::Mat m = ReadGrayImage(*p);
+        ++votes[{m.cols, m.rows}];
+      } catch (const Error&) {
+      }
+    }
+  };
+  const size_t n = seq.frames.size(), samples = std::min<size_t>(9, n);
+  for (size_t k = 0; k < samples; ++k) vote(k * n / samples);
+  for (size_t i = 0; i < n && votes.empty(); ++i) vote(i);  // every sample unreadable: look further
+  WHVS_CHECK(!votes.empty(), seq.root.string(), ": no readable image in the sequence");
+  auto centred = [&](int w, int h) {
+    for (const Camera* c : {&rig.cam0, &rig.cam1}) {
+      const double cx = c->K(0, 2), cy = c->K(1, 2);
+      if (cx < 0.25 * w || cx > 0.75 * w || cy < 0.25 * h || cy > 0.75 * h) return false;
+    }
+    return true;
+  };
+  std::pair<int, int> best{0, 0};
+  int best_votes = 0;
+  std::ostringstream seen;
+  for (const auto& [size, count] : votes) {
+    seen << (seen.tellp() > 0 ? ", " : "") << size.first << "x" << size.second << " (" << count << " images)";
+    if (centred(size.first, size.second) && count > best_votes) best = size, best_votes = count;
+  }
+  WHVS_CHECK(best_votes > 0, seq.config_dir.string(), ": the calibration does not fit the images: the principal "
+             "points (", rig.cam0.K(0, 2), ", ", rig.cam0.K(1, 2), ") and (", rig.cam1.K(0, 2), ", ", rig.cam1.K(1, 2),
+             ") px of intrinsics_00.xml / intrinsics_01.xml lie outside the middle half of every image size found: ",
+             seen.str());
+  if (votes.size() > 1)
+    WHVS_LOG_WARN(seq.root.string(), ": images of several sizes (", seen.str(), "); the calibration's is ", best.first,
+                  "x", best.second, ", frames of another size are written as NaN (failure image_size_mismatch)");
+  return {best.first, best.second};
+}
+
+// The position of the first frame whose two images are readable and of `size`.
+size_t FirstUsableFrame(const StereoSequence& seq, cv::Size size, const fs::path& input) {
+  for (size_t i = 0; i < seq.frames.size(); ++i) {
+    const StereoFrame& f = seq.frames[i];
+    if (f.cam0.empty() || f.cam1.empty()) continue;
+    try {
+      if (ReadGrayImage(f.cam0).size() == size && ReadGrayImage(f.cam1).size() == size) return i;
+    } catch (const Error&) {
+    }
+  }
+  WHVS_THROW(input.string(), ": no frame has readable images of both cameras at ", size.width, "x", size.height);
+}
+
+// A run in which every frame failed is an error (its reasons, the first few, in the message);
+// its partial folder goes, since continuing it would give the same.
+void ThrowIfNoFrameReconstructed(const std::vector<FrameReport>& frames, const std::vector<FrameFailure>& failures,
+                                 const fs::path& partial) {
+  for (const auto& f : frames)
+    if (f.ok) return;
+  std::string reasons;
+  for (size_t k = 0; k < frames.size() && k < 3; ++k)
+    reasons += "; frame " + std::to_string(frames[k].index) + " (" + FrameFailureName(failures[k]) + "): " +
+               frames[k].error;
+  std::error_code ec;
+  fs::remove_all(partial, ec);
+  WHVS_THROW("reconstruct: no frame was reconstructed (", frames.size(), " of ", frames.size(), " failed", reasons,
+             frames.size() > 3 ? "; ... see the warnings above" : "", ")");
+}
+
+// Removes the temporary files ("NAME.tmp.PID") a killed run left anywhere under `folder`.
+void RemoveTemporaryFiles(const fs::path& folder) {
+  std::error_code ec;
+  std::vector<fs::path> stale;
+  for (auto it = fs::recursive_directory_iterator(folder, ec); !ec && it != fs::recursive_directory_iterator();
+       it.increment(ec))
+    if (IsTemporaryPath(it->path())) stale.push_back(it->path());
+  for (const auto& p : stale) fs::remove_all(p, ec);
+}
+
+// The manifest of an interrupted run and how it differs from `manifest` ("" = the same).
+std::string PartialDifference(const fs::path& partial, const nlohmann::json& manifest) {
+  std::error_code ec;
+  if (!fs::is_regular_file(partial / "manifest.json", ec)) return "no manifest.json";
+  try {
+    return FirstDifference(ReadJson(partial / "manifest.json"), manifest);
+  } catch (const std::exception&) {
+    return "a damaged manifest.json";
+  }
 }
 
 size_t CountRecords(const fs::path& partial) {
@@ -329,8 +445,10 @@ size_t CountRecords(const fs::path& partial) {
 
 }  // namespace
 
-ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
-  o.Check();
+ReconstructSummary RunReconstruct(const ReconstructOptions& options) {
+  options.Check();
+  ReconstructOptions o = options;
+  o.out = NormalizePath(options.out);  // "OUT/" and "OUT" are one folder, OUT.partial beside it
   ProcessGroup& group = ProcessGroup::World();
   const int rank = group.rank(), ranks = group.size();
   // Threads per rank: --threads, else the node's cores shared among its ranks (0 = all).
@@ -353,19 +471,18 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   seq_options.keep_unpaired = !o.fail_on_bad_frame;
   const StereoSequence seq = OpenStereoSequence(o.input, seq_options);
   WHVS_CHECK(!seq.frames.empty(), o.input.string(), ": no frames selected");
-  // The first frame with both images: the image size, the disparity search.
-  size_t ref = 0;
-  while (ref < seq.frames.size() && (seq.frames[ref].cam0.empty() || seq.frames[ref].cam1.empty())) ++ref;
-  WHVS_CHECK(ref < seq.frames.size(), o.input.string(), ": no frame has images of both cameras");
-  const StereoFrame& ref_frame = seq.frames[ref];
-  const cv::Mat first = ReadGrayImage(ref_frame.cam0);
-  const int W = first.cols, H = first.rows;
+  bool has_ext = false;
+  StereoRig rig = ReadWassCalibration(seq.config_dir, 1, 1, &has_ext);  // the size follows
+  const cv::Size image_size = SequenceImageSize(seq, rig);
+  const int W = image_size.width, H = image_size.height;
+  rig.cam0.width = rig.cam1.width = W;
+  rig.cam0.height = rig.cam1.height = H;
+  // The first frame with both images readable at that size: the disparity search.
+  const StereoFrame& ref_frame = seq.frames[FirstUsableFrame(seq, image_size, o.input)];
   if (const cv::Rect& r = o.triangulation.region; r.area() > 0)  // checked before any long work
     WHVS_CHECK((r & cv::Rect(0, 0, W, H)) == r && r.width >= 32 && r.height >= 32, "--region: u ", r.x, "..",
                r.br().x, ", v ", r.y, "..", r.br().y, " is not a region of at least 32 x 32 px inside the ", W, "x",
                H, " image");
-  bool has_ext = false;
-  StereoRig rig = ReadWassCalibration(seq.config_dir, W, H, &has_ext);
   // User masks (raw geometry, 0 = not sea: ship, railing, dark lens corners), per camera.
   cv::Mat user_mask[2];
   for (int c = 0; c < 2; ++c) {
@@ -379,7 +496,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   }
 
   // ---- the partial folder: fresh, or resumed (rank 0 decides) ----------------------------
-  const fs::path partial = PartialPath(o.out);
+  const fs::path partial = PartialFolderFor(o.out);
   const nlohmann::json manifest = Manifest(o, seq_options, seq);
   nlohmann::json setup;  // setup.json of an earlier run (empty: compute)
   bool fresh_partial = false;
@@ -388,12 +505,15 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     if (fs::exists(partial, ec)) {
       const size_t records = CountRecords(partial);
       const bool has_manifest = fs::is_regular_file(partial / "manifest.json", ec);
-      std::string diff = "no manifest.json";
-      if (has_manifest) diff = FirstDifference(ReadJson(partial / "manifest.json"), manifest);
+      WHVS_CHECK(has_manifest || IsWhvsOutputFolder(partial), partial.string(), ": exists and was not written by "
+                 "WHVS (no ", kOutputMarker, " marker, no manifest.json); remove it yourself or choose another --out");
+      const std::string diff = PartialDifference(partial, manifest);
       if (diff.empty() && !o.restart) {
         WHVS_LOG_INFO("resuming ", partial.string(), ": ", records, " of ", seq.frames.size(),
                       " frames recorded by an earlier run");
-        if (fs::is_regular_file(partial / "setup.json", ec)) return ReadTextFile(partial / "setup.json");
+        RemoveTemporaryFiles(partial);
+        if (!IsWhvsOutputFolder(partial)) WriteOutputMarker(partial, "reconstruct");
+        if (fs::is_regular_file(partial / "setup.json", ec)) return ReadSetupRecord(partial / "setup.json").dump();
         return "";
       }
       if (!has_manifest && records == 0) {
@@ -411,6 +531,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     fs::create_directories(partial / "frames");
     fs::create_directories(partial / "progress");
     fs::create_directories(partial / "pass");
+    WriteOutputMarker(partial, "reconstruct");
     WriteJson(partial / "manifest.json", manifest);
     fresh_partial = true;
     return "";
@@ -449,13 +570,22 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
       std::vector<cv::Mat> c0, c1, m0, m1;
       const int n = std::min<int>(6, int(seq.frames.size()));
       for (int k = 0; k < n; ++k) {
-        size_t pick = size_t(k) * seq.frames.size() / n;
-        while (pick + 1 < seq.frames.size() && (seq.frames[pick].cam0.empty() || seq.frames[pick].cam1.empty())) ++pick;
-        const auto& fr = seq.frames[pick];
-        c0.push_back(ReadGrayImage(fr.cam0));
-        c1.push_back(ReadGrayImage(fr.cam1));
-        m0.push_back(user_mask[0]);
-        m1.push_back(user_mask[1]);
+        // The frame at k/n of the record, or the next one with both images readable at the size.
+        for (size_t pick = size_t(k) * seq.frames.size() / n; pick < seq.frames.size(); ++pick) {
+          const auto& fr = seq.frames[pick];
+          if (fr.cam0.empty() || fr.cam1.empty()) continue;
+          cv::Mat a, b;
+          try {
+            a = ReadGrayImage(fr.cam0), b = ReadGrayImage(fr.cam1);
+          } catch (const Error& e) {
+            WHVS_LOG_WARN("self-calibration: frame ", fr.index, " not used (", e.what(), ")");
+            continue;
+          }
+          if (a.size() != image_size || b.size() != image_size) continue;
+          c0.push_back(a), c1.push_back(b);
+          m0.push_back(user_mask[0]), m1.push_back(user_mask[1]);
+          break;
+        }
       }
       SelfCalibrationOptions sc = o.self_calibration;
       sc.baseline = o.baseline;
@@ -523,15 +653,18 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   // ---- disparity estimator --------------------------------------------------------------
   DisparityOptions dopt = o.disparity;
   if (dopt.threads == 0) dopt.threads = threads;  // libtorch keeps its own count (model/threads.h)
+  FrameFailure stage = FrameFailure::kOther;  // where the frame being processed is
   std::mutex focus_mutex;
   std::vector<double> focus_sigmas;  // per rectified pair: > 0 right blurred, < 0 left blurred
   auto rectify = [&](const StereoFrame& fr, cv::Mat* left, cv::Mat* right) {
     WHVS_CHECK(!fr.cam0.empty() && !fr.cam1.empty(), "no ", fr.cam0.empty() ? "cam0" : "cam1",
                " image (missing partner of ", (fr.cam0.empty() ? fr.cam1 : fr.cam0).string(), ")");
     const cv::Mat a = ReadGrayImage(fr.cam0), b = ReadGrayImage(fr.cam1);
-    WHVS_CHECK(a.size() == first.size() && b.size() == first.size(), fr.cam0.string(), ", ", fr.cam1.string(),
-               ": image size ", a.cols, "x", a.rows, " / ", b.cols, "x", b.rows, " differs from the first frame's ",
-               W, "x", H);
+    if (a.size() != image_size || b.size() != image_size) {
+      stage = FrameFailure::kImageSize;
+      WHVS_THROW(fr.cam0.string(), ", ", fr.cam1.string(), ": image size ", a.cols, "x", a.rows, " / ", b.cols, "x",
+                 b.rows, ", expected the calibration's ", W, "x", H);
+    }
     cv::Mat a8, b8;
     if (a.depth() == CV_16U) a.convertTo(a8, CV_8U, 1.0 / 256); else a8 = a;
     if (b.depth() == CV_16U) b.convertTo(b8, CV_8U, 1.0 / 256); else b8 = b;
@@ -628,7 +761,6 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
       return {};
     }
   };
-  FrameFailure stage = FrameFailure::kOther;  // where the frame being processed is
   auto process = [&](int i) {
     FrameData fd;
     auto t0 = Clock::now();
@@ -896,7 +1028,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     s["info"] = {{"mean_plane", {mean_plane.n.x(), mean_plane.n.y(), mean_plane.n.z(), mean_plane.d}},
                  {"disparity_range", {dopt.min_disparity, dopt.min_disparity + dopt.num_disparities}},
                  {"grid", {{"x0", grid.x0}, {"y0", grid.y0}, {"dx", grid.dx}, {"nx", grid.nx}, {"ny", grid.ny}}}};
-    WriteJson(partial / "setup.json", s);
+    WriteSetupRecord(partial / "setup.json", s);
     return s.dump();
   });
   setup = nlohmann::json::parse(setup_text);
@@ -939,6 +1071,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   else
     std::snprintf(label, sizeof(label), "reconstruct");
   Progress progress(label, block.size(), "frames");
+  progress.StartedAt(t_start);  // the setup computed frames too (the calibration pass)
   long computed = 0, skipped = 0;
   const fs::path progress_file = partial / "progress" / [&] {
     char name[32];
@@ -973,6 +1106,11 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     std::vector<float> eta = nan_frame;
     Plane plane = mean_plane;
     const double r0 = t_rect, d0 = t_disp, tr0 = t_tri, p0 = t_plane, g0 = t_grid;
+    // The frame's optional outputs, written after the frame is done: a failure to write them
+    // (a full disk) stops the run, it does not make a NaN frame.
+    FrameData written;
+    std::vector<Eigen::Vector3f> written_points;
+    bool gridded = false;
     try {
         FrameData fd = !cache.empty() && !cache[size_t(i)].cloud.points.empty() ? std::move(cache[size_t(i)]) : process(i);
         auto t0 = Clock::now();
@@ -1011,12 +1149,9 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
         const GriddedSurface gs = GridPoints(pts, grid, o.gridding);
         eta = gs.eta;
         t_grid += Since(t0);
-        if (o.write_disparity) WritePfm(partial / "disparity" / FrameName(i, "pfm"), fd.disparity);
-        if (o.write_rectified) {
-          WriteImage(partial / "rectified" / "left" / FrameName(i, "png"), fd.left);
-          WriteImage(partial / "rectified" / "right" / FrameName(i, "png"), fd.right);
-        }
-        if (o.write_ply) WritePly(partial / "points" / FrameName(i, "ply"), pts);
+        gridded = true;
+        written.disparity = fd.disparity, written.left = fd.left, written.right = fd.right;
+        if (o.write_ply) written_points = pts;
         long valid = 0;
         double s1 = 0, s2 = 0;
         for (float e : eta)
@@ -1035,6 +1170,14 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
         WHVS_LOG_WARN("frame ", rep.index, ": ", e.what(), " (written as NaN)");
       }
       rep.plane = plane;
+    if (gridded) {
+      if (o.write_disparity) WritePfm(partial / "disparity" / FrameName(i, "pfm"), written.disparity);
+      if (o.write_rectified) {
+        WriteImage(partial / "rectified" / "left" / FrameName(i, "png"), written.left);
+        WriteImage(partial / "rectified" / "right" / FrameName(i, "png"), written.right);
+      }
+      if (o.write_ply) WritePly(partial / "points" / FrameName(i, "ply"), written_points);
+    }
     rec.eta = std::move(eta);
     rec.t_rectify = t_rect - r0, rec.t_disparity = t_disp - d0, rec.t_triangulate = t_tri - tr0;
     rec.t_plane = t_plane - p0, rec.t_grid = t_grid - g0;
@@ -1106,7 +1249,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
     nc.SetAttribute("failure", "long_name", "why a frame failed (0 = it did not); the reason text is in summary.json");
     nc.SetAttribute("failure", "flag_values", [] {
       std::vector<double> v;
-      for (int k = 0; k <= int(FrameFailure::kOther); ++k) v.push_back(k);
+      for (int k = 0; k <= int(FrameFailure::kLast); ++k) v.push_back(k);
       return v;
     }());
     nc.SetAttribute("failure", "flag_meanings", FrameFailureMeanings());
@@ -1188,6 +1331,7 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
       return v;
     }());
     nc.Close();
+    ThrowIfNoFrameReconstructed(summary.frames, failures, partial);
     if (o.wass_compat) AddWassLayout(partial / "eta.nc", WassLayoutMetaFor(rig, seq, seq_options.fps));
 
     // planes.txt and summary.json
@@ -1241,8 +1385,8 @@ ReconstructSummary RunReconstruct(const ReconstructOptions& o) {
   // run's bookkeeping goes.
   {
     std::error_code ec;
-    if (fs::exists(o.out, ec)) fs::remove_all(o.out);
-    fs::rename(partial, o.out);
+    RemoveTemporaryFiles(partial);
+    ReplaceFolder(partial, o.out);
     for (const char* name : {"frames", "pass", "progress", "manifest.json", "setup.json"}) fs::remove_all(o.out / name, ec);
   }
   } catch (...) {

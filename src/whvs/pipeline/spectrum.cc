@@ -413,8 +413,7 @@ void SpectrumOptions::Check() const {
   WHVS_CHECK(!eta.empty(), "spectrum: no input eta NetCDF given");
   WHVS_CHECK(fs::is_regular_file(eta), eta.string(), ": file not found");
   WHVS_CHECK(!out.empty(), "--out: required");
-  WHVS_CHECK(overwrite || !fs::exists(out), out.string(),
-             ": output folder exists (choose another --out or pass --overwrite)");
+  CheckOutputFolder(out, {eta, reference}, overwrite);
   WHVS_CHECK(reference.empty() || fs::is_regular_file(reference), reference.string(),
              ": reference file not found (--reference)");
   WHVS_CHECK(segment >= 16 && segment % 2 == 0, "--segment: must be an even number of samples >= 16, got ", segment);
@@ -506,7 +505,7 @@ nlohmann::json RunSpectrum(const SpectrumOptions& o) {
     result["comparison"] = c;
   }
 
-  WriteFolderAtomically(o.out, [&](const fs::path& partial) {
+  WriteFolderAtomically(o.out, "spectrum", [&](const fs::path& partial) {
     WriteJson(partial / "spectrum.json", result);
     WriteCsv(partial / "psd.csv", a, has_ref ? &ra : nullptr);
     WriteNetcdf(partial / "spectrum.nc", v, a, has_ref ? &ra : nullptr, result);

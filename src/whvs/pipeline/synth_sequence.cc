@@ -11,6 +11,7 @@
 
 #include "whvs/camera/rectification.h"
 #include "whvs/camera/wass_calibration.h"
+#include "whvs/core/fs.h"
 #include "whvs/core/error.h"
 #include "whvs/core/logging.h"
 #include "whvs/core/progress.h"
@@ -57,8 +58,7 @@ void SynthOptions::Check() const {
   WHVS_CHECK(!out.empty(), "--out: an output folder is required");
   WHVS_CHECK(threads >= 0, "--threads: must be >= 0, got ", threads);
   WHVS_CHECK(images || ground_truth, "--no-images together with --no-ground-truth leaves nothing to write");
-  WHVS_CHECK(overwrite || !fs::exists(out), out.string(),
-             ": output folder exists (choose another --out or pass --overwrite)");
+  CheckOutputFolder(out, {}, overwrite);
   scene.Check();
 }
 
@@ -141,9 +141,16 @@ SynthSummary RunSynth(const SynthOptions& o) {
   StereoRenderer renderer(scene, geometry, rect);
 
   // Everything goes to <out>.partial, renamed to <out> when complete.
-  fs::path partial = o.out;
-  partial += ".partial";
-  fs::remove_all(partial);
+  const fs::path out = NormalizePath(o.out);
+  const fs::path partial = PartialFolderFor(out);
+  std::error_code partial_ec;
+  if (fs::exists(partial, partial_ec)) {
+    WHVS_CHECK(IsWhvsOutputFolder(partial), partial.string(), ": exists and was not written by WHVS (no ",
+               kOutputMarker, " marker); remove it yourself or choose another --out");
+    fs::remove_all(partial);
+  }
+  fs::create_directories(partial);
+  WriteOutputMarker(partial, "synth");
   const char* dirs[] = {"config", "cam0", "cam1", "rectified/cam0", "rectified/cam1", "gt/disparity", "gt/valid",
                         "masks/cam0", "masks/cam1", "preview"};
   for (const char* d : dirs) fs::create_directories(partial / d);
@@ -398,8 +405,7 @@ SynthSummary RunSynth(const SynthOptions& o) {
   if (!o.rectified || !o.images) fs::remove_all(partial / "rectified");
   if (!o.preview) fs::remove_all(partial / "preview");
   if (!o.ground_truth) fs::remove_all(partial / "gt");
-  if (fs::exists(o.out)) fs::remove_all(o.out);
-  fs::rename(partial, o.out);
+  ReplaceFolder(partial, out);
   summary.frames = o.frames;
   summary.images = o.images;
   summary.ground_truth = o.ground_truth;

@@ -111,7 +111,7 @@ void VelocityOptions::Check() const {
   WHVS_CHECK(!eta_file.empty(), "velocity: the input eta.nc is required");
   WHVS_CHECK(fs::exists(eta_file), eta_file.string(), ": no such file (expected an eta.nc of whvs synth/reconstruct)");
   WHVS_CHECK(!out.empty(), "--out: required");
-  WHVS_CHECK(overwrite || !fs::exists(out), out.string(), ": output folder exists (choose another --out or pass --overwrite)");
+  CheckOutputFolder(out, {eta_file, truth}, overwrite);
   WHVS_CHECK(!depths.empty(), "--depths: at least one depth level is needed");
   for (double z : depths)
     WHVS_CHECK(std::isfinite(z) && z <= 0 && z >= -1e4, "--depths: levels must be <= 0 m (Z up, 0 = mean sea level), got ", z);
@@ -191,7 +191,7 @@ nlohmann::json RunVelocity(const VelocityOptions& o) {
   const size_t cells = size_t(nx) * ny;
   double t_subsurface = 0, t_vtk = 0, t_fig = 0;
   nlohmann::json metrics, s;
-  WriteFolderAtomically(o.out, [&](const fs::path& partial) {
+  WriteFolderAtomically(o.out, "velocity", [&](const fs::path& partial) {
     if (o.vtk) fs::create_directories(partial / "vtk");
     if (o.figures > 0) fs::create_directories(partial / "figures");
     NetcdfWriter nc(partial / "velocity.nc");
