@@ -13,6 +13,11 @@ foreach(f ${WHVS_PY_SOURCES})
   list(APPEND WHVS_PY_COPIES ${WHVS_PY_OUT}/${name})
 endforeach()
 add_custom_target(whvs_python_files ALL DEPENDS ${WHVS_PY_COPIES})
+# whvs.__version__ (whvs/_version.py): the project version, as WHVS_VERSION of core/version.h
+# and `whvs --version` (setup.py writes the same file into a pip install).
+file(CONFIGURE OUTPUT ${WHVS_PY_OUT}/_version.py
+  CONTENT "# The project version (CMakeLists.txt project(whvs VERSION ...)), written by the build.\n__version__ = \"@PROJECT_VERSION@\"\n"
+  @ONLY)
 
 if(WHVS_BUILD_PYTHON)
   pybind11_add_module(_whvs NO_EXTRAS src/bindings.cc)

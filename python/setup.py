@@ -21,6 +21,7 @@ import sys
 
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
+from setuptools.command.build_py import build_py
 
 HERE = pathlib.Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -31,6 +32,18 @@ def version():
         if line.startswith("project(whvs VERSION"):
             return line.split("VERSION")[1].split()[0]
     return "0"
+
+
+class BuildPy(build_py):
+    """The pure-Python modules plus whvs/_version.py (whvs.__version__, the CMake project version;
+    the CMake build writes the same file into BUILD/python/whvs)."""
+
+    def run(self):
+        super().run()
+        dest = pathlib.Path(self.build_lib) / "whvs" / "_version.py"
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        dest.write_text("# The project version (CMakeLists.txt project(whvs VERSION ...)), written by the build.\n"
+                        f"__version__ = \"{version()}\"\n")
 
 
 class CMakeBuild(build_ext):
@@ -58,7 +71,7 @@ setup(
     packages=["whvs"],
     package_dir={"whvs": "whvs"},
     ext_modules=[Extension("whvs._whvs", sources=[])],
-    cmdclass={"build_ext": CMakeBuild},
+    cmdclass={"build_ext": CMakeBuild, "build_py": BuildPy},
     python_requires=">=3.9",
     install_requires=[],  # numpy, xarray, matplotlib: Debian's python3-* packages (not fetched)
 )

@@ -3,8 +3,14 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <cmath>
+#include <optional>
+#include <set>
 #include <string>
 #include <vector>
+
+#include "whvs/core/error.h"
+#include "whvs/core/logging.h"
 
 #include "whvs/pipeline/synth_sequence.h"
 #include "whvs/pipeline/evaluate.h"
@@ -15,17 +21,50 @@
 
 namespace whvs::cli {
 
+// The options a command line gave, by every long name of each ("--hs", "--no-temporal"):
+// what tells an option the user gave from its default (no value can stand for "not given":
+// every value can be typed). Filled by RecordGivenOptions once the subcommand is parsed;
+// empty when a run_x is called without a command line.
+struct GivenOptions {
+  std::set<std::string> names;
+  bool operator()(const std::string& flag) const { return names.count(flag) > 0; }
+};
+inline void RecordGivenOptions(CLI::App& app, GivenOptions& given) {
+  app.parse_complete_callback([&app, &given]() {
+    for (const CLI::Option* o : app.get_options())
+      if (o->count() > 0)
+        for (const std::string& name : o->get_lnames()) given.names.insert("--" + name);
+  });
+}
+
+// A numeric value of `flag`: finite and `in_range`, else whvs::Error
+// "FLAG: must be EXPECTED, got VALUE" (`in_range` is false for NaN by itself; the finite test
+// also refuses +-inf where the range has an open end).
+inline void CheckValue(const std::string& flag, double value, bool in_range, const std::string& expected) {
+  WHVS_CHECK(std::isfinite(value) && in_range, flag, ": must be ", expected, ", got ", value);
+}
+
+// An option given together with options that make it do nothing. RefuseUnused: an error
+// (the result would differ from what the user asked for); WarnUnused: a warning on stderr
+// (the result is what was asked anyway, e.g. a --no-X of a method that never does X).
+inline void RefuseUnused(const GivenOptions& given, const std::string& flag, bool unused, const std::string& why) {
+  WHVS_CHECK(!unused || !given(flag), flag, ": ", why);
+}
+inline void WarnUnused(const GivenOptions& given, const std::string& flag, bool unused, const std::string& why) {
+  if (unused && given(flag)) WHVS_LOG_WARN(flag, ": ", why, "; ignored");
+}
+
 // whvs synth
 struct SynthCommand {
   std::string scene_file;     // --scene FILE (JSON), applied on top of the preset
   std::string preset = "default";
   SynthOptions options;
   bool quiet = false;
-  // Scene overrides from the command line (NaN / -1 = not given).
-  double hs = -1, tp = -1, fp = -1, baseline = -1;
-  long long seed = -1;
-  std::string occlusion;
-  double occlusion_ratio = -1;
+  // Scene overrides from the command line (empty: the preset's or the scene file's value).
+  std::optional<double> hs, tp, fp, baseline;
+  std::optional<long long> seed;
+  std::optional<std::string> occlusion;
+  std::optional<double> occlusion_ratio;
 };
 void setup_synth(CLI::App& app, SynthCommand& cmd);
 int run_synth(SynthCommand& cmd);
@@ -45,6 +84,7 @@ struct ReconstructCommand {
   std::vector<double> grid;   // --grid X_MIN X_MAX Y_MIN Y_MAX
   std::vector<int> region;    // --region U0 V0 U1 V1 (rectified reference image, px)
   bool quiet = false;
+  GivenOptions given;         // method-specific options given with another method are refused or warned of
 };
 void setup_reconstruct(CLI::App& app, ReconstructCommand& cmd);
 int run_reconstruct(ReconstructCommand& cmd);
@@ -60,6 +100,7 @@ int run_eval(const EvalCommand& cmd);
 struct VelocityCommand {
   VelocityOptions options;
   bool quiet = false;
+  GivenOptions given;         // solver-, edge-, truth- and vtk-specific options without their mode are refused
 };
 void setup_velocity(CLI::App& app, VelocityCommand& cmd);
 int run_velocity(VelocityCommand& cmd);
@@ -68,6 +109,7 @@ struct SpectrumCommand {
   SpectrumOptions options;
   std::vector<double> point;  // --point X Y
   bool no_3d = false, no_figures = false, quiet = false;
+  GivenOptions given;         // --depth with --no-3d is refused
 };
 void setup_spectrum(CLI::App& app, SpectrumCommand& cmd);
 int run_spectrum(SpectrumCommand& cmd);
@@ -107,6 +149,7 @@ int run_train(const TrainCommand& cmd);
 struct StudyOcclusionCommand {
   OcclusionStudyOptions options;
   bool no_nn = false, no_temporal = false, no_non_overlap = false;
+  GivenOptions given;         // NN options with --no-nn, known-mask options with --nn-mask unknown, ...
 };
 // Adds `occlusion` (and later studies) to the `study` subcommand; returns the occlusion one.
 CLI::App* setup_study(CLI::App& study, StudyOcclusionCommand& occlusion);

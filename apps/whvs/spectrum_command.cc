@@ -24,9 +24,13 @@ void setup_spectrum(CLI::App& app, SpectrumCommand& c) {
   app.add_flag("--no-figures", c.no_figures, "do not write the PNG figures");
   app.add_flag("--overwrite", c.options.overwrite, "replace an existing output folder");
   app.add_flag("--quiet", c.quiet, "print nothing on success");
+  RecordGivenOptions(app, c.given);
 }
 
 int run_spectrum(SpectrumCommand& c) {
+  const SpectrumOptions& o = c.options;
+  CheckValue("--depth", o.depth, true, "a finite depth in m (<= 0: deep water)");
+  RefuseUnused(c.given, "--depth", c.no_3d, "the depth sets the dispersion shell of the 3D spectra, which --no-3d skips");
   if (!c.point.empty()) {
     c.options.has_point = true;
     c.options.point_x = c.point[0];

@@ -65,6 +65,7 @@ CLI::App* setup_study(CLI::App& study, StudyOcclusionCommand& c) {
   app.add_flag("--keep-work", o.keep_work, "keep the rendered and painted image sequences (OUT/work)");
   app.add_option("--threads", o.threads, "threads (0 = all cores)")->capture_default_str();
   app.add_flag("--quiet,-q", o.quiet, "no progress output");
+  RecordGivenOptions(app, c.given);
   return &app;
 }
 
@@ -74,6 +75,22 @@ int run_study_occlusion(StudyOcclusionCommand& c) {
   o.nn_temporal = !c.no_temporal;
   o.non_overlap = !c.no_non_overlap;
   if (o.quiet) SetLogLevel(LogLevel::kWarning);
+  WHVS_CHECK(o.sea_seed >= 0, "--seed: must be >= 0, got ", o.sea_seed);
+  WHVS_CHECK(o.mask_seed >= 0, "--mask-seed: must be >= 0, got ", o.mask_seed);
+  o.Check();  // the values first (each names its flag), then what the options given leave unused
+  // Options that the others given make do nothing: values refused, --no-X flags warned of.
+  const GivenOptions& given = c.given;
+  for (const char* flag : {"--model", "--nn-mask", "--nn-ratios", "--nn-mask-paint-radius", "--nn-mask-drop-margin"})
+    RefuseUnused(given, flag, !o.nn, "an option of the NN (WHVS-Net) runs, which --no-nn leaves out");
+  for (const char* flag : {"--no-temporal", "--nn-mask-cross-fill", "--no-nn-mask-key-prior"})
+    WarnUnused(given, flag, !o.nn, "--no-nn leaves out the NN (WHVS-Net) runs");
+  const bool unknown = o.nn && o.nn_mask == "unknown";
+  for (const char* flag : {"--nn-mask-paint-radius", "--nn-mask-drop-margin"})
+    RefuseUnused(given, flag, unknown, "an option of --nn-mask known; with --nn-mask unknown NN gets no masks");
+  for (const char* flag : {"--nn-mask-cross-fill", "--no-nn-mask-key-prior"})
+    WarnUnused(given, flag, unknown, "with --nn-mask unknown NN gets no masks");
+  RefuseUnused(given, "--centre-fraction", !o.non_overlap,
+               "the centre of the non-overlapping field-of-view case, which --no-non-overlap skips");
   const nlohmann::json r = RunOcclusionStudy(o);
   std::printf("whvs study occlusion: %s (study.json, table.csv, fig5c_error_vs_ratio.png, fig5d_error_maps.png)\n%s",
               o.out.c_str(), FormatOcclusionStudy(r).c_str());

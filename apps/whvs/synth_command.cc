@@ -12,17 +12,18 @@ void setup_synth(CLI::App& app, SynthCommand& c) {
       ->capture_default_str();
   app.add_option("--scene", c.scene_file, "scene file (JSON) applied on top of the preset");
   app.add_option("--frames,-n", c.options.frames, "number of stereo pairs")->capture_default_str();
-  app.add_option("--fps", c.options.fps, "frames per second")->capture_default_str();
+  app.add_option("--fps", c.options.fps, "frames per second, (0, 1000]")->capture_default_str();
   app.add_option("--t0", c.options.t0, "time of the first frame, s")->capture_default_str();
   app.add_option("--out,-o", c.options.out, "output folder (must not exist)")->required();
   app.add_flag("--overwrite", c.options.overwrite, "replace an existing output folder");
-  app.add_option("--hs", c.hs, "override: significant wave height, m");
-  app.add_option("--tp", c.tp, "override: peak period, s");
-  app.add_option("--fp", c.fp, "override: peak frequency, Hz");
-  app.add_option("--baseline", c.baseline, "override: stereo baseline, m");
-  app.add_option("--seed", c.seed, "override: random phases seed");
+  app.add_option("--hs", c.hs, "override: significant wave height, m, [0.0001, 30]");
+  app.add_option("--tp", c.tp, "override: peak period, s, > 0 (or --fp)");
+  app.add_option("--fp", c.fp, "override: peak frequency, Hz, > 0 (or --tp)");
+  app.add_option("--baseline", c.baseline, "override: stereo baseline, m, [0.05, 100]");
+  app.add_option("--seed", c.seed, "override: random phases seed, >= 0");
   app.add_option("--occlusion", c.occlusion, "override: occlusion pattern (none, localized, distributed)");
-  app.add_option("--occlusion-ratio", c.occlusion_ratio, "override: occluded fraction of the region, 0..0.9");
+  app.add_option("--occlusion-ratio", c.occlusion_ratio,
+                 "override: occluded fraction of the region, [0, 0.9] (needs a localized or distributed pattern)");
   app.add_flag("!--no-images", c.options.images,
                "ground-truth surface only (gt/eta.nc, velocity.nc, spectrum.json): no rendering, fast");
   app.add_flag("!--no-rectified", c.options.rectified, "do not write the rectified pair");
@@ -35,18 +36,35 @@ void setup_synth(CLI::App& app, SynthCommand& c) {
 
 int run_synth(SynthCommand& c) {
   if (c.quiet) SetLogLevel(LogLevel::kWarning);
+  // The overrides first, each against its own range, so that the message names the flag.
+  if (c.hs) CheckValue("--hs", *c.hs, *c.hs >= 1e-4 && *c.hs <= 30, "a finite height in [0.0001, 30] m");
+  if (c.tp) CheckValue("--tp", *c.tp, *c.tp > 0, "a finite period > 0 s");
+  if (c.fp) CheckValue("--fp", *c.fp, *c.fp > 0, "a finite frequency > 0 Hz");
+  WHVS_CHECK(!(c.tp && c.fp), "--fp: give --tp or --fp, not both (Tp = 1 / fp)");
+  if (c.baseline)
+    CheckValue("--baseline", *c.baseline, *c.baseline >= 0.05 && *c.baseline <= 100, "a finite length in [0.05, 100] m");
+  if (c.seed) WHVS_CHECK(*c.seed >= 0, "--seed: must be >= 0, got ", *c.seed);
+  if (c.occlusion)
+    WHVS_CHECK(*c.occlusion == "none" || *c.occlusion == "localized" || *c.occlusion == "distributed",
+               "--occlusion: expected none, localized or distributed, got '", *c.occlusion, "'");
+  if (c.occlusion_ratio)
+    CheckValue("--occlusion-ratio", *c.occlusion_ratio, *c.occlusion_ratio >= 0 && *c.occlusion_ratio <= 0.9,
+               "a finite fraction in [0, 0.9] (0.15 = 15%)");
+
   Scene scene = ScenePreset(c.preset);
   if (!c.scene_file.empty()) scene = ReadScene(c.scene_file, scene);
-  if (c.hs >= 0) scene.sea.spectrum.hs = c.hs;
-  if (c.tp >= 0) scene.sea.spectrum.tp = c.tp;
-  if (c.fp >= 0) {
-    WHVS_CHECK(c.fp > 0, "--fp: must be > 0 Hz");
-    scene.sea.spectrum.tp = 1.0 / c.fp;
+  if (c.hs) scene.sea.spectrum.hs = *c.hs;
+  if (c.tp) scene.sea.spectrum.tp = *c.tp;
+  if (c.fp) scene.sea.spectrum.tp = 1.0 / *c.fp;
+  if (c.baseline) scene.rig.baseline = *c.baseline;
+  if (c.seed) scene.sea.seed = uint64_t(*c.seed);
+  if (c.occlusion) scene.occlusion.pattern = *c.occlusion;
+  if (c.occlusion_ratio) {
+    WHVS_CHECK(scene.occlusion.pattern != "none" || *c.occlusion_ratio == 0,
+               "--occlusion-ratio: the scene has no occlusions (pattern none), so a ratio would do nothing; give "
+               "--occlusion localized or distributed too");
+    scene.occlusion.ratio = *c.occlusion_ratio;
   }
-  if (c.baseline >= 0) scene.rig.baseline = c.baseline;
-  if (c.seed >= 0) scene.sea.seed = uint64_t(c.seed);
-  if (!c.occlusion.empty()) scene.occlusion.pattern = c.occlusion;
-  if (c.occlusion_ratio >= 0) scene.occlusion.ratio = c.occlusion_ratio;
   scene.Check();
   c.options.scene = scene;
   const SynthSummary s = RunSynth(c.options);

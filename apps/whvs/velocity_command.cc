@@ -44,7 +44,10 @@ void setup_velocity(CLI::App& app, VelocityCommand& c) {
   app.add_option("--net-max-modes", n.max_modes, "network: at most this many modes")->capture_default_str();
   app.add_option("--net-threads", n.threads, "network: torch threads for training (0 = OpenMP's count)")
       ->capture_default_str();
-  app.add_option("--net-seed", n.seed, "network: random seed (initialization, minibatch order)")->capture_default_str();
+  app.add_option("--net-seed", n.seed, "network: random seed (initialization, minibatch order), >= 0")
+      ->capture_default_str()
+      ->check(  // an unsigned option would take -1 as 2^64 - 1
+          [](const std::string& v) { return v.find('-') == std::string::npos ? "" : "must be >= 0, got " + v; });
   app.add_option("--lambda", o.solver.lambda, "Tikhonov weight of Eq. (5) (< 0: chosen by GCV)")->capture_default_str();
   app.add_option("--fit-level", o.solver.fit_level, "where the surface velocity is imposed: eta or mean (z = 0)")
       ->capture_default_str();
@@ -61,10 +64,25 @@ void setup_velocity(CLI::App& app, VelocityCommand& c) {
   app.add_option("--frames", o.frames, "frame range A:B (indices, B exclusive; default all)");
   app.add_flag("--overwrite", o.overwrite, "replace an existing output folder");
   app.add_flag("--quiet,-q", c.quiet, "no progress output");
+  RecordGivenOptions(app, c.given);
 }
 
 int run_velocity(VelocityCommand& c) {
   if (c.quiet) SetLogLevel(LogLevel::kWarning);
+  const VelocityOptions& o = c.options;
+  const GivenOptions& given = c.given;
+  CheckValue("--cutoff-hz", o.cutoff_hz, o.cutoff_hz >= 0, "a finite frequency >= 0 Hz (0 = automatic)");
+  CheckValue("--edge-band", o.solver.edge_band, o.solver.edge_band > 0, "a finite width > 0 m");
+  CheckValue("--metrics-margin", o.metrics_margin, o.metrics_margin >= 0, "a finite distance >= 0 m");
+  // Options that the others given make do nothing.
+  const bool network = o.solver.solver == "network";
+  for (const char* flag : {"--net-epochs", "--net-eta-epochs", "--net-lr", "--net-batch", "--net-hidden", "--net-layers",
+                           "--net-mode-energy", "--net-max-modes", "--net-threads", "--net-seed"})
+    RefuseUnused(given, flag, !network, "an option of --solver network; the solver is " + o.solver.solver);
+  RefuseUnused(given, "--edge-band", o.solver.edge_mode != "blend",
+               "the blend band of --edge-mode blend; the edge mode is " + o.solver.edge_mode);
+  RefuseUnused(given, "--metrics-margin", o.truth.empty(), "sets the interior metrics against --truth, which is not given");
+  RefuseUnused(given, "--vtk-every", !o.vtk, "needs --vtk");
   const nlohmann::json s = RunVelocity(c.options);
   std::printf("whvs velocity: %s -> %s\n%s", c.options.eta_file.c_str(), c.options.out.c_str(),
               FormatVelocitySummary(s).c_str());

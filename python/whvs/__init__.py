@@ -9,7 +9,8 @@ The C++ core (the extension ``whvs._whvs``, built by CMake with pybind11) is re-
 - spectra: :func:`welch_psd`, :func:`wave_parameters`, :func:`fit_power_law`,
   :func:`directional_spectrum`, :func:`spectrum` (``whvs spectrum``);
 - velocities: :func:`surface_velocity`, :func:`subsurface_velocity`, :func:`velocity` (``whvs velocity``);
-- :class:`Error`: every error of the C++ code (a subclass of RuntimeError and ValueError).
+- :class:`Error`: every error of the C++ code (a subclass of RuntimeError and ValueError);
+- ``__version__``: the version of the build (that of ``whvs --version``), also without the extension.
 
 Pure-Python helpers: :func:`open_dataset` (any NetCDF WHVS writes, as an xarray Dataset) and the
 figure report ``python -m whvs.report OUTDIR`` (:mod:`whvs.report`), which need only numpy, xarray
@@ -19,11 +20,33 @@ from __future__ import annotations
 
 import os as _os
 
+
+def _project_version():
+    """The version the build wrote (whvs/_version.py), else, in the source tree, the CMake
+    project version of ../../CMakeLists.txt."""
+    try:
+        from ._version import __version__ as v
+
+        return v
+    except ImportError:
+        pass
+    cmake = _os.path.join(_os.path.dirname(_os.path.abspath(__file__)), "..", "..", "CMakeLists.txt")
+    try:
+        with open(cmake, encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("project(whvs VERSION"):
+                    return line.split("VERSION")[1].split()[0]
+    except OSError:
+        pass
+    return "unknown"
+
+
+__version__ = _project_version()
+
 try:
     from ._whvs import (  # noqa: F401
         Error,
         Sequence,
-        __version__,
         directional_spectrum,
         disparity,
         disparity_methods,

@@ -22,15 +22,24 @@ A figure whose inputs are missing is skipped with a note (in the output and in i
 Writes OUT (default: the first RUN's folder + "/report"): fig3_elevation.png, fig4_spectra.png,
 fig5_occlusion.png, fig6_velocity.png (those that apply), report.json (the numbers shown) and
 index.html. Needs numpy, xarray (netCDF4) and matplotlib (Agg backend); not the C++ extension.
+
+OUT is written whole: every input is read and checked first, the report goes into OUT.partial
+(with the marker .whvs-output, as the folders of the other whvs commands), which is renamed to
+OUT when complete. An existing OUT is replaced only when whvs report wrote it (its marker), and
+never when OUT is or contains an input. Bad input (a missing or unreadable file, JSON or NetCDF
+of the wrong content) is one line "whvs: error: FILE: what was expected", exit code 1, and
+nothing written.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import html
 import json
 import math
 import os
 import pathlib
+import shutil
 import sys
 import warnings
 
@@ -40,22 +49,144 @@ FIGSIZE_WIDE = (15, 8.6)
 
 
 class ReportError(Exception):
-    """Bad input to the report (a missing folder, an unknown run type): exit code 1."""
+    """Bad input to the report (a missing folder or file, an unknown run type, a file of the wrong
+    content): ``whvs: error: ...`` on stderr, exit code 1, nothing written."""
 
 
 # ---------------------------------------------------------------------------------------------
 # inputs
 
-
-def _read_json(path):
-    with open(path) as f:
-        return json.load(f)
+_NUMBER = (int, float)
 
 
-def _open(path):
+def _brief(e):
+    """An exception as one short line."""
+    text = " ".join(str(e).split()) or type(e).__name__
+    return text if len(text) <= 160 else text[:157] + "..."
+
+
+@contextlib.contextmanager
+def _reading(*paths):
+    """Turns any error while the block reads or draws `paths` into a ReportError naming them."""
+    try:
+        yield
+    except ReportError:
+        raise
+    except Exception as e:  # noqa: BLE001 - every failure on bad content must name the file
+        names = ", ".join(str(p) for p in paths)
+        raise ReportError(f"{names}: unexpected content ({type(e).__name__}: {_brief(e)})") from e
+
+
+def _read_json(path, kind=dict):
+    """The JSON document at `path`, which must be a `kind` (an object by default)."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise ReportError(f"{path}: no such file")
+    try:
+        with open(path, encoding="utf-8") as f:
+            j = json.load(f)
+    except (ValueError, UnicodeDecodeError) as e:
+        raise ReportError(f"{path}: not valid JSON ({_brief(e)})") from e
+    except OSError as e:
+        raise ReportError(f"{path}: cannot be read ({e.strerror or _brief(e)})") from e
+    if kind is not None and not isinstance(j, kind):
+        want = "an object {...}" if kind is dict else "a list [...]" if kind is list else kind.__name__
+        raise ReportError(f"{path}: expected {want} as the JSON document, got {_json_type(j)}")
+    return j
+
+
+def _json_type(v):
+    if v is None:
+        return "null"
+    if isinstance(v, bool):
+        return "a boolean"
+    if isinstance(v, _NUMBER):
+        return "a number"
+    if isinstance(v, str):
+        return "a string"
+    if isinstance(v, list):
+        return "a list"
+    return "an object"
+
+
+def _get(j, path, key, kind=_NUMBER, null=False, at=""):
+    """j[key] for a dotted `key` ("parameters.fp_hz") of the JSON document read from `path` (`at`:
+    where j lies in it, for the message): of type `kind` (numbers: int or float, not bool), or
+    None when `null`; else a ReportError naming the file and the key."""
+    cur = j
+    for part in key.split("."):
+        if not isinstance(cur, dict) or part not in cur:
+            raise ReportError(f"{path}: no \"{at}{key}\" (expected {_kind_name(kind)} there)")
+        cur = cur[part]
+    if cur is None and null:
+        return None
+    if not isinstance(cur, kind) or (isinstance(cur, bool) and kind is not bool):
+        raise ReportError(f"{path}: \"{at}{key}\" is {_json_type(cur)}, expected {_kind_name(kind)}"
+                          f"{' or null' if null else ''}")
+    return cur
+
+
+def _has(j, key):
+    """True when the dotted `key` is in the JSON object j and not null."""
+    cur = j
+    for part in key.split("."):
+        if not isinstance(cur, dict) or cur.get(part) is None:
+            return False
+        cur = cur[part]
+    return True
+
+
+def _kind_name(kind):
+    return {_NUMBER: "a number", str: "a string", dict: "an object", list: "a list", int: "an integer",
+            bool: "a boolean"}.get(kind, getattr(kind, "__name__", str(kind)))
+
+
+def _open(path, variables=None):
+    """The NetCDF file at `path` as an xarray Dataset, with the `variables` ({name: dims}) checked."""
     import xarray as xr
 
-    return xr.open_dataset(path, decode_timedelta=False)
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise ReportError(f"{path}: no such file")
+    if not _has_netcdf_signature(path):
+        raise ReportError(f"{path}: not a NetCDF file (expected NetCDF-4/HDF5 or classic NetCDF, as whvs writes)")
+    try:
+        ds = xr.open_dataset(path, decode_timedelta=False)
+    except Exception as e:  # noqa: BLE001 - xarray raises many kinds for a file it cannot read
+        raise ReportError(f"{path}: cannot be read as NetCDF, damaged or truncated? ({type(e).__name__}: "
+                          f"{_brief(e)})") from e
+    for name, dims in (variables or {}).items():
+        if name not in ds.variables:
+            ds.close()
+            raise ReportError(f"{path}: no variable '{name}' (expected {name}({', '.join(dims)}))")
+        if tuple(ds[name].dims) != tuple(dims):
+            ds.close()
+            raise ReportError(f"{path}: variable '{name}' has dimensions ({', '.join(ds[name].dims)}), "
+                              f"expected ({', '.join(dims)})")
+    return ds
+
+
+def _has_netcdf_signature(path):
+    """True when the file starts as classic NetCDF ("CDF" 1, 2 or 5) or HDF5 (NetCDF-4; its
+    signature at 0, 512, 1024, ... bytes)."""
+    hdf5 = b"\x89HDF\r\n\x1a\n"
+    try:
+        with open(path, "rb") as f:
+            head = f.read(8)
+            if head[:3] == b"CDF" and head[3:4] in (b"\x01", b"\x02", b"\x05") or head == hdf5:
+                return True
+            size, offset = os.fstat(f.fileno()).st_size, 512
+            while offset + 8 <= size:
+                f.seek(offset)
+                if f.read(8) == hdf5:
+                    return True
+                offset *= 2
+    except OSError as e:
+        raise ReportError(f"{path}: cannot be read ({e.strerror or _brief(e)})") from e
+    return False
+
+
+ETA_VARIABLES = {"eta": ("time", "y", "x"), "x": ("x",), "y": ("y",), "time": ("time",)}
 
 
 def classify(path: pathlib.Path) -> str:
@@ -88,11 +219,13 @@ def find_truth(run: pathlib.Path, truth_arg):
         return t
     ev = run / "eval.json"
     if ev.exists():
-        t = _read_json(ev).get("truth")
+        j = _read_json(ev)
+        t = _get(j, ev, "truth", str, null=True) if "truth" in j else None
         if t and (pathlib.Path(t) / "gt" / "eta.nc").exists():
             return pathlib.Path(t)
-    s = _read_json(run / "summary.json")
-    inp = s.get("input")
+    summary = run / "summary.json"
+    s = _read_json(summary)
+    inp = _get(s, summary, "input", str, null=True) if "input" in s else None
     if inp and (pathlib.Path(inp) / "gt" / "eta.nc").exists():
         return pathlib.Path(inp)
     return None
@@ -102,19 +235,24 @@ def condition_name(truth: pathlib.Path, run: pathlib.Path) -> str:
     name = None
     try:
         name = _read_json(truth / "scene.json").get("name")
-    except (OSError, ValueError):
+    except ReportError:
         pass
-    return f"{name} ({run.name})" if name else run.name
+    return f"{name} ({run.name})" if isinstance(name, str) and name else run.name
 
 
 def occlusion_of(truth: pathlib.Path):
     """(kind, ratio) of the synth run's occlusions, ("none", 0) without."""
+    path = truth / "scene.json"
     try:
-        occ = _read_json(truth / "scene.json").get("occlusion", {}) or {}
-    except (OSError, ValueError):
+        scene = _read_json(path)
+    except ReportError:
         return "none", 0.0
+    occ = scene.get("occlusion") or {}
+    if not isinstance(occ, dict):
+        raise ReportError(f"{path}: \"occlusion\" is {_json_type(occ)}, expected an object")
     kind = occ.get("pattern") or "none"
-    ratio = float(occ.get("ratio", 0) or 0)
+    ratio = _get(occ, path, "ratio", null=True) if "ratio" in occ else 0
+    ratio = float(ratio or 0)
     if kind in ("none", "", None) or ratio <= 0:
         return "none", 0.0
     return str(kind), ratio
@@ -150,18 +288,20 @@ def eta_metrics(pred, gt):
 
 def load_reconstruction(run, truth):
     """(pred, gt, x, y, t) with gt NaN outside the truth's footprint, both cut to common frames."""
-    p = _open(run / "eta.nc")
-    g = _open(truth / "gt" / "eta.nc")
-    if p.sizes["x"] != g.sizes["x"] or p.sizes["y"] != g.sizes["y"] or \
-            not np.allclose(p.x.values, g.x.values, atol=1e-6) or not np.allclose(p.y.values, g.y.values, atol=1e-6):
-        raise ReportError(f"{run}/eta.nc: its grid differs from the truth's ({truth}/gt/eta.nc); reconstruct with "
-                          f"--grid-like {truth}/gt/eta.nc")
-    nt = min(p.sizes["time"], g.sizes["time"])
-    pred = p.eta.values[:nt].astype(np.float64)
-    gt = g.eta.values[:nt].astype(np.float64)
-    if "valid" in g:
-        gt = np.where(g.valid.values[None] > 0.5, gt, np.nan)
-    return pred, gt, p.x.values, p.y.values, p.time.values[:nt]
+    pred_path, gt_path = run / "eta.nc", truth / "gt" / "eta.nc"
+    p = _open(pred_path, ETA_VARIABLES)
+    g = _open(gt_path, ETA_VARIABLES)
+    with _reading(pred_path, gt_path):
+        if p.sizes["x"] != g.sizes["x"] or p.sizes["y"] != g.sizes["y"] or \
+                not np.allclose(p.x.values, g.x.values, atol=1e-6) or not np.allclose(p.y.values, g.y.values, atol=1e-6):
+            raise ReportError(f"{pred_path}: its grid differs from the truth's ({gt_path}); reconstruct with "
+                              f"--grid-like {gt_path}")
+        nt = min(p.sizes["time"], g.sizes["time"])
+        pred = p.eta.values[:nt].astype(np.float64)
+        gt = g.eta.values[:nt].astype(np.float64)
+        if "valid" in g:
+            gt = np.where(g.valid.values[None] > 0.5, gt, np.nan)
+        return pred, gt, p.x.values, p.y.values, p.time.values[:nt]
 
 
 def mae_map(pred, gt):
@@ -351,11 +491,18 @@ def _guide_lines(ax, f, S, fp):
 
 def _input_spectrum(spec_json):
     """The JONSWAP input S(f) of a synth ground-truth record analysed by whvs spectrum, or None."""
-    src = pathlib.Path(spec_json.get("input", {}).get("file", ""))
+    src = spec_json.get("input", {}).get("file", "")
+    src = pathlib.Path(src if isinstance(src, str) else "")
     cand = src.parent / "spectrum.json"
     if src.name == "eta.nc" and cand.exists():
         j = _read_json(cand)
         if "frequency_hz" in j:
+            for key in ("frequency_hz", "S_m2_per_hz"):
+                v = _get(j, cand, key, list)
+                if not all(isinstance(x, _NUMBER) for x in v):
+                    raise ReportError(f"{cand}: \"{key}\" must be a list of numbers")
+            _get(j, cand, "fp_hz")
+            _get(j, cand, "realized_hm0_m")
             return j
     return None
 
@@ -385,12 +532,12 @@ def _theta_f(ax, fig, theta_deg, f, Z, fmax, title, cmap, vmin, vmax, label):
 
 
 def figure4(specs, out):
-    """specs: list of dicts {path, json, ds, name}. Returns the path."""
+    """specs: list of dicts {path, json, ds, name, input_spectrum} (_load_spectrum). Returns the path."""
     plt = _plt()
     first = specs[0]
     sj, ds = first["json"], first["ds"]
     has_ref = "psd_reference" in ds
-    inp = None if has_ref else _input_spectrum(sj)
+    inp = None if has_ref else first.get("input_spectrum")
     fp = sj["parameters"]["fp_hz"]
     fig = plt.figure(figsize=(15, 9.4), constrained_layout=True)
     gs = fig.add_gridspec(2, 3)
@@ -463,7 +610,7 @@ def figure4(specs, out):
         if c:
             rows.append((s["name"], c["fp_error_pct"], c["hs_error_pct"], "reference"))
         else:
-            i2 = _input_spectrum(j)
+            i2 = s.get("input_spectrum")
             if i2 is not None:
                 rows.append((s["name"], 100 * (j["parameters"]["fp_hz"] - i2["fp_hz"]) / i2["fp_hz"],
                              100 * (j["parameters"]["hm0_m"] - i2["realized_hm0_m"]) / i2["realized_hm0_m"], "input"))
@@ -691,21 +838,12 @@ def write_html(out, sections, notes, numbers):
 # main
 
 
-def make_report(run_dirs, out=None, truth=None, quiet=False):
-    """Makes the report; returns {"figures": [paths], "notes": [...], "out": path}."""
-    run_dirs = [pathlib.Path(r) for r in run_dirs]
-    if not run_dirs:
-        raise ReportError("give at least one run folder")
-    for r in run_dirs:
-        if not r.exists():
-            raise ReportError(f"{r}: no such folder")
-    kinds = {r: classify(r) for r in run_dirs}
-    out = pathlib.Path(out) if out else run_dirs[0] / "report"
-    out.mkdir(parents=True, exist_ok=True)
-    notes, sections, figures = [], [], []
-    numbers = {"inputs": [str(r) for r in run_dirs]}
+# ---------------------------------------------------------------------------------------------
+# the inputs, read and checked before anything is written
 
-    # Fig. 3 (and 5)
+
+def _load_reconstructions(run_dirs, kinds, truth, notes):
+    """The reconstruct runs with a ground truth: their eta, the truth's and the metrics."""
     recs = []
     for r in run_dirs:
         if kinds[r] != "reconstruct":
@@ -715,12 +853,254 @@ def make_report(run_dirs, out=None, truth=None, quiet=False):
             notes.append(f"Fig. 3 for {r}: no ground truth found (give --truth SYNTH, or run whvs eval first)")
             continue
         pred, gt, x, y, tt = load_reconstruction(r, t)
-        summ = _read_json(r / "summary.json")
-        recs.append({"run": r, "truth": t, "name": condition_name(t, r), "pred": pred, "gt": gt, "x": x, "y": y, "t": tt,
-                     "metrics": eta_metrics(pred, gt), "method": summ.get("method", "?"), "occlusion": occlusion_of(t),
-                     "eval": _read_json(r / "eval.json") if (r / "eval.json").exists() else None, "summary": summ})
+        try:
+            metrics = eta_metrics(pred, gt)
+        except ReportError as e:
+            raise ReportError(f"{r / 'eta.nc'}: {e} ({t / 'gt' / 'eta.nc'})") from e
+        summary = _read_json(r / "summary.json")
+        ev_path = r / "eval.json"
+        ev = _read_json(ev_path) if ev_path.exists() else None
+        if ev is not None and "disparity" in ev:
+            _get(ev, ev_path, "disparity", dict)
+            if "epe_px" in ev["disparity"]:
+                _get(ev, ev_path, "disparity.epe_px", null=True)
+        recs.append({"run": r, "truth": t, "name": condition_name(t, r), "pred": pred, "gt": gt, "x": x, "y": y,
+                     "t": tt, "metrics": metrics, "method": str(summary.get("method", "?")),
+                     "occlusion": occlusion_of(t), "eval": ev, "summary": summary,
+                     "files": [r / "eta.nc", t / "gt" / "eta.nc"]})
+    return recs
+
+
+def _load_study(r):
+    """study.json of a whvs study occlusion folder, with the fields of its table checked."""
+    path = r / "study.json"
+    st = _read_json(path)
+    rows = _get(st, path, "rows", list)
+    for i, row in enumerate(rows):
+        at = f"rows[{i}]."
+        if not isinstance(row, dict):
+            raise ReportError(f"{path}: \"rows[{i}]\" is {_json_type(row)}, expected an object")
+        _get(row, path, "pattern", str, at=at)
+        _get(row, path, "method", str, at=at)
+        _get(row, path, "ratio", at=at)
+        for part in ("vs_sv0", "vs_truth"):
+            for where in ("all", "occluded", "visible"):
+                _get(row, path, f"{part}.{where}.mean_abs_m", null=True, at=at)
+        _get(row, path, "coverage.occluded", null=True, at=at)
+    return st
+
+
+def _load_spectrum(r):
+    """spectrum.json and spectrum.nc of a whvs spectrum folder, checked for what Fig. 4 draws."""
+    jp, ncp = r / "spectrum.json", r / "spectrum.nc"
+    j = _read_json(jp)
+    for key in ("parameters.fp_hz", "parameters.hm0_m", "welch.confidence_level", "input.duration_s"):
+        _get(j, jp, key)
+    _get(j, jp, "input.frames", int)
+    for key in ("parameters.tp_s", "parameters.tail.equilibrium.exponent", "parameters.tail.saturation.exponent"):
+        _get(j, jp, key, null=True)
+    if _has(j, "input.file"):
+        _get(j, jp, "input.file", str)
+    if "comparison" in j:
+        _get(j, jp, "comparison", dict)
+        for key in ("comparison.hs_error_pct", "comparison.fp_error_pct"):
+            _get(j, jp, key)
+        if "psd" in j["comparison"]:
+            _get(j, jp, "comparison.psd", dict)
+    if "spectrum_3d" in j:
+        _get(j, jp, "spectrum_3d", dict)
+        if "peak_band" in j["spectrum_3d"]:
+            _get(j, jp, "spectrum_3d.peak_band", dict)
+    one_d = {"f": ("f",), "psd": ("f",), "psd_ci_lo": ("f",), "psd_ci_hi": ("f",)}
+    ds = _open(ncp, one_d)
+    optional = {"psd_reference": ("f",), "S_theta_f": ("theta", "f3d"), "S_theta_f_reference": ("theta", "f3d")}
+    need = dict(one_d)
+    for name, dims in optional.items():
+        if name in ds.variables:
+            need[name] = dims
+    if "S_theta_f" in ds.variables:
+        need.update({"theta": ("theta",), "f3d": ("f3d",)})
+    if "S_theta_f_reference" in ds.variables:
+        need["S_theta_f_residual"] = ("theta", "f3d")
+    ds = _open(ncp, need)
+    inp = _input_spectrum(j)
+    files = [jp, ncp] + ([pathlib.Path(j["input"]["file"]).parent / "spectrum.json"] if inp is not None else [])
+    return {"path": r, "json": j, "ds": ds, "name": r.name, "input_spectrum": inp, "files": files}
+
+
+def _load_velocity(r, notes):
+    """summary.json, velocity.nc and the eta.nc it read of a whvs velocity folder; None (and a
+    note) when that eta.nc is gone."""
+    sp = r / "summary.json"
+    s = _read_json(sp)
+    eta_path = pathlib.Path(_get(s, sp, "input", str))
+    _get(s, sp, "frames.first", int)
+    _get(s, sp, "frames.count", int)
+    _get(s, sp, "frames.dt_s")
+    for key in ("surface.theory", "surface.time_derivative", "surface.space_derivative", "subsurface.solver"):
+        _get(s, sp, key, str)
+    _get(s, sp, "surface.time_integral_cutoff_hz", null=True)
+    _get(s, sp, "subsurface.lambda", null=True)
+    if _has(s, "metrics"):
+        _get(s, sp, "metrics", dict)
+        if _has(s, "metrics.levels"):
+            for level, v in _get(s, sp, "metrics.levels", dict).items():
+                at = f"metrics.levels.{level}."
+                if not isinstance(v, dict):
+                    raise ReportError(f"{sp}: \"{at[:-1]}\" is {_json_type(v)}, expected an object")
+                for c in "uvw":
+                    _get(v, sp, f"{c}.all", at=at)
+                    _get(v, sp, f"{c}.interior", at=at)
+                _get(v, sp, "w.rms_truth", null=True, at=at)
+    if not eta_path.exists():
+        notes.append(f"Fig. 6: the input of {r} ({eta_path}) is gone")
+        return None
+    surface = ("time", "y", "x")
+    ds = _open(r / "velocity.nc", {"x": ("x",), "y": ("y",), "z": ("z",), "time": ("time",), "u_s": surface,
+                                   "v_s": surface, "w_s": surface, "w": ("time", "z", "y", "x")})
+    eta = _open(eta_path, ETA_VARIABLES)
+    return {"path": r, "summary": s, "ds": ds, "eta": eta, "name": r.name,
+            "files": [sp, r / "velocity.nc", eta_path]}
+
+
+# ---------------------------------------------------------------------------------------------
+# the report folder: written whole into OUT.partial, then renamed to OUT
+
+OUTPUT_MARKER = ".whvs-output"  # as the C++ commands' (core/fs.h kOutputMarker)
+
+
+def _version():
+    try:
+        from . import __version__
+
+        return __version__
+    except ImportError:
+        return "unknown"
+
+
+def _norm(path):
+    """`path` absolute, lexically normal, the existing part resolved through symbolic links."""
+    return pathlib.Path(os.path.realpath(os.path.abspath(path)))
+
+
+def _within(inner, outer):
+    return inner == outer or outer in inner.parents
+
+
+def is_report_folder(path):
+    """True when `path` is a folder that whvs report wrote (its marker names the command report)."""
+    marker = pathlib.Path(path) / OUTPUT_MARKER
+    try:
+        j = json.loads(marker.read_text(encoding="utf-8"))
+    except (OSError, ValueError, UnicodeDecodeError):
+        return False
+    return isinstance(j, dict) and j.get("tool") == "whvs" and j.get("command") == "report"
+
+
+def _check_out(out, inputs):
+    """Refuses a report folder that is or contains an input, or that exists and is not a report
+    folder that whvs report wrote (only such a folder is replaced)."""
+    o = _norm(out)
+    for i in inputs:
+        n = _norm(i)
+        if o == n:
+            raise ReportError(f"{out}: the report folder is the input {i}; give another --out")
+        if _within(n, o):
+            raise ReportError(f"{out}: the report folder contains the input {i}; give another --out")
+    if os.path.lexists(o) and not (o.is_dir() and is_report_folder(o)):
+        raise ReportError(f"{out}: exists and is not a report folder that whvs report wrote (no {OUTPUT_MARKER} "
+                          "marker of whvs report in it); give another --out or remove it yourself")
+    return o
+
+
+def _write_folder(out, fill):
+    """fill(partial) writes the report into OUT.partial (fresh, with the marker first), which then
+    replaces OUT; on any error the partial folder (and any parent folder made for it) is removed,
+    so that OUT is never half-written and an earlier report stays whole."""
+    partial = out.with_name(out.name + ".partial")
+    if os.path.lexists(partial):
+        if not (partial.is_dir() and is_report_folder(partial)):
+            raise ReportError(f"{partial}: exists and was not left by whvs report; remove it yourself or give "
+                              "another --out")
+        shutil.rmtree(partial)
+    made = partial.parent
+    while not made.parent.exists() and made.parent != made:
+        made = made.parent
+    made = made if not made.exists() else None  # the first parent folder made here
+    try:
+        partial.mkdir(parents=True)
+        (partial / OUTPUT_MARKER).write_text(json.dumps({"tool": "whvs", "command": "report",
+                                                         "version": _version()}) + "\n")
+        result = fill(partial)
+        if os.path.lexists(out):
+            aside = out.with_name(f"{out.name}.replaced.{os.getpid()}")
+            shutil.rmtree(aside, ignore_errors=True)
+            os.rename(out, aside)
+            try:
+                os.rename(partial, out)
+            except BaseException:
+                os.rename(aside, out)
+                raise
+            shutil.rmtree(aside, ignore_errors=True)
+        else:
+            os.rename(partial, out)
+        return result
+    except BaseException:
+        shutil.rmtree(partial, ignore_errors=True)
+        if made is not None:
+            shutil.rmtree(made, ignore_errors=True)
+        raise
+
+
+# ---------------------------------------------------------------------------------------------
+# main
+
+
+def make_report(run_dirs, out=None, truth=None, quiet=False):
+    """Makes the report; returns {"figures": [paths], "notes": [...], "out": path}.
+
+    Every input is read and checked before anything is written; a bad one is a ReportError that
+    names the file and what was expected, and leaves no report folder behind."""
+    run_dirs = [pathlib.Path(r) for r in run_dirs]
+    if not run_dirs:
+        raise ReportError("give at least one run folder")
+    for r in run_dirs:
+        if not r.exists():
+            raise ReportError(f"{r}: no such folder")
+    kinds = {r: classify(r) for r in run_dirs}
+    out = pathlib.Path(out) if out else run_dirs[0] / "report"
+    load_notes = []
+    recs = _load_reconstructions(run_dirs, kinds, truth, load_notes)
+    studies = [(r, _load_study(r)) for r in run_dirs if kinds[r] == "study"]
+    specs = [_load_spectrum(r) for r in run_dirs if kinds[r] == "spectrum"]
+    vel_runs = [r for r in run_dirs if kinds[r] == "velocity"]
+    vel_notes = []
+    vel = _load_velocity(vel_runs[0], vel_notes) if vel_runs else None
+    inputs = list(run_dirs) + [rc["truth"] for rc in recs] + [f for s in specs for f in s["files"]] + \
+        (vel["files"] if vel else [])
+    target = _check_out(out, inputs)
+
+    figures, notes = _write_folder(
+        target, lambda partial: _draw(run_dirs, kinds, recs, studies, specs, vel, load_notes, vel_notes, partial))
+    figures = [out / p.name for p in figures]
+    if not quiet:
+        for p in figures:
+            print(f"whvs report: {p}")
+        for n in notes:
+            print(f"whvs report: skipped: {n}")
+        print(f"whvs report: {out / 'index.html'}")
+    return {"figures": figures, "notes": notes, "out": out}
+
+
+def _draw(run_dirs, kinds, recs, studies, specs, vel, load_notes, vel_notes, out):
+    """The figures, report.json and index.html into `out`; returns (figure paths, notes)."""
+    notes, sections, figures = list(load_notes), [], []
+    numbers = {"inputs": [str(r) for r in run_dirs]}
+
+    # Fig. 3 (and 5)
     if recs:
-        p = figure3(recs, out)
+        with _reading(*[f for rc in recs for f in rc["files"]]):
+            p = figure3(recs, out)
         figures.append(p)
         table = [["condition", "frames", "R²", "RMSE (m)", "NRMSE", "MAE (m)", "bias (m)", "Hs (m)", "Hs truth (m)",
                   "Hs error", "disparity EPE (px)", "s per frame"]]
@@ -737,7 +1117,8 @@ def make_report(run_dirs, out=None, truth=None, quiet=False):
         sections.append(("Fig. 3: surface elevation against the ground truth", table, p))
         occ = {rc["occlusion"][1] for rc in recs}
         if len(occ) >= 2 and any(o > 0 for o in occ):
-            p5 = figure5(recs, out)
+            with _reading(*[f for rc in recs for f in rc["files"]]):
+                p5 = figure5(recs, out)
             figures.append(p5)
             t5 = [["condition", "occlusion", "fraction", "R²", "RMSE (m)"]] + \
                  [[rc["name"], rc["occlusion"][0], f"{100 * rc['occlusion'][1]:.0f}%", _fmt(rc["metrics"]["r2"], ".3f"),
@@ -751,9 +1132,7 @@ def make_report(run_dirs, out=None, truth=None, quiet=False):
         notes.append("Fig. 5 (occlusions): no reconstruct runs in the inputs")
 
     # Fig. 5 of a `whvs study occlusion` folder: its own figures and table (made by the study)
-    studies = [r for r in run_dirs if kinds[r] == "study"]
-    for k, r in enumerate(studies):
-        st = _read_json(r / "study.json")
+    for r, st in studies:
         prefix = "" if len(studies) == 1 else f"{r.name}_"
         table = [["pattern", "ratio", "method", "mean |Δη| vs SV₀ (mm)", "occluded", "visible",
                   "mean |η − η_true| (mm)", "occluded", "visible", "coverage occluded"]]
@@ -770,7 +1149,7 @@ def make_report(run_dirs, out=None, truth=None, quiet=False):
                 notes.append(f"{title}: {r / name} missing")
                 continue
             dst = out / f"{prefix}{name}"
-            dst.write_bytes((r / name).read_bytes())
+            shutil.copyfile(r / name, dst)
             figures.append(dst)
             sections.append((f"{title} ({r})", table if name.startswith("fig5c") else None, dst))
         numbers.setdefault("fig5_study", []).append({"study": str(r), "rows": st["rows"], "non_overlap": st.get("non_overlap"),
@@ -779,27 +1158,28 @@ def make_report(run_dirs, out=None, truth=None, quiet=False):
         notes[:] = [n for n in notes if not n.startswith("Fig. 5 (occlusions)")]
 
     # Fig. 4
-    specs = []
-    for r in run_dirs:
-        if kinds[r] == "spectrum":
-            specs.append({"path": r, "json": _read_json(r / "spectrum.json"), "ds": _open(r / "spectrum.nc"), "name": r.name})
     if specs:
-        p = figure4(specs, out)
+        files = [f for s in specs for f in s["files"]]
+        with _reading(*files):
+            p = figure4(specs, out)
         figures.append(p)
         table = [["record", "frames", "duration (s)", "Hm0 (m)", "fp (Hz)", "Tp (s)", "tail eq. exp.", "tail sat. exp.",
                   "mean dir. (deg)", "Hs error", "fp error", "PSD R²"]]
-        for s in specs:
-            j = s["json"]
-            pa = j["parameters"]
-            c = j.get("comparison", {})
-            d = j.get("spectrum_3d", {}).get("peak_band", {})
-            table.append([s["name"], j["input"]["frames"], _fmt(j["input"]["duration_s"], ".0f"), _fmt(pa["hm0_m"], ".3f"),
-                          _fmt(pa["fp_hz"], ".4f"), _fmt(pa["tp_s"], ".2f"),
-                          _fmt(pa["tail"]["equilibrium"]["exponent"], ".2f"), _fmt(pa["tail"]["saturation"]["exponent"], ".2f"),
-                          _fmt(d.get("mean_direction_deg"), ".1f"),
-                          (_fmt(c["hs_error_pct"], "+.1f") + "%") if c else "n/a",
-                          (_fmt(c["fp_error_pct"], "+.1f") + "%") if c else "n/a",
-                          _fmt(s.get("psd_agreement", {}).get("r2") if s is specs[0] else c.get("psd", {}).get("r2"), ".3f")])
+        with _reading(*files):
+            for s in specs:
+                j = s["json"]
+                pa = j["parameters"]
+                c = j.get("comparison", {})
+                d = j.get("spectrum_3d", {}).get("peak_band", {})
+                table.append([s["name"], j["input"]["frames"], _fmt(j["input"]["duration_s"], ".0f"),
+                              _fmt(pa["hm0_m"], ".3f"), _fmt(pa["fp_hz"], ".4f"), _fmt(pa["tp_s"], ".2f"),
+                              _fmt(pa["tail"]["equilibrium"]["exponent"], ".2f"),
+                              _fmt(pa["tail"]["saturation"]["exponent"], ".2f"),
+                              _fmt(d.get("mean_direction_deg"), ".1f"),
+                              (_fmt(c["hs_error_pct"], "+.1f") + "%") if c else "n/a",
+                              (_fmt(c["fp_error_pct"], "+.1f") + "%") if c else "n/a",
+                              _fmt(s.get("psd_agreement", {}).get("r2") if s is specs[0] else
+                                   c.get("psd", {}).get("r2"), ".3f")])
         numbers["fig4"] = [{"run": str(s["path"]), "parameters": {k: v for k, v in s["json"]["parameters"].items()
                                                                    if k != "tail"},
                             "comparison": s["json"].get("comparison"), "psd_agreement": s.get("psd_agreement")}
@@ -810,29 +1190,24 @@ def make_report(run_dirs, out=None, truth=None, quiet=False):
                      "[--reference GT.nc]; needs at least --segment frames)")
 
     # Fig. 6
-    vels = [r for r in run_dirs if kinds[r] == "velocity"]
-    if vels:
-        r = vels[0]
-        s = _read_json(r / "summary.json")
-        eta_path = pathlib.Path(s["input"])
-        if not eta_path.exists():
-            notes.append(f"Fig. 6: the input of {r} ({eta_path}) is gone")
-        else:
-            vel = {"path": r, "summary": s, "ds": _open(r / "velocity.nc"), "eta": _open(eta_path), "name": r.name}
+    notes.extend(vel_notes)
+    if vel is not None:
+        s = vel["summary"]
+        with _reading(*vel["files"]):
             p = figure6(vel, out)
-            figures.append(p)
-            table = [["level", "u rel. RMSE (all / interior)", "v", "w", "rms w truth (m s⁻¹)"]]
-            for lvl, v in (s.get("metrics", {}) or {}).get("levels", {}).items():
-                table.append([lvl] + [f"{100 * v[c]['all']:.1f}% / {100 * v[c]['interior']:.1f}%" for c in "uvw"] +
-                             [_fmt(v["w"]["rms_truth"], ".4f")])
-            if len(table) == 1:
-                table = [["frames", "dt (s)", "f_c (Hz)", "lambda"],
-                         [s["frames"]["count"], s["frames"]["dt_s"], _fmt(s["surface"]["time_integral_cutoff_hz"], ".3f"),
-                          _fmt(s["subsurface"]["lambda"], ".3g")]]
-            numbers["fig6"] = {"run": str(r), "metrics": s.get("metrics"), "surface": s["surface"],
-                               "subsurface": s["subsurface"]}
-            sections.append(("Fig. 6: velocities", table, p))
-    else:
+        figures.append(p)
+        table = [["level", "u rel. RMSE (all / interior)", "v", "w", "rms w truth (m s⁻¹)"]]
+        for lvl, v in (s.get("metrics", {}) or {}).get("levels", {}).items():
+            table.append([lvl] + [f"{100 * v[c]['all']:.1f}% / {100 * v[c]['interior']:.1f}%" for c in "uvw"] +
+                         [_fmt(v["w"]["rms_truth"], ".4f")])
+        if len(table) == 1:
+            table = [["frames", "dt (s)", "f_c (Hz)", "lambda"],
+                     [s["frames"]["count"], s["frames"]["dt_s"], _fmt(s["surface"]["time_integral_cutoff_hz"], ".3f"),
+                      _fmt(s["subsurface"]["lambda"], ".3g")]]
+        numbers["fig6"] = {"run": str(vel["path"]), "metrics": s.get("metrics"), "surface": s["surface"],
+                           "subsurface": s["subsurface"]}
+        sections.append(("Fig. 6: velocities", table, p))
+    elif not vel_notes:
         notes.append("Fig. 6 (velocities): no whvs velocity run in the inputs (whvs velocity ETA.nc --out DIR [--truth SYNTH])")
 
     for r, k in kinds.items():
@@ -854,29 +1229,34 @@ def make_report(run_dirs, out=None, truth=None, quiet=False):
 
     (out / "report.json").write_text(json.dumps(clean(numbers), indent=1))
     write_html(out, sections, notes, numbers)
-    if not quiet:
-        for p in figures:
-            print(f"whvs report: {p}")
-        for n in notes:
-            print(f"whvs report: skipped: {n}")
-        print(f"whvs report: {out / 'index.html'}")
-    return {"figures": figures, "notes": notes, "out": out}
+    return figures, notes
+
+
+class _ArgumentParser(argparse.ArgumentParser):
+    """argparse with its usage errors as ReportError (whvs: error: ..., exit code 1)."""
+
+    def error(self, message):
+        raise ReportError(f"{message} (see whvs report --help)")
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="whvs report", description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 epilog="\n\n".join(__doc__.split("\n\n")[1:]))
+    ap = _ArgumentParser(prog="whvs report", description=__doc__.split("\n\n")[0],
+                         formatter_class=argparse.RawDescriptionHelpFormatter,
+                         epilog="\n\n".join(__doc__.split("\n\n")[1:]))
     ap.add_argument("runs", nargs="+", help="run folders (whvs reconstruct, spectrum, velocity outputs)")
     ap.add_argument("--truth", help="whvs synth folder: the ground truth of the reconstruct runs "
                                     "(default: from RUN/eval.json)")
-    ap.add_argument("--out", "-o", help="report folder (default: FIRST_RUN/report)")
+    ap.add_argument("--out", "-o", help="report folder (default: FIRST_RUN/report); an existing one is replaced "
+                                        "only when whvs report wrote it")
     ap.add_argument("--quiet", "-q", action="store_true", help="print nothing on success")
-    a = ap.parse_args(argv)
     try:
+        a = ap.parse_args(argv)
         make_report(a.runs, a.out, a.truth, a.quiet)
     except ReportError as e:
-        print(f"whvs report: error: {e}", file=sys.stderr)
+        print("whvs: error: " + str(e).replace("\n", " "), file=sys.stderr)
+        return 1
+    except Exception as e:  # noqa: BLE001 - one line, never a traceback
+        print(f"whvs: error: report: {type(e).__name__}: {_brief(e)}", file=sys.stderr)
         return 1
     return 0
 
