@@ -1,3 +1,4 @@
+#include <csignal>
 #include <cstdio>
 
 #include "commands.h"
@@ -14,7 +15,8 @@ void setup_train(CLI::App& app, TrainCommand& c) {
                                    "(scripts/make-training-data.py)")->required();
   app.add_option("--val", c.val, "held-out validation runs (validation EPE in log.csv, best.pt)");
   app.add_option("--out,-o", c.out, "output folder (checkpoint/, best.pt, log.csv, train.json)")->required();
-  app.add_flag("--resume", c.resume, "continue the checkpoint in --out (same options; --steps may grow)");
+  app.add_flag("--resume", c.resume, "continue the checkpoint in --out (same options; --steps may grow); "
+                                     "Ctrl-C or SIGTERM stops a run with a checkpoint (exit 130 or 143)");
   app.add_flag("--overwrite", c.overwrite, "start again in an existing --out");
   app.add_option("--steps", c.steps, "total optimizer steps (the schedule's length)")->capture_default_str();
   app.add_option("--stop-after", c.stop_after, "stop with a checkpoint at this step (schedule unchanged; 0 = --steps)");
@@ -109,6 +111,16 @@ int run_train(const TrainCommand& c) {
   std::printf("whvs train: steps %lld -> %lld in %.0f s -> %s\n", static_cast<long long>(s.first_step),
               static_cast<long long>(s.last_step), s.seconds, c.out.c_str());
   if (!c.val.empty()) std::printf("validation EPE: best %.4f px, last %.4f px\n", s.best_val_epe, s.last_val_epe);
+  if (s.signal != 0) {
+    // Interrupted (Ctrl-C, SIGTERM): the checkpoint is saved; the shell's code for the signal.
+    std::fflush(stdout);
+    std::fprintf(stderr,
+                 "whvs train: interrupted by %s at step %lld of %lld; the checkpoint is saved in %s/checkpoint: "
+                 "continue the run with the same command and --resume\n",
+                 s.signal == SIGINT ? "SIGINT" : s.signal == SIGTERM ? "SIGTERM" : "a signal",
+                 static_cast<long long>(s.last_step), static_cast<long long>(o.steps), c.out.c_str());
+    return 128 + s.signal;
+  }
   return 0;
 #endif
 }

@@ -6,6 +6,7 @@
 
 #include "whvs/core/error.h"
 #include "whvs/model/check.h"
+#include "whvs/model/weights_file.h"
 
 namespace whvs::model {
 
@@ -200,7 +201,7 @@ int64_t GetInt(torch::serialize::InputArchive& a, const std::string& k, int64_t 
 }
 c10::IValue Get(torch::serialize::InputArchive& a, const std::string& k) {
   c10::IValue v;
-  WHVS_CHECK(a.try_read("options." + k, v), "WhvsNet checkpoint: missing field options.", k);
+  WHVS_CHECK(a.try_read("options." + k, v), "missing field options.", k, " (not a WhvsNet checkpoint)");
   return v;
 }
 }  // namespace
@@ -239,43 +240,57 @@ void SaveWhvsNet(const WhvsNet& net, const std::string& path) {
 }
 
 WhvsNet LoadWhvsNet(const std::string& path, const torch::Device& device) {
+  // The zip's CRC-32s (and the record beside it, when there is one) are checked first:
+  // libtorch does not, and a damaged tensor would load as wrong weights (weights_file.h).
+  const MappedFile file = OpenVerifiedTorchFile(path);
   torch::serialize::InputArchive a;
   try {
-    a.load_from(path);
+    a.load_from(file.data(), file.size());
   } catch (const c10::Error& e) {
-    WHVS_THROW("LoadWhvsNet: cannot read checkpoint ", path, ": ", e.what_without_backtrace());
+    WHVS_THROW(path, ": cannot read the WhvsNet checkpoint: ", e.what_without_backtrace());
   }
-  WHVS_CHECK(Get(a, "format").toStringRef() == "whvs_net/1", "LoadWhvsNet ", path,
-             ": options.format is not whvs_net/1");
   WhvsNetOptions o;
-  o.in_channels(Get(a, "in_channels").toInt())
-      .feature_dim(Get(a, "feature_dim").toInt())
-      .reference_channels(Get(a, "reference_channels").toIntVector())
-      .num_scales(Get(a, "num_scales").toInt())
-      .use_attention(Get(a, "use_attention").toBool())
-      .use_temporal(Get(a, "use_temporal").toBool())
-      .attention_key_dim(Get(a, "attention_key_dim").toInt())
-      .attention_block_size(Get(a, "attention_block_size").toInt())
-      .attention_kind_eighth(static_cast<AttentionKind>(Get(a, "attention_kind_eighth").toInt()))
-      .attention_kind_coarse(static_cast<AttentionKind>(Get(a, "attention_kind_coarse").toInt()))
-      .decoder_hidden(Get(a, "decoder_hidden").toInt())
-      .refine_iterations(GetInt(a, "refine_iterations", 0))  // before session 4: no refinement
-      .refine_radius(GetInt(a, "refine_radius", 4))
-      .refine_channels(GetInt(a, "refine_channels", 32))
-      .max_disparity(Get(a, "max_disparity").toInt())
-      .channels_last(Get(a, "channels_last").toBool())
-      .temporal(TemporalFusionOptions()
-                    .sigma_d(Get(a, "temporal.sigma_d").toDouble())
-                    .tau_prev(Get(a, "temporal.tau_prev").toDouble())
-                    .tau_next(Get(a, "temporal.tau_next").toDouble())
-                    .learnable(Get(a, "temporal.learnable").toBool()));
-  WhvsNet net(o);
+  try {
+    c10::IValue format = Get(a, "format");
+    WHVS_CHECK(format.isString() && format.toStringRef() == "whvs_net/1", "options.format is not whvs_net/1");
+    o.in_channels(Get(a, "in_channels").toInt())
+        .feature_dim(Get(a, "feature_dim").toInt())
+        .reference_channels(Get(a, "reference_channels").toIntVector())
+        .num_scales(Get(a, "num_scales").toInt())
+        .use_attention(Get(a, "use_attention").toBool())
+        .use_temporal(Get(a, "use_temporal").toBool())
+        .attention_key_dim(Get(a, "attention_key_dim").toInt())
+        .attention_block_size(Get(a, "attention_block_size").toInt())
+        .attention_kind_eighth(static_cast<AttentionKind>(Get(a, "attention_kind_eighth").toInt()))
+        .attention_kind_coarse(static_cast<AttentionKind>(Get(a, "attention_kind_coarse").toInt()))
+        .decoder_hidden(Get(a, "decoder_hidden").toInt())
+        .refine_iterations(GetInt(a, "refine_iterations", 0))  // files without the field: no refinement
+        .refine_radius(GetInt(a, "refine_radius", 4))
+        .refine_channels(GetInt(a, "refine_channels", 32))
+        .max_disparity(Get(a, "max_disparity").toInt())
+        .channels_last(Get(a, "channels_last").toBool())
+        .temporal(TemporalFusionOptions()
+                      .sigma_d(Get(a, "temporal.sigma_d").toDouble())
+                      .tau_prev(Get(a, "temporal.tau_prev").toDouble())
+                      .tau_next(Get(a, "temporal.tau_next").toDouble())
+                      .learnable(Get(a, "temporal.learnable").toBool()));
+  } catch (const Error& e) {
+    WHVS_THROW(path, ": ", e.what());
+  } catch (const c10::Error& e) {
+    WHVS_THROW(path, ": an option of the WhvsNet checkpoint has the wrong type: ", e.what_without_backtrace());
+  }
+  WhvsNet net{nullptr};
+  try {
+    net = WhvsNet(o);
+  } catch (const Error& e) {
+    WHVS_THROW(path, ": ", e.what());
+  }
   torch::serialize::InputArchive weights;
-  WHVS_CHECK(a.try_read("weights", weights), "LoadWhvsNet ", path, ": missing weights");
+  WHVS_CHECK(a.try_read("weights", weights), path, ": missing weights (not a WhvsNet checkpoint)");
   try {
     net->load(weights);
   } catch (const c10::Error& e) {
-    WHVS_THROW("LoadWhvsNet ", path, ": weights do not match the stored options: ", e.what_without_backtrace());
+    WHVS_THROW(path, ": weights do not match the stored options: ", e.what_without_backtrace());
   }
   net->to(device);
   return net;

@@ -20,6 +20,7 @@ namespace {
 bool IsRun(const fs::path& p) { return fs::is_directory(p / "gt" / "disparity") && fs::is_directory(p / "rectified"); }
 
 cv::Mat ReadGray(const fs::path& p) {
+  if (!fs::exists(p)) WHVS_THROW(p.string(), ": not found (every frame of gt/disparity needs its rectified images and valid mask)");
   cv::Mat m = cv::imread(p.string(), cv::IMREAD_GRAYSCALE);
   if (m.empty()) WHVS_THROW(p.string(), ": cannot read the image (expected an 8-bit PNG)");
   return m;
@@ -30,6 +31,8 @@ std::vector<float> ReadExtrinsics(const fs::path& config) {
   const Eigen::MatrixXd T = ReadOpenCvMatrix(config / "ext_T.xml");
   if (R.rows() != 3 || R.cols() != 3) WHVS_THROW((config / "ext_R.xml").string(), ": expected a 3x3 matrix");
   if (T.size() != 3) WHVS_THROW((config / "ext_T.xml").string(), ": expected 3 values");
+  if (!R.allFinite()) WHVS_THROW((config / "ext_R.xml").string(), ": contains a non-finite value (NaN or Inf)");
+  if (!T.allFinite()) WHVS_THROW((config / "ext_T.xml").string(), ": contains a non-finite value (NaN or Inf)");
   std::vector<float> e;
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) e.push_back(static_cast<float>(R(i, j)));
@@ -43,10 +46,13 @@ void LoadRun(const fs::path& run, std::vector<StereoFrame>& out) {
   for (const auto& e : fs::directory_iterator(run / "gt" / "disparity"))
     if (e.path().extension() == ".pfm") pfms.push_back(e.path());
   std::sort(pfms.begin(), pfms.end());
+  if (pfms.empty())
+    WHVS_THROW((run / "gt" / "disparity").string(), ": no .pfm disparity (expected one per frame, as whvs synth writes)");
   for (const auto& pfm : pfms) {
     const std::string stem = pfm.stem().string();
     StereoFrame f;
     f.name = run.filename().string() + "/" + stem;
+    f.file = pfm;
     f.left = ReadGray(run / "rectified" / "cam0" / (stem + ".png"));
     f.right = ReadGray(run / "rectified" / "cam1" / (stem + ".png"));
     f.disparity = ReadPfm(pfm);
@@ -187,6 +193,12 @@ void DrawOcclusion(const CropOptions& o, std::mt19937_64& rng, cv::Mat occ[2], u
 
 }  // namespace
 
+void CheckCropFits(const StereoFrame& f, const CropOptions& o) {
+  if (f.left.cols < o.width || f.left.rows < o.height)
+    WHVS_THROW(f.file.empty() ? f.name : f.file.string(), ": frame ", f.left.cols, "x", f.left.rows,
+               " is smaller than the ", o.width, "x", o.height, " crop (--crop ", o.height, " ", o.width, ")");
+}
+
 cv::Mat DrawCropOcclusion(const CropOptions& o, std::mt19937_64& rng) {
   const bool localized = std::uniform_int_distribution<int>(0, 1)(rng) == 1;
   const double ratio = std::uniform_real_distribution<double>(0.02, o.occlusion_max_ratio)(rng);
@@ -238,15 +250,20 @@ Batch SampleBatch(const std::vector<StereoFrame>& frames, int n, const CropOptio
   for (int b = 0; b < n; ++b) {
     for (int attempt = 0;; ++attempt) {
       const StereoFrame& f = frames[std::uniform_int_distribution<size_t>(0, frames.size() - 1)(rng)];
-      if (f.left.cols < o.width || f.left.rows < o.height)
-        WHVS_THROW(f.name, ": image ", f.left.cols, "x", f.left.rows, " smaller than the crop ", o.width, "x", o.height);
+      CheckCropFits(f, o);
       const int u0 = std::uniform_int_distribution<int>(0, f.left.cols - o.width)(rng);
       const int v0 = std::uniform_int_distribution<int>(0, f.left.rows - o.height)(rng);
       float dmin;
       double valid;
       CropStats(f, u0, v0, o, &dmin, &valid);
       if (valid < o.min_valid && attempt < 100) continue;
-      if (valid <= 0) continue;
+      if (valid <= 0) {
+        if (attempt >= 10000)
+          WHVS_THROW("no ", o.width, "x", o.height, " crop with valid pixels found in ", attempt,
+                     " draws from the training frames (the first: ", frames[0].file.string(),
+                     "): their gt/valid masks are (nearly) empty");
+        continue;
+      }
       const int residual = std::uniform_int_distribution<int>(0, o.max_residual_min)(rng);
       const int shift = std::max(0, static_cast<int>(std::floor(dmin)) - residual);
       // (drawn only when enabled, so that runs without it keep their random sequence)
@@ -284,6 +301,7 @@ std::vector<Batch> ValidationCrops(const std::vector<StereoFrame>& frames, int p
                                    bool occluded) {
   std::vector<Batch> out;
   for (const auto& f : frames) {
+    CheckCropFits(f, o);
     const int nu = std::max(1, f.left.cols / o.width), nv = std::max(1, f.left.rows / o.height);
     int made = 0;
     // Crops on a regular grid, visited in a fixed scattered order, first `per_frame` that are valid enough.
@@ -300,7 +318,10 @@ std::vector<Batch> ValidationCrops(const std::vector<StereoFrame>& frames, int p
       ++made;
     }
   }
-  if (out.empty()) WHVS_THROW("validation: no crop with enough valid pixels");
+  if (out.empty())
+    WHVS_THROW("validation: no ", o.width, "x", o.height, " crop of the ", frames.size(), " frames (the first: ",
+               frames.empty() ? std::string("none") : frames[0].file.string(), ") has ", 100 * o.min_valid,
+               "% valid pixels or more");
   return out;
 }
 

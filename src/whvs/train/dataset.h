@@ -14,7 +14,7 @@
 // the right image by the minimum of its sparse disparity range (the same convention).
 // Pixels of the shifted right crop that fall left of the image are replicated edge pixels.
 //
-// Occlusion augmentation (CropOptions::occlusion_probability > 0; issue 7, paper Fig. 5):
+// Occlusion augmentation (CropOptions::occlusion_probability > 0; paper Fig. 5):
 // with that probability a crop gets occluders painted into each view independently (each
 // camera its own spray, glare or drops), drawn by synth/occlusion.h's generator: "localized"
 // blobs or "distributed" speckles (equally likely), at a ratio uniform in [0.02,
@@ -44,6 +44,7 @@ namespace whvs::train {
 
 struct StereoFrame {
   std::string name;            // run/NNNNNN, for messages
+  std::filesystem::path file;  // its ground-truth disparity (run/gt/disparity/NNNNNN.pfm), for messages
   cv::Mat left, right;         // CV_8UC1 rectified
   cv::Mat disparity;           // CV_32FC1, NaN invalid
   cv::Mat valid;               // CV_8UC1, 255 = visible in both views
@@ -52,7 +53,8 @@ struct StereoFrame {
 };
 
 // Every frame of the runs under `folders`. Throws whvs::Error naming the file when something
-// is missing or inconsistent (sizes, a disparity without its images), or when no frame is found.
+// is missing or inconsistent (sizes, a disparity without its images, non-finite extrinsics, a
+// run without disparities), or when no frame is found.
 std::vector<StereoFrame> LoadStereoFrames(const std::vector<std::filesystem::path>& folders);
 
 struct CropOptions {
@@ -61,7 +63,7 @@ struct CropOptions {
   double min_valid = 0.6;      // crops with fewer valid pixels are redrawn
   // Photometric augmentation, drawn independently per view: gain, gamma, additive noise.
   double gain_jitter = 0.15, gamma_jitter = 0.15, noise_dn = 2.0;
-  // Occlusion augmentation (see above); 0 = off (the runs before session 5).
+  // Occlusion augmentation (see above); 0 = off (the default, and runs that record none).
   double occlusion_probability = 0.0;
   double occlusion_max_ratio = 0.3;
   int occlusion_dn_low = 160, occlusion_dn_high = 255;
@@ -77,7 +79,8 @@ struct Batch {
   std::vector<int> shift;      // per sample, px
 };
 
-// Random crops from random frames (uniform over frames).
+// Random crops from random frames (uniform over frames). Throws whvs::Error naming the frame
+// when one is smaller than the crop or no crop with valid pixels is found in 10000 draws.
 Batch SampleBatch(const std::vector<StereoFrame>& frames, int batch_size, const CropOptions& options,
                   std::mt19937_64& rng);
 
@@ -94,9 +97,13 @@ cv::Mat DrawCropOcclusion(const CropOptions& options, std::mt19937_64& rng);
 
 // Deterministic validation crops: `per_frame` crops per frame on a regular layout inside the
 // valid area, each with shift = floor(crop's min disparity) - max_residual_min / 2.
-// With `occluded`, the same crops with the occluders of seed 1000 + crop index.
+// With `occluded`, the same crops with the occluders of seed 1000 + crop index. Throws
+// whvs::Error naming the frame when one is smaller than the crop, or when no crop qualifies.
 std::vector<Batch> ValidationCrops(const std::vector<StereoFrame>& frames, int per_frame, const CropOptions& options,
                                    bool occluded = false);
+
+// Throws whvs::Error naming the frame's file unless a crop of `options` fits in it.
+void CheckCropFits(const StereoFrame& frame, const CropOptions& options);
 
 // 8-bit image -> float tensor [1, 1, H, W] in [-1, 1].
 torch::Tensor ImageToTensor(const cv::Mat& gray8);

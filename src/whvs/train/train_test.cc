@@ -3,9 +3,19 @@
 // crop can be checked pixel by pixel), and a tiny network.
 #include <gtest/gtest.h>
 
+#include <signal.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
 #include <cmath>
+#include <csignal>
 #include <fstream>
+#include <iterator>
 #include <random>
+#include <thread>
+
+#include <nlohmann/json.hpp>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -14,6 +24,7 @@
 #include "whvs/core/test_support.h"
 #include "whvs/io/pfm.h"
 #include "whvs/model/loss.h"
+#include "whvs/model/weights_file.h"
 #include "whvs/train/trainer.h"
 
 namespace whvs::train {
@@ -98,6 +109,8 @@ TEST(TrainTest, LoadsRunsAndRejectsBadFolders) {
   fs::create_directories(root / "empty");
   testing::ExpectError([&] { LoadStereoFrames({root / "empty"}); }, {"empty", "no whvs synth run"});
   fs::remove(root / "set/run_001/rectified/cam1/000000.png");
+  testing::ExpectError([&] { LoadStereoFrames({root / "set"}); }, {"run_001/rectified/cam1/000000.png", "not found"});
+  std::ofstream(root / "set/run_001/rectified/cam1/000000.png") << "not a PNG";
   testing::ExpectError([&] { LoadStereoFrames({root / "set"}); }, {"run_001/rectified/cam1/000000.png", "cannot read"});
 }
 
@@ -311,7 +324,7 @@ TEST(TrainTest, TrainsCheckpointsAndResumesExactly) {
   EXPECT_TRUE(fs::exists(root / "full/log.csv"));
 
   o.out = root / "parts";
-  o.stop_after = 6;  // the same schedule (steps = 10), stopped at 6 as a killed session would
+  o.stop_after = 6;  // the same schedule (steps = 10), stopped at 6 as an interrupted run would
   RunTraining(o);
   o.stop_after = 0;
   o.resume = true;
@@ -326,15 +339,230 @@ TEST(TrainTest, TrainsCheckpointsAndResumesExactly) {
   for (const auto& p : pa) max_diff = std::max(max_diff, (p.value() - pb[p.key()]).abs().max().item<double>());
   EXPECT_EQ(max_diff, 0.0);
 
-  // Resuming with a changed option is refused, naming the file.
+  // Resuming with a changed option is refused, naming the option, both values and the file.
   o.lr = 5e-4;
-  testing::ExpectError([&] { RunTraining(o); }, {"state.json", "options differ"});
+  testing::ExpectError([&] { RunTraining(o); },
+                       {"train: --resume: option train.lr differs (checkpoint 0.001, now 0.0005), set by --lr",
+                        (root / "parts/checkpoint/state.json").string()});
   o.lr = 1e-3;
   o.resume = false;
   testing::ExpectError([&] { RunTraining(o); }, {"exists", "--resume"});
   o.crop.width = 100;
   o.out = root / "bad";
   testing::ExpectError([&] { RunTraining(o); }, {"--crop", "multiples of 16"});
+}
+
+// Reads a file whole.
+std::string Slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// Expects RunTraining(o) to throw a one-line whvs::Error containing every one of `parts`.
+void ExpectOneLineError(const TrainOptions& o, std::initializer_list<std::string> parts) {
+  testing::ExpectError([&] { RunTraining(o); }, parts);
+  try {
+    RunTraining(o);
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()).find('\n'), std::string::npos) << e.what();
+  }
+}
+
+// --resume needs a checkpoint: a missing --out, or one without checkpoint/, is an error that
+// says how to start a new run (and creates nothing).
+TEST(TrainTest, ResumeWithoutACheckpointIsRefused) {
+  const fs::path root = testing::TestDir();
+  MakeRun(root / "train" / "run_000", 1, 7);
+  TrainOptions o = TinyTraining(root, 1, 1e-3, 1);
+  o.val.clear();
+  o.steps = 2;
+  o.resume = true;
+  o.out = root / "missing";
+  ExpectOneLineError(o, {"train: --resume: there is no checkpoint in " + o.out.string(), "does not exist",
+                         "leave out --resume"});
+  EXPECT_FALSE(fs::exists(o.out));
+  o.out = root / "empty";
+  fs::create_directories(o.out);
+  ExpectOneLineError(o, {"train: --resume: there is no checkpoint in " + o.out.string(), "--overwrite"});
+  EXPECT_TRUE(fs::is_empty(o.out));
+}
+
+// Options that differ from the checkpoint's are named, first ones first, with both values.
+TEST(TrainTest, ResumeNamesTheOptionsThatDiffer) {
+  const fs::path root = testing::TestDir();
+  MakeRun(root / "train" / "run_000", 1, 7);
+  TrainOptions o = TinyTraining(root, 1, 1e-3, 1);
+  o.val.clear();
+  o.steps = 4;
+  o.stop_after = 1;
+  o.out = root / "run";
+  RunTraining(o);
+  o.resume = true;
+  o.stop_after = 0;
+  o.batch = 2;
+  o.net.attention_key_dim(4);
+  o.crop.occlusion_probability = 0.5;
+  const std::string state = (root / "run/checkpoint/state.json").string();
+  ExpectOneLineError(o, {"option train.batch differs (checkpoint 1, now 2), set by --batch; ",
+                         "option train.crop.occlusion differs (checkpoint not set, now {", "set by --occlusion; ",
+                         "option train.net.attention_key_dim differs (checkpoint 8, now 4), set by --key-dim. ",
+                         "Resume with the options of " + state});
+  // --steps, --stop-after and the data folders may change.
+  o.batch = 1;
+  o.net.attention_key_dim(8);
+  o.crop.occlusion_probability = 0;
+  o.steps = 3;
+  const auto s = RunTraining(o);
+  EXPECT_EQ(s.first_step, 1);
+  EXPECT_EQ(s.last_step, 3);
+}
+
+// Each damaged or missing checkpoint file is an error in one line naming it.
+TEST(TrainTest, DamagedCheckpointFilesAreNamed) {
+  const fs::path root = testing::TestDir();
+  MakeRun(root / "train" / "run_000", 1, 7);
+  TrainOptions o = TinyTraining(root, 1, 1e-3, 1);
+  o.val.clear();
+  o.steps = 3;
+  o.stop_after = 1;
+  o.out = root / "run";
+  RunTraining(o);
+  o.stop_after = 0;
+  o.resume = true;
+  const fs::path ckpt = root / "run/checkpoint";
+  const fs::path good = root / "good";
+  fs::copy(ckpt, good);
+  auto restore = [&] {
+    fs::remove_all(ckpt);
+    fs::copy(good, ckpt);
+  };
+  auto truncate = [&](const char* name, size_t keep) {
+    const std::string bytes = Slurp(ckpt / name);
+    ASSERT_GT(bytes.size(), keep);
+    std::ofstream(ckpt / name, std::ios::binary) << bytes.substr(0, keep);
+  };
+  truncate("optimizer.pt", Slurp(ckpt / "optimizer.pt").size() / 2);
+  ExpectOneLineError(o, {(ckpt / "optimizer.pt").string() + ": not a complete zip archive", "truncated"});
+  restore();
+  truncate("model.pt", 1000);
+  ExpectOneLineError(o, {(ckpt / "model.pt").string() + ": not a complete zip archive"});
+  restore();
+  truncate("state.json", 40);
+  ExpectOneLineError(o, {(ckpt / "state.json").string() + ": not valid JSON", "damaged"});
+  restore();
+  {
+    auto j = nlohmann::json::parse(Slurp(ckpt / "state.json"));
+    j.erase("step");
+    j["rng"] = "not a state";
+    std::ofstream(ckpt / "state.json") << j.dump();
+  }
+  ExpectOneLineError(o, {(ckpt / "state.json").string() + ": field step"});
+  restore();
+  {
+    auto j = nlohmann::json::parse(Slurp(ckpt / "state.json"));
+    j["rng"] = "not a state";
+    std::ofstream(ckpt / "state.json") << j.dump();
+  }
+  ExpectOneLineError(o, {(ckpt / "state.json").string() + ": field rng"});
+  restore();
+  fs::remove(ckpt / "optimizer.pt");
+  ExpectOneLineError(o, {(ckpt / "optimizer.pt").string() + ": not found"});
+  // A flipped byte inside the optimizer's tensors: the zip's CRC-32 finds it.
+  restore();
+  {
+    std::string bytes = Slurp(ckpt / "optimizer.pt");
+    const auto entries = model::ReadZipEntries(bytes, "optimizer.pt");
+    const auto big = *std::max_element(entries.begin(), entries.end(),
+                                       [](const auto& a, const auto& b) { return a.size < b.size; });
+    bytes[big.data_offset + big.size / 2] ^= 0x40;
+    std::ofstream(ckpt / "optimizer.pt", std::ios::binary) << bytes;
+    ExpectOneLineError(o, {(ckpt / "optimizer.pt").string() + ": checksum mismatch in zip entry " + big.name});
+  }
+  // Intact again: the run continues.
+  restore();
+  const auto s = RunTraining(o);
+  EXPECT_EQ(s.first_step, 1);
+  EXPECT_EQ(s.last_step, 3);
+}
+
+// Bad training data is an error naming the option and the folder or file.
+TEST(TrainTest, BadDataFoldersAreNamed) {
+  const fs::path root = testing::TestDir();
+  MakeRun(root / "train" / "run_000", 1, 7);
+  MakeRun(root / "val" / "run_000", 1, 8);
+  TrainOptions o = TinyTraining(root, 1, 1e-3, 1);
+  o.steps = 1;
+  o.out = root / "out";
+  o.data = {root / "nope"};
+  ExpectOneLineError(o, {"train: --data: " + (root / "nope").string() + ": not a folder"});
+  o.data = {root / "train"};
+  o.crop.height = 128;  // the frames are 96 rows
+  ExpectOneLineError(o, {"train: --data: " + (root / "train/run_000/gt/disparity/000000.pfm").string() +
+                             ": frame 192x96 is smaller than the 96x128 crop (--crop 128 96)"});
+  o.crop.height = 32;
+  // A run without disparities, and one whose extrinsics hold a NaN.
+  MakeRun(root / "bad" / "run_000", 1, 9);
+  for (const auto& e : fs::directory_iterator(root / "bad/run_000/gt/disparity")) fs::remove(e.path());
+  o.val = {root / "bad"};
+  ExpectOneLineError(o, {"train: --val: " + (root / "bad/run_000/gt/disparity").string() + ": no .pfm disparity"});
+  MakeRun(root / "bad" / "run_000", 1, 9);
+  Eigen::MatrixXd T(3, 1);
+  T << -2.0, NAN, 0.0;
+  WriteOpenCvMatrix(root / "bad/run_000/config/ext_T.xml", "ext_T", T);
+  ExpectOneLineError(o, {"train: --val: ", "ext_T.xml", "non-finite"});
+  // A validation frame whose valid mask is empty.
+  MakeRun(root / "bad" / "run_000", 1, 9);
+  cv::imwrite((root / "bad/run_000/gt/valid/000000.png").string(), cv::Mat::zeros(kH, kW, CV_8UC1));
+  ExpectOneLineError(o, {"train: --val: " + (root / "bad/run_000/gt/disparity/000000.pfm").string() +
+                             ": no valid disparity"});
+  // A missing right image.
+  MakeRun(root / "bad" / "run_000", 1, 9);
+  fs::remove(root / "bad/run_000/rectified/cam1/000000.png");
+  ExpectOneLineError(o, {"train: --val: " + (root / "bad/run_000/rectified/cam1/000000.png").string() + ": not found"});
+  EXPECT_FALSE(fs::exists(o.out));
+}
+
+// SIGINT and SIGTERM stop the loop after the step under way with a checkpoint, and the summary
+// names the signal; the run then resumes from that step. (The CLI exits 128 + signal.)
+TEST(TrainTest, SignalsStopWithACheckpointThatResumes) {
+  const fs::path root = testing::TestDir();
+  MakeRun(root / "train" / "run_000", 1, 7);
+  for (int sig : {SIGINT, SIGTERM}) {
+    TrainOptions o = TinyTraining(root, 1, 1e-3, 1);
+    o.val.clear();
+    o.steps = 100000;
+    o.max_minutes = 2;  // a bound should the signal go astray
+    o.log_every = 1;
+    o.out = root / ("run_" + std::to_string(sig));
+    // The signal is sent once log.csv has a step (the handlers are installed by then).
+    std::atomic<bool> done{false};
+    std::thread killer([&] {
+      while (!done) {
+        std::ifstream in(o.out / "log.csv");
+        std::string header, line;
+        if (std::getline(in, header) && std::getline(in, line)) break;
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      }
+      if (!done) kill(getpid(), sig);
+    });
+    const auto s = RunTraining(o);
+    done = true;
+    killer.join();
+    EXPECT_EQ(s.signal, sig);
+    EXPECT_GE(s.last_step, 1);
+    EXPECT_LT(s.last_step, 1000);
+    const auto state = nlohmann::json::parse(Slurp(o.out / "checkpoint/state.json"));
+    EXPECT_EQ(state.at("step").get<int64_t>(), s.last_step);
+    o.resume = true;
+    o.steps = s.last_step + 2;
+    const auto r = RunTraining(o);
+    EXPECT_EQ(r.signal, 0);
+    EXPECT_EQ(r.first_step, s.last_step);
+    EXPECT_EQ(r.last_step, s.last_step + 2);
+  }
+  // The handlers are put back: the default ones again.
+  EXPECT_EQ(std::signal(SIGINT, SIG_DFL), SIG_DFL);
+  EXPECT_EQ(std::signal(SIGTERM, SIG_DFL), SIG_DFL);
 }
 
 // Learning: 60 steps on the shifted texture lower the validation EPE well below that of the

@@ -6,6 +6,8 @@
 #include <csignal>
 #include <cstdio>
 #include <fstream>
+#include <map>
+#include <set>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
@@ -15,6 +17,7 @@
 #include "whvs/core/logging.h"
 #include "whvs/model/loss.h"
 #include "whvs/model/threads.h"
+#include "whvs/model/weights_file.h"
 
 namespace whvs::train {
 namespace fs = std::filesystem;
@@ -23,8 +26,95 @@ namespace F = torch::nn::functional;
 
 namespace {
 
-std::atomic<bool> g_stop{false};
-void OnSignal(int) { g_stop = true; }
+// The signal (SIGINT, SIGTERM) that asked the loop to stop, 0 while none has.
+std::atomic<int> g_signal{0};
+void OnSignal(int signal) { g_signal = signal; }
+
+// Installs OnSignal for SIGINT and SIGTERM while it lives (also when training throws), then
+// puts back the handlers that were there.
+class StopOnSignal {
+ public:
+  StopOnSignal() {
+    g_signal = 0;
+    old_int_ = std::signal(SIGINT, OnSignal);
+    old_term_ = std::signal(SIGTERM, OnSignal);
+  }
+  ~StopOnSignal() {
+    std::signal(SIGINT, old_int_);
+    std::signal(SIGTERM, old_term_);
+    g_signal = 0;
+  }
+  StopOnSignal(const StopOnSignal&) = delete;
+  StopOnSignal& operator=(const StopOnSignal&) = delete;
+
+ private:
+  void (*old_int_)(int) = SIG_DFL;
+  void (*old_term_)(int) = SIG_DFL;
+};
+
+// One line: a libtorch message (what_without_backtrace) may hold newlines.
+std::string OneLine(std::string s) {
+  for (char& c : s)
+    if (c == '\n' || c == '\r') c = ' ';
+  while (!s.empty() && s.back() == ' ') s.pop_back();
+  return s;
+}
+
+// The command-line flag of an option of ResumeKey (dotted JSON path), "" when it has none.
+std::string FlagOf(const std::string& key) {
+  static const std::map<std::string, std::string> flags = {
+      {"batch", "--batch"}, {"crop.height", "--crop"}, {"crop.width", "--crop"},
+      {"crop.max_residual_min", "--max-residual-min"}, {"crop.occlusion", "--occlusion"},
+      {"crop.occlusion.probability", "--occlusion"}, {"crop.occlusion.max_ratio", "--occlusion-max-ratio"},
+      {"crop.occlusion.fill_probability", "--occlusion-fill"}, {"lr", "--lr"}, {"weight_decay", "--weight-decay"},
+      {"warmup", "--warmup"}, {"w_decoded", "--w-decoded"}, {"w_match", "--w-match"}, {"w_refined", "--w-refined"},
+      {"seed", "--seed"}, {"val_crops_per_frame", "--val-crops"}, {"init", "--init"},
+      {"net.num_scales", "--scales"}, {"net.reference_channels", "--scales"}, {"net.use_attention", "--no-attention"},
+      {"net.use_temporal", "--no-temporal"}, {"net.attention_key_dim", "--key-dim"},
+      {"net.attention_kind_eighth", "--attention-eighth"}, {"net.refine_iterations", "--refine-iterations"},
+      {"net.refine_radius", "--refine-radius"}};
+  const auto it = flags.find(key);
+  return it == flags.end() ? "" : it->second;
+}
+
+// "option train.KEY differs (checkpoint WAS, now NOW), set by --FLAG".
+std::string Difference(const std::string& key, const std::string& was, const std::string& now) {
+  const std::string flag = FlagOf(key);
+  return "option train." + key + " differs (checkpoint " + was + ", now " + now + ")" +
+         (flag.empty() ? "" : ", set by " + flag);
+}
+
+// The options (dotted paths) whose values differ between `was` and `now`, depth first in key
+// order, as Difference() lines. Objects are compared key by key, other values whole.
+void Differences(const json& was, const json& now, const std::string& prefix, std::vector<std::string>* out) {
+  if (was.is_object() && now.is_object()) {
+    std::set<std::string> keys;
+    for (auto it = was.begin(); it != was.end(); ++it) keys.insert(it.key());
+    for (auto it = now.begin(); it != now.end(); ++it) keys.insert(it.key());
+    for (const auto& k : keys) {
+      const std::string path = prefix.empty() ? k : prefix + "." + k;
+      const bool in_was = was.contains(k), in_now = now.contains(k);
+      if (in_was && in_now) {
+        Differences(was[k], now[k], path, out);
+      } else if (in_was != in_now) {
+        out->push_back(Difference(path, in_was ? was[k].dump() : "not set", in_now ? now[k].dump() : "not set"));
+      }
+    }
+    return;
+  }
+  if (was == now) return;
+  out->push_back(Difference(prefix, was.dump(), now.dump()));
+}
+
+// A field of a checkpoint's state.json, as T; a missing or mistyped one is an error naming the file.
+template <typename T>
+T StateField(const json& j, const char* key, const fs::path& file) {
+  try {
+    return j.at(key).get<T>();
+  } catch (const json::exception& e) {
+    WHVS_THROW(file.string(), ": field ", key, ": ", e.what(), " (the checkpoint is damaged)");
+  }
+}
 
 // Ground truth of scale s: valid-masked average over factor x factor windows, in pixels of that scale.
 void PoolTruth(const torch::Tensor& gt, const torch::Tensor& valid, int64_t factor, torch::Tensor* gt_s,
@@ -216,21 +306,40 @@ TrainSummary RunTraining(const TrainOptions& o) {
   if (!o.resume && fs::exists(o.out)) {
     WHVS_CHECK(o.overwrite, "train: ", o.out.string(),
                " exists (use --resume to continue its checkpoint, or --overwrite to start again)");
-    fs::remove_all(o.out);
   }
-  if (o.resume && ckpt.empty() && fs::exists(o.out))
-    WHVS_THROW("train: --resume: ", o.out.string(), " has no checkpoint/state.json to resume from");
+  if (o.resume && ckpt.empty()) {
+    WHVS_CHECK(fs::exists(o.out), "train: --resume: there is no checkpoint in ", o.out.string(),
+               " (the folder does not exist); to start a new run, leave out --resume");
+    WHVS_THROW("train: --resume: there is no checkpoint in ", o.out.string(),
+               " (no checkpoint/state.json); to start a new run there, use --overwrite instead of --resume "
+               "(it deletes the folder first)");
+  }
   model::SetIntraOpThreads(o.threads);  // 0: the process's cores (model/threads.h)
   torch::manual_seed(o.seed);
 
   WHVS_LOG_INFO("train: loading frames");
-  const auto frames = LoadStereoFrames(o.data);
+  // Errors in the data name the option they came from.
+  auto with_option = [](const char* option, const auto& fn) {
+    try {
+      return fn();
+    } catch (const Error& e) {
+      WHVS_THROW("train: ", option, ": ", e.what());
+    }
+  };
+  const auto frames = with_option("--data", [&] {
+    auto f = LoadStereoFrames(o.data);
+    for (const auto& x : f) CheckCropFits(x, o.crop);
+    return f;
+  });
   std::vector<Batch> val, val_occ;  // val_occ: the same crops with occluders (with occlusion augmentation)
   const bool occlusion = o.crop.occlusion_probability > 0;
   if (!o.val.empty()) {
-    const auto val_frames = LoadStereoFrames(o.val);
-    val = ValidationCrops(val_frames, o.val_crops_per_frame, o.crop);
-    if (occlusion) val_occ = ValidationCrops(val_frames, o.val_crops_per_frame, o.crop, true);
+    with_option("--val", [&] {
+      const auto val_frames = LoadStereoFrames(o.val);
+      val = ValidationCrops(val_frames, o.val_crops_per_frame, o.crop);
+      if (occlusion) val_occ = ValidationCrops(val_frames, o.val_crops_per_frame, o.crop, true);
+      return 0;
+    });
   }
   WHVS_LOG_INFO("train: ", frames.size(), " training frames, ", val.size(), " validation crops",
                 occlusion ? " (and the same with occluders)" : "");
@@ -248,21 +357,56 @@ TrainSummary RunTraining(const TrainOptions& o) {
   std::mt19937_64 rng(o.seed);
   const json key = ResumeKey(o);
   if (resuming) {
-    const json j = json::parse(ReadTextFile(ckpt / "state.json"));
-    if (j.at("options") != key)
-      WHVS_THROW("train: --resume: the options differ from those of ", (ckpt / "state.json").string(),
-                 " (only --steps, --val-every and the data folders may change); checkpoint: ", j.at("options").dump(),
-                 " now: ", key.dump());
-    auto loaded = model::LoadWhvsNet((ckpt / "model.pt").string());
+    // Every file of the checkpoint is read so that a damaged one is an error in one line
+    // naming it (weights files: their zip CRC-32s are checked, model/weights_file.h).
+    const fs::path state_file = ckpt / "state.json", model_file = ckpt / "model.pt",
+                   optimizer_file = ckpt / "optimizer.pt";
+    json j;
+    try {
+      j = json::parse(ReadTextFile(state_file));
+    } catch (const json::exception& e) {
+      WHVS_THROW(state_file.string(), ": not valid JSON (", e.what(), "): the checkpoint is damaged");
+    }
+    WHVS_CHECK(j.is_object() && j.contains("options"), state_file.string(),
+               ": no field options: not a whvs train checkpoint, or a damaged one");
+    if (j["options"] != key) {
+      std::vector<std::string> diff;
+      Differences(j["options"], key, "", &diff);
+      std::string what;
+      for (size_t i = 0; i < diff.size() && i < 3; ++i) what += (i ? "; " : "") + diff[i];
+      if (diff.size() > 3) what += "; and " + std::to_string(diff.size() - 3) + " more";
+      WHVS_THROW("train: --resume: ", what,
+                 ". Resume with the options of ", state_file.string(),
+                 " (only --steps, --stop-after, --max-minutes, --val-every and the data folders may change), "
+                 "or start a new run in another --out");
+    }
+    st.step = StateField<int64_t>(j, "step", state_file);
+    st.best = StateField<double>(j, "best_val_epe", state_file);
+    st.elapsed = StateField<double>(j, "elapsed_s", state_file);
+    {
+      std::istringstream in(StateField<std::string>(j, "rng", state_file));
+      in >> rng;
+      WHVS_CHECK(!in.fail(), state_file.string(), ": field rng: not a random generator state (the checkpoint is damaged)");
+    }
+    WHVS_CHECK(st.step >= 0, state_file.string(), ": field step: expected >= 0, got ", st.step);
+    WHVS_CHECK(fs::exists(model_file), model_file.string(), ": not found (the checkpoint is incomplete)");
+    WHVS_CHECK(fs::exists(optimizer_file), optimizer_file.string(), ": not found (the checkpoint is incomplete)");
+    auto loaded = model::LoadWhvsNet(model_file.string());
     WHVS_CHECK(CopyMatchingTensors(*loaded, *net) == static_cast<int64_t>(net->named_parameters().size()),
-               "train: --resume: the checkpoint's weights do not match the network");
-    torch::load(opt, (ckpt / "optimizer.pt").string());
-    st.step = j.at("step").get<int64_t>();
-    st.best = j.at("best_val_epe").get<double>();
-    st.elapsed = j.at("elapsed_s").get<double>();
-    std::istringstream(j.at("rng").get<std::string>()) >> rng;
+               model_file.string(), ": the checkpoint's weights do not match the network of these options");
+    const model::MappedFile optimizer_bytes = model::OpenVerifiedTorchFile(optimizer_file.string());
+    try {
+      torch::load(opt, optimizer_bytes.data(), optimizer_bytes.size());
+    } catch (const c10::Error& e) {
+      WHVS_THROW(optimizer_file.string(), ": cannot read the optimizer state: ", OneLine(e.what_without_backtrace()));
+    } catch (const std::exception& e) {
+      WHVS_THROW(optimizer_file.string(), ": cannot read the optimizer state: ", OneLine(e.what()));
+    }
     WHVS_LOG_INFO("train: resumed from ", ckpt.string(), " at step ", st.step);
   }
+  // --overwrite: the old folder goes only now that the data, the network and --init have
+  // been read (a bad input leaves it as it was).
+  if (!o.resume && o.overwrite) fs::remove_all(o.out);
   fs::create_directories(o.out);
   {
     json t = ToJson(o);
@@ -278,8 +422,9 @@ TrainSummary RunTraining(const TrainOptions& o) {
     logf << "step,lr,loss,train_epe,val_epe,val_bad1,val_far_epe," << (occlusion ? "val_occluded_epe," : "")
          << "seconds\n";
 
-  std::signal(SIGINT, OnSignal);
-  std::signal(SIGTERM, OnSignal);
+  // Ctrl-C or SIGTERM ends the step under way, then the run stops with a checkpoint as at
+  // its end (summary.signal says which signal).
+  const StopOnSignal stop_on_signal;
   TrainSummary summary;
   summary.first_step = st.step;
   using clock = std::chrono::steady_clock;
@@ -297,7 +442,7 @@ TrainSummary RunTraining(const TrainOptions& o) {
     last_ckpt = clock::now();
   };
   net->train();
-  while (st.step < o.steps && !g_stop) {
+  while (st.step < o.steps && g_signal == 0) {
     const double lr = LearningRate(o, st.step);
     SetLearningRate(opt, lr);
     const Batch b = SampleBatch(frames, o.batch, o.crop, rng);
@@ -357,9 +502,7 @@ TrainSummary RunTraining(const TrainOptions& o) {
   summary.last_step = st.step;
   summary.seconds = std::chrono::duration<double>(clock::now() - t0).count();
   summary.best_val_epe = st.best;
-  std::signal(SIGINT, SIG_DFL);
-  std::signal(SIGTERM, SIG_DFL);
-  g_stop = false;
+  summary.signal = g_signal;
   return summary;
 }
 

@@ -77,8 +77,14 @@ ValidationMetrics Validate(model::WhvsNet& net, const std::vector<Batch>& crops)
 struct TrainSummary {
   int64_t first_step = 0, last_step = 0;
   double seconds = 0, best_val_epe = 0, last_val_epe = 0;
+  int signal = 0;  // SIGINT or SIGTERM when one stopped the run (checkpoint saved), else 0
 };
 
+// Trains (or, with resume, continues the checkpoint in out). While the loop runs, SIGINT and
+// SIGTERM stop it after the step under way, with a checkpoint as at the end, and the summary
+// names the signal. Throws whvs::Error naming the option or file on bad input: data folders,
+// --resume without a checkpoint or with options that differ from it (naming the first keys
+// that do), a damaged checkpoint file.
 TrainSummary RunTraining(const TrainOptions& options);
 
 // The learning rate at `step` (warm-up, cosine).
