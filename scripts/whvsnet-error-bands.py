@@ -5,7 +5,7 @@ Fits a plane d = a u + b v + c to the true disparity of the window and passes it
 as the sea-plane guess (the strips' shifts, as `whvs reconstruct` does with its fitted plane);
 with --no-plane every strip is shifted by min(true d) - 32 instead. SGBM searches the window's
 true range (+-16 px). Prints coverage, EPE, median, p90, p99, bias and Bad1 of both, and WHVS-Net's
-EPE and bias in 8 row and 8 column bands (how STATUS.md diagnosed the session-3 model).
+EPE and bias in 8 row and 8 column bands (the diagnosis in docs/whvsnet.md).
 
 Usage: PYTHONPATH=build/python scripts/whvsnet-error-bands.py RUN FRAME MODEL V0 V1 U0 U1 [--no-plane]
   e.g. ... /work/data-train/val/run_000 000000 models/whvsnet.pt 500 1524 400 1424

@@ -10,7 +10,7 @@
 // full matrix would be 4.3 GB; a 512-query block is 67 MB). The result equals naive
 // attention to float rounding (tested against NaiveAttention).
 //
-// Cost and design choice (measured on the 2-vCPU dev machine, see STATUS.md): exact global
+// Cost and design choice (measured on the 2-vCPU dev machine, see docs/whvsnet.md): exact global
 // attention is O(N^2 D_a); at 1/8 it costs ~N^2 = 1.07e9 exp() alone, i.e. more than a second
 // on 2 cores whatever D_a is, while at 1/16 (N = 8,160) it is 16x cheaper. Hence WhvsNet's
 // default: D_a = 32, exact global attention at 1/16 and 1/32, and at 1/8 the linear

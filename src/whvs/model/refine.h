@@ -1,4 +1,4 @@
-// Local-correlation refinement at 1/4 resolution (an addition to the paper's network; STATUS.md).
+// Local-correlation refinement at 1/4 resolution (an addition to the paper's network; docs/whvsnet.md).
 //
 // Why: everything the paper's decoder knows about the match comes from the soft-argmax of the
 // 1/8 correlation (d_match, d_scale); its heads see the left image's context but no matching

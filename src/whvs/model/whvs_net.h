@@ -22,10 +22,10 @@
 // reference encoder and no attention: d_scale,s = d_match,s and the decoder's context is the
 // pooled left features).
 //
-// Design choices (measured, see attention.h and STATUS.md): feature_dim D = 128 for the
+// Design choices (measured, see attention.h and docs/whvsnet.md): feature_dim D = 128 for the
 // correlation (cheap: 1/8 correlation is ~0.85 GFLOP), attention key_dim D_a = 32; exact
 // global attention at 1/16 and 1/32, linear global attention at 1/8 (attention_kind_eighth).
-// Parameter count with the defaults: see STATUS.md (target <= 8 M; the paper's is 7.9 M).
+// Parameter count with the defaults: see docs/whvsnet.md (target <= 8 M; the paper's is 7.9 M).
 #pragma once
 
 #include <string>
