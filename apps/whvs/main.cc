@@ -65,8 +65,9 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    const int code = app.exit(e);
-    return code == 0 ? 0 : 1;
+    if (e.get_exit_code() == 0) return app.exit(e);  // --help, --version
+    std::fprintf(stderr, "whvs: error: %s\nRun with --help for more information.\n", e.what());
+    return 1;
   }
   try {
     if (*synth_app) SayWhatAnInterruptLeaves(synth.options.out, false);

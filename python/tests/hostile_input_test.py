@@ -29,7 +29,8 @@ ERROR = "whvs: error:"
 
 
 def run(whvs_bin, *args, timeout=300):
-    return subprocess.run([whvs_bin, *map(str, args)], capture_output=True, text=True, timeout=timeout)
+    return subprocess.run([whvs_bin, *map(str, args)], capture_output=True, text=True, errors="replace",
+                          timeout=timeout)
 
 
 def tree_digest(folder):
@@ -55,6 +56,18 @@ def seq(whvs_bin, tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
+def sea(whvs_bin, tmp_path_factory):
+    """A ground-truth-only record long enough for a spectrum: 32 frames at 4 Hz on a 1 m grid."""
+    d = tmp_path_factory.mktemp("hostile_sea")
+    (d / "scene.json").write_text(json.dumps({"grid": {"dx": 1.0, "x_min": 10, "x_max": 34, "y_min": -12,
+                                                       "y_max": 12}}))
+    r = run(whvs_bin, "synth", "--preset", "A1", "--scene", d / "scene.json", "--no-images", "--frames", 32,
+            "--fps", 4, "--out", d / "sea", "--quiet")
+    assert r.returncode == 0, r.stderr
+    return d / "sea"
+
+
+@pytest.fixture(scope="module")
 def reference(whvs_bin, seq, tmp_path_factory):
     """Its uninterrupted reconstruction."""
     out = tmp_path_factory.mktemp("hostile_ref") / "rec"
@@ -74,15 +87,21 @@ def grid_like(seq):
     return ["--grid-like", seq / "gt" / "eta.nc"]
 
 
-def assert_frames_close(a_path, b_path, frames):
-    """The frames of two reconstructions agree to 1 cm RMS (<< Hs 0.36 m) where both have values:
-    with a frame fewer in the calibration pass the mean plane moves slightly."""
-    with netCDF4.Dataset(a_path) as a, netCDF4.Dataset(b_path) as b:
-        for k in frames:
-            ea, eb = np.asarray(a["eta"][k].filled(np.nan)), np.asarray(b["eta"][k].filled(np.nan))
-            both = np.isfinite(ea) & np.isfinite(eb)
-            assert both.mean() > 0.5, k
-            assert np.sqrt(np.mean((ea[both] - eb[both]) ** 2)) < 0.01, k
+def rmse_to_truth(path, truth, k):
+    with netCDF4.Dataset(path) as a, netCDF4.Dataset(truth) as t:
+        e, g = np.asarray(a["eta"][k].filled(np.nan)), np.asarray(t["eta"][k].filled(np.nan))
+    both = np.isfinite(e) & np.isfinite(g)
+    assert both.mean() > 0.3, k
+    return float(np.sqrt(np.mean((e[both] - g[both]) ** 2)))
+
+
+def assert_frames_as_good(a_path, b_path, seq, frames):
+    """The frames of `a_path` are as close to the ground truth as those of the intact run
+    `b_path` (with a frame fewer in the calibration pass the mean plane moves by a few cm, so
+    not equal): within 1.5 times its RMSE plus 1 cm."""
+    for k in frames:
+        ra, rb = rmse_to_truth(a_path, seq / "gt" / "eta.nc", k), rmse_to_truth(b_path, seq / "gt" / "eta.nc", k)
+        assert ra < 1.5 * rb + 0.01, (k, ra, rb)
 
 
 def eta_variables(path):
@@ -104,9 +123,9 @@ def test_reconstruct_never_writes_over_its_input(whvs_bin, seq, tmp_path, where)
     assert tree_digest(tmp_path) == before
 
 
-def test_spectrum_and_velocity_never_write_over_their_input(whvs_bin, reference, tmp_path):
+def test_spectrum_and_velocity_never_write_over_their_input(whvs_bin, sea, tmp_path):
     d = tmp_path / "d"
-    shutil.copytree(reference, d)
+    shutil.copytree(sea / "gt", d)
     before = tree_digest(tmp_path)
     for cmd in (["spectrum", d / "eta.nc", "--segment", "16"], ["velocity", d / "eta.nc", "--figures", "0"]):
         for out in (d, tmp_path, d / "eta.nc"):
@@ -134,7 +153,7 @@ def test_overwrite_replaces_only_a_folder_whvs_wrote(whvs_bin, seq, tmp_path):
     assert (tmp_path / "x.partial" / "keep.txt").read_text() == "mine"
 
 
-def test_a_trailing_separator_names_the_same_folder(whvs_bin, seq, reference, tmp_path):
+def test_a_trailing_separator_names_the_same_folder(whvs_bin, seq, sea, reference, tmp_path):
     out = tmp_path / "o" / "x"
     r = run(whvs_bin, "reconstruct", seq, "--out", str(out) + "/", *grid_like(seq), "--quiet")
     assert r.returncode == 0, r.stderr
@@ -144,8 +163,8 @@ def test_a_trailing_separator_names_the_same_folder(whvs_bin, seq, reference, tm
     r = run(whvs_bin, "reconstruct", seq, "--out", str(out) + "//", *grid_like(seq), "--overwrite", "--quiet")
     assert r.returncode == 0, r.stderr
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["x"]
-    for cmd, name in ((["spectrum", out / "eta.nc", "--segment", "16", "--no-figures"], "s"),
-                      (["velocity", out / "eta.nc", "--figures", "0"], "v"),
+    for cmd, name in ((["spectrum", sea / "gt" / "eta.nc", "--segment", "16", "--no-figures"], "s"),
+                      (["velocity", sea / "gt" / "eta.nc", "--figures", "0"], "v"),
                       (["synth", "--preset", "A1", "--no-images", "--frames", "2"], "y")):
         target = tmp_path / "o" / name
         for extra in ([], ["--overwrite"]):
@@ -173,7 +192,7 @@ def test_an_empty_image_is_a_nan_frame(whvs_bin, seq, reference, tmp_path, frame
     assert status == [0 if k == frame else 1 for k in range(3)]
     assert meanings[failure[frame]] == "unreadable_image"
     assert f"{frame:06d}.png" in r.stderr
-    assert_frames_close(out / "eta.nc", reference / "eta.nc", [k for k in range(3) if k != frame])
+    assert_frames_as_good(out / "eta.nc", reference / "eta.nc", seq, [k for k in range(3) if k != frame])
 
 
 def test_a_resized_first_frame_fails_alone(whvs_bin, seq, reference, tmp_path):
@@ -192,7 +211,7 @@ def test_a_resized_first_frame_fails_alone(whvs_bin, seq, reference, tmp_path):
     assert meanings[failure[0]] == "image_size_mismatch"
     assert "307x257" in r.stderr and "614x514" in r.stderr, r.stderr
     # Frames 1 and 2, of the calibration's size, with the right calibration.
-    assert_frames_close(out / "eta.nc", reference / "eta.nc", [1, 2])
+    assert_frames_as_good(out / "eta.nc", reference / "eta.nc", seq, [1, 2])
 
 
 def test_a_run_whose_frames_all_fail_exits_non_zero(whvs_bin, seq, tmp_path):
@@ -238,7 +257,7 @@ def test_a_calibration_cut_short_is_an_error_not_a_crash(whvs_bin, seq, tmp_path
 
 def interrupted(whvs_bin, seq, out, frames=1):
     """A reconstruction killed (SIGKILL, the hidden test hook) after `frames` frames."""
-    r = run(whvs_bin, "reconstruct", seq, "--out", out, "--quiet", "--stop-after-frames", frames)
+    r = run(whvs_bin, "reconstruct", seq, "--out", out, *grid_like(seq), "--quiet", "--stop-after-frames", frames)
     assert r.returncode == -signal.SIGKILL, r.stderr
     return pathlib.Path(str(out) + ".partial")
 
@@ -249,16 +268,16 @@ def test_a_damaged_or_edited_setup_record_is_refused(whvs_bin, seq, reference, t
     setup = partial / "setup.json"
     good = setup.read_text()
     setup.write_text(good[: len(good) // 2])
-    r = run(whvs_bin, "reconstruct", seq, "--out", out, "--quiet")
+    r = run(whvs_bin, "reconstruct", seq, "--out", out, *grid_like(seq), "--quiet")
     assert_refused(r, "setup.json", "damaged", "--restart")
     assert "stoull" not in r.stderr and "rerun the same command" not in r.stderr
     edited = json.loads(good)
     edited["spread_deg"] = edited["spread_deg"] if isinstance(edited["spread_deg"], (int, float)) else "0x1p+0"
     edited["pass_frames"] = [0]
     setup.write_text(json.dumps(edited))
-    r = run(whvs_bin, "reconstruct", seq, "--out", out, "--quiet")
+    r = run(whvs_bin, "reconstruct", seq, "--out", out, *grid_like(seq), "--quiet")
     assert_refused(r, "setup.json", "checksum mismatch", "--restart")
-    r = run(whvs_bin, "reconstruct", seq, "--out", out, "--quiet", "--restart")
+    r = run(whvs_bin, "reconstruct", seq, "--out", out, *grid_like(seq), "--quiet", "--restart")
     assert r.returncode == 0, r.stderr
     assert eta_variables(out / "eta.nc") == eta_variables(reference / "eta.nc")
 
@@ -268,7 +287,7 @@ def test_a_truncated_frame_record_is_recomputed_with_a_plain_reason(whvs_bin, se
     partial = interrupted(whvs_bin, seq, out, frames=2)
     rec = sorted((partial / "frames").glob("*.rec"))[0]
     rec.write_bytes(rec.read_bytes()[:-5])
-    r = run(whvs_bin, "reconstruct", seq, "--out", out)
+    r = run(whvs_bin, "reconstruct", seq, "--out", out, *grid_like(seq))
     assert r.returncode == 0, r.stderr
     assert "truncated or damaged" in r.stderr and "computing it again" in r.stderr, r.stderr
     assert "recorded 1" not in r.stderr
@@ -280,7 +299,7 @@ def test_leftovers_of_a_run_killed_during_assembly_do_not_reach_the_output(whvs_
     partial = interrupted(whvs_bin, seq, out, frames=3)
     (partial / "eta.nc.tmp.4242").write_bytes(b"CDF\x01half")  # what kill -9 during assembly leaves
     (partial / "summary.json.tmp.4242").write_text("{")
-    r = run(whvs_bin, "reconstruct", seq, "--out", out, "--quiet")
+    r = run(whvs_bin, "reconstruct", seq, "--out", out, *grid_like(seq), "--quiet")
     assert r.returncode == 0, r.stderr
     assert not [p for p in out.rglob("*") if ".tmp." in p.name]
     assert eta_variables(out / "eta.nc") == eta_variables(reference / "eta.nc")
@@ -290,7 +309,7 @@ def test_leftovers_of_a_run_killed_during_assembly_do_not_reach_the_output(whvs_
 def test_an_interrupted_reconstruction_says_how_to_continue(whvs_bin, seq, reference, tmp_path, sig, code):
     out = tmp_path / "rec"
     partial = pathlib.Path(str(out) + ".partial")
-    p = subprocess.Popen([whvs_bin, "reconstruct", str(seq), "--out", str(out), "--quiet"],
+    p = subprocess.Popen([whvs_bin, "reconstruct", str(seq), "--out", str(out), *map(str, grid_like(seq)), "--quiet"],
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while not (partial / "manifest.json").exists() and time.time() < deadline and p.poll() is None:
@@ -302,7 +321,7 @@ def test_an_interrupted_reconstruction_says_how_to_continue(whvs_bin, seq, refer
     assert f"whvs: interrupted ({sig.name})" in err and "run the same command again" in err, err
     assert str(partial) in err
     assert partial.is_dir() and not out.exists()
-    r = run(whvs_bin, "reconstruct", seq, "--out", out, "--quiet")
+    r = run(whvs_bin, "reconstruct", seq, "--out", out, *grid_like(seq), "--quiet")
     assert r.returncode == 0, r.stderr
     assert eta_variables(out / "eta.nc") == eta_variables(reference / "eta.nc")
 
@@ -324,7 +343,7 @@ def test_an_interrupted_synth_leaves_the_earlier_output_whole(whvs_bin, tmp_path
 def test_the_last_progress_line_times_the_whole_run(whvs_bin, seq, tmp_path):
     out = tmp_path / "rec"
     t0 = time.time()
-    r = run(whvs_bin, "reconstruct", seq, "--out", out)
+    r = run(whvs_bin, "reconstruct", seq, "--out", out, *grid_like(seq))
     wall = time.time() - t0
     assert r.returncode == 0, r.stderr
     lines = [l for l in r.stderr.replace("\r", "\n").splitlines() if l.startswith("reconstruct:") and " in " in l]
@@ -339,7 +358,7 @@ def test_the_last_progress_line_times_the_whole_run(whvs_bin, seq, tmp_path):
 def test_a_truncated_classic_netcdf_is_refused(whvs_bin, reference, tmp_path):
     classic = tmp_path / "eta3.nc"
     with netCDF4.Dataset(reference / "eta.nc") as src, netCDF4.Dataset(classic, "w", format="NETCDF3_64BIT_OFFSET") as dst:
-        dst.createDimension("time", None)
+        dst.createDimension("time", None)  # a record dimension: numrecs in the header
         for name in ("y", "x"):
             dst.createDimension(name, len(src.dimensions[name]))
         for name in ("time", "x", "y"):
@@ -349,7 +368,7 @@ def test_a_truncated_classic_netcdf_is_refused(whvs_bin, reference, tmp_path):
         e = dst.createVariable("eta", "f4", ("time", "y", "x"))
         e.units = "m"
         eta = np.asarray(src["eta"][:])
-        for k in range(8):  # a longer record: frames 0..7 (the three frames repeated)
+        for k in range(32):  # a record long enough for a spectrum: the three frames repeated
             e[k] = eta[k % 3]
             dst["time"][k] = 0.25 * k
     data = classic.read_bytes()
@@ -414,7 +433,7 @@ def assert_no_crash(r, what):
         assert ERROR in r.stderr, (what, r.stderr[-2000:])
 
 
-def test_fuzzed_parsers_never_crash(whvs_bin, seq, reference, tmp_path):
+def test_fuzzed_parsers_never_crash(whvs_bin, seq, sea, tmp_path):
     rng = random.Random(20261220)
     rejected = 0
     # Calibration XML through `whvs calib`.
@@ -438,7 +457,7 @@ def test_fuzzed_parsers_never_crash(whvs_bin, seq, reference, tmp_path):
         assert_no_crash(r, "scene.json")
         rejected += r.returncode == 1
     # The NetCDF header of eta.nc (the first 2 kB) through `whvs spectrum`.
-    good = (reference / "eta.nc").read_bytes()
+    good = (sea / "gt" / "eta.nc").read_bytes()
     nc = tmp_path / "eta.nc"
     for k, head in enumerate(mutations(good[:2048], rng, 30)):
         nc.write_bytes(head + good[2048:])

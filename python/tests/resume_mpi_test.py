@@ -79,7 +79,7 @@ def test_killed_twice_then_resumed_equals_the_uninterrupted_run(whvs_bin, refere
     assert r.returncode == 0, r.stderr
     assert "computing it again" in r.stderr, r.stderr
     assert out.is_dir() and not partial.exists()
-    assert sorted(p.name for p in out.iterdir()) == ["config", "eta.nc", "planes.txt", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".whvs-output", "config", "eta.nc", "planes.txt", "summary.json"]
     assert_same_variables(ref / "eta.nc", out / "eta.nc")
     assert (out / "planes.txt").read_text() == (ref / "planes.txt").read_text()
     for f in ("ext_R.xml", "ext_T.xml", "intrinsics_00.xml"):

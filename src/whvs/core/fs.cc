@@ -45,8 +45,7 @@ void WriteOutputMarker(const fs::path& folder, const std::string& command) {
   WHVS_CHECK(f.good(), path.string(), ": write failed");
 }
 
-void CheckOutputFolder(const fs::path& out, const std::vector<fs::path>& inputs, bool overwrite,
-                       const std::string& flag) {
+void CheckOutputOutsideInputs(const fs::path& out, const std::vector<fs::path>& inputs, const std::string& flag) {
   WHVS_CHECK(!out.empty(), flag, ": an output folder is required");
   const fs::path o = NormalizePath(out);
   std::error_code ec;
@@ -60,6 +59,13 @@ void CheckOutputFolder(const fs::path& out, const std::vector<fs::path>& inputs,
     WHVS_CHECK(!folder || !PathIsWithin(o, i), flag, " ", out.string(), ": the output folder lies inside the input ",
                in.string(), "; choose an output folder outside the inputs");
   }
+}
+
+void CheckOutputFolder(const fs::path& out, const std::vector<fs::path>& inputs, bool overwrite,
+                       const std::string& flag) {
+  CheckOutputOutsideInputs(out, inputs, flag);
+  const fs::path o = NormalizePath(out);
+  std::error_code ec;
   if (!fs::exists(o, ec)) return;
   WHVS_CHECK(overwrite, out.string(), ": output folder exists (choose another ", flag, " or pass --overwrite)");
   WHVS_CHECK(fs::is_directory(o, ec), out.string(), ": exists and is not a folder; --overwrite replaces only "

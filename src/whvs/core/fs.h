@@ -26,10 +26,14 @@ bool IsWhvsOutputFolder(const std::filesystem::path& folder);
 // Writes the marker of `command` into `folder`.
 void WriteOutputMarker(const std::filesystem::path& folder, const std::string& command);
 
+// Throws whvs::Error (naming `flag` and the paths) when `out` is, contains or lies inside any
+// folder of `inputs`, or is or contains any file of `inputs` (empty entries are skipped).
+void CheckOutputOutsideInputs(const std::filesystem::path& out, const std::vector<std::filesystem::path>& inputs,
+                              const std::string& flag = "--out");
+
 // Throws whvs::Error (naming `flag` and the paths) unless `out` may be written as an output
-// folder: it must not be, contain or lie inside any folder of `inputs`, nor be or contain any
-// file of `inputs` (empty entries are skipped); when it exists it is replaced only with
-// `overwrite` and only when WHVS wrote it (kOutputMarker).
+// folder: CheckOutputOutsideInputs, and when it exists it is replaced only with `overwrite`
+// and only when WHVS wrote it (kOutputMarker).
 void CheckOutputFolder(const std::filesystem::path& out, const std::vector<std::filesystem::path>& inputs,
                        bool overwrite, const std::string& flag = "--out");
 

@@ -156,7 +156,11 @@ TEST(RunSpectrum, BadInputNamesTheProblemAndWritesNothing) {
   testing::ExpectError([&] { run(o); }, {"out", "--overwrite"});
   o.overwrite = true;
   o.out = dir / "out";
+  // --overwrite replaces only a folder that WHVS wrote, never one of the user's.
+  testing::ExpectError([&] { RunSpectrum(o); }, {"out", "not written by WHVS"});
+  fs::remove_all(dir / "out");
   EXPECT_NO_THROW(RunSpectrum(o));
+  EXPECT_NO_THROW(RunSpectrum(o));  // the second time over its own output
   EXPECT_TRUE(fs::exists(dir / "out" / "spectrum.json"));
 }
 

@@ -307,6 +307,15 @@ TrainSummary RunTraining(const TrainOptions& o) {
     WHVS_CHECK(o.overwrite, "train: ", o.out.string(),
                " exists (use --resume to continue its checkpoint, or --overwrite to start again)");
   }
+  // --out never holds the data or the initial weights, and --overwrite removes only a folder
+  // that `whvs train` wrote.
+  std::vector<fs::path> inputs = o.data;
+  inputs.insert(inputs.end(), o.val.begin(), o.val.end());
+  inputs.push_back(o.init);
+  if (o.resume)
+    CheckOutputOutsideInputs(o.out, inputs);
+  else
+    CheckOutputFolder(o.out, inputs, o.overwrite);
   if (o.resume && ckpt.empty()) {
     WHVS_CHECK(fs::exists(o.out), "train: --resume: there is no checkpoint in ", o.out.string(),
                " (the folder does not exist); to start a new run, leave out --resume");
@@ -408,6 +417,7 @@ TrainSummary RunTraining(const TrainOptions& o) {
   // been read (a bad input leaves it as it was).
   if (!o.resume && o.overwrite) fs::remove_all(o.out);
   fs::create_directories(o.out);
+  if (!IsWhvsOutputFolder(o.out)) WriteOutputMarker(o.out, "train");
   {
     json t = ToJson(o);
     t["training_frames"] = frames.size();
