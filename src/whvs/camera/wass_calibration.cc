@@ -2,10 +2,12 @@
 #include "whvs/camera/wass_calibration.h"
 
 #include <cmath>
+#include <fstream>
 #include <opencv2/core.hpp>
 #include <opencv2/core/eigen.hpp>
 #include <system_error>
 
+#include "whvs/camera/storage_check.h"
 #include "whvs/core/error.h"
 #include "whvs/core/fs.h"
 
@@ -27,6 +29,45 @@ int FormatFor(const std::filesystem::path& file) {
   if (ext == ".yml" || ext == ".yaml") return cv::FileStorage::FORMAT_YAML;
   if (ext == ".json") return cv::FileStorage::FORMAT_JSON;
   return cv::FileStorage::FORMAT_XML;
+}
+
+// Larger than any calibration matrix file; bounds what is read into memory.
+constexpr std::streamoff kMaxMatrixFileBytes = 16 << 20;
+
+// Checks a matrix node's fields before cv::read(FileNode, Mat) sees them: rows and cols
+// positive integers, dt one element type ("d", or "3d" for 3 channels), and data holding
+// rows * cols * channels numbers. OpenCV would otherwise allocate whatever rows x cols says
+// before looking at the data.
+void CheckMatrixNode(const cv::FileNode& node, const std::string& file) {
+  const std::string where = file + ": matrix node '" + node.name() + "'";
+  const cv::FileNode rows = node["rows"], cols = node["cols"], dt = node["dt"], data = node["data"];
+  WHVS_CHECK(rows.isInt() && cols.isInt(), where, ": rows and cols must be integers");
+  const int r = static_cast<int>(rows), c = static_cast<int>(cols);
+  WHVS_CHECK(r > 0 && c > 0, where, ": rows and cols must be positive, got ", r, "x", c);
+  WHVS_CHECK(dt.isString(), where, ": dt must be a type string such as \"d\"");
+  const std::string type = static_cast<std::string>(dt);
+  size_t k = 0;
+  int channels = 0;
+  while (k < type.size() && type[k] >= '0' && type[k] <= '9' && channels <= 4) {
+    channels = channels * 10 + (type[k] - '0');
+    ++k;
+  }
+  if (k == 0) channels = 1;
+  WHVS_CHECK(k + 1 == type.size() && channels >= 1 && channels <= 4 &&
+                 std::string("ucwsifdh").find(type.back()) != std::string::npos,
+             where, ": dt '", type, "' is not an element type (expected one of u c w s i f d h, "
+             "optionally preceded by a channel count 1..4)");
+  const size_t expected = static_cast<size_t>(r) * static_cast<size_t>(c) * static_cast<size_t>(channels);
+  const size_t found = data.isSeq() ? data.size() : (data.isInt() || data.isReal()) ? 1 : 0;
+  WHVS_CHECK(found == expected, where, ": data holds ", found, " numbers, expected ", r, "x", c,
+             channels > 1 ? "x" + std::to_string(channels) : std::string(), " = ", expected);
+  if (data.isSeq()) {
+    size_t i = 0;
+    for (auto it = data.begin(); it != data.end(); ++it, ++i) {
+      const cv::FileNode v = *it;
+      WHVS_CHECK(v.isInt() || v.isReal(), where, ": data element ", i, " is not a number");
+    }
+  }
 }
 
 std::string SizeString(const Eigen::MatrixXd& m) {
@@ -57,18 +98,40 @@ Eigen::VectorXd ReadVector(const std::filesystem::path& file, int n) {
 Eigen::MatrixXd ReadOpenCvMatrix(const std::filesystem::path& file) {
   const std::string name = file.string();
   WHVS_CHECK(std::filesystem::is_regular_file(file), name, ": file not found");
+  // The bytes are read once, checked, and parsed from memory: OpenCV's parsers read past
+  // the end of a malformed buffer, so nothing unchecked reaches them.
+  std::string text;
+  {
+    std::ifstream in(file, std::ios::binary);
+    WHVS_CHECK(in.good(), name, ": cannot open for reading");
+    in.seekg(0, std::ios::end);
+    const std::streamoff size = in.tellg();
+    WHVS_CHECK(size >= 0 && size <= kMaxMatrixFileBytes, name, ": ", size,
+               " bytes is too large for an OpenCV matrix file (at most ", kMaxMatrixFileBytes, ")");
+    in.seekg(0, std::ios::beg);
+    text.resize(static_cast<size_t>(size));
+    if (size > 0) in.read(&text[0], size);
+    WHVS_CHECK(in.good(), name, ": error while reading the file");
+  }
+  CheckStorageText(text, name);
+
   cv::Mat mat;
   try {
-    cv::FileStorage fs(name, cv::FileStorage::READ);
-    WHVS_CHECK(fs.isOpened(), name, ": cannot open as an OpenCV FileStorage (XML/YAML) file");
+    cv::FileStorage fs(text, cv::FileStorage::READ | cv::FileStorage::MEMORY);
+    WHVS_CHECK(fs.isOpened(), name, ": cannot open as an OpenCV FileStorage (XML/YAML/JSON) file");
     const cv::FileNode root = fs.root();
     for (auto it = root.begin(); it != root.end(); ++it) {
       const cv::FileNode node = *it;
       if (!IsMatrixNode(node)) continue;
+      CheckMatrixNode(node, name);
       node >> mat;
       break;
     }
+  } catch (const Error&) {
+    throw;
   } catch (const cv::Exception& e) {
+    WHVS_THROW(name, ": cannot parse OpenCV matrix file: ", e.what());
+  } catch (const std::exception& e) {  // OpenCV's parsers also throw standard exceptions
     WHVS_THROW(name, ": cannot parse OpenCV matrix file: ", e.what());
   }
   WHVS_CHECK(!mat.empty(), name, ": expected an OpenCV matrix node (type_id=\"opencv-matrix\" "

@@ -14,8 +14,11 @@
 
 namespace whvs {
 
-// Reads the first matrix node of an OpenCV FileStorage file (XML/YAML).
-// Throws whvs::Error naming the file when it is missing, unreadable or holds no matrix.
+// Reads the first matrix node of an OpenCV FileStorage file (XML/YAML/JSON).
+// The text is checked before OpenCV parses it (storage_check.h: XML well-formedness, YAML /
+// JSON structure), and the matrix node's rows, cols, dt and data are checked against each
+// other before anything is allocated. Throws whvs::Error naming the file when it is missing,
+// unreadable, malformed, truncated, or holds no (consistent) matrix.
 Eigen::MatrixXd ReadOpenCvMatrix(const std::filesystem::path& file);
 // Writes one matrix node (CV_64F) named `node` to an OpenCV FileStorage XML file,
 // atomically (temporary name, then rename).

@@ -212,5 +212,107 @@ TEST_F(WassCalibrationTest, BadContentsAreErrorsNamingTheFile) {
   ExpectError([&] { ReadWassCalibration(c, 0, 2058); }, {"intrinsics_00.xml", "image size"});
 }
 
+// Each of the six files cut at every byte: an error naming that file, or (once the root
+// element is complete) the calibration exactly as written.
+TEST_F(WassCalibrationTest, EveryTruncationOfEveryFileIsAnErrorNamingIt) {
+  const StereoRig rig = SyntheticRig();
+  const fs::path c = dir_ / "c";
+  WriteWassCalibration(rig, c);
+  int errors = 0, reads = 0;
+  for (const char* name : {"intrinsics_00.xml", "intrinsics_01.xml", "distortion_00.xml", "distortion_01.xml",
+                           "ext_R.xml", "ext_T.xml"}) {
+    const fs::path file = c / name;
+    std::string full;
+    {
+      std::ifstream in(file, std::ios::binary);
+      full.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    }
+    const size_t root_end = full.find("</opencv_storage>") + std::string("</opencv_storage>").size();
+    for (size_t n = 0; n <= full.size(); ++n) {
+      {
+        fs::remove(file);  // a new file rather than one truncated in place: much faster to write
+        std::ofstream out(file, std::ios::binary);
+        out.write(full.data(), static_cast<std::streamsize>(n));
+      }
+      try {
+        const StereoRig back = ReadWassCalibration(c, 2456, 2058);
+        EXPECT_GE(n, root_end) << name;
+        EXPECT_LT((back.cam1.K - rig.cam1.K).cwiseAbs().maxCoeff(), 1e-12);
+        EXPECT_LT((back.cam1_from_cam0.t - rig.cam1_from_cam0.t).cwiseAbs().maxCoeff(), 1e-12);
+        ++reads;
+      } catch (const Error& e) {
+        EXPECT_LT(n, root_end) << name;
+        EXPECT_EQ(std::string(e.what()).rfind(file.string() + ": ", 0), 0u) << e.what();
+        ++errors;
+      }
+    }
+    std::ofstream(file, std::ios::binary | std::ios::trunc) << full;
+  }
+  // Only the final newline of each file may be missing.
+  EXPECT_EQ(reads, 2 * 6);
+  EXPECT_GT(errors, 6 * 200);
+}
+
+TEST_F(WassCalibrationTest, MoreBadSizesAndValuesAreErrors) {
+  const StereoRig rig = SyntheticRig();
+  const fs::path c = dir_ / "c";
+
+  // 2x2 rotation.
+  WriteWassCalibration(rig, c);
+  WriteOpenCvMatrix(c / "ext_R.xml", "R", Eigen::MatrixXd::Identity(2, 2));
+  ExpectError([&] { ReadWassCalibration(c, 2456, 2058); }, {"ext_R.xml", "expected a 3x3 matrix, got 2x2"});
+
+  // 4 translation values.
+  WriteWassCalibration(rig, c);
+  WriteOpenCvMatrix(c / "ext_T.xml", "T", Eigen::MatrixXd::Ones(4, 1));
+  ExpectError([&] { ReadWassCalibration(c, 2456, 2058); }, {"ext_T.xml", "expected 3 values", "4x1"});
+
+  // -Inf in the translation, +Inf in the distortion.
+  WriteWassCalibration(rig, c);
+  Eigen::MatrixXd T = rig.cam1_from_cam0.t;
+  T(1) = -std::numeric_limits<double>::infinity();
+  WriteOpenCvMatrix(c / "ext_T.xml", "T", T);
+  ExpectError([&] { ReadWassCalibration(c, 2456, 2058); }, {"ext_T.xml", "non-finite"});
+  WriteWassCalibration(rig, c);
+  Eigen::MatrixXd D = rig.cam0.dist;
+  D(2) = std::numeric_limits<double>::infinity();
+  WriteOpenCvMatrix(c / "distortion_00.xml", "D", D);
+  ExpectError([&] { ReadWassCalibration(c, 2456, 2058); }, {"distortion_00.xml", "non-finite"});
+}
+
+TEST_F(WassCalibrationTest, InconsistentMatrixNodesAreErrors) {
+  auto matrix = [](const std::string& rows, const std::string& cols, const std::string& dt,
+                   const std::string& data) {
+    return "<?xml version=\"1.0\"?>\n<opencv_storage>\n<K type_id=\"opencv-matrix\">\n  <rows>" + rows +
+           "</rows>\n  <cols>" + cols + "</cols>\n  <dt>" + dt + "</dt>\n  <data>" + data +
+           "</data></K>\n</opencv_storage>\n";
+  };
+  const fs::path f = dir_ / "k.xml";
+  const std::string nine = "1. 0. 2. 0. 1. 3. 0. 0. 1.";
+  WriteText(f, matrix("3", "3", "d", "1. 0. 2. 0. 1. 3. 0. 0."));
+  ExpectError([&] { ReadOpenCvMatrix(f); }, {"k.xml: matrix node 'K': data holds 8 numbers, expected 3x3 = 9"});
+  // A huge size is rejected from the data count, before anything is allocated.
+  WriteText(f, matrix("100000", "100000", "d", nine));
+  ExpectError([&] { ReadOpenCvMatrix(f); },
+              {"k.xml: matrix node 'K': data holds 9 numbers, expected 100000x100000 = 10000000000"});
+  WriteText(f, matrix("-3", "3", "d", nine));
+  ExpectError([&] { ReadOpenCvMatrix(f); }, {"k.xml: matrix node 'K': rows and cols must be positive, got -3x3"});
+  WriteText(f, matrix("3.5", "3", "d", nine));
+  ExpectError([&] { ReadOpenCvMatrix(f); }, {"k.xml: matrix node 'K': rows and cols must be integers"});
+  WriteText(f, matrix("3", "3", "q", nine));
+  ExpectError([&] { ReadOpenCvMatrix(f); }, {"k.xml: matrix node 'K': dt 'q' is not an element type"});
+  WriteText(f, matrix("3", "3", "d", "1. 0. 2. 0. one 3. 0. 0. 1."));
+  ExpectError([&] { ReadOpenCvMatrix(f); }, {"k.xml: matrix node 'K': data element 4 is not a number"});
+  WriteText(f, matrix("1", "3", "\"3d\"", nine));  // OpenCV quotes a dt that starts with a digit
+  ExpectError([&] { ReadOpenCvMatrix(f); }, {"k.xml", "expected a single-channel matrix, got 3 channels"});
+  // Malformed XML is reported by the well-formedness check, before OpenCV parses it.
+  WriteText(f, matrix("3", "3", "d", nine).substr(0, 60));
+  ExpectError([&] { ReadOpenCvMatrix(f); }, {"k.xml: malformed XML (unexpected end of file"});
+  WriteText(f, matrix("3", "3", "d", nine));
+  Eigen::MatrixXd K(3, 3);
+  K << 1, 0, 2, 0, 1, 3, 0, 0, 1;
+  EXPECT_EQ(ReadOpenCvMatrix(f), K);
+}
+
 }  // namespace
 }  // namespace whvs

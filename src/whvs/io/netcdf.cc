@@ -2,7 +2,10 @@
 
 #include <netcdf.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <fstream>
 #include <limits>
 #include <mutex>
 #include <system_error>
@@ -134,6 +137,271 @@ std::string TypeName(nc_type type) {
   }
 }
 
+// ---- File size against the header ------------------------------------------------------
+//
+// nc_open accepts a classic file cut short and reads the missing data as fill values or
+// whatever the buffer held, with no error. The header says how large the file must be, so
+// it is parsed here first (format: https://docs.unidata.ucar.edu/netcdf-c/current/
+// file_format_specifications.html) and a short file rejected before nc_open sees it.
+
+// Sequential reads from the start of a file (big-endian for the classic formats, little-endian
+// for HDF5), with the number of bytes read so far.
+class HeaderBytes {
+ public:
+  HeaderBytes(const std::filesystem::path& path, uint64_t file_size)
+      : in_(path, std::ios::binary), path_(path.string()), size_(file_size) {
+    WHVS_CHECK(in_.good(), path_, ": cannot open for reading");
+  }
+
+  uint64_t pos() const { return pos_; }
+  uint64_t size() const { return size_; }
+  uint64_t remaining() const { return size_ - pos_; }
+
+  // Reads n bytes into `out` (or skips them when out is null).
+  void Read(uint64_t n, unsigned char* out, const char* what) {
+    if (n > remaining()) {
+      WHVS_THROW(path_, ": truncated NetCDF file (", size_, " bytes, the header is cut off in ", what,
+                 " at byte ", size_, ")");
+    }
+    if (out != nullptr) {
+      in_.read(reinterpret_cast<char*>(out), static_cast<std::streamsize>(n));
+    } else {
+      in_.seekg(static_cast<std::streamoff>(n), std::ios::cur);
+    }
+    WHVS_CHECK(in_.good(), path_, ": error while reading the NetCDF header");
+    pos_ += n;
+  }
+  uint64_t Unsigned(int bytes, const char* what) {
+    unsigned char b[8] = {};
+    Read(static_cast<uint64_t>(bytes), b, what);
+    uint64_t v = 0;
+    for (int i = 0; i < bytes; ++i) v = (v << 8) | b[i];
+    return v;
+  }
+  // A little-endian value (HDF5).
+  uint64_t LittleUnsigned(int bytes, const char* what) {
+    unsigned char b[8] = {};
+    Read(static_cast<uint64_t>(bytes), b, what);
+    uint64_t v = 0;
+    for (int i = bytes - 1; i >= 0; --i) v = (v << 8) | b[i];
+    return v;
+  }
+  uint64_t NonNegative64(const char* what) {
+    const uint64_t v = Unsigned(8, what);
+    if (v > 0x7FFFFFFFFFFFFFFFull) Malformed(std::string(what) + " is negative");
+    return v;
+  }
+
+  [[noreturn]] void Malformed(const std::string& what) const {
+    WHVS_THROW(path_, ": malformed NetCDF header (", what, ", byte ", pos_, ")");
+  }
+
+ private:
+  std::ifstream in_;
+  std::string path_;
+  uint64_t size_ = 0;
+  uint64_t pos_ = 0;
+};
+
+// a * b + c, or false on overflow past 2^63.
+bool MulAdd(uint64_t a, uint64_t b, uint64_t c, uint64_t* out) {
+  const unsigned __int128 r = static_cast<unsigned __int128>(a) * b + c;
+  if (r > static_cast<unsigned __int128>(0x7FFFFFFFFFFFFFFFull)) return false;
+  *out = static_cast<uint64_t>(r);
+  return true;
+}
+
+uint64_t PadTo4(uint64_t n) { return (n + 3) / 4 * 4; }
+
+// The number of bytes of one value of a classic nc_type, 0 for an unknown type.
+uint64_t ClassicTypeSize(uint64_t type, int version) {
+  static const uint64_t sizes[] = {0, 1, 1, 2, 4, 4, 8, 1, 2, 4, 8, 8};  // NC_BYTE .. NC_UINT64
+  if (type < 1 || type > 11) return 0;
+  if (type > 6 && version != 5) return 0;  // the unsigned and 64-bit types are CDF-5 only
+  return sizes[type];
+}
+
+// Where the data the header of a classic file (CDF-1, CDF-2, CDF-5) describes end: for
+// fixed-size variables begin + their size, for record variables begin + (numrecs - 1) *
+// recsize + their size in one record (recsize = the sum of the record variables' padded
+// sizes, unpadded when there is only one record variable). Padding after the last value is
+// not required. Throws for a header that is cut off or malformed.
+uint64_t ClassicDataEnd(HeaderBytes& h, int version) {
+  const bool cdf5 = version == 5;
+  // Counts and lengths: 32-bit in CDF-1/2 (read unsigned, as the netCDF library does), 64-bit
+  // non-negative in CDF-5.
+  auto count = [&](const char* what) { return cdf5 ? h.NonNegative64(what) : h.Unsigned(4, what); };
+  const uint64_t numrecs_raw = cdf5 ? h.Unsigned(8, "numrecs") : h.Unsigned(4, "numrecs");
+  const bool streaming = numrecs_raw == (cdf5 ? ~0ull : 0xFFFFFFFFull);
+  if (!streaming && numrecs_raw > 0x7FFFFFFFFFFFFFFFull) h.Malformed("numrecs is negative");
+  const uint64_t numrecs = streaming ? 0 : numrecs_raw;
+
+  // A list: tag (0 = absent, or the expected tag) and element count.
+  auto list = [&](uint32_t tag, const char* what, uint64_t min_element_bytes) {
+    const uint64_t t = h.Unsigned(4, what);
+    const uint64_t n = count(what);
+    if (t == 0) {
+      if (n != 0) h.Malformed(std::string("absent ") + what + " with a non-zero count");
+      return uint64_t{0};
+    }
+    if (t != tag) h.Malformed(std::string("expected the tag of the ") + what);
+    // More elements than the rest of the file can hold: the header is cut off (or corrupt).
+    if (n > h.remaining() / min_element_bytes) h.Read(h.remaining() + 1, nullptr, what);
+    return n;
+  };
+  const uint64_t count_bytes = cdf5 ? 8 : 4;
+  auto name = [&](const char* what) {
+    const uint64_t len = count(what);
+    if (len == 0) h.Malformed(std::string("empty ") + what);
+    h.Read(PadTo4(len), nullptr, what);
+  };
+  // An attribute list (global or a variable's): name, nc_type, nelems, padded values.
+  auto attributes = [&](const char* what) {
+    const uint64_t n = list(0x0C, what, count_bytes + 4 + 4 + count_bytes);
+    for (uint64_t i = 0; i < n; ++i) {
+      name("an attribute name");
+      const uint64_t type = h.Unsigned(4, "an attribute type");
+      const uint64_t type_size = ClassicTypeSize(type, version);
+      if (type_size == 0) h.Malformed("unknown attribute type " + std::to_string(type));
+      const uint64_t nelems = count("an attribute length");
+      uint64_t bytes = 0;
+      if (!MulAdd(nelems, type_size, 0, &bytes)) h.Malformed("attribute too large");
+      h.Read(PadTo4(bytes), nullptr, "attribute values");
+    }
+  };
+
+  // Dimensions (length 0 = the record dimension, at most one).
+  const uint64_t ndims = list(0x0A, "dimension list", count_bytes + 4 + count_bytes);
+  std::vector<uint64_t> dim_len(ndims);
+  int record_dim = -1;
+  for (uint64_t i = 0; i < ndims; ++i) {
+    name("a dimension name");
+    dim_len[i] = count("a dimension length");
+    if (dim_len[i] == 0) {
+      if (record_dim >= 0) h.Malformed("two record dimensions");
+      record_dim = static_cast<int>(i);
+    }
+  }
+  attributes("global attribute list");
+
+  struct Var {
+    bool record = false;
+    uint64_t bytes = 0;  // unpadded size of the whole variable, or of one record
+    uint64_t begin = 0;
+  };
+  const uint64_t nvars = list(0x0B, "variable list", count_bytes + 4 + count_bytes + 4 + 4 + 4 + 4 + 4);
+  std::vector<Var> vars(nvars);
+  for (uint64_t v = 0; v < nvars; ++v) {
+    name("a variable name");
+    const uint64_t rank = count("a variable's number of dimensions");
+    if (rank > h.remaining() / count_bytes) h.Read(h.remaining() + 1, nullptr, "a variable's dimension ids");
+    uint64_t elements = 1;
+    for (uint64_t k = 0; k < rank; ++k) {
+      const uint64_t id = count("a variable's dimension id");
+      if (id >= ndims) h.Malformed("dimension id " + std::to_string(id) + " of a variable is not defined");
+      if (static_cast<int>(id) == record_dim) {
+        if (k != 0) h.Malformed("the record dimension is not a variable's first dimension");
+        vars[v].record = true;
+        continue;
+      }
+      if (!MulAdd(elements, dim_len[id], 0, &elements)) h.Malformed("a variable's size overflows");
+    }
+    attributes("variable attribute list");
+    const uint64_t type = h.Unsigned(4, "a variable type");
+    const uint64_t type_size = ClassicTypeSize(type, version);
+    if (type_size == 0) h.Malformed("unknown variable type " + std::to_string(type));
+    if (!MulAdd(elements, type_size, 0, &vars[v].bytes)) h.Malformed("a variable's size overflows");
+    count("a variable's vsize");  // redundant (and clipped for large variables): recomputed above
+    vars[v].begin = version == 1 ? h.Unsigned(4, "a variable's begin") : h.NonNegative64("a variable's begin");
+  }
+
+  uint64_t end = h.pos();  // the header itself
+  uint64_t recsize = 0, nrecvars = 0;
+  for (const Var& var : vars) {
+    if (!var.record) continue;
+    ++nrecvars;
+    recsize += PadTo4(var.bytes);
+  }
+  if (nrecvars == 1) {
+    for (const Var& var : vars) {
+      if (var.record) recsize = var.bytes;
+    }
+  }
+  for (const Var& var : vars) {
+    if (var.bytes == 0) continue;
+    uint64_t var_end = 0;
+    if (!var.record) {
+      if (!MulAdd(1, var.begin, var.bytes, &var_end)) h.Malformed("a variable's end overflows");
+    } else {
+      if (numrecs == 0) continue;
+      if (!MulAdd(numrecs - 1, recsize, var.begin, &var_end) || !MulAdd(1, var_end, var.bytes, &var_end))
+        h.Malformed("the record data end overflows");
+    }
+    end = std::max(end, var_end);
+  }
+  return end;
+}
+
+// The end of file address recorded in the superblock of an HDF5 file (netCDF-4; fields
+// little-endian), or 0 when the superblock version is not one of 0..3 or no address is
+// recorded. HDF5 itself refuses a file shorter than that; the check here names the sizes.
+uint64_t Hdf5StoredEnd(HeaderBytes& h) {
+  h.Read(8, nullptr, "the HDF5 signature");
+  const uint64_t version = h.LittleUnsigned(1, "the HDF5 superblock version");
+  uint64_t offset_size = 0;
+  if (version == 0 || version == 1) {
+    h.Read(4, nullptr, "the HDF5 superblock");
+    offset_size = h.LittleUnsigned(1, "the HDF5 superblock");
+    h.Read(2 + 2 + 2 + 4 + (version == 1 ? 4 : 0), nullptr, "the HDF5 superblock");
+  } else if (version == 2 || version == 3) {
+    offset_size = h.LittleUnsigned(1, "the HDF5 superblock");
+    h.Read(2, nullptr, "the HDF5 superblock");
+  } else {
+    return 0;
+  }
+  if (offset_size != 2 && offset_size != 4 && offset_size != 8) h.Malformed("HDF5 size of offsets");
+  auto address = [&]() {
+    const uint64_t a = h.LittleUnsigned(static_cast<int>(offset_size), "the HDF5 superblock");
+    return a;
+  };
+  const uint64_t base = address();
+  if (version <= 1) address();  // free-space info address
+  else address();               // superblock extension address
+  const uint64_t eof = address();
+  const uint64_t undefined = offset_size == 8 ? ~0ull : (1ull << (8 * offset_size)) - 1;
+  if (eof == undefined) return 0;  // not recorded
+  uint64_t end = 0;
+  if (!MulAdd(1, base, eof, &end)) h.Malformed("HDF5 end of file address");
+  return end;
+}
+
+// Throws "<file>: truncated NetCDF file (N bytes, the header needs M)" when the file is
+// shorter than its header says. Files that are neither classic nor HDF5 are left to nc_open.
+void CheckNetcdfFileSize(const std::filesystem::path& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) return;
+  const uint64_t size = std::filesystem::file_size(path, ec);
+  if (ec || size < 4) return;
+  unsigned char magic[8] = {};
+  {
+    std::ifstream in(path, std::ios::binary);
+    in.read(reinterpret_cast<char*>(magic), static_cast<std::streamsize>(std::min<uint64_t>(size, 8)));
+    if (!in) return;
+  }
+  HeaderBytes h(path, size);
+  uint64_t needed = 0;
+  if (magic[0] == 'C' && magic[1] == 'D' && magic[2] == 'F' && (magic[3] == 1 || magic[3] == 2 || magic[3] == 5)) {
+    h.Read(4, nullptr, "the magic number");
+    needed = ClassicDataEnd(h, magic[3]);
+  } else if (size >= 8 && std::memcmp(magic, "\x89HDF\r\n\x1a\n", 8) == 0) {
+    needed = Hdf5StoredEnd(h);
+  } else {
+    return;
+  }
+  WHVS_CHECK(size >= needed, path.string(), ": truncated NetCDF file (", size, " bytes, the header needs ",
+             needed, ")");
+}
+
 }  // namespace
 
 // Resolves a (possibly group-qualified) name to its group id (and, for variables, varid).
@@ -183,7 +451,9 @@ NetcdfWriter::NetcdfWriter(const std::filesystem::path& path)
 NetcdfWriter::~NetcdfWriter() {
   if (state_ == State::kClosed) return;
   Lock lock(NcMutex());
-  nc_close(ncid_);  // error ignored: the file is discarded anyway
+  // Discarded unfinished: nc_abort, not nc_close, which flushes first and, on a full disk,
+  // fails with the file left open in HDF5 (then closed again, and crashing, at exit).
+  nc_abort(ncid_);
   std::error_code ec;
   std::filesystem::remove(tmp_, ec);
 }
@@ -626,6 +896,7 @@ void NetcdfWriter::Close() {
 // ============================================================================================
 
 NetcdfReader::NetcdfReader(const std::filesystem::path& path) : path_(path) {
+  CheckNetcdfFileSize(path_);
   Lock lock(NcMutex());
   const int status = nc_open(path_.c_str(), NC_NOWRITE, &ncid_);
   if (status != NC_NOERR) {

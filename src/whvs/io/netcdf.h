@@ -163,7 +163,14 @@ class NetcdfWriter {
 // fill values are not masked and scale_factor/add_offset are not applied.
 class NetcdfReader {
  public:
-  // Throws whvs::Error "<file>: not a NetCDF file / cannot open (<reason>)".
+  // Throws whvs::Error "<file>: not a NetCDF file / cannot open (<reason>)". Before opening,
+  // the file's size is checked against its header (nc_open accepts a classic file cut short
+  // and reads the missing data as garbage): for the classic formats (CDF-1, CDF-2, CDF-5)
+  // the header is parsed and the end of the last variable's data computed; for netCDF-4
+  // (HDF5) the end of file recorded in the superblock is used. A shorter file throws
+  // "<file>: truncated NetCDF file (N bytes, the header needs M)" (or "... the header is cut
+  // off in <field> at byte N" when the header itself is incomplete), and a header that
+  // cannot be parsed "<file>: malformed NetCDF header (<what>, byte B)".
   explicit NetcdfReader(const std::filesystem::path& path);
   ~NetcdfReader();
 

@@ -1,6 +1,7 @@
 #include "whvs/io/netcdf.h"
 
 #include <gtest/gtest.h>
+#include <netcdf.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -437,6 +438,195 @@ TEST(Netcdf, CreateInMissingDirectoryThrows) {
   const fs::path file = TestDir() / "no" / "such" / "dir.nc";
   const std::string msg = ErrorOf([&] { NetcdfWriter w(file); });
   EXPECT_NE(msg.find(file.string()), std::string::npos) << msg;
+}
+
+// ---- Classic-format files cut short ------------------------------------------------------
+
+std::string ReadAll(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+void WriteAll(const fs::path& file, const std::string& bytes) {
+  std::ofstream out(file, std::ios::binary | std::ios::trunc);
+  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+void Nc(int status) { ASSERT_EQ(status, NC_NOERR) << nc_strerror(status); }
+
+constexpr size_t kRecords = 5, kNy = 6, kNx = 8;
+
+float EtaValue(size_t t, size_t j, size_t i) { return static_cast<float>(100 * t + 10 * j + i) + 0.5f; }
+
+// A classic file (cmode: 0 = CDF-1, NC_64BIT_OFFSET = CDF-2, NC_64BIT_DATA = CDF-5) with a
+// record dimension: fixed x(x), y(y) (double), record eta(time, y, x) (float) and
+// count(time) (int), kRecords records, a global attribute. Every size is a multiple of 4,
+// so the data end exactly at the end of the file.
+void WriteClassicFile(const fs::path& file, int cmode) {
+  int nc = -1, dt = -1, dy = -1, dx = -1, vx = -1, vy = -1, veta = -1, vcount = -1;
+  Nc(nc_create(file.c_str(), NC_CLOBBER | cmode, &nc));
+  Nc(nc_def_dim(nc, "time", NC_UNLIMITED, &dt));
+  Nc(nc_def_dim(nc, "y", kNy, &dy));
+  Nc(nc_def_dim(nc, "x", kNx, &dx));
+  Nc(nc_def_var(nc, "x", NC_DOUBLE, 1, &dx, &vx));
+  Nc(nc_def_var(nc, "y", NC_DOUBLE, 1, &dy, &vy));
+  const int eta_dims[3] = {dt, dy, dx};
+  Nc(nc_def_var(nc, "eta", NC_FLOAT, 3, eta_dims, &veta));
+  Nc(nc_def_var(nc, "count", NC_INT, 1, &dt, &vcount));
+  const char title[] = "classic test";
+  Nc(nc_put_att_text(nc, NC_GLOBAL, "title", sizeof(title) - 1, title));
+  Nc(nc_put_att_text(nc, veta, "units", 1, "m"));
+  Nc(nc_enddef(nc));
+  std::vector<double> x(kNx), y(kNy);
+  for (size_t i = 0; i < kNx; ++i) x[i] = 0.5 * static_cast<double>(i);
+  for (size_t j = 0; j < kNy; ++j) y[j] = -1.0 + 0.25 * static_cast<double>(j);
+  Nc(nc_put_var_double(nc, vx, x.data()));
+  Nc(nc_put_var_double(nc, vy, y.data()));
+  std::vector<float> eta(kRecords * kNy * kNx);
+  for (size_t t = 0; t < kRecords; ++t)
+    for (size_t j = 0; j < kNy; ++j)
+      for (size_t i = 0; i < kNx; ++i) eta[(t * kNy + j) * kNx + i] = EtaValue(t, j, i);
+  const size_t start[3] = {0, 0, 0}, count[3] = {kRecords, kNy, kNx};
+  Nc(nc_put_vara_float(nc, veta, start, count, eta.data()));
+  const int counts[kRecords] = {7, 8, 9, 10, 11};
+  Nc(nc_put_vara_int(nc, vcount, start, count, counts));
+  Nc(nc_close(nc));
+}
+
+void ExpectClassicContents(const fs::path& file) {
+  NetcdfReader r(file);
+  EXPECT_EQ(r.DimensionLength("time"), kRecords);
+  EXPECT_EQ(r.AttributeString("", "title"), "classic test");
+  const auto x = r.ReadDouble("x");
+  ASSERT_EQ(x.size(), kNx);
+  EXPECT_EQ(x[7], 3.5);
+  const auto eta = r.ReadFloat("eta");
+  ASSERT_EQ(eta.size(), kRecords * kNy * kNx);
+  for (size_t t = 0; t < kRecords; ++t)
+    for (size_t j = 0; j < kNy; ++j)
+      for (size_t i = 0; i < kNx; ++i) ASSERT_EQ(eta[(t * kNy + j) * kNx + i], EtaValue(t, j, i));
+  EXPECT_EQ(r.ReadInt("count"), (std::vector<int>{7, 8, 9, 10, 11}));
+}
+
+TEST(Netcdf, ClassicFileCutShortIsAnError) {
+  const fs::path dir = TestDir();
+  const struct {
+    int cmode;
+    const char* name;
+    char version;
+  } formats[] = {{0, "cdf1.nc", 1}, {NC_64BIT_OFFSET, "cdf2.nc", 2}, {NC_64BIT_DATA, "cdf5.nc", 5}};
+  for (const auto& format : formats) {
+    SCOPED_TRACE(format.name);
+    const fs::path file = dir / format.name;
+    WriteClassicFile(file, format.cmode);
+    const std::string full = ReadAll(file);
+    ASSERT_EQ(full.substr(0, 4), std::string("CDF") + format.version);
+    ASSERT_GT(full.size(), 1000u);
+    ExpectClassicContents(file);  // intact: every value as written
+
+    const fs::path cut = dir / (std::string("cut_") + format.name);
+    // Cut in the data (last byte, last record, half, in x and in y, the fixed variables): the
+    // header needs the whole file.
+    const size_t header = full.size() - 8 * (kNx + kNy) - kRecords * (4 * kNy * kNx + 4);
+    for (const size_t n : {full.size() - 1, full.size() - 4, full.size() - 200, full.size() / 2, header + 1,
+                           header + 8 * kNx + 3}) {
+      WriteAll(cut, full.substr(0, n));
+      EXPECT_EQ(ErrorOf([&] { NetcdfReader r(cut); }),
+                cut.string() + ": truncated NetCDF file (" + std::to_string(n) + " bytes, the header needs " +
+                    std::to_string(full.size()) + ")");
+    }
+    // Cut in the header itself.
+    WriteAll(cut, full.substr(0, 10));
+    EXPECT_EQ(ErrorOf([&] { NetcdfReader r(cut); }),
+              cut.string() + ": truncated NetCDF file (10 bytes, the header is cut off in " +
+                  (format.version == 5 ? "numrecs" : "dimension list") + " at byte 10)");  // 64-bit numrecs in CDF-5
+    WriteAll(cut, full.substr(0, header - 1));
+    EXPECT_EQ(ErrorOf([&] { NetcdfReader r(cut); }),
+              cut.string() + ": truncated NetCDF file (" + std::to_string(header - 1) +
+                  " bytes, the header is cut off in a variable's begin at byte " + std::to_string(header - 1) + ")");
+    WriteAll(cut, full.substr(0, 60));
+    EXPECT_EQ(ErrorOf([&] { NetcdfReader r(cut); }).rfind(cut.string() + ": truncated NetCDF file (60 bytes, the header is cut off in ", 0), 0u);
+    // Shorter than the magic number: netCDF's own error, still naming the file.
+    WriteAll(cut, full.substr(0, 3));
+    EXPECT_EQ(ErrorOf([&] { NetcdfReader r(cut); }).rfind(cut.string() + ": not a NetCDF file / cannot open (", 0), 0u);
+    // Extra bytes after the data are harmless; the intact file reads as before.
+    WriteAll(cut, full + std::string(16, '\0'));
+    ExpectClassicContents(cut);
+    ExpectClassicContents(file);
+  }
+}
+
+// A file with byte record variables of 3 bytes per record: one record variable is stored
+// unpadded (recsize 3), two are padded to 4 bytes each (recsize 8), and the padding after
+// the last value is not needed to read the file.
+TEST(Netcdf, ClassicRecordPaddingRules) {
+  const fs::path dir = TestDir();
+  for (const int nrecvars : {1, 2}) {
+    SCOPED_TRACE(nrecvars);
+    const fs::path file = dir / ("bytes" + std::to_string(nrecvars) + ".nc");
+    int nc = -1, dt = -1, dx = -1, v[2] = {-1, -1};
+    Nc(nc_create(file.c_str(), NC_CLOBBER, &nc));
+    Nc(nc_def_dim(nc, "time", NC_UNLIMITED, &dt));
+    Nc(nc_def_dim(nc, "x", 3, &dx));
+    const int dims[2] = {dt, dx};
+    for (int k = 0; k < nrecvars; ++k) Nc(nc_def_var(nc, k == 0 ? "a" : "b", NC_BYTE, 2, dims, &v[k]));
+    Nc(nc_enddef(nc));
+    signed char values[15];
+    for (int i = 0; i < 15; ++i) values[i] = static_cast<signed char>(i + 1);
+    const size_t start[2] = {0, 0}, count[2] = {5, 3};
+    for (int k = 0; k < nrecvars; ++k) Nc(nc_put_vara_schar(nc, v[k], start, count, values));
+    Nc(nc_close(nc));
+
+    const std::string full = ReadAll(file);
+    // The header of this file: 96 bytes with one variable, 136 with two (CDF-1).
+    const size_t header = nrecvars == 1 ? 96 : 136;
+    const size_t recsize = nrecvars == 1 ? 3 : 8;
+    ASSERT_EQ(full.size(), header + 5 * recsize);
+    // The last value of the last record variable ends 4 * recsize + (its offset) + 3 bytes in.
+    const size_t data_end = header + 4 * recsize + (nrecvars == 1 ? 0 : 4) + 3;
+    const fs::path cut = dir / "cut.nc";
+    WriteAll(cut, full.substr(0, data_end));
+    {
+      NetcdfReader r(cut);
+      const auto a = r.ReadInt(nrecvars == 1 ? "a" : "b");
+      ASSERT_EQ(a.size(), 15u);
+      for (int i = 0; i < 15; ++i) EXPECT_EQ(a[i], i + 1);
+    }
+    WriteAll(cut, full.substr(0, data_end - 1));
+    EXPECT_EQ(ErrorOf([&] { NetcdfReader r(cut); }),
+              cut.string() + ": truncated NetCDF file (" + std::to_string(data_end - 1) + " bytes, the header needs " +
+                  std::to_string(data_end) + ")");
+  }
+}
+
+TEST(Netcdf, Netcdf4FileCutShortIsAnErrorNamingTheFile) {
+  const fs::path dir = TestDir();
+  const fs::path file = dir / "eta4.nc";
+  {
+    NetcdfWriter w(file);
+    w.AddDimension("x", 1000);
+    w.AddVariable("eta", NcType::kFloat, {"x"}, /*deflate=*/0);
+    w.EndDefine();
+    std::vector<float> v(1000);
+    for (size_t i = 0; i < v.size(); ++i) v[i] = static_cast<float>(i);
+    w.Write("eta", v);
+    w.Close();
+  }
+  const std::string full = ReadAll(file);
+  const fs::path cut = dir / "cut4.nc";
+  for (const size_t n : {full.size() - 1, full.size() / 2, size_t{100}, size_t{40}}) {
+    WriteAll(cut, full.substr(0, n));
+    EXPECT_EQ(ErrorOf([&] { NetcdfReader r(cut); }),
+              cut.string() + ": truncated NetCDF file (" + std::to_string(n) + " bytes, the header needs " +
+                  std::to_string(full.size()) + ")");
+  }
+  // Inside the superblock, and cut before the HDF5 signature is complete.
+  WriteAll(cut, full.substr(0, 20));
+  EXPECT_EQ(ErrorOf([&] { NetcdfReader r(cut); }).rfind(cut.string() + ": truncated NetCDF file (20 bytes, the header is cut off in ", 0), 0u);
+  WriteAll(cut, full.substr(0, 6));
+  EXPECT_EQ(ErrorOf([&] { NetcdfReader r(cut); }).rfind(cut.string() + ": not a NetCDF file / cannot open (", 0), 0u);
+  NetcdfReader r(file);
+  EXPECT_EQ(r.ReadFloat("eta")[999], 999.0f);
 }
 
 }  // namespace

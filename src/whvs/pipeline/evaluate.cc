@@ -1,10 +1,12 @@
 #include "whvs/pipeline/evaluate.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
 
 #include "whvs/core/error.h"
+#include "whvs/core/fs.h"
 #include "whvs/eval/metrics.h"
 #include "whvs/io/image.h"
 #include "whvs/io/netcdf.h"
@@ -21,33 +23,106 @@ void EvaluateOptions::Check() const {
   WHVS_CHECK(ring_width > 0, "--ring-width: must be > 0 m");
 }
 
+namespace {
+
+std::string SizeOf(const cv::Mat& m) { return std::to_string(m.cols) + "x" + std::to_string(m.rows); }
+
+std::string ShapeOf(const std::vector<size_t>& shape) {
+  std::string s = "(";
+  for (size_t i = 0; i < shape.size(); ++i) s += (i ? ", " : "") + std::to_string(shape[i]);
+  return s + ")";
+}
+
+// The reconstruction region of scene.json (pixels of cam0: [u0, u1) x [v0, v1)).
+cv::Rect ReadRegion(const fs::path& scene_file) {
+  const nlohmann::json scene = ReadJson(scene_file);
+  int u0 = 0, v0 = 0, u1 = 0, v1 = 0;
+  try {
+    const nlohmann::json& r = scene.at("region");
+    u0 = r.at("u0").get<int>(), v0 = r.at("v0").get<int>();
+    u1 = r.at("u1").get<int>(), v1 = r.at("v1").get<int>();
+  } catch (const nlohmann::json::exception& e) {
+    WHVS_THROW(scene_file.string(), ": region: expected integers u0, v0, u1, v1 (", e.what(), ")");
+  }
+  WHVS_CHECK(u1 > u0 && v1 > v0, scene_file.string(), ": region [", u0, ", ", u1, ") x [", v0, ", ", v1,
+             ") is empty");
+  return cv::Rect(u0, v0, u1 - u0, v1 - v0);
+}
+
+// The coordinates of eta.nc's axis `name`, which must hold at least one value.
+std::vector<double> ReadAxis(const NetcdfReader& r, const char* name) {
+  std::vector<double> v = r.ReadDouble(name);
+  WHVS_CHECK(!v.empty(), r.path().string(), ": variable ", name, " is empty");
+  return v;
+}
+
+// Throws unless the two axes hold the same coordinates (to 1e-6 m).
+void CheckSameAxis(const char* name, const std::vector<double>& pred, const fs::path& pred_file,
+                   const std::vector<double>& gt, const fs::path& gt_file) {
+  const std::string hint = " (reconstruct with --grid-like " + gt_file.string() + ")";
+  WHVS_CHECK(pred.size() == gt.size(), pred_file.string(), ": ", name, " has ", pred.size(), " points but ",
+             gt_file.string(), "'s ", name, " has ", gt.size(), hint);
+  for (size_t i = 0; i < pred.size(); ++i) {
+    WHVS_CHECK(std::fabs(pred[i] - gt[i]) < 1e-6, pred_file.string(), ": ", name, "[", i, "] = ", pred[i],
+               " m but ", gt_file.string(), "'s ", name, "[", i, "] = ", gt[i], " m: the grids differ", hint);
+  }
+}
+
+// Throws unless eta(time, y, x) of `r` is over the `ny` x `nx` grid of `grid_file`; returns
+// its number of frames.
+size_t EtaFrames(const NetcdfReader& r, size_t ny, size_t nx, const fs::path& grid_file) {
+  const std::vector<size_t> shape = r.Shape("eta");
+  WHVS_CHECK(shape.size() == 3 && shape[1] == ny && shape[2] == nx, r.path().string(), ": eta is ",
+             ShapeOf(shape), ", expected (time, y, x) = (nt, ", ny, ", ", nx, ") over the grid of ",
+             grid_file.string());
+  return shape[0];
+}
+
+}  // namespace
+
 nlohmann::json RunEvaluate(const EvaluateOptions& o) {
   o.Check();
+  // Everything is read and compared first; the outputs are written at the end, into a
+  // temporary folder that replaces RUN/eval only when complete, so an evaluation that fails
+  // leaves RUN as it was.
+  const fs::path eval_dir = o.run / "eval";
+  WHVS_CHECK(!fs::exists(eval_dir) || IsWhvsOutputFolder(eval_dir), eval_dir.string(),
+             ": exists and was not written by `whvs eval` (no ", kOutputMarker, " marker); not replaced: "
+             "remove it yourself");
   nlohmann::json result;
-  const nlohmann::json scene = ReadJson(o.truth / "scene.json");
-  const cv::Rect region(scene["region"]["u0"], scene["region"]["v0"],
-                        int(scene["region"]["u1"]) - int(scene["region"]["u0"]),
-                        int(scene["region"]["v1"]) - int(scene["region"]["v0"]));
-  fs::create_directories(o.run / "eval");
+  const fs::path scene_file = o.truth / "scene.json";
+  const cv::Rect region = ReadRegion(scene_file);
 
   // ---- disparity ----
   std::vector<cv::Mat> ds, gts;
+  cv::Mat disparity_error_image;
   nlohmann::json per_frame = nlohmann::json::array();
   for (int i = 0;; ++i) {
     char name[32];
     std::snprintf(name, sizeof(name), "%06d", i);
     const fs::path d = o.run / "disparity" / (std::string(name) + ".pfm");
     const fs::path g = o.truth / "gt" / "disparity" / (std::string(name) + ".pfm");
+    const fs::path v = o.truth / "gt" / "valid" / (std::string(name) + ".png");
     if (!fs::exists(d) || !fs::exists(g)) break;
     const cv::Mat dm = ReadPfm(d), gm = ReadPfm(g);
-    const cv::Mat valid = ReadGrayImage(o.truth / "gt" / "valid" / (std::string(name) + ".png"));
+    const cv::Mat valid = ReadGrayImage(v);
+    WHVS_CHECK(dm.size() == gm.size(), d.string(), ": disparity is ", SizeOf(dm), " px but the ground truth ",
+               g.string(), " is ", SizeOf(gm), " px");
+    WHVS_CHECK(valid.size() == gm.size(), v.string(), ": mask is ", SizeOf(valid), " px but the ground truth ",
+               g.string(), " is ", SizeOf(gm), " px");
+    WHVS_CHECK(valid.type() == CV_8UC1, v.string(), ": expected an 8-bit mask");
+    WHVS_CHECK((region & cv::Rect(0, 0, gm.cols, gm.rows)) == region, scene_file.string(), ": region [",
+               region.x, ", ", region.x + region.width, ") x [", region.y, ", ", region.y + region.height,
+               ") does not fit the ", SizeOf(gm), " px ground truth ", g.string());
     const DisparityMetrics m = CompareDisparity(dm, gm, valid, region);
     per_frame.push_back({{"frame", i}, {"epe_px", m.epe}, {"far_epe_px", m.far_epe}, {"bad1_pct", m.bad1_pct},
                          {"d1_pct", m.d1_pct}, {"coverage", m.coverage}, {"pixels", m.pixels}});
     if (i == 0) {
       cv::Mat err = dm - gm;
-      WriteImage(o.run / "eval" / "disparity_error_000000.png", ErrorImage(err(region), 2.0));
+      disparity_error_image = ErrorImage(err(region), 2.0);
     }
+    WHVS_CHECK(ds.empty() || dm.size() == ds[0].size(), d.string(), ": disparity is ", SizeOf(dm), " px but ",
+               (o.run / "disparity" / "000000.pfm").string(), " is ", SizeOf(ds[0]), " px");
     ds.push_back(dm);
     gts.push_back(gm);
   }
@@ -65,19 +140,22 @@ nlohmann::json RunEvaluate(const EvaluateOptions& o) {
   }
 
   // ---- eta ----
-  NetcdfReader pr(o.run / "eta.nc"), gr(o.truth / "gt" / "eta.nc");
-  const auto px = pr.ReadDouble("x"), py = pr.ReadDouble("y"), gx = gr.ReadDouble("x"), gy = gr.ReadDouble("y");
-  WHVS_CHECK(px.size() == gx.size() && py.size() == gy.size() && std::fabs(px[0] - gx[0]) < 1e-6 &&
-                 std::fabs(py[0] - gy[0]) < 1e-6,
-             o.run.string(), "/eta.nc: grid differs from the ground truth's (reconstruct with --grid-like ",
-             (o.truth / "gt" / "eta.nc").string(), ")");
-  std::vector<float> pe = pr.ReadFloat("eta"), ge = gr.ReadFloat("eta");
+  const fs::path pred_file = o.run / "eta.nc", gt_file = o.truth / "gt" / "eta.nc";
+  NetcdfReader pr(pred_file), gr(gt_file);
+  const auto px = ReadAxis(pr, "x"), py = ReadAxis(pr, "y"), gx = ReadAxis(gr, "x"), gy = ReadAxis(gr, "y");
+  CheckSameAxis("x", px, pred_file, gx, gt_file);
+  CheckSameAxis("y", py, pred_file, gy, gt_file);
+  const size_t nx = gx.size(), ny = gy.size();
+  const size_t pred_frames = EtaFrames(pr, ny, nx, gt_file), gt_frames = EtaFrames(gr, ny, nx, gt_file);
   const auto valid = gr.ReadDouble("valid");
-  const int nx = int(gx.size()), ny = int(gy.size());
-  const int nt = int(std::min(pe.size(), ge.size()) / (size_t(nx) * ny));
-  WHVS_CHECK(nt >= 1, o.run.string(), "/eta.nc: no frames");
-  pe.resize(size_t(nt) * nx * ny);
-  ge.resize(size_t(nt) * nx * ny);
+  WHVS_CHECK(valid.size() == nx * ny, gt_file.string(), ": valid has ", valid.size(), " values, expected ny * nx = ",
+             ny, " * ", nx, " = ", nx * ny);
+  // The frames both files hold (a reconstruction may stop before the end of the truth).
+  const size_t nt = std::min(pred_frames, gt_frames);
+  WHVS_CHECK(nt >= 1, (pred_frames == 0 ? pred_file : gt_file).string(), ": eta has no frames");
+  std::vector<float> pe = pr.ReadFloat("eta"), ge = gr.ReadFloat("eta");
+  pe.resize(nt * nx * ny);
+  ge.resize(nt * nx * ny);
   long footprint = 0, covered = 0;
   for (size_t k = 0; k < ge.size(); ++k) {
     if (valid[k % valid.size()] < 0.5) {
@@ -88,18 +166,24 @@ nlohmann::json RunEvaluate(const EvaluateOptions& o) {
     }
   }
   const double cx = 0.5 * (gx.front() + gx.back()), cy = 0.5 * (gy.front() + gy.back());
-  const EtaMetrics m = CompareEta(pe, ge, nt, ny, nx, gx, gy, cx, cy, o.ring_width);
+  const EtaMetrics m = CompareEta(pe, ge, int(nt), int(ny), int(nx), gx, gy, cx, cy, o.ring_width);
   result["eta"] = {{"frames", nt},         {"r2", m.r2},       {"rmse_m", m.rmse},
                    {"nrmse", m.nrmse},     {"mae_m", m.mae},   {"bias_m", m.bias},
                    {"hs_pred_m", m.hs_pred}, {"hs_gt_m", m.hs_gt}, {"hs_error_pct", m.hs_error_pct},
                    {"coverage", footprint ? double(covered) / footprint : 0.0},
                    {"radial_r_m", m.radial_r}, {"radial_mae_m", m.radial_mae}};
-  cv::Mat mae(ny, nx, CV_32FC1, const_cast<float*>(m.mae_map.data()));
+  cv::Mat mae(int(ny), int(nx), CV_32FC1, const_cast<float*>(m.mae_map.data()));
   cv::Mat mae_img = ErrorImage(mae.clone(), 0.0);
   cv::flip(mae_img.t(), mae_img, -1);  // as the camera sees it: X up, +Y left
-  WriteImage(o.run / "eval" / "eta_mae_map.png", mae_img);
   result["truth"] = fs::absolute(o.truth).string();
-  WriteJson(o.run / "eval.json", result);
+
+  // ---- outputs ----
+  WriteFolderAtomically(eval_dir, "eval", [&](const fs::path& partial) {
+    if (!disparity_error_image.empty()) WriteImage(partial / "disparity_error_000000.png", disparity_error_image);
+    WriteImage(partial / "eta_mae_map.png", mae_img);
+    // eval.json last, once the images are written (it is itself written atomically).
+    WriteJson(o.run / "eval.json", result);
+  });
   return result;
 }
 

@@ -3,6 +3,9 @@
 // --write-disparity) and eta metrics over the ground-truth footprint (the run must be
 // gridded like the truth: `whvs reconstruct --grid-like SYNTH/gt/eta.nc`).
 // Writes RUN/eval.json and RUN/eval/ (colour error images of the first frame, MAE map).
+// Every input is read and checked before anything is written; RUN/eval/ is written into a
+// temporary folder that replaces it when complete, so a failing evaluation leaves RUN as it
+// was. A size or shape mismatch is an error naming both files and both sizes.
 #pragma once
 
 #include <filesystem>
