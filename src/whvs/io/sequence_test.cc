@@ -389,9 +389,10 @@ TEST(Sequence, MissingFoldersAndImages) {
   std::ofstream(root / "cam1" / "readme.txt") << "no images here";
   ExpectError([&] { OpenStereoSequence(root, SequenceOptions{}); },
               {(root / "cam1").string(), "no images"});
+  // An empty image is listed: it is a frame that fails when read (a NaN frame), not an error
+  // of the whole sequence.
   std::ofstream(root / "cam1" / "a.png");  // 0 bytes
-  ExpectError([&] { OpenStereoSequence(root, SequenceOptions{}); },
-              {(root / "cam1" / "a.png").string(), "empty"});
+  EXPECT_EQ(OpenStereoSequence(root, SequenceOptions{}).frames.size(), 1u);
   WriteTiny(root / "cam1" / "a.png");
   SequenceOptions opt;
   opt.config_dir = root / "calib";

@@ -236,8 +236,9 @@ void ExpectFailure(const ReconstructOptions& o, const std::vector<std::string>& 
 TEST(Reconstruct, EachBadInputGetsAClearError) {
   ReconstructOptions o;
   o.grid_like = SynthRun() / "gt" / "eta.nc";
-  // Images of different sizes: a frame whose cam1 image is smaller is a NaN frame naming
-  // both files and the sizes (fatal with fail_on_bad_frame).
+  // Images of different sizes: a frame whose cam1 image is smaller than the calibration's size
+  // is a NaN frame (image_size_mismatch) naming both files and the sizes (fatal with
+  // fail_on_bad_frame).
   {
     const fs::path in = CopyOfRun("sizes");
     const cv::Mat img = ReadGrayImage(in / "cam1" / "000002.png");
@@ -247,12 +248,12 @@ TEST(Reconstruct, EachBadInputGetsAClearError) {
     o.input = in;
     o.out = TempRoot() / "sizes_out";
     o.fail_on_bad_frame = true;
-    ExpectFailure(o, {"000002.png", "1228x1029", "differs"});
+    ExpectFailure(o, {"000002.png", "1228x1029", "expected the calibration's 2456x2058"});
     o.fail_on_bad_frame = false;
     const ReconstructSummary s = RunReconstruct(o);
     EXPECT_TRUE(s.frames[0].ok && s.frames[1].ok);
     EXPECT_FALSE(s.frames[2].ok);
-    EXPECT_NE(s.frames[2].error.find("differs"), std::string::npos) << s.frames[2].error;
+    EXPECT_NE(s.frames[2].error.find("expected the calibration's 2456x2058"), std::string::npos) << s.frames[2].error;
     fs::remove_all(o.out);
   }
   // Malformed calibration: a non-finite intrinsic value, or a missing file.
