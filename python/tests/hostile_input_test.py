@@ -332,7 +332,11 @@ def test_an_interrupted_synth_leaves_the_earlier_output_whole(whvs_bin, tmp_path
     assert subprocess.run(args + ["--frames", "2"]).returncode == 0
     before = tree_digest(out)
     p = subprocess.Popen(args + ["--frames", "4000", "--overwrite"], stderr=subprocess.PIPE, text=True)
-    time.sleep(1.0)
+    partial = pathlib.Path(str(out) + ".partial")
+    deadline = time.time() + 120
+    while not partial.exists() and time.time() < deadline and p.poll() is None:
+        time.sleep(0.01)  # the handler is in place once the command writes
+    time.sleep(0.3)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
     assert p.returncode == 130, err

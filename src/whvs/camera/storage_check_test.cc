@@ -20,20 +20,9 @@ namespace {
 
 namespace fs = std::filesystem;
 using whvs::testing::ExpectError;
+using whvs::testing::ReadBytes;
 using whvs::testing::TestDir;
-
-std::string ReadBytes(const fs::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-}
-
-// Replaces `file` by a new file (removing the old one first: truncating a file in place can
-// make the file system flush it on every close, which makes thousands of writes slow).
-void WriteBytes(const fs::path& file, const std::string& bytes) {
-  fs::remove(file);
-  std::ofstream out(file, std::ios::binary);
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-}
+using whvs::testing::WriteBytes;
 
 // The message of the whvs::Error that fn throws ("" when it returns).
 template <typename Fn>

@@ -129,9 +129,7 @@ fs::path PartialFolderFor(const fs::path& out) {
   return p;
 }
 
-void WriteFolderAtomically(const fs::path& out_path, const std::string& command,
-                           const std::function<void(const fs::path& partial)>& fill) {
-  const fs::path out = NormalizePath(out_path);
+fs::path MakePartialFolder(const fs::path& out, const std::string& command) {
   const fs::path partial = PartialFolderFor(out);
   std::error_code ec;
   if (fs::exists(partial, ec)) {
@@ -139,9 +137,22 @@ void WriteFolderAtomically(const fs::path& out_path, const std::string& command,
                kOutputMarker, " marker); remove it yourself or choose another output folder");
     fs::remove_all(partial);
   }
+  fs::create_directories(partial);
   try {
-    fs::create_directories(partial);
     WriteOutputMarker(partial, command);
+  } catch (...) {
+    fs::remove_all(partial, ec);
+    throw;
+  }
+  return partial;
+}
+
+void WriteFolderAtomically(const fs::path& out_path, const std::string& command,
+                           const std::function<void(const fs::path& partial)>& fill) {
+  const fs::path out = NormalizePath(out_path);
+  const fs::path partial = MakePartialFolder(out, command);
+  std::error_code ec;
+  try {
     fill(partial);
     ReplaceFolder(partial, out);
   } catch (...) {

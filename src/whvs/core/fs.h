@@ -61,6 +61,10 @@ void ReplaceFolder(const std::filesystem::path& partial, const std::filesystem::
 void WriteFolderAtomically(const std::filesystem::path& out, const std::string& command,
                            const std::function<void(const std::filesystem::path& partial)>& fill);
 
+// Makes "<out>.partial" fresh and empty but for WHVS's marker of `command` (a stale one that
+// WHVS wrote is removed first; one that WHVS did not write is an error) and returns it.
+std::filesystem::path MakePartialFolder(const std::filesystem::path& out, const std::string& command);
+
 // "<out>.partial" for the normalized `out`.
 std::filesystem::path PartialFolderFor(const std::filesystem::path& out);
 

@@ -7,7 +7,9 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include <fstream>
 #include <functional>
+#include <iterator>
 #include <initializer_list>
 #include <string>
 #include <system_error>
@@ -24,6 +26,20 @@ inline std::filesystem::path TestRoot() {
     return std::filesystem::temp_directory_path() / ("whvs_test_" + suite + "_" + std::to_string(::getpid()));
   }();
   return root;
+}
+
+// The whole content of `file` ("" when it cannot be read).
+inline std::string ReadBytes(const std::filesystem::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// Replaces `file` by a new file (removing the old one first: truncating a file in place can
+// make the file system flush it on every close, which makes thousands of writes slow).
+inline void WriteBytes(const std::filesystem::path& file, const std::string& bytes) {
+  std::filesystem::remove(file);
+  std::ofstream out(file, std::ios::binary);
+  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
 }
 
 // A fresh, empty folder named after the running test.

@@ -142,15 +142,7 @@ SynthSummary RunSynth(const SynthOptions& o) {
 
   // Everything goes to <out>.partial, renamed to <out> when complete.
   const fs::path out = NormalizePath(o.out);
-  const fs::path partial = PartialFolderFor(out);
-  std::error_code partial_ec;
-  if (fs::exists(partial, partial_ec)) {
-    WHVS_CHECK(IsWhvsOutputFolder(partial), partial.string(), ": exists and was not written by WHVS (no ",
-               kOutputMarker, " marker); remove it yourself or choose another --out");
-    fs::remove_all(partial);
-  }
-  fs::create_directories(partial);
-  WriteOutputMarker(partial, "synth");
+  const fs::path partial = MakePartialFolder(out, "synth");
   const char* dirs[] = {"config", "cam0", "cam1", "rectified/cam0", "rectified/cam1", "gt/disparity", "gt/valid",
                         "masks/cam0", "masks/cam1", "preview"};
   for (const char* d : dirs) fs::create_directories(partial / d);
