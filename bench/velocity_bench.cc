@@ -17,6 +17,9 @@
 #include <random>
 
 #include "whvs/hydro/direct_solver.h"
+#ifdef WHVS_HAVE_NETWORK_SOLVER
+#include "whvs/hydro/network_solver.h"
+#endif
 #include "whvs/hydro/surface_velocity.h"
 
 namespace {
@@ -107,6 +110,9 @@ void BM_DirectSolve64Frames(benchmark::State& state) {
 // (defaults: z = eta, 150 + 3 x 40 epochs, 1 torch thread) over the whole 1024-frame record,
 // timed in full; then 64 frames evaluated at 3 depths, extrapolated to 1024 like the direct solve.
 void BM_NetworkSolve(benchmark::State& state) {
+#ifdef WHVS_HAVE_NETWORK_SOLVER
+  whvs::RegisterNetworkPotentialSolver();
+#endif
   const std::vector<std::string> names = whvs::PotentialSolver::Names();
   if (std::find(names.begin(), names.end(), "network") == names.end()) {
     state.SkipWithError("this build has no libtorch (no network solver)");

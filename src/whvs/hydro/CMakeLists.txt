@@ -6,13 +6,12 @@ whvs_library(hydro
   DEPS whvs_waves whvs_core PkgConfig::FFTW3 OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json)
 
 if(WHVS_BUILD_MODEL)
-  # The network solver (hydro/network_solver.h): libtorch. PotentialSolver::Create (in
-  # whvs_hydro) calls it, and it uses whvs_hydro (FillMissing, the direct solver's GCV): a
-  # cycle between two static libraries, which CMake resolves by repeating them on the link line.
+  # The network solver (hydro/network_solver.h): libtorch, on top of whvs_hydro (FillMissing,
+  # the direct solver's GCV). It registers itself with PotentialSolver (one-way: whvs_hydro
+  # never names it); the pipeline links it and calls RegisterNetworkPotentialSolver().
   whvs_library(hydro_net SOURCES network_solver.cc DEPS whvs_hydro ${TORCH_LIBRARIES})
-  target_link_libraries(whvs_hydro PUBLIC whvs_hydro_net)
-  target_compile_definitions(whvs_hydro PRIVATE WHVS_HAVE_NETWORK_SOLVER)
-  whvs_test(network_solver_test network_solver_test.cc whvs_hydro whvs_core)
+  target_compile_definitions(whvs_hydro_net PUBLIC WHVS_HAVE_NETWORK_SOLVER)
+  whvs_test(network_solver_test network_solver_test.cc whvs_hydro_net whvs_hydro whvs_core)
 endif()
 
 whvs_test(hydro_test hydro_test.cc whvs_hydro whvs_core)

@@ -8,7 +8,6 @@
 
 #include "whvs/core/error.h"
 #include "whvs/core/fftw_planner.h"
-#include "whvs/hydro/network_solver.h"
 
 namespace whvs {
 
@@ -68,24 +67,51 @@ void PotentialSolverOptions::Check() const {
   WHVS_CHECK(std::isfinite(lambda), "--lambda: must be a finite number, got ", lambda);
 }
 
+namespace {
+
+// The registered solvers, in registration order ("direct" first).
+std::vector<std::pair<std::string, PotentialSolver::Factory>>& Registry() {
+  static std::vector<std::pair<std::string, PotentialSolver::Factory>> registry{
+      {"direct", [](const PotentialSolverOptions& o) { return std::make_unique<DirectPotentialSolver>(o); }}};
+  return registry;
+}
+
+std::mutex& RegistryMutex() {
+  static std::mutex m;
+  return m;
+}
+
+}  // namespace
+
+void PotentialSolver::Register(const std::string& name, Factory factory) {
+  std::lock_guard<std::mutex> lock(RegistryMutex());
+  for (auto& [n, f] : Registry())
+    if (n == name) {
+      f = std::move(factory);
+      return;
+    }
+  Registry().emplace_back(name, std::move(factory));
+}
+
 std::unique_ptr<PotentialSolver> PotentialSolver::Create(const PotentialSolverOptions& options) {
   options.Check();
-  if (options.solver == "direct") return std::make_unique<DirectPotentialSolver>(options);
-#ifdef WHVS_HAVE_NETWORK_SOLVER
-  return CreateNetworkPotentialSolver(options);
-#else
-  WHVS_THROW("--solver ", options.solver,
+  Factory factory;
+  {
+    std::lock_guard<std::mutex> lock(RegistryMutex());
+    for (const auto& [n, f] : Registry())
+      if (n == options.solver) factory = f;
+  }
+  WHVS_CHECK(factory, "--solver ", options.solver,
              ": the network solver (WHVS-Net's t -> a_nm(t) network) needs libtorch, and this build has none "
              "(configure with -DWHVS_BUILD_MODEL=ON and libtorch-dev installed); use --solver direct");
-#endif
+  return factory(options);
 }
 
 std::vector<std::string> PotentialSolver::Names() {
-#ifdef WHVS_HAVE_NETWORK_SOLVER
-  return {"direct", "network"};
-#else
-  return {"direct"};
-#endif
+  std::lock_guard<std::mutex> lock(RegistryMutex());
+  std::vector<std::string> names;
+  for (const auto& entry : Registry()) names.push_back(entry.first);
+  return names;
 }
 
 DirectPotentialSolver::DirectPotentialSolver(const PotentialSolverOptions& options) : options_(options) {

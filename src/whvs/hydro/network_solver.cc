@@ -499,8 +499,9 @@ void NetworkPotentialSolver::EvaluatePotential(int t, const std::vector<double>&
 
 }  // namespace
 
-std::unique_ptr<PotentialSolver> CreateNetworkPotentialSolver(const PotentialSolverOptions& options) {
-  return std::make_unique<NetworkPotentialSolver>(options);
+void RegisterNetworkPotentialSolver() {
+  PotentialSolver::Register(
+      "network", [](const PotentialSolverOptions& o) { return std::make_unique<NetworkPotentialSolver>(o); });
 }
 
 }  // namespace whvs

@@ -57,8 +57,8 @@
 
 namespace whvs {
 
-// Defined only in builds with libtorch (library whvs_hydro_net); PotentialSolver::Create
-// calls it for "network".
-std::unique_ptr<PotentialSolver> CreateNetworkPotentialSolver(const PotentialSolverOptions& options);
+// Library whvs_hydro_net (builds with libtorch): registers this solver as "network" with
+// PotentialSolver::Register. Idempotent; call it before PotentialSolver::Create.
+void RegisterNetworkPotentialSolver();
 
 }  // namespace whvs

@@ -10,10 +10,14 @@
 #include "whvs/core/test_support.h"
 #include "whvs/hydro/direct_solver.h"
 #include "whvs/hydro/laplace_check.h"
+#include "whvs/hydro/network_solver.h"
 #include "whvs/hydro/potential_solver.h"
 
 namespace whvs {
 namespace {
+
+// The network solver is registered by the library that builds it.
+const bool kNetworkRegistered = (RegisterNetworkPotentialSolver(), true);
 
 constexpr double kG = 9.81;
 constexpr double kA = 0.01, kKx = 0.45, kKy = 0.2, kPhase = 0.3;  // |k| = 0.49 rad/m, 0.35 Hz

@@ -14,6 +14,7 @@
 //              (WHVS_BUILD_MODEL=ON): without it Create("network") throws saying so.
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -75,9 +76,15 @@ struct PotentialSolverOptions {
 class PotentialSolver {
  public:
   virtual ~PotentialSolver() = default;
-  // Throws whvs::Error for an unknown solver, or "network" in a build without libtorch.
+  using Factory = std::function<std::unique_ptr<PotentialSolver>(const PotentialSolverOptions&)>;
+  // Throws whvs::Error for an unknown solver, or for "network" when it is not registered (a
+  // build without libtorch, or a program that does not link whvs_hydro_net).
   static std::unique_ptr<PotentialSolver> Create(const PotentialSolverOptions& options);
-  static std::vector<std::string> Names();  // solvers that exist in this build
+  static std::vector<std::string> Names();  // solvers registered in this program, "direct" first
+  // Makes a solver known to Create() and Names() under `name`. "direct" is built in; the
+  // network solver is registered by RegisterNetworkPotentialSolver() (hydro/network_solver.h,
+  // library whvs_hydro_net), called by the layers above that link it (pipeline, tests, bench).
+  static void Register(const std::string& name, Factory factory);
 
   // Prepares the fit over the whole record (chooses lambda; a network would train here).
   // `surface` must outlive the solver (it is read again by EvaluateFrame).

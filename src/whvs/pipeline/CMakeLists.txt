@@ -3,6 +3,9 @@ whvs_library(pipeline
           occlusion_study.cc
   DEPS whvs_hydro whvs_waves whvs_synth whvs_stereo whvs_geometry whvs_eval whvs_io whvs_camera whvs_core
        OpenMP::OpenMP_CXX)
+if(WHVS_BUILD_MODEL)
+  target_link_libraries(whvs_pipeline PUBLIC whvs_hydro_net)
+endif()
 whvs_test(synth_sequence_test synth_sequence_test.cc whvs_pipeline)
 whvs_test(reconstruct_test reconstruct_test.cc whvs_pipeline)
 whvs_test(frame_store_test frame_store_test.cc whvs_pipeline)

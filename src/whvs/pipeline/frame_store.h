@@ -31,7 +31,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "whvs/pipeline/reconstruct.h"
+#include "whvs/geometry/plane.h"
 
 namespace whvs {
 
@@ -47,6 +47,21 @@ struct FrameBlock {
   int size() const { return end - begin; }
 };
 FrameBlock SplitFrames(int nframes, int rank, int ranks, int halo = 1);
+
+// What a reconstructed (or failed) frame reports: summary.json's "frames", one line of
+// `whvs reconstruct`'s summary.
+struct FrameReport {
+  int index = 0;
+  double time = 0;
+  bool ok = false;
+  std::string error;                    // why the frame failed
+  Plane plane;                          // fitted plane (cam0 frame)
+  double plane_rms = 0, inlier_fraction = 0;
+  size_t points = 0;                    // after filters and outlier removal
+  size_t off_plane_points = 0;          // dropped as not sea: |Z| > 8 robust sigma (ship, mismatches)
+  double valid_grid_fraction = 0;       // finite cells / all cells
+  double eta_std = 0;                   // over valid cells
+};
 
 // Why a frame failed (FrameRecord::failure; eta.nc variable `failure`).
 enum class FrameFailure : uint8_t {

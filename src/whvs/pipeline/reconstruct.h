@@ -51,6 +51,7 @@
 #include "whvs/geometry/point_cloud.h"
 #include "whvs/geometry/self_calibration.h"
 #include "whvs/io/sequence.h"
+#include "whvs/pipeline/frame_store.h"
 #include "whvs/stereo/disparity_estimator.h"
 
 namespace whvs {
@@ -106,19 +107,6 @@ struct ReconstructOptions {
   bool fail_on_bad_frame = false;       // default: a bad frame becomes a NaN frame + warning
   int threads = 0;
   void Check() const;
-};
-
-struct FrameReport {
-  int index = 0;
-  double time = 0;
-  bool ok = false;
-  std::string error;                    // why the frame failed
-  Plane plane;                          // fitted plane (cam0 frame)
-  double plane_rms = 0, inlier_fraction = 0;
-  size_t points = 0;                    // after filters and outlier removal
-  size_t off_plane_points = 0;          // dropped as not sea: |Z| > 8 robust sigma (ship, mismatches)
-  double valid_grid_fraction = 0;       // finite cells / all cells
-  double eta_std = 0;                   // over valid cells
 };
 
 struct ReconstructSummary {

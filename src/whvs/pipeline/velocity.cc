@@ -17,6 +17,9 @@
 #include "whvs/io/netcdf.h"
 #include "whvs/io/vtk.h"
 #include "whvs/pipeline/velocity_figure.h"
+#ifdef WHVS_HAVE_NETWORK_SOLVER
+#include "whvs/hydro/network_solver.h"
+#endif
 
 namespace whvs {
 namespace fs = std::filesystem;
@@ -182,6 +185,9 @@ nlohmann::json RunVelocity(const VelocityOptions& o) {
 
   // --- subsurface fit -------------------------------------------------------------------------
   t0 = std::chrono::steady_clock::now();
+#ifdef WHVS_HAVE_NETWORK_SOLVER
+  RegisterNetworkPotentialSolver();
+#endif
   std::unique_ptr<PotentialSolver> solver = PotentialSolver::Create(o.solver);
   solver->Fit(surface);
   const double t_fit = Seconds(t0);
