@@ -22,7 +22,7 @@ void setup_velocity(CLI::App& app, VelocityCommand& c) {
   app.add_option("--cutoff-hz", o.cutoff_hz, "time-integral high-pass cut-off, Hz (0 = max(2/T_record, 0.1 f_p))")
       ->capture_default_str();
   std::string names;
-  for (const std::string& n : PotentialSolver::Names()) names += (names.empty() ? "" : ", ") + n;
+  for (const std::string& n : VelocitySolverNames()) names += (names.empty() ? "" : ", ") + n;
   app.add_option("--denoise", o.denoise, "eta low-pass before the derivatives (Wiener gain in (k, omega), noise floor "
                                          "measured off the dispersion shell): auto (applied if the noise is >= 5% of "
                                          "std(eta)), on, off")

@@ -110,6 +110,13 @@ struct Metric {
 
 }  // namespace
 
+std::vector<std::string> VelocitySolverNames() {
+#ifdef WHVS_HAVE_NETWORK_SOLVER
+  RegisterNetworkPotentialSolver();  // idempotent
+#endif
+  return PotentialSolver::Names();
+}
+
 void VelocityOptions::Check() const {
   WHVS_CHECK(!eta_file.empty(), "velocity: the input eta.nc is required");
   WHVS_CHECK(fs::exists(eta_file), eta_file.string(), ": no such file (expected an eta.nc of whvs synth/reconstruct)");
@@ -132,6 +139,7 @@ void VelocityOptions::Check() const {
 }
 
 nlohmann::json RunVelocity(const VelocityOptions& o) {
+  VelocitySolverNames();  // every solver this build has, registered
   o.Check();
   const auto t_start = std::chrono::steady_clock::now();
   // --- read eta -------------------------------------------------------------------------
@@ -185,9 +193,6 @@ nlohmann::json RunVelocity(const VelocityOptions& o) {
 
   // --- subsurface fit -------------------------------------------------------------------------
   t0 = std::chrono::steady_clock::now();
-#ifdef WHVS_HAVE_NETWORK_SOLVER
-  RegisterNetworkPotentialSolver();
-#endif
   std::unique_ptr<PotentialSolver> solver = PotentialSolver::Create(o.solver);
   solver->Fit(surface);
   const double t_fit = Seconds(t0);

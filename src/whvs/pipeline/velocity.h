@@ -58,6 +58,10 @@ struct VelocityOptions {
 // Runs everything and returns summary.json's content.
 nlohmann::json RunVelocity(const VelocityOptions& options);
 
+// The subsurface solvers this build has (--solver), "direct" first; registers the network
+// solver with PotentialSolver where the build has libtorch.
+std::vector<std::string> VelocitySolverNames();
+
 // A short human-readable report of a summary (the metrics table when present).
 std::string FormatVelocitySummary(const nlohmann::json& summary);
 
