@@ -1,6 +1,7 @@
 // whvs: Wave Hydrodynamics Visual Sensing, the command line.
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <cstdlib>
 
 #include "commands.h"
 #include "whvs/core/error.h"
@@ -22,6 +23,15 @@ void SayWhatAnInterruptLeaves(const std::filesystem::path& out, bool resumable) 
     whvs::ExitOnInterrupt("nothing was written to " + whvs::NormalizePath(out).string() + " (an earlier output there is "
                           "unchanged; the incomplete " + partial + " is removed by the next run)");
   }
+}
+
+// Prints the error and exits with code 1 at once. The exit handlers are skipped on purpose:
+// after a failed write (a full disk) HDF5 keeps the file it could not flush open, and its
+// exit handler then crashes trying again; every output of WHVS is already whole or discarded.
+[[noreturn]] void ExitAfterError(const char* what) {
+  std::fprintf(stderr, "whvs: error: %s\n", what);
+  std::fflush(nullptr);
+  std::_Exit(1);
 }
 
 }  // namespace
@@ -84,12 +94,8 @@ int main(int argc, char** argv) {
     if (*report_app) return whvs::cli::run_report(report);
     if (*train_app) return whvs::cli::run_train(train);
     if (*study_occlusion_app) return whvs::cli::run_study_occlusion(study_occlusion);
-  } catch (const whvs::Error& e) {
-    std::fprintf(stderr, "whvs: error: %s\n", e.what());
-    return 1;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "whvs: error: %s\n", e.what());
-    return 1;
+    ExitAfterError(e.what());
   }
   return 1;
 }

@@ -458,9 +458,16 @@ NetcdfWriter::~NetcdfWriter() {
   std::filesystem::remove(tmp_, ec);
 }
 
+namespace {
+// What a failed write most often means: HDF5 reports a full disk as a plain "HDF error".
+std::string WriteFailureHint(int status) {
+  return status == NC_EHDFERR || status == NC_EIO ? " (is the disk full or the folder not writable?)" : "";
+}
+}  // namespace
+
 void NetcdfWriter::Check(int status, const std::string& op, const std::string& what) const {
   if (status != NC_NOERR) {
-    WHVS_THROW(path_.string(), ": ", op, " ", what, ": ", nc_strerror(status));
+    WHVS_THROW(path_.string(), ": ", op, " ", what, ": ", nc_strerror(status), WriteFailureHint(status));
   }
 }
 
@@ -875,12 +882,13 @@ void NetcdfWriter::Close() {
   Lock lock(NcMutex());
   WHVS_CHECK(state_ != State::kClosed, path_.string(), ": Close() called twice");
   const int status = nc_close(ncid_);
+  if (status != NC_NOERR) nc_abort(ncid_);  // a failed close (full disk) may leave the file open in HDF5
   state_ = State::kClosed;
   ncid_ = -1;
   std::error_code ec;
   if (status != NC_NOERR) {
     std::filesystem::remove(tmp_, ec);
-    WHVS_THROW(path_.string(), ": nc_close: ", nc_strerror(status));
+    WHVS_THROW(path_.string(), ": nc_close: ", nc_strerror(status), WriteFailureHint(status));
   }
   std::filesystem::rename(tmp_, path_, ec);
   if (ec) {
