@@ -469,3 +469,25 @@ def test_fuzzed_parsers_never_crash(whvs_bin, seq, sea, tmp_path):
         assert_no_crash(r, "eta.nc")
         rejected += r.returncode == 1
     assert rejected >= 40  # most mutations are refused: the test can tell a parser that accepts anything
+
+
+def test_damaged_weights_are_refused_before_any_frame(whvs_bin, seq, tmp_path):
+    shipped = pathlib.Path(__file__).resolve().parents[2] / "models" / "whvsnet.pt"
+    if not shipped.exists():
+        pytest.skip("no shipped weights")
+    data = bytearray(shipped.read_bytes())
+    for k in range(400):  # inside a tensor's data: the zip itself stays valid
+        data[6_000_000 + k] ^= 0x5A
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(bytes(data))
+    out = tmp_path / "rec"
+    r = run(whvs_bin, "reconstruct", seq, "--out", out, "--method", "whvs", "--model", bad, "--quiet")
+    if "libtorch" in r.stderr and "checksum" not in r.stderr:
+        pytest.skip("this build has no WHVS-Net")
+    assert_refused(r, "bad.pt", "checksum mismatch")
+    assert not out.exists() and not pathlib.Path(str(out) + ".partial").exists()
+    # With the record of the shipped weights beside them: their md5 does not match it.
+    shutil.copy(shipped.with_suffix(".json"), tmp_path / "bad.json")
+    r = run(whvs_bin, "reconstruct", seq, "--out", out, "--method", "whvs", "--model", bad, "--quiet")
+    assert_refused(r, "bad.pt", "md5", "bad.json")
+    assert not out.exists() and not pathlib.Path(str(out) + ".partial").exists()

@@ -549,7 +549,7 @@ TEST(Netcdf, ClassicFileCutShortIsAnError) {
     // Shorter than the magic number: netCDF's own error, still naming the file.
     WriteAll(cut, full.substr(0, 3));
     EXPECT_EQ(ErrorOf([&] { NetcdfReader r(cut); }).rfind(cut.string() + ": not a NetCDF file / cannot open (", 0), 0u);
-    // Extra bytes after the data are harmless; the intact file reads as before.
+    // Extra bytes after the data are harmless; the intact file reads unchanged.
     WriteAll(cut, full + std::string(16, '\0'));
     ExpectClassicContents(cut);
     ExpectClassicContents(file);
