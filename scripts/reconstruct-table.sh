@@ -2,7 +2,7 @@
 # The README's table of the classical pipeline against exact ground truth: presets A1 and B1
 # (paper Table 1), held-out seeds (no test or demo uses them), 12 frames at 1 Hz at the full
 # 2456x2058 resolution; SGBM with the plane prior (default) and the classical full-range
-# search (--no-plane-prior). Prints a Markdown table; scratch data in a temporary folder.
+# search (--no-plane-prior). Prints a Markdown table; intermediate data in a temporary folder.
 # The record spans 11 s (2-4 peak periods) because the mean sea plane is the average of the
 # per-frame planes: over a fraction of a period of B1's 5 s, 43 m swell (longer than the
 # 22 m footprint) the plane follows the swell and eta is biased by ~0.1 m (measured: 8 frames

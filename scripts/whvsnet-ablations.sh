@@ -4,7 +4,7 @@
 # at 4 Hz, full frames, the paper's region).
 #
 # The budget here is a fine-tuning one, because a two-core machine cannot train four networks
-# from scratch: every variant starts from the weights of INIT that fit it (`whvs train --init`
+# from random weights: every variant starts from the weights of INIT that fit it (`whvs train --init`
 # copies the tensors whose name and shape match; the rest start fresh) and is trained STEPS
 # steps with the same data, schedule, occlusion augmentation and seed. The full network is
 # trained the same way ("full (control)"), so that every row has had the same extra budget.

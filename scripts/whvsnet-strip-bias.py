@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""WHVS-Net's disparity bias per band of rows, against the exact disparities (session 11).
+"""WHVS-Net's disparity bias per band of rows, against the exact disparities.
 
 What README's "candidate window" and "key prior" paragraphs quote. Two held-out A1 cases, each
 rendered by `whvs study occlusion --keep-work` (3 frames at 1 Hz, only the clean and the

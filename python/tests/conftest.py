@@ -1,4 +1,4 @@
-"""Shared fixtures: the whvs binary and a small synthetic run made once per session."""
+"""Shared fixtures: the whvs binary and a small synthetic run made once per test run."""
 import json
 import os
 import pathlib

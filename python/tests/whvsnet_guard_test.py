@@ -108,11 +108,10 @@ def test_known_right_occluders_are_no_candidates():
     reach too (measured 0.61 px, same bound). Both views' masks known, with mask_fill (the smooth fill of reconstruct
     --mask-fill; the masks then also leave the encoders' GroupNorm statistics, and the keys in
     the blobs keep their place with the sea plane as cue, key_prior): measured 0.56 px (0.72
-    before the key prior, session 10), same bound; painting the blobs instead
-    (mask_paint_radius=8, as the training occluders): 0.54 px since the candidate window
-    (session 11; 3.23 px in session 10, which is why the smooth fill became reconstruct's
-    default; the study uses the cross fill, below), same bound; the cross fill 0.73 px (0.89 in
-    session 10), same bound. Bad mask shapes are an error naming the keyword."""
+    with key_prior=False), same bound; painting the blobs instead (mask_paint_radius=8, as the
+    training occluders): 0.54 px with the candidate window (3.23 px without it, which is why the
+    smooth fill is reconstruct's default; the study uses the cross fill, below), same bound; the
+    cross fill 0.73 px (0.89 without the key prior and the window), same bound. Bad mask shapes are an error naming the keyword."""
     whvs = import_whvs()
     if "whvs" not in whvs.disparity_methods():
         pytest.skip("built without libtorch: no WHVS-Net")
@@ -230,7 +229,7 @@ def test_key_prior_keeps_a_cropped_right_view_accurate():
     the right view. Masked keys then keep their place with the sea-plane guess as their cue
     (key_prior, stereo/whvs_estimator.h): over the pixels whose match is visible, at least 16 px
     inside the crop, the EPE stays near the clean crop's on the same pixels, while removing
-    those keys (key_prior=False, as before session 11) moves the mean cue every query sees and
+    those keys (key_prior=False) moves the mean cue every query sees and
     is worse. Printed with -s."""
     whvs = import_whvs()
     if "whvs" not in whvs.disparity_methods():

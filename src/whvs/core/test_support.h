@@ -1,4 +1,4 @@
-// Helpers for GoogleTest suites (header-only; include from *_test.cc only): scratch folders
+// Helpers for GoogleTest suites (header-only; include from *_test.cc only): temporary folders
 // (one root per test program and process, removed when the program ends, and a fresh folder
 // per test) and an expectation on whvs::Error messages.
 #pragma once

@@ -58,17 +58,17 @@ double Quantile(std::vector<double>* v, double q) {
   return (*v)[k];
 }
 
-// Robust scale of residuals (see the file comment, step 3). `scratch` is reused.
-double TrimmedScale(const std::vector<double>& abs_r, std::vector<double>* scratch) {
-  *scratch = abs_r;
-  double sigma = 1.4826 * Quantile(scratch, 0.5);
+// Robust scale of residuals (see the file comment, step 3). `work` is reused.
+double TrimmedScale(const std::vector<double>& abs_r, std::vector<double>* work) {
+  *work = abs_r;
+  double sigma = 1.4826 * Quantile(work, 0.5);
   for (int it = 0; it < 50 && sigma > 0; ++it) {
-    scratch->clear();
+    work->clear();
     const double cut = 3 * sigma;
     for (double r : abs_r)
-      if (r < cut) scratch->push_back(r);
-    if (scratch->size() < 3) break;
-    const double next = 1.4826 * 1.005 * Quantile(scratch, 0.5);
+      if (r < cut) work->push_back(r);
+    if (work->size() < 3) break;
+    const double next = 1.4826 * 1.005 * Quantile(work, 0.5);
     const bool done = std::fabs(next - sigma) <= 1e-6 * sigma;
     sigma = next;
     if (done) break;
@@ -161,7 +161,7 @@ PlaneFit FitPlane(const std::vector<Eigen::Vector3f>& points, const PlaneFitOpti
   }
   WHVS_CHECK(!candidates.empty(), "plane fit: the points are degenerate (collinear); no plane through them");
 
-  std::vector<double> abs_r, scratch;
+  std::vector<double> abs_r, work;
   const bool automatic = options.inlier_threshold <= 0;
   const double tiny = 1e-9 * spread;  // floor of the threshold (noise-free data)
   double threshold = options.inlier_threshold;
@@ -179,7 +179,7 @@ PlaneFit FitPlane(const std::vector<Eigen::Vector3f>& points, const PlaneFitOpti
       }
     }
     Residuals(S, candidates[best], &abs_r);
-    threshold = std::max(3 * TrimmedScale(abs_r, &scratch), tiny);
+    threshold = std::max(3 * TrimmedScale(abs_r, &work), tiny);
   }
 
   // 4. MSAC selection, least squares on the inliers.
@@ -208,7 +208,7 @@ PlaneFit FitPlane(const std::vector<Eigen::Vector3f>& points, const PlaneFitOpti
   std::vector<double> w(m);
   for (int it = 0; it < options.refine_iterations; ++it) {
     Residuals(S, plane, &abs_r);
-    const double sigma = automatic ? std::max(TrimmedScale(abs_r, &scratch), tiny / 3) : threshold / 3;
+    const double sigma = automatic ? std::max(TrimmedScale(abs_r, &work), tiny / 3) : threshold / 3;
     const double c = 4.685 * sigma;
     for (size_t i = 0; i < m; ++i) {
       const double u = abs_r[i] / c;
@@ -222,7 +222,7 @@ PlaneFit FitPlane(const std::vector<Eigen::Vector3f>& points, const PlaneFitOpti
 
   // 6. Inliers and statistics.
   Residuals(S, plane, &abs_r);
-  if (automatic) threshold = std::max(3 * TrimmedScale(abs_r, &scratch), tiny);
+  if (automatic) threshold = std::max(3 * TrimmedScale(abs_r, &work), tiny);
   size_t inliers = 0;
   double sum2 = 0;
   for (double r : abs_r)

@@ -11,10 +11,9 @@
 // window of a strip starts `pad` px left of the region, as far as the image allows (pad = the
 // largest d - shift on the region's left edge by the guess, + 16 px; 2 guess_margin without a
 // guess): the first d - shift columns of a window have their matches left of the right window,
-// where the network cannot see them (session 10: without the pad those columns were biased;
-// with it, scripts/whvsnet-table.sh gives A1 EPE 0.747 -> 0.603 px,
-// B1 0.476 -> 0.405 px, README; DisparityOptions.left_context = false restores the old
-// window). Strip width and height are
+// where the network cannot see them (without the pad those columns are biased; with it,
+// scripts/whvsnet-table.sh gives A1 EPE 0.747 -> 0.603 px, B1 0.476 -> 0.405 px,
+// docs/whvsnet.md; DisparityOptions.left_context = false gives the window without the pad). Strip width and height are
 // padded to the network's multiple (replicated edge pixels). Output:
 // d = d_net + shift inside the region, NaN outside it and where u - d < 0 (the match is
 // outside the right image). The correlation's candidates are limited to search_window px
@@ -24,8 +23,8 @@
 // set_candidate_window): where the matching is flat (low texture) Eq. 12's soft-argmax drifts
 // to the middle of its candidates, which with the 192 px window was ~100 px above the shift:
 // the bottom of one held-out A1 frame (seed 9002, frame 1) came out +1.9 and +6.9 px high over
-// the region's last two 128-row bands, and -0.1 / -0.0 px with the window (session 11,
-// scripts/whvsnet-strip-bias.py; Table 2: A1 EPE 0.603 -> 0.487 px, README).
+// the region's last two 128-row bands, and -0.1 / -0.0 px with the window (
+// scripts/whvsnet-strip-bias.py; Table 2: A1 EPE 0.603 -> 0.487 px, docs/whvsnet.md).
 // Not with the right view's occluders known but not the left's (worse on the guard crop).
 //
 // The model file: DisparityOptions.model, else $WHVS_MODEL, else models/whvsnet.pt of the
@@ -50,10 +49,10 @@
 // attention's value is a disparity, so removing a wide block of keys moves the mean every
 // query sees: in the occlusion study's non-overlap case (the band is widest at the bottom of
 // the region) the removed keys raised the region's last two 128-row bands by +1.0 / +1.7 px;
-// with the prior they are at +0.2 / +0.4 px, as without masks (session 11,
-// scripts/whvsnet-strip-bias.py, README). Speckles stay removed (with
-// the prior on them too, the study's 15% speckle row was worse in a scratch build), and with
-// the right mask only the prior was worse on the guard crop (scratch), hence both masks. A masked
+// with the prior they are at +0.2 / +0.4 px, as without masks (
+// scripts/whvsnet-strip-bias.py, docs/whvsnet.md). Speckles stay removed (with the prior on
+// them too, the study's 15% speckle row was worse in an experimental build), and with the
+// right mask only the prior was worse on the guard crop (experimental build), hence both masks. A masked
 // right pixel is no correlation candidate (weight 0 in Eq. 11's softmax). The left mask and
 // the candidates' right mask are used as given: grown, speckle leaves few keys or candidates
 // (measured worse, README). A strip with under 5% usable keys (or candidates) keeps the

@@ -102,7 +102,7 @@ class StereoRenderer {
   std::vector<float> vignette_[2];            // per-pixel vignetting factor
   std::vector<double> fine_kc_;               // per cascade: geometric-mean band wavenumber
   std::vector<float> clouds_;                 // cloud texture, kCloudN x kCloudN
-  std::vector<float> radiance_;               // scratch radiance buffer
+  std::vector<float> radiance_;               // radiance buffer reused across frames
   std::vector<float> tmap_[2];                // hit distances of the last render of each camera
   std::vector<float> tmap_gt_;                // hit distances of the ground-truth trace
   double tmap_time_[2] = {NAN, NAN};          // sea time of those maps
