@@ -129,265 +129,152 @@ std::string SynthSummary::Format() const {
   return os.str();
 }
 
-SynthSummary RunSynth(const SynthOptions& o) {
-  o.Check();
-  if (o.threads > 0) omp_set_num_threads(o.threads);
-  const Scene& scene = o.scene;
-  const SceneGeometry geometry = BuildSceneGeometry(scene);
-  const Rectification rect = ComputeRectification(geometry.rig, 0.0);
-  const SeaGrid grid = MakeSeaGrid(scene, geometry);  // also validates the region
-  std::unique_ptr<SeaSurface> sea;
-  if (!scene.flat_sea) sea = std::make_unique<SeaSurface>(scene.sea);
-  StereoRenderer renderer(scene, geometry, rect);
+namespace {
 
-  // Everything goes to <out>.partial, renamed to <out> when complete.
-  const fs::path out = NormalizePath(o.out);
-  const fs::path partial = MakePartialFolder(out, "synth");
-  const char* dirs[] = {"config", "cam0", "cam1", "rectified/cam0", "rectified/cam1", "gt/disparity", "gt/valid",
-                        "masks/cam0", "masks/cam1", "preview"};
-  for (const char* d : dirs) fs::create_directories(partial / d);
+using WriteJobs = std::vector<std::function<void()>>;
 
-  SynthSummary summary;
-  std::future<void> pending;  // background writes of the previous frame
-  const bool occlude = scene.occlusion.pattern != "none" && scene.occlusion.ratio > 0;
-  const auto t_start = std::chrono::steady_clock::now();
-  try {
-    WriteWassCalibration(geometry.rig, partial / "config");
-    nlohmann::json sj = SceneToJson(scene);
-    WriteJson(partial / "scene.json", sj);
+// The coordinates and global attributes that gt/eta.nc and gt/velocity.nc share.
+void AddGridCoordinates(NetcdfWriter& w, const SeaGrid& grid, double fps, double baseline_m,
+                        const nlohmann::json& scene_json) {
+  w.AddDimension("time", 0);
+  w.AddDimension("y", int(grid.y.size()));
+  w.AddDimension("x", int(grid.x.size()));
+  w.AddVariable("time", NcType::kDouble, {"time"});
+  w.SetAttribute("time", "units", "s");
+  w.SetAttribute("time", "long_name", "time since the first frame");
+  w.SetAttribute("time", "axis", "T");
+  w.AddVariable("x", NcType::kDouble, {"x"});
+  w.SetAttribute("x", "units", "m");
+  w.SetAttribute("x", "long_name", "sea-frame X (horizontal projection of cam0's optical axis)");
+  w.SetAttribute("x", "axis", "X");
+  w.AddVariable("y", NcType::kDouble, {"y"});
+  w.SetAttribute("y", "units", "m");
+  w.SetAttribute("y", "long_name", "sea-frame Y (Z x X, to the left of the view)");
+  w.SetAttribute("y", "axis", "Y");
+  w.SetAttribute("", "Conventions", "CF-1.8");
+  w.SetAttribute("", "source", std::string("whvs ") + WHVS_VERSION + " synth (ground truth)");
+  w.SetAttribute("", "fps", fps);
+  w.SetAttribute("", "baseline_m", baseline_m);
+  w.SetAttribute("", "sea_frame", "Z up, mean sea level Z = 0, origin below cam0's centre, X along cam0's view");
+  w.SetAttribute("", "scene", scene_json.dump());
+}
 
-    const int nx = int(grid.x.size()), ny = int(grid.y.size());
-    const std::vector<double>& depths = scene.velocity_depths;
-    const int nz = int(depths.size());
-    std::unique_ptr<NetcdfWriter> eta_nc, vel_nc;
-    auto add_coords = [&](NetcdfWriter& w) {
-      w.AddDimension("time", 0);
-      w.AddDimension("y", ny);
-      w.AddDimension("x", nx);
-      w.AddVariable("time", NcType::kDouble, {"time"});
-      w.SetAttribute("time", "units", "s");
-      w.SetAttribute("time", "long_name", "time since the first frame");
-      w.SetAttribute("time", "axis", "T");
-      w.AddVariable("x", NcType::kDouble, {"x"});
-      w.SetAttribute("x", "units", "m");
-      w.SetAttribute("x", "long_name", "sea-frame X (horizontal projection of cam0's optical axis)");
-      w.SetAttribute("x", "axis", "X");
-      w.AddVariable("y", NcType::kDouble, {"y"});
-      w.SetAttribute("y", "units", "m");
-      w.SetAttribute("y", "long_name", "sea-frame Y (Z x X, to the left of the view)");
-      w.SetAttribute("y", "axis", "Y");
-      w.SetAttribute("", "Conventions", "CF-1.8");
-      w.SetAttribute("", "source", std::string("whvs ") + WHVS_VERSION + " synth (ground truth)");
-      w.SetAttribute("", "fps", o.fps);
-      w.SetAttribute("", "baseline_m", geometry.rig.Baseline());
-      w.SetAttribute("", "sea_frame",
-                     "Z up, mean sea level Z = 0, origin below cam0's centre, X along cam0's view");
-      w.SetAttribute("", "scene", sj.dump());
-    };
-    if (o.ground_truth) {
-      eta_nc = std::make_unique<NetcdfWriter>(partial / "gt" / "eta.nc");
-      add_coords(*eta_nc);
-      eta_nc->AddVariable("eta", NcType::kFloat, {"time", "y", "x"});
-      eta_nc->SetAttribute("eta", "units", "m");
-      eta_nc->SetAttribute("eta", "long_name", "sea surface elevation above mean sea level");
-      eta_nc->SetAttribute("eta", "standard_name", "sea_surface_height_above_mean_sea_level");
-      eta_nc->AddVariable("valid", NcType::kUByte, {"y", "x"});
-      eta_nc->SetAttribute("valid", "long_name", "1 where the point lies in the footprint of the reconstruction region");
-      eta_nc->SetAttribute("valid", "units", "1");
-      eta_nc->SetAttribute("", "title", "WHVS synthetic sea: exact surface elevation");
-      eta_nc->EndDefine();
-      eta_nc->Write("x", grid.x);
-      eta_nc->Write("y", grid.y);
-      eta_nc->Write("valid", grid.valid);
-      if (o.velocity) {
-        vel_nc = std::make_unique<NetcdfWriter>(partial / "gt" / "velocity.nc");
-        add_coords(*vel_nc);
-        vel_nc->AddDimension("z", nz);
-        vel_nc->AddVariable("z", NcType::kDouble, {"z"});
-        vel_nc->SetAttribute("z", "units", "m");
-        vel_nc->SetAttribute("z", "positive", "up");
-        vel_nc->SetAttribute("z", "long_name", "depth level (0 = mean sea level, linear theory)");
-        vel_nc->SetAttribute("z", "axis", "Z");
-        const char* names[] = {"u", "v", "w"};
-        const char* longs[] = {"velocity along X", "velocity along Y", "vertical velocity (up)"};
-        for (int k = 0; k < 3; ++k) {
-          vel_nc->AddVariable(names[k], NcType::kFloat, {"time", "z", "y", "x"});
-          vel_nc->SetAttribute(names[k], "units", "m s-1");
-          vel_nc->SetAttribute(names[k], "long_name", std::string("linear-theory ") + longs[k]);
-        }
-        vel_nc->SetAttribute("", "title", "WHVS synthetic sea: exact linear-theory velocity field");
-        vel_nc->EndDefine();
-        vel_nc->Write("x", grid.x);
-        vel_nc->Write("y", grid.y);
-        vel_nc->Write("z", depths);
-      }
-    }
+// gt/eta.nc and (with velocity) gt/velocity.nc, defined and with their coordinates written;
+// the frames follow one by one.
+struct GroundTruthFiles {
+  std::unique_ptr<NetcdfWriter> eta, velocity;
+};
 
-    const cv::Rect region(scene.region.u0, scene.region.v0, scene.region.u1 - scene.region.u0,
-                          scene.region.v1 - scene.region.v0);
-    double dmin = 1e300, dmax = -1e300, valid_sum = 0;
-    Progress progress("synth", o.frames, "pairs");
-    std::vector<float> field(size_t(nx) * ny);
-    for (int i = 0; i < o.frames; ++i) {
-      // The image files of frame i are encoded and written in the background while frame
-      // i + 1 renders (one frame in flight; NetCDF stays on this thread).
-      std::vector<std::function<void()>> jobs;
-      const double t = o.t0 + i / o.fps;
-      if (sea) sea->SetTime(t);
-      cv::Mat img[2];
-      for (int cam = 0; cam < 2 && o.images; ++cam) {
-        img[cam] = renderer.Render(sea.get(), cam, i, t);
-        if (occlude) {
-          const cv::Mat mask = MakeOcclusionMask(img[cam].size(), region, scene.occlusion.pattern,
-                                                 scene.occlusion.ratio,
-                                                 scene.occlusion.seed * 1000003ull + uint64_t(i) * 2 + cam);
-          ApplyOcclusion(&img[cam], mask, scene.occlusion.fill_dn);
-          jobs.push_back([=] { WriteImage(partial / "masks" / (cam ? "cam1" : "cam0") / FrameName(i, "png"), mask); });
-        }
-        const cv::Mat raw = img[cam];
-        jobs.push_back([=] { WriteImage(partial / (cam ? "cam1" : "cam0") / FrameName(i, "png"), raw); });
-      }
-      cv::Mat rect_img[2];
-      if (o.images && (o.rectified || o.preview)) {
-        cv::remap(img[0], rect_img[0], rect.map0x, rect.map0y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
-        cv::remap(img[1], rect_img[1], rect.map1x, rect.map1y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
-      }
-      if (o.images && o.rectified) {
-        const cv::Mat r0 = rect_img[0], r1 = rect_img[1];
-        jobs.push_back([=] { WriteImage(partial / "rectified/cam0" / FrameName(i, "png"), r0); });
-        jobs.push_back([=] { WriteImage(partial / "rectified/cam1" / FrameName(i, "png"), r1); });
-      }
-      if (o.ground_truth) {
-        cv::Mat disparity, valid;
-        if (o.images) {
-          renderer.GroundTruthDisparity(sea.get(), &disparity, &valid);
-          jobs.push_back([=] { WritePfm(partial / "gt/disparity" / FrameName(i, "pfm"), disparity); });
-          jobs.push_back([=] { WriteImage(partial / "gt/valid" / FrameName(i, "png"), valid); });
-        }
-        long nvalid = 0;
-        for (int v = region.y; v < region.y + region.height && o.images; ++v)
-          for (int u = region.x; u < region.x + region.width; ++u) {
-            const float d = disparity.at<float>(v, u);
-            if (std::isfinite(d)) {
-              ++nvalid;
-              dmin = std::min(dmin, double(d));
-              dmax = std::max(dmax, double(d));
-            }
-          }
-        valid_sum += double(nvalid) / region.area();
-        // eta on the grid
-#pragma omp parallel for schedule(static)
-        for (int j = 0; j < ny; ++j)
-          for (int k = 0; k < nx; ++k) field[size_t(j) * nx + k] = sea ? float(sea->Height(grid.x[k], grid.y[j])) : 0.f;
-        const std::vector<double> tv{t - o.t0};
-        eta_nc->WriteSlab("time", {size_t(i)}, {1}, tv.data());
-        eta_nc->WriteSlab("eta", {size_t(i), 0, 0}, {1, size_t(ny), size_t(nx)}, field.data());
-        if (vel_nc) {
-          if (sea) sea->PrepareVelocities(depths);
-          vel_nc->WriteSlab("time", {size_t(i)}, {1}, tv.data());
-          std::vector<float> uu(field.size()), vv(field.size()), ww(field.size());
-          for (int z = 0; z < nz; ++z) {
-#pragma omp parallel for schedule(static)
-            for (int j = 0; j < ny; ++j)
-              for (int k = 0; k < nx; ++k) {
-                const Velocity vel = sea ? sea->EvaluateVelocity(grid.x[k], grid.y[j], depths[z]) : Velocity{};
-                const size_t q = size_t(j) * nx + k;
-                uu[q] = float(vel.u), vv[q] = float(vel.v), ww[q] = float(vel.w);
-              }
-            const std::vector<size_t> start{size_t(i), size_t(z), 0, 0}, count{1, 1, size_t(ny), size_t(nx)};
-            vel_nc->WriteSlab("u", start, count, uu.data());
-            vel_nc->WriteSlab("v", start, count, vv.data());
-            vel_nc->WriteSlab("w", start, count, ww.data());
-          }
-        }
-        if (i == 0 && o.preview) {
-          if (o.images) {
-            double lo = 0, hi = 0;
-            cv::minMaxLoc(disparity, &lo, &hi, nullptr, nullptr, valid);
-            cv::Mat small;
-            cv::resize(ColourMap(disparity, lo, hi), small, cv::Size(), 0.25, 0.25, cv::INTER_AREA);
-            WriteImage(partial / "preview/disparity_000000.png", small);
-          }
-          cv::Mat eta_img(ny, nx, CV_32FC1, field.data());
-          cv::Mat eta_show = eta_img.clone();
-          for (int j = 0; j < ny; ++j)
-            for (int k = 0; k < nx; ++k)
-              if (!grid.valid[size_t(j) * nx + k]) eta_show.at<float>(j, k) = NAN;
-          const double a = 2.0 * scene.sea.spectrum.hs / 2;
-          // As the camera sees it: X (away from the camera) up the page, +Y to the left.
-          cv::Mat eta_col = ColourMap(eta_show.t(), -a, a);
-          cv::flip(eta_col, eta_col, -1);
-          cv::resize(eta_col, eta_col, cv::Size(), 3, 3, cv::INTER_NEAREST);
-          WriteImage(partial / "preview/eta_000000.png", eta_col);
-        }
-      }
-      if (i == 0 && o.preview && o.images) {
-        cv::Mat a, b, pair;
-        cv::resize(img[0], a, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
-        cv::resize(img[1], b, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
-        cv::hconcat(a, b, pair);
-        WriteImage(partial / "preview/pair_000000.png", pair);
-        cv::Mat r0, r1, rp;
-        cv::resize(rect_img[0], r0, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
-        cv::resize(rect_img[1], r1, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
-        cv::hconcat(r0, r1, rp);
-        cv::cvtColor(rp, rp, cv::COLOR_GRAY2BGR);
-        for (int y = 0; y < rp.rows; y += rp.rows / 12) cv::line(rp, {0, y}, {rp.cols - 1, y}, {0, 200, 255}, 1);
-        WriteImage(partial / "preview/rectified_000000.png", rp);
-      }
-      if (pending.valid()) pending.get();  // rethrows a failed write
-      pending = std::async(std::launch::async, [jobs = std::move(jobs)] {
-        for (const auto& job : jobs) job();
-      });
-      progress.Advance();
-    }
-    if (pending.valid()) pending.get();
-    progress.Finish();
-
-    // run.json: what, besides scene.json, reproduces this run.
-    nlohmann::json run;
-    run["software"] = std::string("whvs ") + WHVS_VERSION;
-    run["frames"] = o.frames;
-    run["fps"] = o.fps;
-    run["t0_s"] = o.t0;
-    run["exposure"] = renderer.exposure();
-    run["reproduce"] = "whvs synth --scene scene.json --frames " + std::to_string(o.frames) + " --fps " +
-                       std::to_string(o.fps) + " --t0 " + std::to_string(o.t0) + " --out OUT";
-    WriteJson(partial / "run.json", run);
-    if (eta_nc) eta_nc->Close();
-    if (vel_nc) vel_nc->Close();
-    if (o.ground_truth) {
-      const auto& sp = scene.sea.spectrum;
-      nlohmann::json spec;
-      spec["hs_m"] = sp.hs;
-      spec["tp_s"] = sp.tp;
-      spec["fp_hz"] = 1.0 / sp.tp;
-      spec["gamma"] = sp.gamma;
-      spec["mean_direction_deg"] = sp.mean_direction * 180 / M_PI;
-      spec["direction_convention"] = "cartesian, going to, counter-clockwise from +X";
-      spec["spreading_s"] = sp.spreading_s;
-      spec["depth_m"] = scene.sea.depth;
-      spec["flat_sea"] = scene.flat_sea;
-      spec["realized_hm0_m"] = sea ? 4 * std::sqrt(sea->DiscreteVariance()) : 0.0;
-      spec["peak_wavenumber_rad_per_m"] = sea ? sea->PeakWavenumber() : 0.0;
-      Jonswap js(sp);
-      std::vector<double> f, s;
-      for (double x = 0.01; x <= 3.0 + 1e-9; x += 0.005) f.push_back(x), s.push_back(js.S(x));
-      spec["frequency_hz"] = f;
-      spec["S_m2_per_hz"] = s;
-      spec["note"] = "S(f) is the JONSWAP input spectrum; the synthesized sea adds a short-wave tail at high k";
-      WriteJson(partial / "gt" / "spectrum.json", spec);
-      summary.realized_hm0 = spec["realized_hm0_m"];
-    }
-    summary.disparity_min = dmin;
-    summary.disparity_max = dmax;
-    summary.valid_fraction = o.ground_truth ? valid_sum / o.frames : 0;
-  } catch (...) {
-    if (pending.valid()) pending.wait();  // let the background writes finish before cleaning up
-    std::error_code ec;
-    fs::remove_all(partial, ec);
-    throw;
+GroundTruthFiles OpenGroundTruthFiles(const fs::path& gt_dir, bool velocity, const SeaGrid& grid,
+                                      const std::vector<double>& depths, double fps, double baseline_m,
+                                      const nlohmann::json& scene_json) {
+  GroundTruthFiles f;
+  f.eta = std::make_unique<NetcdfWriter>(gt_dir / "eta.nc");
+  NetcdfWriter& e = *f.eta;
+  AddGridCoordinates(e, grid, fps, baseline_m, scene_json);
+  e.AddVariable("eta", NcType::kFloat, {"time", "y", "x"});
+  e.SetAttribute("eta", "units", "m");
+  e.SetAttribute("eta", "long_name", "sea surface elevation above mean sea level");
+  e.SetAttribute("eta", "standard_name", "sea_surface_height_above_mean_sea_level");
+  e.AddVariable("valid", NcType::kUByte, {"y", "x"});
+  e.SetAttribute("valid", "long_name", "1 where the point lies in the footprint of the reconstruction region");
+  e.SetAttribute("valid", "units", "1");
+  e.SetAttribute("", "title", "WHVS synthetic sea: exact surface elevation");
+  e.EndDefine();
+  e.Write("x", grid.x);
+  e.Write("y", grid.y);
+  e.Write("valid", grid.valid);
+  if (!velocity) return f;
+  f.velocity = std::make_unique<NetcdfWriter>(gt_dir / "velocity.nc");
+  NetcdfWriter& v = *f.velocity;
+  AddGridCoordinates(v, grid, fps, baseline_m, scene_json);
+  v.AddDimension("z", int(depths.size()));
+  v.AddVariable("z", NcType::kDouble, {"z"});
+  v.SetAttribute("z", "units", "m");
+  v.SetAttribute("z", "positive", "up");
+  v.SetAttribute("z", "long_name", "depth level (0 = mean sea level, linear theory)");
+  v.SetAttribute("z", "axis", "Z");
+  const char* names[] = {"u", "v", "w"};
+  const char* longs[] = {"velocity along X", "velocity along Y", "vertical velocity (up)"};
+  for (int k = 0; k < 3; ++k) {
+    v.AddVariable(names[k], NcType::kFloat, {"time", "z", "y", "x"});
+    v.SetAttribute(names[k], "units", "m s-1");
+    v.SetAttribute(names[k], "long_name", std::string("linear-theory ") + longs[k]);
   }
+  v.SetAttribute("", "title", "WHVS synthetic sea: exact linear-theory velocity field");
+  v.EndDefine();
+  v.Write("x", grid.x);
+  v.Write("y", grid.y);
+  v.Write("z", depths);
+  return f;
+}
+
+// Range and coverage of the ground-truth disparity over the region, summed over the frames.
+struct DisparityStats {
+  double dmin = 1e300, dmax = -1e300;
+  double valid_sum = 0;            // sum over the frames of the valid fraction of region pixels
+
+  // disparity is empty without images (then the frame adds no valid pixel).
+  void Add(const cv::Mat& disparity, const cv::Rect& region, bool images) {
+    long nvalid = 0;
+    for (int v = region.y; v < region.y + region.height && images; ++v)
+      for (int u = region.x; u < region.x + region.width; ++u) {
+        const float d = disparity.at<float>(v, u);
+        if (std::isfinite(d)) {
+          ++nvalid;
+          dmin = std::min(dmin, double(d));
+          dmax = std::max(dmax, double(d));
+        }
+      }
+    valid_sum += double(nvalid) / region.area();
+  }
+};
+
+// The stereo pair of one frame: raw (occluded when the scene says so) and rectified.
+struct FramePair {
+  cv::Mat raw[2], rectified[2];
+};
+
+// run.json: what, besides scene.json, reproduces this run.
+void WriteRunJson(const fs::path& file, const SynthOptions& o, double exposure) {
+  nlohmann::json run;
+  run["software"] = std::string("whvs ") + WHVS_VERSION;
+  run["frames"] = o.frames;
+  run["fps"] = o.fps;
+  run["t0_s"] = o.t0;
+  run["exposure"] = exposure;
+  run["reproduce"] = "whvs synth --scene scene.json --frames " + std::to_string(o.frames) + " --fps " +
+                     std::to_string(o.fps) + " --t0 " + std::to_string(o.t0) + " --out OUT";
+  WriteJson(file, run);
+}
+
+// gt/spectrum.json; returns the realized Hm0 (m).
+double WriteSpectrumJson(const fs::path& file, const Scene& scene, const SeaSurface* sea) {
+  const auto& sp = scene.sea.spectrum;
+  nlohmann::json spec;
+  spec["hs_m"] = sp.hs;
+  spec["tp_s"] = sp.tp;
+  spec["fp_hz"] = 1.0 / sp.tp;
+  spec["gamma"] = sp.gamma;
+  spec["mean_direction_deg"] = sp.mean_direction * 180 / M_PI;
+  spec["direction_convention"] = "cartesian, going to, counter-clockwise from +X";
+  spec["spreading_s"] = sp.spreading_s;
+  spec["depth_m"] = scene.sea.depth;
+  spec["flat_sea"] = scene.flat_sea;
+  spec["realized_hm0_m"] = sea ? 4 * std::sqrt(sea->DiscreteVariance()) : 0.0;
+  spec["peak_wavenumber_rad_per_m"] = sea ? sea->PeakWavenumber() : 0.0;
+  Jonswap js(sp);
+  std::vector<double> f, s;
+  for (double x = 0.01; x <= 3.0 + 1e-9; x += 0.005) f.push_back(x), s.push_back(js.S(x));
+  spec["frequency_hz"] = f;
+  spec["S_m2_per_hz"] = s;
+  spec["note"] = "S(f) is the JONSWAP input spectrum; the synthesized sea adds a short-wave tail at high k";
+  WriteJson(file, spec);
+  return spec["realized_hm0_m"].get<double>();
+}
+
+// Removes the folders of <out>.partial that the options leave empty.
+void RemoveUnusedFolders(const fs::path& partial, const SynthOptions& o, bool occlude) {
   if (!occlude || !o.images) {
     fs::remove_all(partial / "masks");
   }
@@ -397,17 +284,239 @@ SynthSummary RunSynth(const SynthOptions& o) {
   if (!o.rectified || !o.images) fs::remove_all(partial / "rectified");
   if (!o.preview) fs::remove_all(partial / "preview");
   if (!o.ground_truth) fs::remove_all(partial / "gt");
+}
+
+// One run of `whvs synth`: the scene's geometry, grid, sea and renderer, and the stages that
+// write <out>.partial frame by frame.
+class SynthRun {
+ public:
+  explicit SynthRun(const SynthOptions& o)
+      : o_(o),
+        scene_(o.scene),
+        geometry_(BuildSceneGeometry(scene_)),
+        rect_(ComputeRectification(geometry_.rig, 0.0)),
+        grid_(MakeSeaGrid(scene_, geometry_)),  // also validates the region
+        sea_(scene_.flat_sea ? nullptr : std::make_unique<SeaSurface>(scene_.sea)),
+        renderer_(scene_, geometry_, rect_),
+        region_(scene_.region.u0, scene_.region.v0, scene_.region.u1 - scene_.region.u0,
+                scene_.region.v1 - scene_.region.v0),
+        occlude_(scene_.occlusion.pattern != "none" && scene_.occlusion.ratio > 0) {}
+
+  SynthSummary Run();
+
+ private:
+  // All frames; the image files of each frame are written by *pending in the background.
+  DisparityStats RenderFrames(const fs::path& partial, const GroundTruthFiles& gt, std::future<void>* pending);
+  // Renders (and occludes) the pair of frame i at time t and rectifies it.
+  FramePair RenderPair(const fs::path& partial, int i, double t, WriteJobs* jobs);
+  // Disparity, eta and velocities of frame i; the frame-0 ground-truth previews.
+  void WriteGroundTruthFrame(const fs::path& partial, int i, double t, const GroundTruthFiles& gt,
+                             std::vector<float>* field, DisparityStats* stats, WriteJobs* jobs);
+  // Linear velocities of the current time at the depth levels, as frame i (time tv) of gt/velocity.nc.
+  void WriteVelocityFrame(int i, const std::vector<double>& tv, NetcdfWriter& nc, size_t cells);
+  // preview/eta_000000.png from eta on the grid.
+  void WriteEtaPreview(const fs::path& file, const std::vector<float>& field) const;
+  // preview/pair_000000.png and preview/rectified_000000.png.
+  static void WritePairPreviews(const fs::path& preview_dir, const FramePair& pair);
+
+  const SynthOptions& o_;
+  const Scene& scene_;
+  const SceneGeometry geometry_;
+  const Rectification rect_;
+  const SeaGrid grid_;
+  const std::unique_ptr<SeaSurface> sea_;  // null for the flat sea
+  StereoRenderer renderer_;
+  const cv::Rect region_;
+  const bool occlude_;
+};
+
+SynthSummary SynthRun::Run() {
+  // Everything goes to <out>.partial, renamed to <out> when complete.
+  const fs::path out = NormalizePath(o_.out);
+  const fs::path partial = MakePartialFolder(out, "synth");
+  const char* dirs[] = {"config", "cam0", "cam1", "rectified/cam0", "rectified/cam1", "gt/disparity", "gt/valid",
+                        "masks/cam0", "masks/cam1", "preview"};
+  for (const char* d : dirs) fs::create_directories(partial / d);
+
+  SynthSummary summary;
+  std::future<void> pending;  // background writes of the previous frame
+  const auto t_start = std::chrono::steady_clock::now();
+  try {
+    WriteWassCalibration(geometry_.rig, partial / "config");
+    const nlohmann::json sj = SceneToJson(scene_);
+    WriteJson(partial / "scene.json", sj);
+    GroundTruthFiles gt;
+    if (o_.ground_truth)
+      gt = OpenGroundTruthFiles(partial / "gt", o_.velocity, grid_, scene_.velocity_depths, o_.fps,
+                                geometry_.rig.Baseline(), sj);
+    const DisparityStats stats = RenderFrames(partial, gt, &pending);
+    WriteRunJson(partial / "run.json", o_, renderer_.exposure());
+    if (gt.eta) gt.eta->Close();
+    if (gt.velocity) gt.velocity->Close();
+    if (o_.ground_truth) summary.realized_hm0 = WriteSpectrumJson(partial / "gt" / "spectrum.json", scene_, sea_.get());
+    summary.disparity_min = stats.dmin;
+    summary.disparity_max = stats.dmax;
+    summary.valid_fraction = o_.ground_truth ? stats.valid_sum / o_.frames : 0;
+  } catch (...) {
+    if (pending.valid()) pending.wait();  // let the background writes finish before cleaning up
+    std::error_code ec;
+    fs::remove_all(partial, ec);
+    throw;
+  }
+  RemoveUnusedFolders(partial, o_, occlude_);
   ReplaceFolder(partial, out);
-  summary.frames = o.frames;
-  summary.images = o.images;
-  summary.ground_truth = o.ground_truth;
+  summary.frames = o_.frames;
+  summary.images = o_.images;
+  summary.ground_truth = o_.ground_truth;
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-  summary.seconds_per_pair = summary.seconds / o.frames;
-  summary.grid_nx = int(grid.x.size());
-  summary.grid_ny = int(grid.y.size());
-  summary.grid_x_min = grid.x.front(), summary.grid_x_max = grid.x.back();
-  summary.grid_y_min = grid.y.front(), summary.grid_y_max = grid.y.back();
+  summary.seconds_per_pair = summary.seconds / o_.frames;
+  summary.grid_nx = int(grid_.x.size());
+  summary.grid_ny = int(grid_.y.size());
+  summary.grid_x_min = grid_.x.front(), summary.grid_x_max = grid_.x.back();
+  summary.grid_y_min = grid_.y.front(), summary.grid_y_max = grid_.y.back();
   return summary;
+}
+
+DisparityStats SynthRun::RenderFrames(const fs::path& partial, const GroundTruthFiles& gt,
+                                      std::future<void>* pending) {
+  DisparityStats stats;
+  Progress progress("synth", o_.frames, "pairs");
+  std::vector<float> field(grid_.x.size() * grid_.y.size());
+  for (int i = 0; i < o_.frames; ++i) {
+    // The image files of frame i are encoded and written in the background while frame
+    // i + 1 renders (one frame in flight; NetCDF stays on this thread).
+    WriteJobs jobs;
+    const double t = o_.t0 + i / o_.fps;
+    if (sea_) sea_->SetTime(t);
+    const FramePair pair = RenderPair(partial, i, t, &jobs);
+    if (o_.ground_truth) WriteGroundTruthFrame(partial, i, t, gt, &field, &stats, &jobs);
+    if (i == 0 && o_.preview && o_.images) WritePairPreviews(partial / "preview", pair);
+    if (pending->valid()) pending->get();  // rethrows a failed write
+    *pending = std::async(std::launch::async, [jobs = std::move(jobs)] {
+      for (const auto& job : jobs) job();
+    });
+    progress.Advance();
+  }
+  if (pending->valid()) pending->get();
+  progress.Finish();
+  return stats;
+}
+
+FramePair SynthRun::RenderPair(const fs::path& partial, int i, double t, WriteJobs* jobs) {
+  FramePair p;
+  for (int cam = 0; cam < 2 && o_.images; ++cam) {
+    p.raw[cam] = renderer_.Render(sea_.get(), cam, i, t);
+    if (occlude_) {
+      const cv::Mat mask = MakeOcclusionMask(p.raw[cam].size(), region_, scene_.occlusion.pattern,
+                                             scene_.occlusion.ratio,
+                                             scene_.occlusion.seed * 1000003ull + uint64_t(i) * 2 + cam);
+      ApplyOcclusion(&p.raw[cam], mask, scene_.occlusion.fill_dn);
+      jobs->push_back([=] { WriteImage(partial / "masks" / (cam ? "cam1" : "cam0") / FrameName(i, "png"), mask); });
+    }
+    const cv::Mat raw = p.raw[cam];
+    jobs->push_back([=] { WriteImage(partial / (cam ? "cam1" : "cam0") / FrameName(i, "png"), raw); });
+  }
+  if (o_.images && (o_.rectified || o_.preview)) {
+    cv::remap(p.raw[0], p.rectified[0], rect_.map0x, rect_.map0y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+    cv::remap(p.raw[1], p.rectified[1], rect_.map1x, rect_.map1y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+  }
+  if (o_.images && o_.rectified) {
+    const cv::Mat r0 = p.rectified[0], r1 = p.rectified[1];
+    jobs->push_back([=] { WriteImage(partial / "rectified/cam0" / FrameName(i, "png"), r0); });
+    jobs->push_back([=] { WriteImage(partial / "rectified/cam1" / FrameName(i, "png"), r1); });
+  }
+  return p;
+}
+
+void SynthRun::WriteGroundTruthFrame(const fs::path& partial, int i, double t, const GroundTruthFiles& gt,
+                                     std::vector<float>* field, DisparityStats* stats, WriteJobs* jobs) {
+  const int nx = int(grid_.x.size()), ny = int(grid_.y.size());
+  cv::Mat disparity, valid;
+  if (o_.images) {
+    renderer_.GroundTruthDisparity(sea_.get(), &disparity, &valid);
+    jobs->push_back([=] { WritePfm(partial / "gt/disparity" / FrameName(i, "pfm"), disparity); });
+    jobs->push_back([=] { WriteImage(partial / "gt/valid" / FrameName(i, "png"), valid); });
+  }
+  stats->Add(disparity, region_, o_.images);
+  // eta on the grid
+  float* eta = field->data();
+#pragma omp parallel for schedule(static)
+  for (int j = 0; j < ny; ++j)
+    for (int k = 0; k < nx; ++k) eta[size_t(j) * nx + k] = sea_ ? float(sea_->Height(grid_.x[k], grid_.y[j])) : 0.f;
+  const std::vector<double> tv{t - o_.t0};
+  gt.eta->WriteSlab("time", {size_t(i)}, {1}, tv.data());
+  gt.eta->WriteSlab("eta", {size_t(i), 0, 0}, {1, size_t(ny), size_t(nx)}, field->data());
+  if (gt.velocity) WriteVelocityFrame(i, tv, *gt.velocity, field->size());
+  if (i == 0 && o_.preview) {
+    if (o_.images) {
+      double lo = 0, hi = 0;
+      cv::minMaxLoc(disparity, &lo, &hi, nullptr, nullptr, valid);
+      cv::Mat small;
+      cv::resize(ColourMap(disparity, lo, hi), small, cv::Size(), 0.25, 0.25, cv::INTER_AREA);
+      WriteImage(partial / "preview/disparity_000000.png", small);
+    }
+    WriteEtaPreview(partial / "preview/eta_000000.png", *field);
+  }
+}
+
+void SynthRun::WriteVelocityFrame(int i, const std::vector<double>& tv, NetcdfWriter& nc, size_t cells) {
+  const int nx = int(grid_.x.size()), ny = int(grid_.y.size());
+  const std::vector<double>& depths = scene_.velocity_depths;
+  if (sea_) sea_->PrepareVelocities(depths);
+  nc.WriteSlab("time", {size_t(i)}, {1}, tv.data());
+  std::vector<float> uu(cells), vv(cells), ww(cells);
+  for (int z = 0; z < int(depths.size()); ++z) {
+#pragma omp parallel for schedule(static)
+    for (int j = 0; j < ny; ++j)
+      for (int k = 0; k < nx; ++k) {
+        const Velocity vel = sea_ ? sea_->EvaluateVelocity(grid_.x[k], grid_.y[j], depths[z]) : Velocity{};
+        const size_t q = size_t(j) * nx + k;
+        uu[q] = float(vel.u), vv[q] = float(vel.v), ww[q] = float(vel.w);
+      }
+    const std::vector<size_t> start{size_t(i), size_t(z), 0, 0}, count{1, 1, size_t(ny), size_t(nx)};
+    nc.WriteSlab("u", start, count, uu.data());
+    nc.WriteSlab("v", start, count, vv.data());
+    nc.WriteSlab("w", start, count, ww.data());
+  }
+}
+
+void SynthRun::WriteEtaPreview(const fs::path& file, const std::vector<float>& field) const {
+  const int nx = int(grid_.x.size()), ny = int(grid_.y.size());
+  cv::Mat eta_show(ny, nx, CV_32FC1);
+  std::copy(field.begin(), field.end(), eta_show.ptr<float>());
+  for (int j = 0; j < ny; ++j)
+    for (int k = 0; k < nx; ++k)
+      if (!grid_.valid[size_t(j) * nx + k]) eta_show.at<float>(j, k) = NAN;
+  const double a = 2.0 * scene_.sea.spectrum.hs / 2;
+  // As the camera sees it: X (away from the camera) up the page, +Y to the left.
+  cv::Mat eta_col = ColourMap(eta_show.t(), -a, a);
+  cv::flip(eta_col, eta_col, -1);
+  cv::resize(eta_col, eta_col, cv::Size(), 3, 3, cv::INTER_NEAREST);
+  WriteImage(file, eta_col);
+}
+
+void SynthRun::WritePairPreviews(const fs::path& preview_dir, const FramePair& p) {
+  cv::Mat a, b, pair;
+  cv::resize(p.raw[0], a, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+  cv::resize(p.raw[1], b, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+  cv::hconcat(a, b, pair);
+  WriteImage(preview_dir / "pair_000000.png", pair);
+  cv::Mat r0, r1, rp;
+  cv::resize(p.rectified[0], r0, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+  cv::resize(p.rectified[1], r1, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+  cv::hconcat(r0, r1, rp);
+  cv::cvtColor(rp, rp, cv::COLOR_GRAY2BGR);
+  for (int y = 0; y < rp.rows; y += rp.rows / 12) cv::line(rp, {0, y}, {rp.cols - 1, y}, {0, 200, 255}, 1);
+  WriteImage(preview_dir / "rectified_000000.png", rp);
+}
+
+}  // namespace
+
+SynthSummary RunSynth(const SynthOptions& o) {
+  o.Check();
+  if (o.threads > 0) omp_set_num_threads(o.threads);
+  SynthRun run(o);
+  return run.Run();
 }
 
 }  // namespace whvs

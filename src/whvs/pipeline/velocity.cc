@@ -8,6 +8,8 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <optional>
+#include <tuple>
 
 #include "whvs/core/error.h"
 #include "whvs/core/fs.h"
@@ -138,321 +140,443 @@ void VelocityOptions::Check() const {
   WHVS_CHECK(metrics_margin >= 0, "--metrics-margin: must be >= 0 m, got ", metrics_margin);
 }
 
-nlohmann::json RunVelocity(const VelocityOptions& o) {
-  VelocitySolverNames();  // every solver this build has, registered
-  o.Check();
-  const auto t_start = std::chrono::steady_clock::now();
-  // --- read eta -------------------------------------------------------------------------
+namespace {
+
+// The selected frames [f0, f1) of the input eta.nc and their grid.
+struct EtaInput {
+  std::vector<double> x, y;        // m
+  std::vector<double> time;        // s, of the selected frames
+  int f0 = 0, f1 = 0;              // frame indices in the file, f1 exclusive
+  int nt = 0, ny = 0, nx = 0;
+  double dt = 0, dx = 0, dy = 0;
+  GridRecord eta;                  // NaN where missing (or a netCDF fill value)
+  size_t missing = 0;              // NaN cells of eta
+};
+
+EtaInput ReadEta(const VelocityOptions& o) {
   NetcdfReader in(o.eta_file);
   for (const char* v : {"eta", "x", "y", "time"})
     WHVS_CHECK(in.HasVariable(v), o.eta_file.string(), ": no variable '", v, "' (expected eta(time, y, x), x, y, time)");
   const std::vector<size_t> shape = in.Shape("eta");
   WHVS_CHECK(shape.size() == 3, o.eta_file.string(), ": eta must be (time, y, x), got ", shape.size(), " dimensions");
-  const std::vector<double> x = in.ReadDouble("x"), y = in.ReadDouble("y"), time_all = in.ReadDouble("time");
-  WHVS_CHECK(x.size() == shape[2] && y.size() == shape[1] && time_all.size() == shape[0], o.eta_file.string(),
+  EtaInput r;
+  r.x = in.ReadDouble("x"), r.y = in.ReadDouble("y");
+  const std::vector<double> time_all = in.ReadDouble("time");
+  WHVS_CHECK(r.x.size() == shape[2] && r.y.size() == shape[1] && time_all.size() == shape[0], o.eta_file.string(),
              ": eta (", shape[0], ", ", shape[1], ", ", shape[2], ") does not match time, y, x (", time_all.size(), ", ",
-             y.size(), ", ", x.size(), ")");
-  const auto [f0, f1] = ParseFrames(o.frames, int(shape[0]));
-  const int nt = f1 - f0, ny = int(shape[1]), nx = int(shape[2]);
-  WHVS_CHECK(nx >= 3 && ny >= 3, o.eta_file.string(), ": grid of ", nx, " x ", ny, " cells is too small (>= 3 x 3)");
-  const double dx = Spacing(x, o.eta_file, "x"), dy = Spacing(y, o.eta_file, "y");
-  const std::vector<double> time(time_all.begin() + f0, time_all.begin() + f1);
-  const double dt = Spacing(time, o.eta_file, "time");
-  GridRecord eta(nt, ny, nx, dt, dx, dy);
-  eta.data = in.ReadSlabFloat("eta", {size_t(f0), 0, 0}, {size_t(nt), size_t(ny), size_t(nx)});
-  size_t missing = 0;
-  for (float& e : eta.data) {
+             r.y.size(), ", ", r.x.size(), ")");
+  std::tie(r.f0, r.f1) = ParseFrames(o.frames, int(shape[0]));
+  r.nt = r.f1 - r.f0, r.ny = int(shape[1]), r.nx = int(shape[2]);
+  WHVS_CHECK(r.nx >= 3 && r.ny >= 3, o.eta_file.string(), ": grid of ", r.nx, " x ", r.ny, " cells is too small (>= 3 x 3)");
+  r.dx = Spacing(r.x, o.eta_file, "x"), r.dy = Spacing(r.y, o.eta_file, "y");
+  r.time.assign(time_all.begin() + r.f0, time_all.begin() + r.f1);
+  r.dt = Spacing(r.time, o.eta_file, "time");
+  r.eta = GridRecord(r.nt, r.ny, r.nx, r.dt, r.dx, r.dy);
+  r.eta.data = in.ReadSlabFloat("eta", {size_t(r.f0), 0, 0}, {size_t(r.nt), size_t(r.ny), size_t(r.nx)});
+  for (float& e : r.eta.data) {
     if (!std::isfinite(e) || std::abs(e) > 1e3) e = NAN;  // NaN, or a netCDF fill value
-    missing += std::isnan(e);
+    r.missing += std::isnan(e);
   }
-  WHVS_CHECK(missing < eta.data.size(), o.eta_file.string(), ": eta has no finite value in frames [", f0, ", ", f1, ")");
-  const double t_read = Seconds(t_start);
+  WHVS_CHECK(r.missing < r.eta.data.size(), o.eta_file.string(), ": eta has no finite value in frames [", r.f0, ", ",
+             r.f1, ")");
+  return r;
+}
 
-  Truth truth;
-  if (!o.truth.empty()) truth = OpenTruth(o.truth, ny, nx, f1);
-
-  // --- surface velocities ------------------------------------------------------------------
-  auto t0 = std::chrono::steady_clock::now();
-  SurfaceVelocityOptions so;
-  so.SetScheme(o.scheme);
-  if (!o.time_derivative.empty()) so.time_derivative = ParseTimeDerivative(o.time_derivative, "--time-derivative");
-  if (!o.space_derivative.empty()) so.space_derivative = ParseSpaceDerivative(o.space_derivative, "--space-derivative");
-  so.cutoff_hz = o.cutoff_hz;
-  so.nonlinear = !o.linear;
+// The free-surface velocities, after the optional denoising of eta.
+struct SurfaceStage {
+  SurfaceVelocityOptions options;
   DenoiseReport denoise;
-  double t_denoise = 0;
+  double denoise_s = 0;            // time of the denoising
+  SurfaceVelocity velocity;
+};
+
+SurfaceStage ComputeSurface(const VelocityOptions& o, GridRecord* eta) {
+  SurfaceStage r;
+  r.options.SetScheme(o.scheme);
+  if (!o.time_derivative.empty()) r.options.time_derivative = ParseTimeDerivative(o.time_derivative, "--time-derivative");
+  if (!o.space_derivative.empty())
+    r.options.space_derivative = ParseSpaceDerivative(o.space_derivative, "--space-derivative");
+  r.options.cutoff_hz = o.cutoff_hz;
+  r.options.nonlinear = !o.linear;
   if (o.denoise != "off") {
     const auto td = std::chrono::steady_clock::now();
     DenoiseOptions dn;
     if (o.denoise == "on") dn.min_relative_noise = 0;
-    denoise = DenoiseEta(&eta, dn);
-    t_denoise = Seconds(td);
+    r.denoise = DenoiseEta(eta, dn);
+    r.denoise_s = Seconds(td);
   }
-  const SurfaceVelocity surface = ComputeSurfaceVelocity(eta, so);
-  const double t_surface = Seconds(t0);
+  r.velocity = ComputeSurfaceVelocity(*eta, r.options);
+  return r;
+}
 
-  // --- subsurface fit -------------------------------------------------------------------------
-  t0 = std::chrono::steady_clock::now();
-  std::unique_ptr<PotentialSolver> solver = PotentialSolver::Create(o.solver);
-  solver->Fit(surface);
-  const double t_fit = Seconds(t0);
+// Times of the stages, s.
+struct Timings {
+  double read = 0, surface = 0, fit = 0;
+  double subsurface = 0, vtk = 0, figures = 0;  // the output stage: evaluation + velocity.nc, vtk/, figures/
+};
 
-  // --- outputs ------------------------------------------------------------------------------
-  const int nz = int(o.depths.size());
-  const size_t cells = size_t(nx) * ny;
-  double t_subsurface = 0, t_vtk = 0, t_fig = 0;
-  nlohmann::json metrics, s;
-  WriteFolderAtomically(o.out, "velocity", [&](const fs::path& partial) {
-    if (o.vtk) fs::create_directories(partial / "vtk");
-    if (o.figures > 0) fs::create_directories(partial / "figures");
-    NetcdfWriter nc(partial / "velocity.nc");
-    nc.AddDimension("time", 0);
-    nc.AddDimension("z", nz);
-    nc.AddDimension("y", ny);
-    nc.AddDimension("x", nx);
-    nc.AddVariable("time", NcType::kDouble, {"time"});
-    nc.SetAttribute("time", "units", "s");
-    nc.SetAttribute("time", "long_name", "time (as in the input eta.nc)");
-    nc.SetAttribute("time", "axis", "T");
-    nc.AddVariable("z", NcType::kDouble, {"z"});
-    nc.SetAttribute("z", "units", "m");
-    nc.SetAttribute("z", "positive", "up");
-    nc.SetAttribute("z", "axis", "Z");
-    nc.SetAttribute("z", "long_name", "depth level, height above mean sea level (negative below)");
-    nc.AddVariable("y", NcType::kDouble, {"y"});
-    nc.SetAttribute("y", "units", "m");
-    nc.SetAttribute("y", "axis", "Y");
-    nc.SetAttribute("y", "long_name", "sea-frame Y");
-    nc.AddVariable("x", NcType::kDouble, {"x"});
-    nc.SetAttribute("x", "units", "m");
-    nc.SetAttribute("x", "axis", "X");
-    nc.SetAttribute("x", "long_name", "sea-frame X");
-    const char* comp[3] = {"x", "y", "upward"};
-    const char* sname[3] = {"sea_water_x_velocity", "sea_water_y_velocity", "upward_sea_water_velocity"};
-    const char* surf[3] = {"u_s", "v_s", "w_s"};
-    const char* vol[3] = {"u", "v", "w"};
-    for (int c = 0; c < 3; ++c) {
-      nc.AddVariable(surf[c], NcType::kFloat, {"time", "y", "x"});
-      nc.SetFillValue(surf[c], NAN);
-      nc.SetAttribute(surf[c], "units", "m s-1");
-      nc.SetAttribute(surf[c], "long_name", std::string("sea water ") + comp[c] + " velocity at the free surface z = eta");
-      nc.SetAttribute(surf[c], "comment", "WHVS-Net Eqs. (1)-(3) (or linear theory, see global attribute theory)");
-      nc.AddVariable(vol[c], NcType::kFloat, {"time", "z", "y", "x"});
-      nc.SetFillValue(vol[c], NAN);
-      nc.SetAttribute(vol[c], "units", "m s-1");
-      nc.SetAttribute(vol[c], "standard_name", sname[c]);
-      nc.SetAttribute(vol[c], "long_name", std::string("sea water ") + comp[c] + " velocity below the surface (potential fit)");
-    }
-    nc.SetAttribute("", "Conventions", "CF-1.8");
-    nc.SetAttribute("", "title", "WHVS velocity field from the free surface");
-    nc.SetAttribute("", "source", std::string("whvs ") + WHVS_VERSION + " velocity");
-    nc.SetAttribute("", "input", fs::absolute(o.eta_file).string());
-    nc.SetAttribute("", "theory", o.linear ? "linear" : "nonlinear (WHVS-Net Eqs. 1-3)");
-    nc.SetAttribute("", "time_derivative", ToString(so.time_derivative));
-    nc.SetAttribute("", "space_derivative", ToString(so.space_derivative));
-    nc.SetAttribute("", "time_integral_cutoff_hz", surface.cutoff_hz);
-    nc.SetAttribute("", "solver", solver->name());
-    nc.SetAttribute("", "lambda", solver->lambda());
-    nc.SetAttribute("", "fit_level", o.solver.fit_level);
-    nc.SetAttribute("", "sea_frame", "Z up, mean sea level Z = 0 (as the input)");
-    nc.EndDefine();
-    nc.Write("x", x);
-    nc.Write("y", y);
-    nc.Write("z", o.depths);
-    nc.Write("time", time);
-    nc.WriteSlab("u_s", {0, 0, 0}, {size_t(nt), size_t(ny), size_t(nx)}, surface.ux.data.data());
-    nc.WriteSlab("v_s", {0, 0, 0}, {size_t(nt), size_t(ny), size_t(nx)}, surface.uy.data.data());
-    nc.WriteSlab("w_s", {0, 0, 0}, {size_t(nt), size_t(ny), size_t(nx)}, surface.uz.data.data());
+// velocity.nc with its dimensions, coordinates, attributes and the surface velocities written;
+// u, v, w follow frame by frame.
+void StartVelocityNc(NetcdfWriter& nc, const VelocityOptions& o, const EtaInput& in, const SurfaceStage& surface,
+                     const PotentialSolver& solver) {
+  nc.AddDimension("time", 0);
+  nc.AddDimension("z", int(o.depths.size()));
+  nc.AddDimension("y", in.ny);
+  nc.AddDimension("x", in.nx);
+  nc.AddVariable("time", NcType::kDouble, {"time"});
+  nc.SetAttribute("time", "units", "s");
+  nc.SetAttribute("time", "long_name", "time (as in the input eta.nc)");
+  nc.SetAttribute("time", "axis", "T");
+  nc.AddVariable("z", NcType::kDouble, {"z"});
+  nc.SetAttribute("z", "units", "m");
+  nc.SetAttribute("z", "positive", "up");
+  nc.SetAttribute("z", "axis", "Z");
+  nc.SetAttribute("z", "long_name", "depth level, height above mean sea level (negative below)");
+  nc.AddVariable("y", NcType::kDouble, {"y"});
+  nc.SetAttribute("y", "units", "m");
+  nc.SetAttribute("y", "axis", "Y");
+  nc.SetAttribute("y", "long_name", "sea-frame Y");
+  nc.AddVariable("x", NcType::kDouble, {"x"});
+  nc.SetAttribute("x", "units", "m");
+  nc.SetAttribute("x", "axis", "X");
+  nc.SetAttribute("x", "long_name", "sea-frame X");
+  const char* comp[3] = {"x", "y", "upward"};
+  const char* sname[3] = {"sea_water_x_velocity", "sea_water_y_velocity", "upward_sea_water_velocity"};
+  const char* surf[3] = {"u_s", "v_s", "w_s"};
+  const char* vol[3] = {"u", "v", "w"};
+  for (int c = 0; c < 3; ++c) {
+    nc.AddVariable(surf[c], NcType::kFloat, {"time", "y", "x"});
+    nc.SetFillValue(surf[c], NAN);
+    nc.SetAttribute(surf[c], "units", "m s-1");
+    nc.SetAttribute(surf[c], "long_name", std::string("sea water ") + comp[c] + " velocity at the free surface z = eta");
+    nc.SetAttribute(surf[c], "comment", "WHVS-Net Eqs. (1)-(3) (or linear theory, see global attribute theory)");
+    nc.AddVariable(vol[c], NcType::kFloat, {"time", "z", "y", "x"});
+    nc.SetFillValue(vol[c], NAN);
+    nc.SetAttribute(vol[c], "units", "m s-1");
+    nc.SetAttribute(vol[c], "standard_name", sname[c]);
+    nc.SetAttribute(vol[c], "long_name", std::string("sea water ") + comp[c] + " velocity below the surface (potential fit)");
+  }
+  nc.SetAttribute("", "Conventions", "CF-1.8");
+  nc.SetAttribute("", "title", "WHVS velocity field from the free surface");
+  nc.SetAttribute("", "source", std::string("whvs ") + WHVS_VERSION + " velocity");
+  nc.SetAttribute("", "input", fs::absolute(o.eta_file).string());
+  nc.SetAttribute("", "theory", o.linear ? "linear" : "nonlinear (WHVS-Net Eqs. 1-3)");
+  nc.SetAttribute("", "time_derivative", ToString(surface.options.time_derivative));
+  nc.SetAttribute("", "space_derivative", ToString(surface.options.space_derivative));
+  nc.SetAttribute("", "time_integral_cutoff_hz", surface.velocity.cutoff_hz);
+  nc.SetAttribute("", "solver", solver.name());
+  nc.SetAttribute("", "lambda", solver.lambda());
+  nc.SetAttribute("", "fit_level", o.solver.fit_level);
+  nc.SetAttribute("", "sea_frame", "Z up, mean sea level Z = 0 (as the input)");
+  nc.EndDefine();
+  nc.Write("x", in.x);
+  nc.Write("y", in.y);
+  nc.Write("z", o.depths);
+  nc.Write("time", in.time);
+  const std::vector<size_t> start{0, 0, 0}, count{size_t(in.nt), size_t(in.ny), size_t(in.nx)};
+  nc.WriteSlab("u_s", start, count, surface.velocity.ux.data.data());
+  nc.WriteSlab("v_s", start, count, surface.velocity.uy.data.data());
+  nc.WriteSlab("w_s", start, count, surface.velocity.uz.data.data());
+}
 
-    // metrics setup
-    std::vector<std::string> level_names = {"surface"};
+// The velocities of one frame t: at the depth levels (z, y, x) and, through `surface`, at z = eta.
+struct FrameVelocity {
+  int t = 0;
+  const SurfaceVelocity* surface = nullptr;
+  const std::vector<float>* level[3] = {nullptr, nullptr, nullptr};  // u, v, w
+};
+
+// Relative RMSE against the truth per level (0 = surface, k + 1 = depths[k]) and component,
+// summed frame by frame.
+class TruthMetrics {
+ public:
+  TruthMetrics(const Truth& truth, const VelocityOptions& o, const EtaInput& in)
+      : truth_(truth), o_(o), in_(in), cells_(size_t(in.nx) * in.ny) {
+    const int nz = int(o.depths.size());
+    level_names_ = {"surface"};
     for (double z : o.depths) {
       char b[32];
       std::snprintf(b, sizeof b, "z=%g", z);
-      level_names.push_back(b);
+      level_names_.push_back(b);
     }
-    std::vector<std::array<Metric, 3>> m(nz + 1);
-    std::vector<int> truth_level(nz + 1, -1);
-    if (truth.nc) {
-      truth_level[0] = truth.surface_level;
-      for (int k = 0; k < nz; ++k)
-        for (size_t l = 0; l < truth.z.size(); ++l)
-          if (std::abs(truth.z[l] - o.depths[k]) < 1e-6) truth_level[k + 1] = int(l);
+    m_.resize(nz + 1);
+    truth_level_.assign(nz + 1, -1);
+    truth_level_[0] = truth.surface_level;
+    for (int k = 0; k < nz; ++k)
+      for (size_t l = 0; l < truth.z.size(); ++l)
+        if (std::abs(truth.z[l] - o.depths[k]) < 1e-6) truth_level_[k + 1] = int(l);
+    interior_.assign(cells_, 0);
+    for (int j = 0; j < in.ny; ++j)
+      for (int i = 0; i < in.nx; ++i) {
+        const double d = std::min({i * in.dx, (in.nx - 1 - i) * in.dx, j * in.dy, (in.ny - 1 - j) * in.dy});
+        interior_[size_t(j) * in.nx + i] = d >= o.metrics_margin - 1e-9;
+      }
+  }
+
+  // Reads the truth of frame f.t and adds its errors.
+  void AddFrame(const FrameVelocity& f) {
+    const char* vol[3] = {"u", "v", "w"};
+    const GridRecord* sf[3] = {&f.surface->ux, &f.surface->uy, &f.surface->uz};
+    for (int level = 0; level < int(truth_level_.size()); ++level) {
+      if (truth_level_[level] < 0) continue;
+      for (int c = 0; c < 3; ++c) {
+        const std::vector<float> want = truth_.nc->ReadSlabFloat(
+            vol[c], {size_t(in_.f0 + f.t), size_t(truth_level_[level]), 0, 0}, {1, 1, size_t(in_.ny), size_t(in_.nx)});
+        const float* got = level == 0 ? sf[c]->frame(f.t) : f.level[c]->data() + size_t(level - 1) * cells_;
+        Accumulate(&m_[level][c], got, want);
+      }
     }
-    std::vector<uint8_t> interior(cells, 0);
+  }
+
+  nlohmann::json ToJson() const {
+    nlohmann::json metrics;
+    metrics["truth"] = fs::absolute(truth_.file).string();
+    metrics["definition"] =
+        "relative RMSE sqrt(sum (a - a_true)^2 / sum a_true^2) over the selected frames; 'all': every cell in the truth "
+        "footprint; 'interior': cells >= metrics_margin_m from the grid edges; surface against the truth's z = 0";
+    metrics["metrics_margin_m"] = o_.metrics_margin;
+    for (int level = 0; level < int(truth_level_.size()); ++level) {
+      if (truth_level_[level] < 0) continue;
+      nlohmann::json l;
+      const char* cn[3] = {"u", "v", "w"};
+      for (int c = 0; c < 3; ++c) {
+        const Metric& mm = m_[level][c];
+        l[cn[c]] = {{"all", mm.Rel()}, {"interior", mm.RelInterior()},
+                    {"rms_truth", mm.n ? std::sqrt(mm.r2 / mm.n) : 0.0}};
+      }
+      metrics["levels"][level_names_[level]] = l;
+    }
+    return metrics;
+  }
+
+ private:
+  void Accumulate(Metric* mm, const float* got, const std::vector<float>& want) const {
+    for (size_t q = 0; q < cells_; ++q) {
+      if (!truth_.valid[q] || !std::isfinite(got[q]) || !std::isfinite(want[q])) continue;
+      const double e = double(got[q]) - want[q], r = double(want[q]) * want[q];
+      mm->e2 += e * e, mm->r2 += r, ++mm->n;
+      if (interior_[q]) mm->e2i += e * e, mm->r2i += r;
+    }
+  }
+
+  const Truth& truth_;
+  const VelocityOptions& o_;
+  const EtaInput& in_;
+  const size_t cells_;
+  std::vector<std::string> level_names_;
+  std::vector<int> truth_level_;        // per level, index in the truth's z or -1
+  std::vector<uint8_t> interior_;       // (y, x), 1 if >= metrics_margin from the edges
+  std::vector<std::array<Metric, 3>> m_;
+};
+
+// The frames of the figures (instants spread over the record) and their scales.
+struct FigurePlan {
+  std::vector<int> frames;
+  double uz_limit = 0;             // colour range from the surface U_z
+  double eta_step = 0.1;           // contour step of eta
+};
+
+FigurePlan PlanFigures(int figures, int nt, const SurfaceVelocity& surface) {
+  FigurePlan p;
+  for (int k = 0; k < std::min(figures, nt); ++k)
+    p.frames.push_back(figures == 1 ? nt / 2 : int(std::lround(double(k) * (nt - 1) / (std::min(figures, nt) - 1))));
+  double uz_lim = 0, eta_sd = 0;
+  {
+    std::vector<float> a;
+    for (size_t q = 0; q < surface.uz.data.size(); q += 7)
+      if (std::isfinite(surface.uz.data[q])) a.push_back(std::abs(surface.uz.data[q]));
+    if (!a.empty()) {
+      std::nth_element(a.begin(), a.begin() + a.size() * 99 / 100, a.end());
+      uz_lim = a[a.size() * 99 / 100];
+    }
+    double s2 = 0;
+    for (float e : surface.eta_filled.data) s2 += double(e) * e;
+    eta_sd = std::sqrt(s2 / surface.eta_filled.data.size());
+  }
+  if (uz_lim <= 0) uz_lim = 0.1;
+  p.uz_limit = uz_lim;
+  // contour step: eta's standard deviation rounded down to 1, 2 or 5 times a power of ten
+  if (eta_sd > 0) {
+    const double pw = std::pow(10.0, std::floor(std::log10(eta_sd))), r = eta_sd / pw;
+    p.eta_step = pw * (r >= 5 ? 5 : r >= 2 ? 2 : 1);
+  }
+  return p;
+}
+
+void WriteFigure(const fs::path& figures_dir, const EtaInput& in, const FigurePlan& plan, const FrameVelocity& f) {
+  const size_t cells = size_t(in.nx) * in.ny;
+  const SurfaceVelocity& s = *f.surface;
+  UzFigureInput fi;
+  fi.nx = in.nx, fi.ny = in.ny, fi.x = in.x, fi.y = in.y;
+  fi.uz.assign(s.uz.frame(f.t), s.uz.frame(f.t) + cells);
+  fi.eta.assign(s.eta_filled.frame(f.t), s.eta_filled.frame(f.t) + cells);
+  fi.uz_limit = plan.uz_limit, fi.eta_step = plan.eta_step, fi.time = in.time[f.t];
+  char name[64];
+  std::snprintf(name, sizeof name, "uz_over_eta_%06d.png", in.f0 + f.t);
+  WriteUzFigure(figures_dir / name, fi);
+}
+
+// vtk/frame_NNNNNN.vts of frame f.t; returns its entry of velocity.pvd.
+PvdEntry WriteVtkFrame(const fs::path& vtk_dir, const EtaInput& in, const std::vector<double>& depths,
+                       const FrameVelocity& f) {
+  const int nx = in.nx, ny = in.ny, nz = int(depths.size());
+  const size_t cells = size_t(nx) * ny;
+  const SurfaceVelocity& s = *f.surface;
+  const int t = f.t;
+  // levels from the deepest up to the free surface, so that z grows with k
+  std::vector<int> order(nz);
+  for (int k = 0; k < nz; ++k) order[k] = k;
+  std::sort(order.begin(), order.end(), [&](int a, int b) { return depths[a] < depths[b]; });
+  const int nk = nz + 1;
+  const size_t np = cells * nk;
+  std::vector<float> pts(3 * np), vel(3 * np), speed(np), valid(np);
+  for (int k = 0; k < nk; ++k)
     for (int j = 0; j < ny; ++j)
       for (int i = 0; i < nx; ++i) {
-        const double d = std::min({i * dx, (nx - 1 - i) * dx, j * dy, (ny - 1 - j) * dy});
-        interior[size_t(j) * nx + i] = d >= o.metrics_margin - 1e-9;
+        const size_t q = size_t(j) * nx + i, p = size_t(k) * cells + q;
+        const bool top = k == nz;
+        const size_t src = top ? 0 : size_t(order[k]) * cells + q;
+        const float zv = top ? s.eta_filled.frame(t)[q] : float(depths[order[k]]);
+        const float u = top ? s.ux.frame(t)[q] : (*f.level[0])[src];
+        const float v = top ? s.uy.frame(t)[q] : (*f.level[1])[src];
+        const float w = top ? s.uz.frame(t)[q] : (*f.level[2])[src];
+        pts[3 * p] = float(in.x[i]), pts[3 * p + 1] = float(in.y[j]), pts[3 * p + 2] = zv;
+        const bool ok = std::isfinite(u) && std::isfinite(v) && std::isfinite(w);
+        // gaps: NaN (ParaView leaves NaN points out of contours and colours them with the NaN
+        // colour; a 0 would look like still water), valid = 0
+        vel[3 * p] = ok ? u : NAN, vel[3 * p + 1] = ok ? v : NAN, vel[3 * p + 2] = ok ? w : NAN;
+        speed[p] = ok ? std::sqrt(u * u + v * v + w * w) : NAN;
+        valid[p] = ok ? 1.f : 0.f;
       }
-    auto accumulate = [&](int level, int c, const float* got, const std::vector<float>& want) {
-      Metric& mm = m[level][c];
-      for (size_t q = 0; q < cells; ++q) {
-        if (!truth.valid[q] || !std::isfinite(got[q]) || !std::isfinite(want[q])) continue;
-        const double e = double(got[q]) - want[q], r = double(want[q]) * want[q];
-        mm.e2 += e * e, mm.r2 += r, ++mm.n;
-        if (interior[q]) mm.e2i += e * e, mm.r2i += r;
-      }
-    };
+  char name[64];
+  std::snprintf(name, sizeof name, "frame_%06d.vts", in.f0 + t);
+  WriteVtsStructuredGrid(vtk_dir / name, nx, ny, nk, pts,
+                         {{"velocity", 3, std::move(vel)}, {"speed", 1, std::move(speed)}, {"valid", 1, std::move(valid)}});
+  return {in.time[t], name};
+}
 
-    // figures: instants spread over the record; colour range from the surface U_z
-    std::vector<int> fig_frames;
-    for (int k = 0; k < std::min(o.figures, nt); ++k)
-      fig_frames.push_back(o.figures == 1 ? nt / 2 : int(std::lround(double(k) * (nt - 1) / (std::min(o.figures, nt) - 1))));
-    double uz_lim = 0, eta_sd = 0;
-    {
-      std::vector<float> a;
-      for (size_t q = 0; q < surface.uz.data.size(); q += 7)
-        if (std::isfinite(surface.uz.data[q])) a.push_back(std::abs(surface.uz.data[q]));
-      if (!a.empty()) {
-        std::nth_element(a.begin(), a.begin() + a.size() * 99 / 100, a.end());
-        uz_lim = a[a.size() * 99 / 100];
-      }
-      double s2 = 0;
-      for (float e : surface.eta_filled.data) s2 += double(e) * e;
-      eta_sd = std::sqrt(s2 / surface.eta_filled.data.size());
-    }
-    if (uz_lim <= 0) uz_lim = 0.1;
-    // contour step: eta's standard deviation rounded down to 1, 2 or 5 times a power of ten
-    double eta_step = 0.1;
-    if (eta_sd > 0) {
-      const double p = std::pow(10.0, std::floor(std::log10(eta_sd))), r = eta_sd / p;
-      eta_step = p * (r >= 5 ? 5 : r >= 2 ? 2 : 1);
-    }
-
-    std::vector<PvdEntry> pvd;
-    const int threads = solver->thread_safe() ? std::max(1, omp_get_max_threads()) : 1;
-    const int batch = 2 * threads;
-    std::vector<std::vector<float>> bu(batch), bv(batch), bw(batch);
-    Progress progress("velocity", nt, "frames");
-    for (int b0 = 0; b0 < nt; b0 += batch) {
-      const int b1 = std::min(nt, b0 + batch);
-      auto ts = std::chrono::steady_clock::now();
+// Evaluates the subsurface velocities frame by frame (batches of frames in parallel when the
+// solver allows it), writes them to velocity.nc, and hands each frame to the metrics, vtk/ and
+// figures/. Adds to the output-stage timings.
+void WriteSubsurface(NetcdfWriter& nc, const fs::path& partial, const VelocityOptions& o, const EtaInput& in,
+                     const SurfaceVelocity& surface, const PotentialSolver& solver, TruthMetrics* metrics,
+                     Timings* timings) {
+  const int nt = in.nt, nz = int(o.depths.size());
+  const FigurePlan figures = PlanFigures(o.figures, nt, surface);
+  std::vector<PvdEntry> pvd;
+  const int threads = solver.thread_safe() ? std::max(1, omp_get_max_threads()) : 1;
+  const int batch = 2 * threads;
+  std::vector<std::vector<float>> bu(batch), bv(batch), bw(batch);
+  Progress progress("velocity", nt, "frames");
+  for (int b0 = 0; b0 < nt; b0 += batch) {
+    const int b1 = std::min(nt, b0 + batch);
+    auto ts = std::chrono::steady_clock::now();
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
-      for (int t = b0; t < b1; ++t) solver->EvaluateFrame(t, o.depths, &bu[t - b0], &bv[t - b0], &bw[t - b0]);
-      for (int t = b0; t < b1; ++t) {
-        const std::vector<size_t> start{size_t(t), 0, 0, 0}, count{1, size_t(nz), size_t(ny), size_t(nx)};
-        nc.WriteSlab("u", start, count, bu[t - b0].data());
-        nc.WriteSlab("v", start, count, bv[t - b0].data());
-        nc.WriteSlab("w", start, count, bw[t - b0].data());
-      }
-      t_subsurface += Seconds(ts);
-      for (int t = b0; t < b1; ++t) {
-        const std::vector<float>* fld[3] = {&bu[t - b0], &bv[t - b0], &bw[t - b0]};
-        if (truth.nc) {
-          const GridRecord* sf[3] = {&surface.ux, &surface.uy, &surface.uz};
-          for (int level = 0; level <= nz; ++level) {
-            if (truth_level[level] < 0) continue;
-            for (int c = 0; c < 3; ++c) {
-              const std::vector<float> want = truth.nc->ReadSlabFloat(
-                  vol[c], {size_t(f0 + t), size_t(truth_level[level]), 0, 0}, {1, 1, size_t(ny), size_t(nx)});
-              const float* got = level == 0 ? sf[c]->frame(t) : fld[c]->data() + size_t(level - 1) * cells;
-              accumulate(level, c, got, want);
-            }
-          }
-        }
-        if (o.vtk && t % o.vtk_every == 0) {
-          ts = std::chrono::steady_clock::now();
-          // levels from the deepest up to the free surface, so that z grows with k
-          std::vector<int> order(nz);
-          for (int k = 0; k < nz; ++k) order[k] = k;
-          std::sort(order.begin(), order.end(), [&](int a, int b) { return o.depths[a] < o.depths[b]; });
-          const int nk = nz + 1;
-          const size_t np = cells * nk;
-          std::vector<float> pts(3 * np), vel(3 * np), speed(np), valid(np);
-          for (int k = 0; k < nk; ++k)
-            for (int j = 0; j < ny; ++j)
-              for (int i = 0; i < nx; ++i) {
-                const size_t q = size_t(j) * nx + i, p = size_t(k) * cells + q;
-                const bool top = k == nz;
-                const size_t src = top ? 0 : size_t(order[k]) * cells + q;
-                const float zv = top ? surface.eta_filled.frame(t)[q] : float(o.depths[order[k]]);
-                const float u = top ? surface.ux.frame(t)[q] : bu[t - b0][src];
-                const float v = top ? surface.uy.frame(t)[q] : bv[t - b0][src];
-                const float w = top ? surface.uz.frame(t)[q] : bw[t - b0][src];
-                pts[3 * p] = float(x[i]), pts[3 * p + 1] = float(y[j]), pts[3 * p + 2] = zv;
-                const bool ok = std::isfinite(u) && std::isfinite(v) && std::isfinite(w);
-                // gaps: NaN (ParaView leaves NaN points out of contours and colours them with the NaN
-                // colour; a 0 would look like still water), valid = 0
-                vel[3 * p] = ok ? u : NAN, vel[3 * p + 1] = ok ? v : NAN, vel[3 * p + 2] = ok ? w : NAN;
-                speed[p] = ok ? std::sqrt(u * u + v * v + w * w) : NAN;
-                valid[p] = ok ? 1.f : 0.f;
-              }
-          char name[64];
-          std::snprintf(name, sizeof name, "frame_%06d.vts", f0 + t);
-          WriteVtsStructuredGrid(partial / "vtk" / name, nx, ny, nk, pts,
-                                 {{"velocity", 3, std::move(vel)}, {"speed", 1, std::move(speed)}, {"valid", 1, std::move(valid)}});
-          pvd.push_back({time[t], name});
-          t_vtk += Seconds(ts);
-        }
-        if (std::find(fig_frames.begin(), fig_frames.end(), t) != fig_frames.end()) {
-          ts = std::chrono::steady_clock::now();
-          UzFigureInput fi;
-          fi.nx = nx, fi.ny = ny, fi.x = x, fi.y = y;
-          fi.uz.assign(surface.uz.frame(t), surface.uz.frame(t) + cells);
-          fi.eta.assign(surface.eta_filled.frame(t), surface.eta_filled.frame(t) + cells);
-          fi.uz_limit = uz_lim, fi.eta_step = eta_step, fi.time = time[t];
-          char name[64];
-          std::snprintf(name, sizeof name, "uz_over_eta_%06d.png", f0 + t);
-          WriteUzFigure(partial / "figures" / name, fi);
-          t_fig += Seconds(ts);
-        }
-      }
-      progress.Advance(b1 - b0);
+    for (int t = b0; t < b1; ++t) solver.EvaluateFrame(t, o.depths, &bu[t - b0], &bv[t - b0], &bw[t - b0]);
+    for (int t = b0; t < b1; ++t) {
+      const std::vector<size_t> start{size_t(t), 0, 0, 0}, count{1, size_t(nz), size_t(in.ny), size_t(in.nx)};
+      nc.WriteSlab("u", start, count, bu[t - b0].data());
+      nc.WriteSlab("v", start, count, bv[t - b0].data());
+      nc.WriteSlab("w", start, count, bw[t - b0].data());
     }
-    progress.Finish();
-    if (o.vtk) WritePvd(partial / "vtk" / "velocity.pvd", pvd);
-    nc.Close();
-    if (truth.nc) {
-      metrics["truth"] = fs::absolute(truth.file).string();
-      metrics["definition"] =
-          "relative RMSE sqrt(sum (a - a_true)^2 / sum a_true^2) over the selected frames; 'all': every cell in the truth "
-          "footprint; 'interior': cells >= metrics_margin_m from the grid edges; surface against the truth's z = 0";
-      metrics["metrics_margin_m"] = o.metrics_margin;
-      for (int level = 0; level <= nz; ++level) {
-        if (truth_level[level] < 0) continue;
-        nlohmann::json l;
-        const char* cn[3] = {"u", "v", "w"};
-        for (int c = 0; c < 3; ++c) {
-          l[cn[c]] = {{"all", m[level][c].Rel()}, {"interior", m[level][c].RelInterior()},
-                      {"rms_truth", m[level][c].n ? std::sqrt(m[level][c].r2 / m[level][c].n) : 0.0}};
-        }
-        metrics["levels"][level_names[level]] = l;
+    timings->subsurface += Seconds(ts);
+    for (int t = b0; t < b1; ++t) {
+      const FrameVelocity f{t, &surface, {&bu[t - b0], &bv[t - b0], &bw[t - b0]}};
+      if (metrics) metrics->AddFrame(f);
+      if (o.vtk && t % o.vtk_every == 0) {
+        ts = std::chrono::steady_clock::now();
+        pvd.push_back(WriteVtkFrame(partial / "vtk", in, o.depths, f));
+        timings->vtk += Seconds(ts);
+      }
+      if (std::find(figures.frames.begin(), figures.frames.end(), t) != figures.frames.end()) {
+        ts = std::chrono::steady_clock::now();
+        WriteFigure(partial / "figures", in, figures, f);
+        timings->figures += Seconds(ts);
       }
     }
+    progress.Advance(b1 - b0);
+  }
+  progress.Finish();
+  if (o.vtk) WritePvd(partial / "vtk" / "velocity.pvd", pvd);
+}
+
+// summary.json's content (timings_s.total: the time since t_start).
+nlohmann::json MakeSummary(const VelocityOptions& o, const EtaInput& in, const SurfaceStage& surface,
+                           const PotentialSolver& solver, const Timings& tm,
+                           std::chrono::steady_clock::time_point t_start, const nlohmann::json& metrics) {
+  nlohmann::json s;
   s["input"] = fs::absolute(o.eta_file).string();
-  s["frames"] = {{"first", f0}, {"end", f1}, {"count", nt}, {"dt_s", dt}};
-  s["grid"] = {{"nx", nx}, {"ny", ny}, {"dx_m", dx}, {"dy_m", dy}, {"missing_fraction", double(missing) / eta.data.size()}};
+  s["frames"] = {{"first", in.f0}, {"end", in.f1}, {"count", in.nt}, {"dt_s", in.dt}};
+  s["grid"] = {{"nx", in.nx}, {"ny", in.ny}, {"dx_m", in.dx}, {"dy_m", in.dy},
+               {"missing_fraction", double(in.missing) / in.eta.data.size()}};
   s["surface"] = {{"theory", o.linear ? "linear" : "nonlinear"},
-                  {"time_derivative", ToString(so.time_derivative)},
-                  {"space_derivative", ToString(so.space_derivative)},
-                  {"time_integral_cutoff_hz", surface.cutoff_hz},
-                  {"peak_frequency_hz", surface.peak_hz},
+                  {"time_derivative", ToString(surface.options.time_derivative)},
+                  {"space_derivative", ToString(surface.options.space_derivative)},
+                  {"time_integral_cutoff_hz", surface.velocity.cutoff_hz},
+                  {"peak_frequency_hz", surface.velocity.peak_hz},
                   {"cutoff_rule", o.cutoff_hz > 0 ? "given (--cutoff-hz)" : "max(2 / T_record, 0.1 f_p)"},
                   {"filter", "H(f) = r^8 / (1 + r^8), r = f / f_c"}};
   s["denoise"] = {{"method", o.denoise}};
+  const DenoiseReport& dn = surface.denoise;
   if (o.denoise != "off")
-    s["denoise"].update({{"applied", denoise.applied},
+    s["denoise"].update({{"applied", dn.applied},
                          {"applied_rule", "noise sigma >= 0.05 std(eta) (auto) or always (on)"},
-                         {"eta_std_m", denoise.eta_std_m},
-                         {"noise_sigma_m", denoise.noise_sigma_m},
-                         {"variance_removed", denoise.variance_removed},
-                         {"k_half_gain_rad_m", denoise.k_half_gain_rad_m},
+                         {"eta_std_m", dn.eta_std_m},
+                         {"noise_sigma_m", dn.noise_sigma_m},
+                         {"variance_removed", dn.variance_removed},
+                         {"k_half_gain_rad_m", dn.k_half_gain_rad_m},
                          {"rule", "3D DCT, gain max(0, 1 - N/S) per (|k|, omega) bin; N(|k|) from the cells off the "
                                   "dispersion shell (lower quartile / 0.1015), else the |k| >= 0.75 k_Nyquist plateau"},
-                         {"seconds", t_denoise}});
-  s["subsurface"] = {{"solver", solver->name()},
-                     {"lambda", solver->lambda()},
+                         {"seconds", surface.denoise_s}});
+  s["subsurface"] = {{"solver", solver.name()},
+                     {"lambda", solver.lambda()},
                      {"lambda_rule", o.solver.lambda >= 0 ? "given (--lambda)" : "GCV"},
                      {"fit_level", o.solver.fit_level},
                      {"edge_mode", o.solver.edge_mode},
                      {"depths_m", o.depths}};
-  if (!solver->Details().empty()) s["subsurface"]["network"] = solver->Details();
-  s["timings_s"] = {{"read", t_read},          {"surface", t_surface}, {"fit", t_fit}, {"subsurface_and_write", t_subsurface},
-                    {"vtk", t_vtk},            {"figures", t_fig},     {"total", Seconds(t_start)}};
+  if (!solver.Details().empty()) s["subsurface"]["network"] = solver.Details();
+  s["timings_s"] = {{"read", tm.read},          {"surface", tm.surface}, {"fit", tm.fit},
+                    {"subsurface_and_write", tm.subsurface},
+                    {"vtk", tm.vtk},            {"figures", tm.figures}, {"total", Seconds(t_start)}};
   s["threads"] = omp_get_max_threads();
   if (!metrics.is_null()) s["metrics"] = metrics;
-  WriteJson(partial / "summary.json", s);
+  return s;
+}
+
+}  // namespace
+
+nlohmann::json RunVelocity(const VelocityOptions& o) {
+  VelocitySolverNames();  // every solver this build has, registered
+  o.Check();
+  const auto t_start = std::chrono::steady_clock::now();
+  Timings tm;
+  EtaInput in = ReadEta(o);
+  tm.read = Seconds(t_start);
+
+  Truth truth;
+  if (!o.truth.empty()) truth = OpenTruth(o.truth, in.ny, in.nx, in.f1);
+
+  auto t0 = std::chrono::steady_clock::now();
+  const SurfaceStage surface = ComputeSurface(o, &in.eta);
+  tm.surface = Seconds(t0);
+
+  t0 = std::chrono::steady_clock::now();
+  std::unique_ptr<PotentialSolver> solver = PotentialSolver::Create(o.solver);
+  solver->Fit(surface.velocity);
+  tm.fit = Seconds(t0);
+
+  nlohmann::json s;
+  WriteFolderAtomically(o.out, "velocity", [&](const fs::path& partial) {
+    if (o.vtk) fs::create_directories(partial / "vtk");
+    if (o.figures > 0) fs::create_directories(partial / "figures");
+    NetcdfWriter nc(partial / "velocity.nc");
+    StartVelocityNc(nc, o, in, surface, *solver);
+    std::optional<TruthMetrics> metrics;
+    if (truth.nc) metrics.emplace(truth, o, in);
+    WriteSubsurface(nc, partial, o, in, surface.velocity, *solver, metrics ? &*metrics : nullptr, &tm);
+    nc.Close();
+    s = MakeSummary(o, in, surface, *solver, tm, t_start, metrics ? metrics->ToJson() : nlohmann::json());
+    WriteJson(partial / "summary.json", s);
   });
   return s;
 }
