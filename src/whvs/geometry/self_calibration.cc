@@ -555,14 +555,22 @@ int RefineMatchesLk(const cv::Mat& img0, const cv::Mat& img1, const Camera& cam1
   return int(out - begin);
 }
 
-}  // namespace
 
-SelfCalibrationResult EstimateExtrinsics(const StereoRig& rig, const std::vector<cv::Mat>& cam0_images,
-                                         const std::vector<cv::Mat>& cam1_images,
-                                         const std::vector<cv::Mat>& cam0_masks,
-                                         const std::vector<cv::Mat>& cam1_masks,
-                                         const SelfCalibrationOptions& options) {
-  const auto t_start = Clock::now();
+// ---- stages of EstimateExtrinsics ---------------------------------------------------------
+
+const char* const kCamNames[2] = {"cam0", "cam1"};
+
+// The images of EstimateExtrinsics per camera (index 0: cam0, 1: cam1), checked.
+struct Inputs {
+  const Camera* cams[2] = {nullptr, nullptr};
+  const std::vector<cv::Mat>* images[2] = {nullptr, nullptr};
+  const std::vector<cv::Mat>* masks[2] = {nullptr, nullptr};
+  size_t frames = 0;
+};
+
+Inputs CheckedInputs(const StereoRig& rig, const std::vector<cv::Mat>& cam0_images,
+                     const std::vector<cv::Mat>& cam1_images, const std::vector<cv::Mat>& cam0_masks,
+                     const std::vector<cv::Mat>& cam1_masks, const SelfCalibrationOptions& options) {
   options.Check();
   rig.cam0.Check("self-calibration: cam0");
   rig.cam1.Check("self-calibration: cam1");
@@ -574,80 +582,115 @@ SelfCalibrationResult EstimateExtrinsics(const StereoRig& rig, const std::vector
              " cam0 masks for ", nf, " frames (expected none or one per frame)");
   WHVS_CHECK(cam1_masks.empty() || cam1_masks.size() == nf, "self-calibration: ", cam1_masks.size(),
              " cam1 masks for ", nf, " frames (expected none or one per frame)");
-  const Camera* cams[2] = {&rig.cam0, &rig.cam1};
-  const std::vector<cv::Mat>* images[2] = {&cam0_images, &cam1_images};
-  const std::vector<cv::Mat>* masks[2] = {&cam0_masks, &cam1_masks};
-  const char* names[2] = {"cam0", "cam1"};
-  const int norm = options.detector == "sift" ? cv::NORM_L2 : cv::NORM_HAMMING;
-  // The first estimate matches a subset (brute force costs n^2); the guided passes use all.
-  const int first_features = options.guided_matching ? std::min(options.max_features, options.first_pass_features)
-                                                      : options.max_features;
+  Inputs in;
+  in.cams[0] = &rig.cam0, in.cams[1] = &rig.cam1;
+  in.images[0] = &cam0_images, in.images[1] = &cam1_images;
+  in.masks[0] = &cam0_masks, in.masks[1] = &cam1_masks;
+  in.frames = nf;
+  return in;
+}
 
-  SelfCalibrationResult res;
-  res.frames_used = int(nf);
+// The 8-bit images of one frame and their masks (the given one, and AutoMask with auto_mask).
+struct FrameImages {
+  cv::Mat img[2], mask[2];
+};
 
-  // ---- features (the two cameras of a frame in parallel) and putative matches ----------
-  std::vector<std::array<Features, 2>> feats(nf);
-  std::vector<std::array<cv::Mat, 2>> gray(nf);  // 8-bit images (kept for Lucas-Kanade)
-  Correspondences corr;
+FrameImages PrepareFrame(const Inputs& in, size_t i, const SelfCalibrationOptions& options) {
+  FrameImages f;
+  for (int c = 0; c < 2; ++c) {
+    cv::Mat& img = f.img[c];
+    img = To8Bit((*in.images[c])[i], kCamNames[c], i);
+    WHVS_CHECK(img.cols == in.cams[c]->width && img.rows == in.cams[c]->height, "self-calibration: ",
+               kCamNames[c], " image ", i, " is ", img.cols, "x", img.rows, ", expected the calibrated size ",
+               in.cams[c]->width, "x", in.cams[c]->height);
+    if (!in.masks[c]->empty() && !(*in.masks[c])[i].empty()) {
+      const cv::Mat& m = (*in.masks[c])[i];
+      WHVS_CHECK(m.type() == CV_8UC1 && m.size() == img.size(), "self-calibration: ", kCamNames[c], " mask ", i,
+                 " must be CV_8UC1 of the image size ", img.cols, "x", img.rows, " (got ", m.cols, "x", m.rows,
+                 ", type ", m.type(), ")");
+      f.mask[c] = m.clone();
+    }
+    if (options.auto_mask) {
+      const cv::Mat am = AutoMask(img);
+      if (f.mask[c].empty())
+        f.mask[c] = am;
+      else
+        f.mask[c] &= am;
+    }
+  }
+  return f;
+}
+
+// The features of both images of a frame, the two cameras in parallel (cam1 on a second thread).
+std::array<Features, 2> DetectPair(const FrameImages& f, const Inputs& in, const SelfCalibrationOptions& options) {
+  std::array<Features, 2> out;
+  std::exception_ptr failure;
+  std::thread worker([&] {
+    try {
+      out[1] = Detect(f.img[1], f.mask[1], *in.cams[1], options);
+    } catch (...) {
+      failure = std::current_exception();
+    }
+  });
+  try {
+    out[0] = Detect(f.img[0], f.mask[0], *in.cams[0], options);
+  } catch (...) {
+    worker.join();
+    throw;
+  }
+  worker.join();
+  if (failure) std::rethrow_exception(failure);
+  return out;
+}
+
+// The features of every frame and the putative matches of each pair.
+struct Detections {
+  std::vector<std::array<Features, 2>> feats;
+  std::vector<std::array<cv::Mat, 2>> gray;  // 8-bit images (kept for Lucas-Kanade)
+  Correspondences corr;                      // putative matches over all frames
+  int features0 = 0, features1 = 0;          // keypoints over all frames, per camera
+};
+
+// first_features: the keypoints per image that take part in the putative matches.
+Detections DetectAndMatch(const Inputs& in, const SelfCalibrationOptions& options, int norm, int first_features) {
+  const size_t nf = in.frames;
+  Detections d;
+  d.feats.resize(nf);
+  d.gray.resize(nf);
   double t_detect = 0, t_match = 0;
   for (size_t i = 0; i < nf; ++i) {
-    cv::Mat img[2], mask[2];
-    for (int c = 0; c < 2; ++c) {
-      img[c] = gray[i][c] = To8Bit((*images[c])[i], names[c], i);
-      WHVS_CHECK(img[c].cols == cams[c]->width && img[c].rows == cams[c]->height, "self-calibration: ",
-                 names[c], " image ", i, " is ", img[c].cols, "x", img[c].rows, ", expected the calibrated size ",
-                 cams[c]->width, "x", cams[c]->height);
-      if (!masks[c]->empty() && !(*masks[c])[i].empty()) {
-        const cv::Mat& m = (*masks[c])[i];
-        WHVS_CHECK(m.type() == CV_8UC1 && m.size() == img[c].size(), "self-calibration: ", names[c], " mask ",
-                   i, " must be CV_8UC1 of the image size ", img[c].cols, "x", img[c].rows, " (got ", m.cols,
-                   "x", m.rows, ", type ", m.type(), ")");
-        mask[c] = m.clone();
-      }
-      if (options.auto_mask) {
-        const cv::Mat am = AutoMask(img[c]);
-        if (mask[c].empty())
-          mask[c] = am;
-        else
-          mask[c] &= am;
-      }
-    }
+    const FrameImages f = PrepareFrame(in, i, options);
+    d.gray[i] = {f.img[0], f.img[1]};
     const auto t0 = Clock::now();
-    std::exception_ptr failure;
-    std::thread worker([&] {
-      try {
-        feats[i][1] = Detect(img[1], mask[1], *cams[1], options);
-      } catch (...) {
-        failure = std::current_exception();
-      }
-    });
-    try {
-      feats[i][0] = Detect(img[0], mask[0], *cams[0], options);
-    } catch (...) {
-      worker.join();
-      throw;
-    }
-    worker.join();
-    if (failure) std::rethrow_exception(failure);
+    d.feats[i] = DetectPair(f, in, options);
     t_detect += Seconds(t0);
-    res.features0 += int(feats[i][0].keypoints.size());
-    res.features1 += int(feats[i][1].keypoints.size());
+    d.features0 += int(d.feats[i][0].keypoints.size());
+    d.features1 += int(d.feats[i][1].keypoints.size());
     const auto t1 = Clock::now();
-    for (const cv::DMatch& d : MatchMutual(feats[i][0], feats[i][1], options.ratio, norm, first_features))
-      AddMatch(feats[i][0], d.queryIdx, feats[i][1], d.trainIdx, int(i), &corr);
+    for (const cv::DMatch& m : MatchMutual(d.feats[i][0], d.feats[i][1], options.ratio, norm, first_features))
+      AddMatch(d.feats[i][0], m.queryIdx, d.feats[i][1], m.trainIdx, int(i), &d.corr);
     t_match += Seconds(t1);
   }
-  res.matches = int(corr.size());
-  WHVS_LOG_INFO("self-calibration: ", res.features0, " / ", res.features1, " features, ", res.matches,
+  WHVS_LOG_INFO("self-calibration: ", d.features0, " / ", d.features1, " features, ", int(d.corr.size()),
                 " putative matches over ", nf, " frames (detect ", t_detect, " s, match ", t_match, " s)");
-  // The first estimate needs fewer points than the final one (the guided pass adds more).
-  const int min_first = std::min(options.min_inliers, 50);
-  WHVS_CHECK(res.matches >= min_first, "self-calibration: only ", res.matches, " putative matches over ", nf,
-             " frames (", res.features0, " cam0 / ", res.features1, " cam1 features), need at least ", min_first,
-             ": too little texture, wrong masks, or the cameras do not overlap");
+  return d;
+}
 
-  // ---- essential matrix on normalized points -------------------------------------------
+// A pose x1 = R x0 + t (|t| = 1), its inliers (indices into the correspondences) and their
+// rms Sampson distance (px).
+struct PoseEstimate {
+  Eigen::Matrix3d R;
+  Eigen::Vector3d t;
+  std::vector<int> idx;
+  double rms = 0;
+};
+
+// The essential matrix (RANSAC or USAC, threshold ransac_threshold_px / focal) of the
+// normalized points and the pose recoverPose takes from it; idx: the essential matrix's
+// inliers, rms not set. min_first: the fewest inliers accepted.
+PoseEstimate EssentialPose(const StereoRig& rig, const Correspondences& corr, const SelfCalibrationOptions& options,
+                           int min_first) {
+  const int matches = int(corr.size());
   const double focal = 0.25 * (rig.cam0.K(0, 0) + rig.cam0.K(1, 1) + rig.cam1.K(0, 0) + rig.cam1.K(1, 1));
   const double thr = options.ransac_threshold_px;
   const double thr_n = thr / focal;
@@ -676,138 +719,218 @@ SelfCalibrationResult EstimateExtrinsics(const StereoRig& rig, const std::vector
     E = cv::findEssentialMat(pts0, pts1, I, cv::RANSAC, 0.9999, thr_n, options.ransac_iterations, inl);
   }
   WHVS_CHECK(!E.empty() && E.rows >= 3 && E.cols == 3 && !inl.empty(),
-             "self-calibration: no essential matrix found from ", res.matches,
-             " matches (degenerate configuration)");
+             "self-calibration: no essential matrix found from ", matches, " matches (degenerate configuration)");
   if (E.rows > 3) E = E.rowRange(0, 3).clone();
   const int ransac_inliers = cv::countNonZero(inl);
   cv::Mat Rcv, tcv, pose_mask = inl.clone();
   const int good = cv::recoverPose(E, pts0, pts1, I, Rcv, tcv, pose_mask);
-  WHVS_LOG_INFO("self-calibration: essential matrix with ", ransac_inliers, " / ", res.matches,
-                " inliers, ", good, " in front of both cameras (", Seconds(t_ransac), " s)");
-  WHVS_CHECK(ransac_inliers >= min_first, "self-calibration: only ", ransac_inliers, " of ", res.matches,
+  WHVS_LOG_INFO("self-calibration: essential matrix with ", ransac_inliers, " / ", matches, " inliers, ", good,
+                " in front of both cameras (", Seconds(t_ransac), " s)");
+  WHVS_CHECK(ransac_inliers >= min_first, "self-calibration: only ", ransac_inliers, " of ", matches,
              " matches are inliers of the essential matrix (threshold ", thr, " px), need at least ", min_first);
   WHVS_CHECK(good >= std::min(min_first, ransac_inliers / 4),
              "self-calibration: degenerate: only ", good, " of ", ransac_inliers,
              " essential-matrix inliers triangulate in front of both cameras (zero baseline, pure rotation, "
              "or the points are all at infinity)");
-  Eigen::Matrix3d R;
-  Eigen::Vector3d t;
-  cv::cv2eigen(Rcv, R);
-  cv::cv2eigen(tcv, t);
-  t.normalize();
-
-  // ---- refinement: LM on Sampson distances, inliers re-selected --------------------------
-  std::vector<int> idx;
+  PoseEstimate est;
+  cv::cv2eigen(Rcv, est.R);
+  cv::cv2eigen(tcv, est.t);
+  est.t.normalize();
   for (int k = 0; k < inl.rows; ++k)
-    if (inl.at<uint8_t>(k)) idx.push_back(k);
-  res.initial_rms_epipolar_px = RmsSampson(rig, corr, idx, R, t);
-  double rms = RefineWithReselection(rig, corr, thr, &idx, &R, &t);
-  WHVS_LOG_INFO("self-calibration: refined: ", idx.size(), " inliers, rms Sampson distance ",
-                res.initial_rms_epipolar_px, " -> ", rms, " px");
+    if (inl.at<uint8_t>(k)) est.idx.push_back(k);
+  return est;
+}
 
-  // ---- guided matching along the epipolar lines, then refinement again ------------------
-  // Repeated (guided_passes) so that the final matches depend on the refined estimate, not
-  // on the first one.
-  if (options.guided_matching) {
-    std::vector<std::array<cv::Mat, 2>> blurred(nf);
-    for (size_t i = 0; i < nf && options.lk_window > 0; ++i)
-      for (int c = 0; c < 2; ++c) {
-        blurred[i][c] = gray[i][c];
-        if (options.lk_blur_sigma > 0)
-          cv::GaussianBlur(gray[i][c], blurred[i][c], cv::Size(), options.lk_blur_sigma);
-      }
-    for (int pass = 0; pass < options.guided_passes; ++pass) {
-      const auto t0 = Clock::now();
-      const Eigen::Matrix3d F = Fundamental(rig, R, t);
-      Correspondences guided;
-      int n_guided = 0, n_lk = 0;
-      for (size_t i = 0; i < nf; ++i) {
-        const size_t begin = guided.size();
-        for (const auto& [a, b] : GuidedMatch(feats[i][0], feats[i][1], F, 2 * thr, options.guided_ratio, norm))
-          AddMatch(feats[i][0], a, feats[i][1], b, int(i), &guided);
-        n_guided += int(guided.size() - begin);
-        if (options.lk_window > 0)
-          n_lk += RefineMatchesLk(blurred[i][0], blurred[i][1], rig.cam1, options.lk_window,
-                                  options.lk_max_error_px, begin, &guided);
-      }
-      std::vector<int> gidx;
-      for (size_t k = 0; k < guided.size(); ++k)
-        if (std::fabs(Sampson(F, guided.u0[k], guided.u1[k])) <= thr) gidx.push_back(int(k));
-      // The guided set replaces the first one when it has enough inliers: with Lucas-Kanade
-      // its points are several times more precise, so fewer of them still constrain more.
-      const bool use =
-          options.lk_window > 0 ? int(gidx.size()) >= options.min_inliers : gidx.size() > idx.size();
-      if (!use) {
-        WHVS_LOG_INFO("self-calibration: guided matching gave ", gidx.size(), " inliers only; keeping ",
-                      idx.size());
-        break;
-      }
-      res.guided_matches = n_guided;
-      res.lk_refined = n_lk;
-      corr = std::move(guided);
-      idx = std::move(gidx);
-      rms = RefineWithReselection(rig, corr, thr, &idx, &R, &t);
-      WHVS_LOG_INFO("self-calibration: guided matching (pass ", pass + 1, "): ", n_guided, " matches (", n_lk,
-                    " kept by Lucas-Kanade), ", idx.size(), " inliers, rms ", rms, " px (", Seconds(t0), " s)");
+// Copies of the 8-bit images blurred by lk_blur_sigma for Lucas-Kanade (empty with lk_window 0).
+std::vector<std::array<cv::Mat, 2>> LkImages(const std::vector<std::array<cv::Mat, 2>>& gray,
+                                             const SelfCalibrationOptions& options) {
+  std::vector<std::array<cv::Mat, 2>> blurred(gray.size());
+  for (size_t i = 0; i < gray.size() && options.lk_window > 0; ++i)
+    for (int c = 0; c < 2; ++c) {
+      blurred[i][c] = gray[i][c];
+      if (options.lk_blur_sigma > 0) cv::GaussianBlur(gray[i][c], blurred[i][c], cv::Size(), options.lk_blur_sigma);
     }
-  }
+  return blurred;
+}
 
-  // ---- cheirality of the refined pose; points behind a camera are not inliers -----------
+// The matches of one guided pass: along the epipolar lines of F (band 2 ransac_threshold_px)
+// in every frame, the cam1 positions refined by Lucas-Kanade when lk_window > 0.
+struct GuidedPassMatches {
+  Correspondences corr;
+  int matches = 0;     // guided matches over all frames
+  int lk_refined = 0;  // of those, kept by Lucas-Kanade
+};
+
+GuidedPassMatches GuidedPass(const StereoRig& rig, const Detections& det,
+                             const std::vector<std::array<cv::Mat, 2>>& blurred, const Eigen::Matrix3d& F,
+                             const SelfCalibrationOptions& options, int norm) {
+  const double thr = options.ransac_threshold_px;
+  GuidedPassMatches g;
+  for (size_t i = 0; i < det.feats.size(); ++i) {
+    const Features& a = det.feats[i][0];
+    const Features& b = det.feats[i][1];
+    const size_t begin = g.corr.size();
+    for (const auto& [ia, ib] : GuidedMatch(a, b, F, 2 * thr, options.guided_ratio, norm))
+      AddMatch(a, ia, b, ib, int(i), &g.corr);
+    g.matches += int(g.corr.size() - begin);
+    if (options.lk_window > 0)
+      g.lk_refined += RefineMatchesLk(blurred[i][0], blurred[i][1], rig.cam1, options.lk_window,
+                                      options.lk_max_error_px, begin, &g.corr);
+  }
+  return g;
+}
+
+// guided_passes rounds of guided matching and refinement, each from the estimate of the one
+// before (so that the final matches depend on the refined estimate, not on the first one).
+// A round's matches replace *corr and *est when they have enough inliers; otherwise the
+// rounds stop. Sets res->guided_matches and res->lk_refined to the last round used.
+void GuidedRefinement(const StereoRig& rig, const Detections& det, const SelfCalibrationOptions& options, int norm,
+                      Correspondences* corr, PoseEstimate* est, SelfCalibrationResult* res) {
+  const double thr = options.ransac_threshold_px;
+  const std::vector<std::array<cv::Mat, 2>> blurred = LkImages(det.gray, options);
+  for (int pass = 0; pass < options.guided_passes; ++pass) {
+    const auto t0 = Clock::now();
+    const Eigen::Matrix3d F = Fundamental(rig, est->R, est->t);
+    GuidedPassMatches guided = GuidedPass(rig, det, blurred, F, options, norm);
+    std::vector<int> gidx;
+    for (size_t k = 0; k < guided.corr.size(); ++k)
+      if (std::fabs(Sampson(F, guided.corr.u0[k], guided.corr.u1[k])) <= thr) gidx.push_back(int(k));
+    // The guided set replaces the first one when it has enough inliers: with Lucas-Kanade
+    // its points are several times more precise, so fewer of them still constrain more.
+    const bool use =
+        options.lk_window > 0 ? int(gidx.size()) >= options.min_inliers : gidx.size() > est->idx.size();
+    if (!use) {
+      WHVS_LOG_INFO("self-calibration: guided matching gave ", gidx.size(), " inliers only; keeping ",
+                    est->idx.size());
+      break;
+    }
+    res->guided_matches = guided.matches;
+    res->lk_refined = guided.lk_refined;
+    *corr = std::move(guided.corr);
+    est->idx = std::move(gidx);
+    est->rms = RefineWithReselection(rig, *corr, thr, &est->idx, &est->R, &est->t);
+    WHVS_LOG_INFO("self-calibration: guided matching (pass ", pass + 1, "): ", guided.matches, " matches (",
+                  guided.lk_refined, " kept by Lucas-Kanade), ", est->idx.size(), " inliers, rms ", est->rms,
+                  " px (", Seconds(t0), " s)");
+  }
+}
+
+// Of the inliers idx under pose (R, t): those whose rays meet at more than min_par rad
+// (*parallax), and of them the ones in front of both cameras (returned).
+int CountInFront(const Correspondences& corr, const std::vector<int>& idx, const Eigen::Matrix3d& R,
+                 const Eigen::Vector3d& t, double min_par, int* parallax) {
+  int front = 0;
+  *parallax = 0;
+  for (int k : idx) {
+    double l0, l1, ang;
+    Triangulate(R, t, corr.n0[k], corr.n1[k], &l0, &l1, &ang);
+    if (ang <= min_par) continue;
+    ++*parallax;
+    if (l0 > 0 && l1 > 0) ++front;
+  }
+  return front;
+}
+
+// Cheirality of the refined pose: T takes the sign that puts more points in front of both
+// cameras, the parallax check, and the points clearly behind a camera are dropped from the
+// inliers (the pose refined again without them). Sets res->t_sign_flipped and
+// res->parallax_inliers.
+void EnforceCheirality(const StereoRig& rig, const Correspondences& corr, const SelfCalibrationOptions& options,
+                       PoseEstimate* est, SelfCalibrationResult* res) {
   const double min_par = options.min_parallax_deg * M_PI / 180.0;
-  auto count_front = [&](const Eigen::Vector3d& tt, int* parallax) {
-    int front = 0;
-    *parallax = 0;
-    for (int k : idx) {
-      double l0, l1, ang;
-      Triangulate(R, tt, corr.n0[k], corr.n1[k], &l0, &l1, &ang);
-      if (ang <= min_par) continue;
-      ++*parallax;
-      if (l0 > 0 && l1 > 0) ++front;
-    }
-    return front;
-  };
   int par_pos = 0, par_neg = 0;
-  const int front_pos = count_front(t, &par_pos), front_neg = count_front(-t, &par_neg);
+  const int front_pos = CountInFront(corr, est->idx, est->R, est->t, min_par, &par_pos);
+  const int front_neg = CountInFront(corr, est->idx, est->R, -est->t, min_par, &par_neg);
   if (front_neg > front_pos) {
-    t = -t;
-    res.t_sign_flipped = true;
-    WHVS_LOG_WARN("self-calibration: the refined T points the other way than recoverPose's (", front_neg,
-                  " vs ", front_pos, " points in front); using the cheirality-consistent sign");
+    est->t = -est->t;
+    res->t_sign_flipped = true;
+    WHVS_LOG_WARN("self-calibration: the refined T points the other way than recoverPose's (", front_neg, " vs ",
+                  front_pos, " points in front); using the cheirality-consistent sign");
   }
-  res.parallax_inliers = par_pos;
-  WHVS_CHECK(res.parallax_inliers >= options.min_inliers / 2,
-             "self-calibration: degenerate: only ", res.parallax_inliers, " of ", idx.size(),
-             " inliers have rays meeting at more than ", options.min_parallax_deg,
-             " deg (zero baseline, pure rotation, or all points at infinity)");
-  {
-    std::vector<int> kept;
-    for (int k : idx) {
-      double l0, l1, ang;
-      Triangulate(R, t, corr.n0[k], corr.n1[k], &l0, &l1, &ang);
-      if (ang > min_par && (l0 <= 0 || l1 <= 0)) continue;  // clearly behind a camera
-      kept.push_back(k);
-    }
-    if (kept.size() != idx.size()) {
-      idx.swap(kept);
-      rms = RefinePose(rig, corr, idx, &R, &t);
-    }
+  res->parallax_inliers = par_pos;
+  WHVS_CHECK(res->parallax_inliers >= options.min_inliers / 2, "self-calibration: degenerate: only ",
+             res->parallax_inliers, " of ", est->idx.size(), " inliers have rays meeting at more than ",
+             options.min_parallax_deg, " deg (zero baseline, pure rotation, or all points at infinity)");
+  std::vector<int> kept;
+  for (int k : est->idx) {
+    double l0, l1, ang;
+    Triangulate(est->R, est->t, corr.n0[k], corr.n1[k], &l0, &l1, &ang);
+    if (ang > min_par && (l0 <= 0 || l1 <= 0)) continue;  // clearly behind a camera
+    kept.push_back(k);
   }
-  res.inliers = int(idx.size());
-  res.rms_epipolar_px = rms;
-  WHVS_CHECK(res.inliers >= options.min_inliers, "self-calibration: only ", res.inliers,
+  if (kept.size() != est->idx.size()) {
+    est->idx.swap(kept);
+    est->rms = RefinePose(rig, corr, est->idx, &est->R, &est->t);
+  }
+}
+
+// The final inliers (checked against min_inliers), their pixels and frames, and the pose
+// (T scaled to the baseline when one is given) into *res.
+void FillResult(const Correspondences& corr, const PoseEstimate& est, const SelfCalibrationOptions& options,
+                size_t frames, SelfCalibrationResult* res) {
+  res->inliers = int(est.idx.size());
+  res->rms_epipolar_px = est.rms;
+  WHVS_CHECK(res->inliers >= options.min_inliers, "self-calibration: only ", res->inliers,
              " inliers after refinement (of ", corr.size(), " matches), need at least min_inliers = ",
              options.min_inliers);
-  res.inliers_per_frame.assign(nf, 0);
-  for (int k : idx) {
-    ++res.inliers_per_frame[corr.frame[k]];
-    res.inlier_pixels0.push_back(corr.p0[k]);
-    res.inlier_pixels1.push_back(corr.p1[k]);
-    res.inlier_frames.push_back(corr.frame[k]);
+  res->inliers_per_frame.assign(frames, 0);
+  for (int k : est.idx) {
+    ++res->inliers_per_frame[corr.frame[k]];
+    res->inlier_pixels0.push_back(corr.p0[k]);
+    res->inlier_pixels1.push_back(corr.p1[k]);
+    res->inlier_frames.push_back(corr.frame[k]);
   }
-  res.cam1_from_cam0.R = R;
-  res.cam1_from_cam0.t = t * (options.baseline > 0 ? options.baseline : 1.0);
-  const Eigen::Vector3d c1 = -R.transpose() * t;
-  WHVS_LOG_INFO("self-calibration: ", res.inliers, " inliers, rms Sampson distance ", rms,
+  res->cam1_from_cam0.R = est.R;
+  res->cam1_from_cam0.t = est.t * (options.baseline > 0 ? options.baseline : 1.0);
+}
+
+}  // namespace
+
+SelfCalibrationResult EstimateExtrinsics(const StereoRig& rig, const std::vector<cv::Mat>& cam0_images,
+                                         const std::vector<cv::Mat>& cam1_images,
+                                         const std::vector<cv::Mat>& cam0_masks,
+                                         const std::vector<cv::Mat>& cam1_masks,
+                                         const SelfCalibrationOptions& options) {
+  const auto t_start = Clock::now();
+  const Inputs in = CheckedInputs(rig, cam0_images, cam1_images, cam0_masks, cam1_masks, options);
+  const size_t nf = in.frames;
+  const int norm = options.detector == "sift" ? cv::NORM_L2 : cv::NORM_HAMMING;
+  // The first estimate matches a subset (brute force costs n^2); the guided passes use all.
+  const int first_features = options.guided_matching ? std::min(options.max_features, options.first_pass_features)
+                                                      : options.max_features;
+  SelfCalibrationResult res;
+  res.frames_used = int(nf);
+
+  // ---- features (the two cameras of a frame in parallel) and putative matches ----------
+  Detections det = DetectAndMatch(in, options, norm, first_features);
+  res.features0 = det.features0;
+  res.features1 = det.features1;
+  res.matches = int(det.corr.size());
+  // The first estimate needs fewer points than the final one (the guided pass adds more).
+  const int min_first = std::min(options.min_inliers, 50);
+  WHVS_CHECK(res.matches >= min_first, "self-calibration: only ", res.matches, " putative matches over ", nf,
+             " frames (", res.features0, " cam0 / ", res.features1, " cam1 features), need at least ", min_first,
+             ": too little texture, wrong masks, or the cameras do not overlap");
+
+  // ---- essential matrix on normalized points -------------------------------------------
+  Correspondences corr = std::move(det.corr);
+  PoseEstimate est = EssentialPose(rig, corr, options, min_first);
+
+  // ---- refinement: LM on Sampson distances, inliers re-selected --------------------------
+  res.initial_rms_epipolar_px = RmsSampson(rig, corr, est.idx, est.R, est.t);
+  est.rms = RefineWithReselection(rig, corr, options.ransac_threshold_px, &est.idx, &est.R, &est.t);
+  WHVS_LOG_INFO("self-calibration: refined: ", est.idx.size(), " inliers, rms Sampson distance ",
+                res.initial_rms_epipolar_px, " -> ", est.rms, " px");
+
+  // ---- guided matching along the epipolar lines, then refinement again ------------------
+  if (options.guided_matching) GuidedRefinement(rig, det, options, norm, &corr, &est, &res);
+
+  // ---- cheirality of the refined pose; points behind a camera are not inliers -----------
+  EnforceCheirality(rig, corr, options, &est, &res);
+
+  FillResult(corr, est, options, nf, &res);
+  const Eigen::Vector3d c1 = -est.R.transpose() * est.t;
+  WHVS_LOG_INFO("self-calibration: ", res.inliers, " inliers, rms Sampson distance ", est.rms,
                 " px; cam1 centre direction in cam0 (", c1.x(), ", ", c1.y(), ", ", c1.z(), ") (",
                 Seconds(t_start), " s)");
   return res;

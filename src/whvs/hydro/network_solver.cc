@@ -135,10 +135,35 @@ class NetworkPotentialSolver : public PotentialSolver {
     int i, j;
     double kx, ky, kap;
   };
+  // The fitted energy of pass 1: per mode (j * nx + i) sum_t A c*^2, and of the uniform
+  // current sum_t N (<U_x>^2 + <U_y>^2).
+  struct FittedEnergy {
+    std::vector<double> modes;
+    double mean = 0;
+  };
+  // The retained modes' share of the energy (kept_ holds them).
+  struct KeptModes {
+    double wave_energy = 0;  // all modes
+    double kept_energy = 0;  // the retained ones
+    double kappa_max = 0;    // largest wavenumber retained (rad/m)
+  };
   // Least-squares targets of frame t for all modes (c*, size ny*nx) and the means; with
   // `net` (M + 2 values of the current fit) the data are first corrected to z = eta.
   void FrameTargets(int t, const float* net, std::vector<double>* cstar, double* mu, double* mv) const;
   double Train(torch::Tensor targets, int epochs, const char* stage);
+  // Stages of Fit.
+  void SetGrid(const SurfaceVelocity& s);
+  double GcvLambda(const SurfaceVelocity& s) const;
+  void SetModeWeights();
+  FittedEnergy ModeEnergies() const;
+  KeptModes SelectModes(const std::vector<double>& energy);
+  torch::Tensor Targets(const std::vector<float>* net) const;
+  void SetLossWeights(const FittedEnergy& fitted, const KeptModes& kept);
+  int TimeFeatureCount(const torch::Tensor& targets) const;
+  torch::Tensor TimeFeatures(int J) const;
+  void RecordDetails(int J, int threads, const KeptModes& kept);
+  void Predict();
+  double RelativeMisfit(const torch::Tensor& targets);
 
   PotentialSolverOptions options_;
   const SurfaceVelocity* surface_ = nullptr;
@@ -237,9 +262,8 @@ double NetworkPotentialSolver::Train(torch::Tensor targets, int epochs, const ch
   return last;
 }
 
-void NetworkPotentialSolver::Fit(const SurfaceVelocity& s) {
-  const auto t_start = std::chrono::steady_clock::now();
-  const NetworkSolverOptions& no = options_.network;
+// Checks the surface velocity record and takes its grid; the transforms of that grid.
+void NetworkPotentialSolver::SetGrid(const SurfaceVelocity& s) {
   surface_ = &s;
   const GridRecord& ux = s.ux;
   WHVS_CHECK(ux.nt >= 2 && ux.nx >= 2 && ux.ny >= 2, "network solver: surface velocity grid too small (", ux.nx,
@@ -250,31 +274,21 @@ void NetworkPotentialSolver::Fit(const SurfaceVelocity& s) {
   WHVS_CHECK(options_.edge_mode == "potential", "--edge-mode ", options_.edge_mode,
              ": only 'potential' is implemented for --solver network (blend: use --solver direct)");
   nx_ = ux.nx, ny_ = ux.ny, nt_ = ux.nt, dx_ = ux.dx, dy_ = ux.dy;
-  const size_t n = size_t(nx_) * ny_;
   tr_ = std::make_unique<Transforms>(ny_, nx_);
-  torch::manual_seed(no.seed);
-  // torch's intra-op pool: `threads` (default 1; see NetworkSolverOptions::threads). It shares
-  // OpenMP with the rest of the program (at::set_num_threads sets OpenMP's count), so the
-  // caller's count is restored when Fit returns.
-  const int omp_threads = omp_get_max_threads();
-  const int threads = no.threads > 0 ? no.threads : omp_threads;
-  struct RestoreThreads {
-    int n;
-    ~RestoreThreads() { omp_set_num_threads(n); }
-  } restore{omp_threads};
+}
 
-  // lambda: the direct solver's GCV rule unless given
-  if (options_.lambda >= 0) {
-    lambda_ = options_.lambda;
-  } else {
-    PotentialSolverOptions d = options_;
-    d.solver = "direct";
-    DirectPotentialSolver direct(d);
-    direct.Fit(s);
-    lambda_ = direct.lambda();
-  }
+// lambda by the direct solver's GCV rule.
+double NetworkPotentialSolver::GcvLambda(const SurfaceVelocity& s) const {
+  PotentialSolverOptions d = options_;
+  d.solver = "direct";
+  DirectPotentialSolver direct(d);
+  direct.Fit(s);
+  return direct.lambda();
+}
 
-  // per-mode weights of the spectral form of Eq. (5)
+// Per-mode weights of the spectral form of Eq. (5): A_, bx_, by_, bz_.
+void NetworkPotentialSolver::SetModeWeights() {
+  const size_t n = size_t(nx_) * ny_;
   const double wh = options_.horizontal_weight;
   A_.assign(n, 0), bx_.assign(n, 0), by_.assign(n, 0), bz_.assign(n, 0);
   for (int j = 0; j < ny_; ++j)
@@ -288,10 +302,13 @@ void NetworkPotentialSolver::Fit(const SurfaceVelocity& s) {
       A_[p] = wh * (wx * kx * kx + wy * ky * ky) + wz * kap * kap * (1 + lambda_);
       bx_[p] = -wh * wx * kx, by_[p] = -wh * wy * ky, bz_[p] = wz * kap;
     }
+}
 
-  // pass 1: the fitted energy of every mode, sum_t A c*^2
-  std::vector<double> energy(n, 0.0);
-  double mean_energy = 0;
+// Pass 1: the fitted energy of every mode, sum_t A c*^2.
+NetworkPotentialSolver::FittedEnergy NetworkPotentialSolver::ModeEnergies() const {
+  const size_t n = size_t(nx_) * ny_;
+  FittedEnergy fitted;
+  fitted.modes.assign(n, 0.0);
 #pragma omp parallel
   {
     std::vector<double> local(n, 0.0), c;
@@ -305,85 +322,113 @@ void NetworkPotentialSolver::Fit(const SurfaceVelocity& s) {
     }
 #pragma omp critical
     {
-      for (size_t p = 0; p < n; ++p) energy[p] += local[p];
-      mean_energy += me;
+      for (size_t p = 0; p < n; ++p) fitted.modes[p] += local[p];
+      fitted.mean += me;
     }
   }
-  const double wave_energy = std::accumulate(energy.begin(), energy.end(), 0.0);
+  return fitted;
+}
+
+// kept_: the modes of most energy, up to max_modes or mode_energy of the total, in index order.
+NetworkPotentialSolver::KeptModes NetworkPotentialSolver::SelectModes(const std::vector<double>& energy) {
+  const NetworkSolverOptions& no = options_.network;
+  const size_t n = energy.size();
+  KeptModes kept;
+  kept.wave_energy = std::accumulate(energy.begin(), energy.end(), 0.0);
   std::vector<int> order(n);
   std::iota(order.begin(), order.end(), 0);
   std::sort(order.begin(), order.end(), [&](int a, int b) { return energy[a] > energy[b]; });
   kept_.clear();
-  double kept_energy = 0, kap_max = 0;
   for (int p : order) {
-    if (energy[p] <= 0 || int(kept_.size()) >= no.max_modes || kept_energy >= no.mode_energy * wave_energy) break;
+    if (energy[p] <= 0 || int(kept_.size()) >= no.max_modes || kept.kept_energy >= no.mode_energy * kept.wave_energy)
+      break;
     kept_.push_back(p);
-    kept_energy += energy[p];
+    kept.kept_energy += energy[p];
   }
   std::sort(kept_.begin(), kept_.end());
-  for (int p : kept_) kap_max = std::max(kap_max, std::hypot(M_PI * (p % nx_) / (nx_ * dx_), M_PI * (p / nx_) / (ny_ * dy_)));
-  const int M = int(kept_.size()), O = M + 2;
+  for (int p : kept_)
+    kept.kappa_max =
+        std::max(kept.kappa_max, std::hypot(M_PI * (p % nx_) / (nx_ * dx_), M_PI * (p / nx_) / (ny_ * dy_)));
+  return kept;
+}
 
-  // pass 2: targets of the kept modes, (nt x O), and their weights
-  auto targets_of = [&](const std::vector<float>* net) {
-    torch::Tensor T = torch::zeros({nt_, O}, torch::kFloat);
-    float* tp = T.data_ptr<float>();
+// Pass 2: the targets of the kept modes, then U0, V0, per frame (nt x (M + 2)); with `net`
+// (the current coefficients, nt x (M + 2)) the data corrected to z = eta.
+torch::Tensor NetworkPotentialSolver::Targets(const std::vector<float>* net) const {
+  const int M = int(kept_.size()), O = M + 2;
+  torch::Tensor T = torch::zeros({nt_, O}, torch::kFloat);
+  float* tp = T.data_ptr<float>();
 #pragma omp parallel
-    {
-      std::vector<double> c;
+  {
+    std::vector<double> c;
 #pragma omp for schedule(dynamic, 4)
-      for (int t = 0; t < nt_; ++t) {
-        double mu = 0, mv = 0;
-        FrameTargets(t, net ? net->data() + size_t(t) * O : nullptr, &c, &mu, &mv);
-        for (int r = 0; r < M; ++r) tp[size_t(t) * O + r] = float(c[kept_[r]]);
-        tp[size_t(t) * O + M] = float(mu), tp[size_t(t) * O + M + 1] = float(mv);
-      }
+    for (int t = 0; t < nt_; ++t) {
+      double mu = 0, mv = 0;
+      FrameTargets(t, net ? net->data() + size_t(t) * O : nullptr, &c, &mu, &mv);
+      for (int r = 0; r < M; ++r) tp[size_t(t) * O + r] = float(c[kept_[r]]);
+      tp[size_t(t) * O + M] = float(mu), tp[size_t(t) * O + M + 1] = float(mv);
     }
-    return T;
-  };
-  torch::Tensor targets = targets_of(nullptr);
+  }
+  return T;
+}
+
+// The weights of the targets in the loss (A of each kept mode, N for U0 and V0) and the
+// loss's normalization (the fitted energy per frame).
+void NetworkPotentialSolver::SetLossWeights(const FittedEnergy& fitted, const KeptModes& kept) {
+  const size_t n = size_t(nx_) * ny_;
+  const int M = int(kept_.size()), O = M + 2;
   weight_ = torch::empty({O}, torch::kFloat);
   for (int r = 0; r < M; ++r) weight_[r] = float(A_[kept_[r]]);
   weight_[M] = float(n), weight_[M + 1] = float(n);
-  energy_norm_ = std::max((kept_energy + mean_energy) / nt_, 1e-30);
+  energy_norm_ = std::max((kept.kept_energy + fitted.mean) / nt_, 1e-30);
+}
 
-  // temporal features: cosine basis on tau = t / (nt - 1); J from the energy of c* along time
-  int J = 1;
+// The number J of temporal features: the cosine frequencies holding time_energy of the
+// energy of the targets along time (DCT-I of each), at least 1.
+int NetworkPotentialSolver::TimeFeatureCount(const torch::Tensor& targets) const {
+  const NetworkSolverOptions& no = options_.network;
+  const size_t n = size_t(nx_) * ny_;
+  const int M = int(kept_.size()), O = M + 2;
+  std::vector<double> tspec(nt_, 0.0);
+  const float* tp = targets.data_ptr<float>();
+  Buffer a(nt_), b(nt_);
+  fftw_plan plan;
   {
-    std::vector<double> tspec(nt_, 0.0);
-    const float* tp = targets.data_ptr<float>();
-    Buffer a(nt_), b(nt_);
-    fftw_plan plan;
-    {
-      std::lock_guard<std::mutex> lock(FftwPlannerMutex());
-      plan = nt_ >= 2 ? fftw_plan_r2r_1d(nt_, a.p, b.p, FFTW_REDFT00, FFTW_ESTIMATE) : nullptr;
-    }
-    for (int r = 0; r < O; ++r) {
-      const double wr = r < M ? A_[kept_[r]] : double(n);
-      for (int t = 0; t < nt_; ++t) a.p[t] = tp[size_t(t) * O + r];
-      fftw_execute_r2r(plan, a.p, b.p);
-      for (int q = 0; q < nt_; ++q) tspec[q] += wr * b.p[q] * b.p[q];
-    }
-    {
-      std::lock_guard<std::mutex> lock(FftwPlannerMutex());
-      fftw_destroy_plan(plan);
-    }
-    const double total = std::accumulate(tspec.begin(), tspec.end(), 0.0);
-    double acc = 0;
-    J = 0;
-    while (J < nt_ && J < no.max_time_features && (total <= 0 || acc < no.time_energy * total)) acc += tspec[J++];
-    J = std::max(J, 1);
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
+    plan = nt_ >= 2 ? fftw_plan_r2r_1d(nt_, a.p, b.p, FFTW_REDFT00, FFTW_ESTIMATE) : nullptr;
   }
-  gamma_ = torch::empty({nt_, J}, torch::kFloat);
+  for (int r = 0; r < O; ++r) {
+    const double wr = r < M ? A_[kept_[r]] : double(n);
+    for (int t = 0; t < nt_; ++t) a.p[t] = tp[size_t(t) * O + r];
+    fftw_execute_r2r(plan, a.p, b.p);
+    for (int q = 0; q < nt_; ++q) tspec[q] += wr * b.p[q] * b.p[q];
+  }
   {
-    float* g = gamma_.data_ptr<float>();
-    for (int t = 0; t < nt_; ++t)
-      for (int q = 0; q < J; ++q) g[size_t(t) * J + q] = float(std::cos(M_PI * q * (nt_ > 1 ? double(t) / (nt_ - 1) : 0.0)));
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
+    fftw_destroy_plan(plan);
   }
-  // output scales: rms of each target over the record
-  const torch::Tensor scale = targets.square().mean(0).sqrt();
-  net_ = CoefficientNet(J, no.hidden, no.hidden_layers, O, scale);
+  const double total = std::accumulate(tspec.begin(), tspec.end(), 0.0);
+  double acc = 0;
+  int J = 0;
+  while (J < nt_ && J < no.max_time_features && (total <= 0 || acc < no.time_energy * total)) acc += tspec[J++];
+  return std::max(J, 1);
+}
 
+// The temporal features gamma_q(t) = cos(pi q tau), tau = t / (nt - 1), q < J: (nt x J).
+torch::Tensor NetworkPotentialSolver::TimeFeatures(int J) const {
+  torch::Tensor gamma = torch::empty({nt_, J}, torch::kFloat);
+  float* g = gamma.data_ptr<float>();
+  for (int t = 0; t < nt_; ++t)
+    for (int q = 0; q < J; ++q)
+      g[size_t(t) * J + q] = float(std::cos(M_PI * q * (nt_ > 1 ? double(t) / (nt_ - 1) : 0.0)));
+  return gamma;
+}
+
+// details_: the training setup, the network's shape and the retained modes (stages: empty).
+void NetworkPotentialSolver::RecordDetails(int J, int threads, const KeptModes& kept) {
+  const NetworkSolverOptions& no = options_.network;
+  const size_t n = size_t(nx_) * ny_;
+  const int M = int(kept_.size()), O = M + 2;
   details_ = nlohmann::json::object();
   details_["seed"] = no.seed;
   details_["optimizer"] = "Adam";
@@ -408,33 +453,71 @@ void NetworkPotentialSolver::Fit(const SurfaceVelocity& s) {
   details_["parameters"] = params;
   details_["modes_total"] = int(n) - 1;
   details_["modes_kept"] = M;
-  details_["mode_energy_kept"] = wave_energy > 0 ? kept_energy / wave_energy : 1.0;
-  details_["kappa_max_kept_rad_m"] = kap_max;
+  details_["mode_energy_kept"] = kept.wave_energy > 0 ? kept.kept_energy / kept.wave_energy : 1.0;
+  details_["kappa_max_kept_rad_m"] = kept.kappa_max;
   details_["stages"] = nlohmann::json::array();
+}
+
+// coef_: the network evaluated at every frame.
+void NetworkPotentialSolver::Predict() {
+  const int O = int(kept_.size()) + 2;
+  torch::NoGradGuard ng;
+  torch::Tensor c = net_->forward(gamma_).contiguous();
+  coef_.assign(c.data_ptr<float>(), c.data_ptr<float>() + size_t(nt_) * O);
+}
+
+// Misfit of coef_ against `targets`, relative to the fitted energy.
+double NetworkPotentialSolver::RelativeMisfit(const torch::Tensor& targets) {
+  const int O = int(kept_.size()) + 2;
+  const torch::Tensor c = torch::from_blob(coef_.data(), {nt_, O}, torch::kFloat);
+  return (c - targets).square().mul(weight_).sum().item<double>() / (double(nt_) * energy_norm_);
+}
+
+void NetworkPotentialSolver::Fit(const SurfaceVelocity& s) {
+  const auto t_start = std::chrono::steady_clock::now();
+  const NetworkSolverOptions& no = options_.network;
+  SetGrid(s);
+  torch::manual_seed(no.seed);
+  // torch's intra-op pool: `threads` (default 1; see NetworkSolverOptions::threads). It shares
+  // OpenMP with the rest of the program (at::set_num_threads sets OpenMP's count), so the
+  // caller's count is restored when Fit returns.
+  const int omp_threads = omp_get_max_threads();
+  const int threads = no.threads > 0 ? no.threads : omp_threads;
+  struct RestoreThreads {
+    int n;
+    ~RestoreThreads() { omp_set_num_threads(n); }
+  } restore{omp_threads};
+
+  // lambda: the direct solver's GCV rule unless given
+  lambda_ = options_.lambda >= 0 ? options_.lambda : GcvLambda(s);
+  SetModeWeights();
+  const FittedEnergy fitted = ModeEnergies();
+  const KeptModes kept = SelectModes(fitted.modes);
+  torch::Tensor targets = Targets(nullptr);
+  SetLossWeights(fitted, kept);
+
+  // temporal features: cosine basis on tau = t / (nt - 1); J from the energy of c* along time
+  const int J = TimeFeatureCount(targets);
+  gamma_ = TimeFeatures(J);
+  // output scales: rms of each target over the record
+  const torch::Tensor scale = targets.square().mean(0).sqrt();
+  net_ = CoefficientNet(J, no.hidden, no.hidden_layers, int(kept_.size()) + 2, scale);
+  RecordDetails(J, threads, kept);
 
   at::set_num_threads(threads);
   Train(targets, no.epochs, "z=0");
-  auto predict = [&]() {
-    torch::NoGradGuard ng;
-    torch::Tensor c = net_->forward(gamma_).contiguous();
-    coef_.assign(c.data_ptr<float>(), c.data_ptr<float>() + size_t(nt_) * O);
-  };
-  predict();
+  Predict();
   if (options_.fit_level == "eta") {
     for (int it = 0; it < options_.eta_iterations; ++it) {
       omp_set_num_threads(omp_threads);  // the correction passes run on OpenMP
-      targets = targets_of(&coef_);
+      targets = Targets(&coef_);
       at::set_num_threads(threads);
       Train(targets, no.eta_epochs, "z=eta correction");
-      predict();
+      Predict();
     }
   }
   // misfit of the final coefficients against the final targets (relative to the fitted energy)
-  {
-    const torch::Tensor c = torch::from_blob(coef_.data(), {nt_, O}, torch::kFloat);
-    details_["final_relative_misfit"] =
-        (c - targets).square().mul(weight_).sum().item<double>() / (double(nt_) * energy_norm_);
-  }
+  details_["final_relative_misfit"] = RelativeMisfit(targets);
   details_["fit_seconds"] = Seconds(t_start);
   gamma_ = torch::Tensor();
 }

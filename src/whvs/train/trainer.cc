@@ -299,10 +299,20 @@ ValidationMetrics Validate(model::WhvsNet& net, const std::vector<Batch>& crops)
   return m;
 }
 
-TrainSummary RunTraining(const TrainOptions& o) {
-  o.Check();
-  const fs::path ckpt = CheckpointDir(o.out);
-  const bool resuming = o.resume && !ckpt.empty();
+namespace {
+
+// Where a run starts: the checkpoint folder of --out ("" when there is none) and whether the
+// run continues it.
+struct RunStart {
+  fs::path ckpt;
+  bool resuming = false;
+};
+
+// Checks --out against --resume, --overwrite and the inputs (nothing is written yet).
+RunStart CheckRunStart(const TrainOptions& o) {
+  RunStart start;
+  start.ckpt = CheckpointDir(o.out);
+  start.resuming = o.resume && !start.ckpt.empty();
   if (!o.resume && fs::exists(o.out)) {
     WHVS_CHECK(o.overwrite, "train: ", o.out.string(),
                " exists (use --resume to continue its checkpoint, or --overwrite to start again)");
@@ -316,204 +326,288 @@ TrainSummary RunTraining(const TrainOptions& o) {
     CheckOutputOutsideInputs(o.out, inputs);
   else
     CheckOutputFolder(o.out, inputs, o.overwrite);
-  if (o.resume && ckpt.empty()) {
+  if (o.resume && start.ckpt.empty()) {
     WHVS_CHECK(fs::exists(o.out), "train: --resume: there is no checkpoint in ", o.out.string(),
                " (the folder does not exist); to start a new run, leave out --resume");
     WHVS_THROW("train: --resume: there is no checkpoint in ", o.out.string(),
                " (no checkpoint/state.json); to start a new run there, use --overwrite instead of --resume "
                "(it deletes the folder first)");
   }
-  model::SetIntraOpThreads(o.threads);  // 0: the process's cores (model/threads.h)
-  torch::manual_seed(o.seed);
+  return start;
+}
 
+// fn(), an Error from it prefixed by the option the data came from.
+template <typename Fn>
+decltype(auto) WithOption(const char* option, const Fn& fn) {
+  try {
+    return fn();
+  } catch (const Error& e) {
+    WHVS_THROW("train: ", option, ": ", e.what());
+  }
+}
+
+// The frames training crops are drawn from and the fixed validation crops.
+struct TrainingData {
+  std::vector<StereoFrame> frames;
+  std::vector<Batch> val, val_occ;  // val_occ: the same crops with occluders (with occlusion augmentation)
+  bool occlusion = false;           // occlusion augmentation (crop.occlusion_probability > 0)
+};
+
+TrainingData LoadTrainingData(const TrainOptions& o) {
   WHVS_LOG_INFO("train: loading frames");
-  // Errors in the data name the option they came from.
-  auto with_option = [](const char* option, const auto& fn) {
-    try {
-      return fn();
-    } catch (const Error& e) {
-      WHVS_THROW("train: ", option, ": ", e.what());
-    }
-  };
-  const auto frames = with_option("--data", [&] {
+  TrainingData d;
+  d.frames = WithOption("--data", [&] {
     auto f = LoadStereoFrames(o.data);
     for (const auto& x : f) CheckCropFits(x, o.crop);
     return f;
   });
-  std::vector<Batch> val, val_occ;  // val_occ: the same crops with occluders (with occlusion augmentation)
-  const bool occlusion = o.crop.occlusion_probability > 0;
+  d.occlusion = o.crop.occlusion_probability > 0;
   if (!o.val.empty()) {
-    with_option("--val", [&] {
+    WithOption("--val", [&] {
       const auto val_frames = LoadStereoFrames(o.val);
-      val = ValidationCrops(val_frames, o.val_crops_per_frame, o.crop);
-      if (occlusion) val_occ = ValidationCrops(val_frames, o.val_crops_per_frame, o.crop, true);
+      d.val = ValidationCrops(val_frames, o.val_crops_per_frame, o.crop);
+      if (d.occlusion) d.val_occ = ValidationCrops(val_frames, o.val_crops_per_frame, o.crop, true);
       return 0;
     });
   }
-  WHVS_LOG_INFO("train: ", frames.size(), " training frames, ", val.size(), " validation crops",
-                occlusion ? " (and the same with occluders)" : "");
+  WHVS_LOG_INFO("train: ", d.frames.size(), " training frames, ", d.val.size(), " validation crops",
+                d.occlusion ? " (and the same with occluders)" : "");
+  return d;
+}
 
-  model::WhvsNet net(o.net);
-  torch::optim::AdamW opt(net->parameters(), torch::optim::AdamWOptions(o.lr).weight_decay(o.weight_decay));
-  if (!o.init.empty() && !resuming) {
-    WHVS_CHECK(fs::exists(o.init), "train: --init: ", o.init.string(), " does not exist");
-    const int64_t copied = CopyMatchingTensors(*model::LoadWhvsNet(o.init.string()), *net);
-    WHVS_CHECK(copied > 0, "train: --init: no parameter of ", o.init.string(), " matches the network");
-    WHVS_LOG_INFO("train: --init ", o.init.string(), ": ", copied, " tensors copied, ",
-                  static_cast<int64_t>(net->named_parameters().size()) - copied, " newly initialised");
+// --init: the parameters of the weights file `init` whose name and shape match are copied into net.
+void InitFromWeights(const fs::path& init, model::WhvsNet& net) {
+  WHVS_CHECK(fs::exists(init), "train: --init: ", init.string(), " does not exist");
+  const int64_t copied = CopyMatchingTensors(*model::LoadWhvsNet(init.string()), *net);
+  WHVS_CHECK(copied > 0, "train: --init: no parameter of ", init.string(), " matches the network");
+  WHVS_LOG_INFO("train: --init ", init.string(), ": ", copied, " tensors copied, ",
+                static_cast<int64_t>(net->named_parameters().size()) - copied, " newly initialised");
+}
+
+// Throws naming (up to three of) the options in which a checkpoint's (`was`) differ from this run's.
+void CheckResumeOptions(const json& was, const json& key, const fs::path& state_file) {
+  if (was == key) return;
+  std::vector<std::string> diff;
+  Differences(was, key, "", &diff);
+  std::string what;
+  for (size_t i = 0; i < diff.size() && i < 3; ++i) what += (i ? "; " : "") + diff[i];
+  if (diff.size() > 3) what += "; and " + std::to_string(diff.size() - 3) + " more";
+  WHVS_THROW("train: --resume: ", what,
+             ". Resume with the options of ", state_file.string(),
+             " (only --steps, --stop-after, --max-minutes, --val-every and the data folders may change), "
+             "or start a new run in another --out");
+}
+
+// --resume: the state (step, best score, elapsed time, RNG), the weights and the optimizer
+// state of the checkpoint folder ckpt, whose options must equal `key`.
+void LoadCheckpoint(const fs::path& ckpt, const json& key, model::WhvsNet& net, torch::optim::AdamW& opt, State* st,
+                    std::mt19937_64* rng) {
+  // Every file of the checkpoint is read so that a damaged one is an error in one line
+  // naming it (weights files: their zip CRC-32s are checked, model/weights_file.h).
+  const fs::path state_file = ckpt / "state.json", model_file = ckpt / "model.pt",
+                 optimizer_file = ckpt / "optimizer.pt";
+  json j;
+  try {
+    j = json::parse(ReadTextFile(state_file));
+  } catch (const json::exception& e) {
+    WHVS_THROW(state_file.string(), ": not valid JSON (", e.what(), "): the checkpoint is damaged");
   }
-  State st;
-  std::mt19937_64 rng(o.seed);
-  const json key = ResumeKey(o);
-  if (resuming) {
-    // Every file of the checkpoint is read so that a damaged one is an error in one line
-    // naming it (weights files: their zip CRC-32s are checked, model/weights_file.h).
-    const fs::path state_file = ckpt / "state.json", model_file = ckpt / "model.pt",
-                   optimizer_file = ckpt / "optimizer.pt";
-    json j;
-    try {
-      j = json::parse(ReadTextFile(state_file));
-    } catch (const json::exception& e) {
-      WHVS_THROW(state_file.string(), ": not valid JSON (", e.what(), "): the checkpoint is damaged");
-    }
-    WHVS_CHECK(j.is_object() && j.contains("options"), state_file.string(),
-               ": no field options: not a whvs train checkpoint, or a damaged one");
-    if (j["options"] != key) {
-      std::vector<std::string> diff;
-      Differences(j["options"], key, "", &diff);
-      std::string what;
-      for (size_t i = 0; i < diff.size() && i < 3; ++i) what += (i ? "; " : "") + diff[i];
-      if (diff.size() > 3) what += "; and " + std::to_string(diff.size() - 3) + " more";
-      WHVS_THROW("train: --resume: ", what,
-                 ". Resume with the options of ", state_file.string(),
-                 " (only --steps, --stop-after, --max-minutes, --val-every and the data folders may change), "
-                 "or start a new run in another --out");
-    }
-    st.step = StateField<int64_t>(j, "step", state_file);
-    st.best = StateField<double>(j, "best_val_epe", state_file);
-    st.elapsed = StateField<double>(j, "elapsed_s", state_file);
-    {
-      std::istringstream in(StateField<std::string>(j, "rng", state_file));
-      in >> rng;
-      WHVS_CHECK(!in.fail(), state_file.string(), ": field rng: not a random generator state (the checkpoint is damaged)");
-    }
-    WHVS_CHECK(st.step >= 0, state_file.string(), ": field step: expected >= 0, got ", st.step);
-    WHVS_CHECK(fs::exists(model_file), model_file.string(), ": not found (the checkpoint is incomplete)");
-    WHVS_CHECK(fs::exists(optimizer_file), optimizer_file.string(), ": not found (the checkpoint is incomplete)");
-    auto loaded = model::LoadWhvsNet(model_file.string());
-    WHVS_CHECK(CopyMatchingTensors(*loaded, *net) == static_cast<int64_t>(net->named_parameters().size()),
-               model_file.string(), ": the checkpoint's weights do not match the network of these options");
-    const model::MappedFile optimizer_bytes = model::OpenVerifiedTorchFile(optimizer_file.string());
-    try {
-      torch::load(opt, optimizer_bytes.data(), optimizer_bytes.size());
-    } catch (const c10::Error& e) {
-      WHVS_THROW(optimizer_file.string(), ": cannot read the optimizer state: ", OneLine(e.what_without_backtrace()));
-    } catch (const std::exception& e) {
-      WHVS_THROW(optimizer_file.string(), ": cannot read the optimizer state: ", OneLine(e.what()));
-    }
-    WHVS_LOG_INFO("train: resumed from ", ckpt.string(), " at step ", st.step);
+  WHVS_CHECK(j.is_object() && j.contains("options"), state_file.string(),
+             ": no field options: not a whvs train checkpoint, or a damaged one");
+  CheckResumeOptions(j["options"], key, state_file);
+  st->step = StateField<int64_t>(j, "step", state_file);
+  st->best = StateField<double>(j, "best_val_epe", state_file);
+  st->elapsed = StateField<double>(j, "elapsed_s", state_file);
+  {
+    std::istringstream in(StateField<std::string>(j, "rng", state_file));
+    in >> *rng;
+    WHVS_CHECK(!in.fail(), state_file.string(), ": field rng: not a random generator state (the checkpoint is damaged)");
   }
-  // --overwrite: the old folder goes only now that the data, the network and --init have
-  // been read (a bad input leaves it as it was).
+  WHVS_CHECK(st->step >= 0, state_file.string(), ": field step: expected >= 0, got ", st->step);
+  WHVS_CHECK(fs::exists(model_file), model_file.string(), ": not found (the checkpoint is incomplete)");
+  WHVS_CHECK(fs::exists(optimizer_file), optimizer_file.string(), ": not found (the checkpoint is incomplete)");
+  auto loaded = model::LoadWhvsNet(model_file.string());
+  WHVS_CHECK(CopyMatchingTensors(*loaded, *net) == static_cast<int64_t>(net->named_parameters().size()),
+             model_file.string(), ": the checkpoint's weights do not match the network of these options");
+  const model::MappedFile optimizer_bytes = model::OpenVerifiedTorchFile(optimizer_file.string());
+  try {
+    torch::load(opt, optimizer_bytes.data(), optimizer_bytes.size());
+  } catch (const c10::Error& e) {
+    WHVS_THROW(optimizer_file.string(), ": cannot read the optimizer state: ", OneLine(e.what_without_backtrace()));
+  } catch (const std::exception& e) {
+    WHVS_THROW(optimizer_file.string(), ": cannot read the optimizer state: ", OneLine(e.what()));
+  }
+  WHVS_LOG_INFO("train: resumed from ", ckpt.string(), " at step ", st->step);
+}
+
+// The output folder with its marker and train.json. --overwrite: the old folder goes only
+// now that the data, the network and --init have been read (a bad input leaves it as it was).
+void PrepareOutputFolder(const TrainOptions& o, const TrainingData& data, const model::WhvsNet& net) {
   if (!o.resume && o.overwrite) fs::remove_all(o.out);
   fs::create_directories(o.out);
   if (!IsWhvsOutputFolder(o.out)) WriteOutputMarker(o.out, "train");
-  {
-    json t = ToJson(o);
-    t["training_frames"] = frames.size();
-    t["validation_crops"] = val.size();
-    t["parameters"] = model::CountParameters(*net);
-    t["threads"] = at::get_num_threads();
-    WriteAtomically(o.out / "train.json", [&](const fs::path& tmp) { std::ofstream(tmp) << t.dump(1) << "\n"; });
-  }
+  json t = ToJson(o);
+  t["training_frames"] = data.frames.size();
+  t["validation_crops"] = data.val.size();
+  t["parameters"] = model::CountParameters(*net);
+  t["threads"] = at::get_num_threads();
+  WriteAtomically(o.out / "train.json", [&](const fs::path& tmp) { std::ofstream(tmp) << t.dump(1) << "\n"; });
+}
+
+// log.csv, opened for appending; the header line when the file is new.
+std::ofstream OpenLog(const TrainOptions& o, bool occlusion) {
   const bool new_log = !fs::exists(o.out / "log.csv");
   std::ofstream logf(o.out / "log.csv", std::ios::app);
   if (new_log)
     logf << "step,lr,loss,train_epe,val_epe,val_bad1,val_far_epe," << (occlusion ? "val_occluded_epe," : "")
          << "seconds\n";
+  return logf;
+}
 
+// The training loop: optimizer steps until `steps` (or stop_after, max_minutes, a signal), a
+// log line every log_every steps and at every validation, a checkpoint every
+// checkpoint_minutes and at the end.
+class TrainingLoop {
+ public:
+  TrainingLoop(const TrainOptions& o, const TrainingData& data, const json& key, model::WhvsNet& net,
+               torch::optim::AdamW& opt, State* st, std::mt19937_64* rng, std::ofstream* log)
+      : o_(o), data_(data), key_(key), net_(net), opt_(opt), st_(*st), rng_(*rng), log_(*log) {}
+  TrainSummary Run();
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  static double SecondsSince(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+  void Step(double lr);
+  std::string Validation();
+  void WriteLog(double lr, double secs, const std::string& vals);
+  void Checkpoint();
+
+  const TrainOptions& o_;
+  const TrainingData& data_;
+  const json& key_;
+  model::WhvsNet& net_;
+  torch::optim::AdamW& opt_;
+  State& st_;
+  std::mt19937_64& rng_;
+  std::ofstream& log_;
+  TrainSummary summary_;
+  Clock::time_point t0_, last_ckpt_;
+  double elapsed0_ = 0;                // elapsed seconds of the checkpoint resumed from
+  double loss_acc_ = 0, epe_acc_ = 0;  // sums since the last log line
+  int acc_n_ = 0;
+};
+
+TrainSummary TrainingLoop::Run() {
   // Ctrl-C or SIGTERM ends the step under way, then the run stops with a checkpoint as at
   // its end (summary.signal says which signal).
   const StopOnSignal stop_on_signal;
-  TrainSummary summary;
-  summary.first_step = st.step;
-  using clock = std::chrono::steady_clock;
-  const auto t0 = clock::now();
-  auto last_ckpt = t0;
-  const double elapsed0 = st.elapsed;
-  double loss_acc = 0, epe_acc = 0;
-  int acc_n = 0;
-  auto checkpoint = [&] {
-    std::ostringstream r;
-    r << rng;
-    st.rng = r.str();
-    st.elapsed = elapsed0 + std::chrono::duration<double>(clock::now() - t0).count();
-    SaveCheckpoint(o.out, net, opt, st, key);
-    last_ckpt = clock::now();
-  };
-  net->train();
-  while (st.step < o.steps && g_signal == 0) {
-    const double lr = LearningRate(o, st.step);
-    SetLearningRate(opt, lr);
-    const Batch b = SampleBatch(frames, o.batch, o.crop, rng);
-    auto out = net->forward(b.left, b.right, b.extrinsics);
-    double epe = 0;
-    auto loss = TrainingLoss(out, b, o, &epe);
-    opt.zero_grad();
-    loss.backward();
-    if (o.grad_clip > 0) torch::nn::utils::clip_grad_norm_(net->parameters(), o.grad_clip);
-    opt.step();
-    ++st.step;
-    loss_acc += loss.item<double>();
-    epe_acc += epe;
-    ++acc_n;
-    const double secs = elapsed0 + std::chrono::duration<double>(clock::now() - t0).count();
-    const bool do_val = !val.empty() && (st.step % o.val_every == 0 || st.step == o.steps);
-    if (st.step % o.log_every == 0 || do_val) {
-      std::string vals = occlusion ? ",,,," : ",,,";
-      if (do_val) {
-        const auto m = Validate(net, val);
-        char buf[128];
-        std::snprintf(buf, sizeof buf, ",%.4f,%.4f,%.4f", m.epe, m.bad1, m.far_epe);
-        vals = buf;
-        summary.last_val_epe = m.epe;
-        // The score best.pt is selected by: the clean EPE, or with occlusion augmentation the
-        // mean of the clean and the occluded EPE.
-        double score = m.epe;
-        if (occlusion) {
-          const auto mo = Validate(net, val_occ);
-          std::snprintf(buf, sizeof buf, ",%.4f", mo.epe);
-          vals += buf;
-          score = 0.5 * (m.epe + mo.epe);
-          WHVS_LOG_INFO("train: step ", st.step, " occluded validation EPE ", mo.epe, " px");
-        }
-        if (score < st.best) {
-          st.best = score;
-          model::SaveWhvsNet(net, (o.out / "best.pt").string());
-        }
-        WHVS_LOG_INFO("train: step ", st.step, " validation EPE ", m.epe, " px, Bad1 ", 100 * m.bad1, "%, far EPE ",
-                  m.far_epe, " px");
-      }
-      char buf[160];
-      std::snprintf(buf, sizeof buf, "%lld,%.3g,%.5f,%.4f", static_cast<long long>(st.step), lr, loss_acc / acc_n,
-                    epe_acc / acc_n);
-      logf << buf << vals << "," << secs << "\n" << std::flush;
-      WHVS_LOG_INFO("train: step ", st.step, "/", o.steps, " loss ", loss_acc / acc_n, " train EPE ", epe_acc / acc_n,
-                " px, lr ", lr, ", ", secs, " s");
-      loss_acc = epe_acc = 0;
-      acc_n = 0;
-    }
-    if (std::chrono::duration<double>(clock::now() - last_ckpt).count() > 60 * o.checkpoint_minutes) checkpoint();
-    if (o.stop_after > 0 && st.step >= o.stop_after) break;
-    if (o.max_minutes > 0 && std::chrono::duration<double>(clock::now() - t0).count() > 60 * o.max_minutes) break;
+  summary_.first_step = st_.step;
+  t0_ = Clock::now();
+  last_ckpt_ = t0_;
+  elapsed0_ = st_.elapsed;
+  net_->train();
+  while (st_.step < o_.steps && g_signal == 0) {
+    const double lr = LearningRate(o_, st_.step);
+    Step(lr);
+    const double secs = elapsed0_ + SecondsSince(t0_);
+    const bool do_val = !data_.val.empty() && (st_.step % o_.val_every == 0 || st_.step == o_.steps);
+    if (st_.step % o_.log_every == 0 || do_val)
+      WriteLog(lr, secs, do_val ? Validation() : (data_.occlusion ? ",,,," : ",,,"));
+    if (SecondsSince(last_ckpt_) > 60 * o_.checkpoint_minutes) Checkpoint();
+    if (o_.stop_after > 0 && st_.step >= o_.stop_after) break;
+    if (o_.max_minutes > 0 && SecondsSince(t0_) > 60 * o_.max_minutes) break;
   }
-  checkpoint();
-  if (val.empty()) model::SaveWhvsNet(net, (o.out / "best.pt").string());  // nothing to select by: the last
-  summary.last_step = st.step;
-  summary.seconds = std::chrono::duration<double>(clock::now() - t0).count();
-  summary.best_val_epe = st.best;
-  summary.signal = g_signal;
-  return summary;
+  Checkpoint();
+  if (data_.val.empty()) model::SaveWhvsNet(net_, (o_.out / "best.pt").string());  // nothing to select by: the last
+  summary_.last_step = st_.step;
+  summary_.seconds = SecondsSince(t0_);
+  summary_.best_val_epe = st_.best;
+  summary_.signal = g_signal;
+  return summary_;
+}
+
+// One optimizer step on a sampled batch at learning rate lr; its loss and EPE are added to the sums.
+void TrainingLoop::Step(double lr) {
+  SetLearningRate(opt_, lr);
+  const Batch b = SampleBatch(data_.frames, o_.batch, o_.crop, rng_);
+  auto out = net_->forward(b.left, b.right, b.extrinsics);
+  double epe = 0;
+  auto loss = TrainingLoss(out, b, o_, &epe);
+  opt_.zero_grad();
+  loss.backward();
+  if (o_.grad_clip > 0) torch::nn::utils::clip_grad_norm_(net_->parameters(), o_.grad_clip);
+  opt_.step();
+  ++st_.step;
+  loss_acc_ += loss.item<double>();
+  epe_acc_ += epe;
+  ++acc_n_;
+}
+
+// Validation at the current step: the log line's validation columns; best.pt when the score improved.
+std::string TrainingLoop::Validation() {
+  const auto m = Validate(net_, data_.val);
+  char buf[128];
+  std::snprintf(buf, sizeof buf, ",%.4f,%.4f,%.4f", m.epe, m.bad1, m.far_epe);
+  std::string vals = buf;
+  summary_.last_val_epe = m.epe;
+  // The score best.pt is selected by: the clean EPE, or with occlusion augmentation the
+  // mean of the clean and the occluded EPE.
+  double score = m.epe;
+  if (data_.occlusion) {
+    const auto mo = Validate(net_, data_.val_occ);
+    std::snprintf(buf, sizeof buf, ",%.4f", mo.epe);
+    vals += buf;
+    score = 0.5 * (m.epe + mo.epe);
+    WHVS_LOG_INFO("train: step ", st_.step, " occluded validation EPE ", mo.epe, " px");
+  }
+  if (score < st_.best) {
+    st_.best = score;
+    model::SaveWhvsNet(net_, (o_.out / "best.pt").string());
+  }
+  WHVS_LOG_INFO("train: step ", st_.step, " validation EPE ", m.epe, " px, Bad1 ", 100 * m.bad1, "%, far EPE ",
+                m.far_epe, " px");
+  return vals;
+}
+
+// A log.csv line (and the log) of the means since the last line; vals: the validation columns.
+void TrainingLoop::WriteLog(double lr, double secs, const std::string& vals) {
+  char buf[160];
+  std::snprintf(buf, sizeof buf, "%lld,%.3g,%.5f,%.4f", static_cast<long long>(st_.step), lr, loss_acc_ / acc_n_,
+                epe_acc_ / acc_n_);
+  log_ << buf << vals << "," << secs << "\n" << std::flush;
+  WHVS_LOG_INFO("train: step ", st_.step, "/", o_.steps, " loss ", loss_acc_ / acc_n_, " train EPE ",
+                epe_acc_ / acc_n_, " px, lr ", lr, ", ", secs, " s");
+  loss_acc_ = epe_acc_ = 0;
+  acc_n_ = 0;
+}
+
+void TrainingLoop::Checkpoint() {
+  std::ostringstream r;
+  r << rng_;
+  st_.rng = r.str();
+  st_.elapsed = elapsed0_ + SecondsSince(t0_);
+  SaveCheckpoint(o_.out, net_, opt_, st_, key_);
+  last_ckpt_ = Clock::now();
+}
+
+}  // namespace
+
+TrainSummary RunTraining(const TrainOptions& o) {
+  o.Check();
+  const RunStart start = CheckRunStart(o);
+  model::SetIntraOpThreads(o.threads);  // 0: the process's cores (model/threads.h)
+  torch::manual_seed(o.seed);
+  const TrainingData data = LoadTrainingData(o);
+  model::WhvsNet net(o.net);
+  torch::optim::AdamW opt(net->parameters(), torch::optim::AdamWOptions(o.lr).weight_decay(o.weight_decay));
+  if (!o.init.empty() && !start.resuming) InitFromWeights(o.init, net);
+  State st;
+  std::mt19937_64 rng(o.seed);
+  const json key = ResumeKey(o);
+  if (start.resuming) LoadCheckpoint(start.ckpt, key, net, opt, &st, &rng);
+  PrepareOutputFolder(o, data, net);
+  std::ofstream logf = OpenLog(o, data.occlusion);
+  return TrainingLoop(o, data, key, net, opt, &st, &rng, &logf).Run();
 }
 
 }  // namespace whvs::train
