@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "whvs/core/error.h"
 #include "whvs/io/netcdf.h"
@@ -62,6 +63,46 @@ EtaVolume ReadEtaVolume(const std::filesystem::path& path) {
     for (size_t i = 0; i < m.size(); ++i) v.mask[i] = m[i] != 0;
   }
   return v;
+}
+
+void DefineEtaDimensions(NetcdfWriter& w, size_t ny, size_t nx) {
+  w.AddDimension("time", 0);
+  w.AddDimension("y", ny);
+  w.AddDimension("x", nx);
+}
+
+void DefineEtaCoordinates(NetcdfWriter& w, const std::string& unit) {
+  w.AddVariable("time", NcType::kDouble, {"time"});
+  w.SetAttribute("time", "units", "s");
+  w.SetAttribute("time", "long_name", "time since the first frame");
+  w.SetAttribute("time", "axis", "T");
+  w.AddVariable("x", NcType::kDouble, {"x"});
+  w.SetAttribute("x", "units", unit);
+  w.SetAttribute("x", "long_name", "sea-frame X (horizontal projection of cam0's optical axis)");
+  w.SetAttribute("x", "axis", "X");
+  w.AddVariable("y", NcType::kDouble, {"y"});
+  w.SetAttribute("y", "units", unit);
+  w.SetAttribute("y", "long_name", "sea-frame Y (Z x X, to the left of the view)");
+  w.SetAttribute("y", "axis", "Y");
+}
+
+void DefineEtaVariable(NetcdfWriter& w, const std::string& unit, const std::string& long_name, bool nan_fill) {
+  w.AddVariable("eta", NcType::kFloat, {"time", "y", "x"});
+  if (nan_fill) w.SetFillValue("eta", std::numeric_limits<float>::quiet_NaN());
+  w.SetAttribute("eta", "units", unit);
+  w.SetAttribute("eta", "long_name", long_name);
+  w.SetAttribute("eta", "standard_name", "sea_surface_height_above_mean_sea_level");
+}
+
+void WriteEtaAxes(NetcdfWriter& w, const std::vector<double>& x, const std::vector<double>& y) {
+  w.Write("x", x);
+  w.Write("y", y);
+}
+
+void WriteEtaFrame(NetcdfWriter& w, size_t frame, double time, size_t ny, size_t nx, const float* eta) {
+  const std::vector<double> tv{time};
+  w.WriteSlab("time", {frame}, {1}, tv.data());
+  w.WriteSlab("eta", {frame, 0, 0}, {1, ny, nx}, eta);
 }
 
 void GridCentre(const EtaVolume& v, double* x, double* y) {

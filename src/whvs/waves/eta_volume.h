@@ -29,6 +29,21 @@ struct EtaVolume {
   bool inside(int iy, int ix) const { return mask.empty() || mask[size_t(iy) * nx + ix] != 0; }
 };
 
+// ---- writing (the one writer of that layout; reconstruct's eta.nc, synth's gt/eta.nc) ----
+class NetcdfWriter;
+
+// The dimensions time (unlimited), y, x.
+void DefineEtaDimensions(NetcdfWriter& w, size_t ny, size_t nx);
+// The coordinate variables time (s), x, y (length_unit: "m", or "1" for baseline units) with
+// their CF attributes.
+void DefineEtaCoordinates(NetcdfWriter& w, const std::string& length_unit);
+// The variable eta(time, y, x), float, with a NaN fill value when nan_fill.
+void DefineEtaVariable(NetcdfWriter& w, const std::string& length_unit, const std::string& long_name,
+                       bool nan_fill);
+// After EndDefine: the x and y axes; one frame of eta (ny * nx values) and its time.
+void WriteEtaAxes(NetcdfWriter& w, const std::vector<double>& x, const std::vector<double>& y);
+void WriteEtaFrame(NetcdfWriter& w, size_t frame, double time, size_t ny, size_t nx, const float* eta);
+
 // Reads an eta NetCDF file. Throws whvs::Error naming the file and the field for a missing
 // file, a missing variable, wrong dimensions, an uneven or non-increasing time/x/y axis.
 EtaVolume ReadEtaVolume(const std::filesystem::path& path);
