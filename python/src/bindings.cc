@@ -19,6 +19,7 @@
 #include <set>
 #include <sstream>
 #include <string>
+#include <variant>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -28,6 +29,7 @@
 #include "whvs/camera/wass_calibration.h"
 #include "whvs/core/error.h"
 #include "whvs/core/logging.h"
+#include "whvs/core/options.h"
 #include "whvs/core/version.h"
 #include "whvs/hydro/derivatives.h"
 #include "whvs/hydro/potential_solver.h"
@@ -36,9 +38,11 @@
 #include "whvs/io/pfm.h"
 #include "whvs/io/sequence.h"
 #include "whvs/pipeline/reconstruct.h"
+#include "whvs/pipeline/reconstruct_options.h"
 #include "whvs/pipeline/spectrum.h"
 #include "whvs/pipeline/velocity.h"
 #include "whvs/stereo/disparity_estimator.h"
+#include "whvs/stereo/disparity_method.h"
 #include "whvs/stereo/photometric.h"
 #include "whvs/stereo/plane_prior.h"
 #include "whvs/stereo/rectified_pair.h"
@@ -158,6 +162,7 @@ class Kwargs {
     known_.insert(name);
     return values_.at(name);
   }
+  const std::string& who() const { return who_; }
   // Throws when a keyword was not consumed.
   void Finish() const {
     for (const auto& [name, value] : values_) {
@@ -174,38 +179,25 @@ class Kwargs {
   std::set<std::string> known_;
 };
 
-// The DisparityOptions fields, by their C++ names.
-void ApplyDisparityKwargs(Kwargs& k, DisparityOptions* o) {
-  k.Get("method", &o->method);
-  k.Get("min_disparity", &o->min_disparity);
-  k.Get("num_disparities", &o->num_disparities);
-  k.Get("block_size", &o->block_size);
-  k.Get("p1", &o->p1);
-  k.Get("p2", &o->p2);
-  k.Get("uniqueness_ratio", &o->uniqueness_ratio);
-  k.Get("prefilter_cap", &o->prefilter_cap);
-  k.Get("speckle_window", &o->speckle_window);
-  k.Get("speckle_range", &o->speckle_range);
-  k.Get("disp12_max_diff", &o->disp12_max_diff);
-  k.Get("full_dp", &o->full_dp);
-  k.Get("clahe", &o->clahe);
-  k.Get("clahe_clip", &o->clahe_clip);
-  k.Get("threads", &o->threads);
-  k.Get("bm_prefilter", &o->bm_prefilter);
-  k.Get("bm_prefilter_size", &o->bm_prefilter_size);
-  k.Get("bm_texture_threshold", &o->bm_texture_threshold);
-  k.Get("model", &o->model);
-  k.Get("device", &o->device);
-  k.Get("precision", &o->precision);
-  k.Get("strip_rows", &o->strip_rows);
-  k.Get("left_context", &o->left_context);
-  k.Get("key_prior", &o->key_prior);
-  k.Get("key_prior_radius", &o->key_prior_radius);
-  k.Get("candidate_window", &o->candidate_window);
-  k.Get("strip_overlap", &o->strip_overlap);
-  k.Get("guess_margin", &o->guess_margin);
-  k.Get("key_mask_margin", &o->key_mask_margin);
-  k.Get("search_window", &o->search_window);
+// The options of an option table (core/options.h) as keywords, each by its key: plain values
+// cast to the field's type, lists checked for their size. Test hooks (hidden options) are no
+// keywords.
+template <class T>
+void ApplyKwargs(Kwargs& k, const OptionTable<T>& table, T& target) {
+  for (const Option<T>& o : table.options()) {
+    if (o.info.hidden) continue;
+    const std::string& key = o.info.key;
+    if (!o.is_list()) {
+      std::visit([&](auto* p) { k.Get(key, p); }, o.ref(target));
+      continue;
+    }
+    if (!k.Has(key)) continue;
+    std::vector<double> v;
+    k.Get(key, &v);
+    WHVS_CHECK(o.list_size <= 0 || v.size() == size_t(o.list_size), k.who(), ": keyword ", key, ": expected ",
+               o.list_size, " values, got ", v.size());
+    o.set_list(target, v);
+  }
 }
 
 // ---- calibration and sequences -------------------------------------------------------------
@@ -340,7 +332,8 @@ py::array Disparity(const py::array& left, const py::array& right, const py::kwa
   DisparityOptions o;
   o.num_disparities = 64;
   Kwargs k(kwargs, "disparity");
-  ApplyDisparityKwargs(k, &o);
+  ApplyKwargs(k, DisparityOptionTable(), o);  // every method's options of this build
+  k.Get("threads", &o.threads);
   std::vector<double> plane;
   k.Get("plane", &plane);
   cv::Mat masks[2];
@@ -413,52 +406,10 @@ py::dict DisparityRangeOf(const py::array& left, const py::array& right, double 
 
 py::object Reconstruct(const fs::path& input, const fs::path& out, const py::kwargs& kwargs) {
   ReconstructOptions o;
+  Kwargs k(kwargs, "reconstruct");
+  ApplyKwargs(k, ReconstructOptionTable(), o);
   o.input = input;
   o.out = out;
-  Kwargs k(kwargs, "reconstruct");
-  k.Get("overwrite", &o.overwrite);
-  k.Get("fps", &o.sequence.fps);
-  k.Get("first", &o.sequence.first);
-  k.Get("count", &o.sequence.count);
-  k.Get("step", &o.sequence.step);
-  k.Get("config_dir", &o.sequence.config_dir);
-  k.Get("timestamp_unit", &o.sequence.timestamp_unit);
-  ApplyDisparityKwargs(k, &o.disparity);
-  k.Get("plane_prior", &o.plane_prior);
-  k.Get("match_focus", &o.match_focus);
-  k.Get("plane", &o.plane_mode);
-  k.Get("plane_agreement_deg", &o.plane_agreement_deg);
-  k.Get("max_plane_tilt_deg", &o.max_plane_tilt_deg);
-  k.Get("baseline", &o.baseline);
-  k.Get("grid_dx", &o.grid_dx);
-  if (k.Has("grid")) {
-    std::vector<double> g;
-    k.Get("grid", &g);
-    WHVS_CHECK(g.size() == 4, "reconstruct: grid: expected (x_min, x_max, y_min, y_max), got ", g.size(), " values");
-    o.grid_x_min = g[0], o.grid_x_max = g[1], o.grid_y_min = g[2], o.grid_y_max = g[3];
-  }
-  if (k.Has("region")) {
-    std::vector<int> r;
-    k.Get("region", &r);
-    WHVS_CHECK(r.size() == 4, "reconstruct: region: expected (u0, v0, u1, v1) px, got ", r.size(), " values");
-    o.triangulation.region = cv::Rect(r[0], r[1], r[2] - r[0], r[3] - r[1]);
-  }
-  k.Get("stride", &o.triangulation.stride);
-  k.Get("grid_like", &o.grid_like);
-  k.Get("interpolator", &o.gridding.interpolator);
-  k.Get("mask0", &o.mask);
-  k.Get("mask1", &o.mask1);
-  k.Get("mask_fill", &o.mask_fill);
-  k.Get("mask_paint_radius", &o.mask_paint_radius);
-  k.Get("mask_paint_dn", &o.mask_paint_dn);
-  k.Get("mask_cross_fill", &o.mask_cross_fill);
-  k.Get("mask_drop_margin", &o.mask_drop_margin);
-  k.Get("write_disparity", &o.write_disparity);
-  k.Get("write_ply", &o.write_ply);
-  k.Get("write_rectified", &o.write_rectified);
-  k.Get("wass_compat", &o.wass_compat);
-  k.Get("fail_on_bad_frame", &o.fail_on_bad_frame);
-  k.Get("threads", &o.threads);
   bool quiet = true;
   k.Get("quiet", &quiet);
   k.Finish();
@@ -889,7 +840,7 @@ seq.read_pair(i) reads pair i as two uint8 arrays (raw; rectified=True: undistor
         R"doc(Disparity of a rectified pair: float32 array of the left image, d = u_left - u_right px, NaN = invalid.
 
 left, right: 2-D uint8 arrays of the same shape (rectified, rows = epipolar lines).
-Keyword arguments (the fields of whvs::DisparityOptions, stereo/disparity_estimator.h):
+Keyword arguments (the options of this build's methods, DisparityOptionTable in stereo/disparity_method.h, and threads):
   method="sgbm" | "bm" (see disparity_methods(); "whvs", the network, when built),
   min_disparity=0, num_disparities=64 (search [min, min + num), rounded up to 16),
   block_size=13, p1=0, p2=0 (0: 2 w^2 and 64 w^2), uniqueness_ratio=1, prefilter_cap=60,
@@ -922,16 +873,19 @@ sparse: (n, 3) float32 of (u_left, v_left, d)}. Raises whvs.Error with fewer tha
         R"doc(Runs `whvs reconstruct`: stereo sequence folder -> OUT/eta.nc, summary.json, config/ (...).
 
 Returns summary.json as a dict (per-stage seconds per frame, per-frame points, valid cells, std(eta), planes,
-errors). Keyword arguments map to ReconstructOptions (pipeline/reconstruct.h) and the CLI options:
-  overwrite, fps, first, count, step, config_dir, timestamp_unit; the disparity keywords of disparity()
-  (method, block_size, min_disparity, num_disparities, ...); plane_prior=True, match_focus=True,
+errors). Keyword arguments: the options of ReconstructOptionTable (pipeline/reconstruct_options.h), the same
+as the CLI options:
+  overwrite, restart, fps, first, count, step, config_dir, timestamp_unit, max_skew; the disparity keywords of
+  disparity() (method, block_size, min_disparity, num_disparities, ..., temporal); plane_prior=True, match_focus=True,
   plane="sequence" | "frame" | "auto", plane_agreement_deg, max_plane_tilt_deg, baseline (m),
   grid_dx=0.1, grid=(x_min, x_max, y_min, y_max), grid_like (an eta.nc), interpolator="mean" | "idw" | "linear",
   region=(u0, v0, u1, v1) px, stride, mask0, mask1 (images), mask_fill (whvs: masked pixels seen as a smooth fill;
   mask_paint_radius=0 px: masked regions that wide painted mask_paint_dn=235 instead; mask_cross_fill=False: True
   shows the other view's pixel through the sea-plane guess where that one is kept), mask_drop_margin=0 (px:
   disparities near wide masked regions dropped too), write_disparity, write_ply, write_rectified,
-  wass_compat, fail_on_bad_frame, threads, quiet=True (no progress output).
+  wass_compat, fail_on_bad_frame, threads, quiet=True (no progress output); without a CLI flag: fixed_plane=(nx, ny,
+  nz, d), the triangulation, outlier, plane fit (plane_fit_*), self-calibration (self_calibration_*) and gridding
+  (gridding_*) settings.
 Raises whvs.Error (nothing written) on bad input.)doc");
 
   // spectra

@@ -1,5 +1,5 @@
 whvs_library(pipeline
-  SOURCES synth_sequence.cc reconstruct.cc frame_store.cc evaluate.cc wass_compat.cc spectrum.cc velocity.cc velocity_figure.cc
+  SOURCES synth_sequence.cc reconstruct.cc reconstruct_options.cc frame_store.cc evaluate.cc wass_compat.cc spectrum.cc velocity.cc velocity_figure.cc
           occlusion_study.cc
   DEPS whvs_hydro whvs_waves whvs_synth whvs_stereo whvs_geometry whvs_eval whvs_io whvs_camera whvs_core
        OpenMP::OpenMP_CXX)
@@ -8,6 +8,7 @@ if(WHVS_BUILD_MODEL)
 endif()
 whvs_test(synth_sequence_test synth_sequence_test.cc whvs_pipeline)
 whvs_test(reconstruct_test reconstruct_test.cc whvs_pipeline)
+whvs_test(reconstruct_options_test reconstruct_options_test.cc whvs_pipeline)
 whvs_test(frame_store_test frame_store_test.cc whvs_pipeline)
 whvs_test(wass_compat_test wass_compat_test.cc whvs_pipeline)
 # The spectral analysis against the synthetic sea (needs whvs_synth, so it lives here).

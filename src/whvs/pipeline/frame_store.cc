@@ -91,27 +91,6 @@ std::string FrameFailureMeanings() {
   return s;
 }
 
-uint64_t Fnv1a64(const void* data, size_t n, uint64_t h) {
-  const auto* p = static_cast<const unsigned char*>(data);
-  for (size_t i = 0; i < n; ++i) {
-    h ^= p[i];
-    h *= 1099511628211ull;
-  }
-  return h;
-}
-
-uint64_t HashFile(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  WHVS_CHECK(in.good(), path.string(), ": cannot open file for reading");
-  uint64_t h = 1469598103934665603ull;
-  std::vector<char> buf(1 << 16);
-  while (in) {
-    in.read(buf.data(), std::streamsize(buf.size()));
-    h = Fnv1a64(buf.data(), size_t(in.gcount()), h);
-  }
-  return h;
-}
-
 fs::path FrameRecordPath(const fs::path& partial, int position) {
   char name[32];
   std::snprintf(name, sizeof(name), "%06d.rec", position);

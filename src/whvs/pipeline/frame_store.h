@@ -31,6 +31,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "whvs/core/hash.h"  // Fnv1a64, HashFile
 #include "whvs/geometry/plane.h"
 
 namespace whvs {
@@ -87,11 +88,6 @@ struct FrameRecord {
   double t_rectify = 0, t_disparity = 0, t_triangulate = 0, t_plane = 0, t_grid = 0;  // s
   std::vector<float> eta;    // ny * nx, row-major, NaN = no value
 };
-
-// FNV-1a, 64 bit.
-uint64_t Fnv1a64(const void* data, size_t n, uint64_t h = 1469598103934665603ull);
-// The hash of a file's bytes (throws whvs::Error naming the file when it cannot be read).
-uint64_t HashFile(const std::filesystem::path& path);
 
 // Writes the record atomically (temporary name, fsync, rename).
 void WriteFrameRecord(const std::filesystem::path& path, const FrameRecord& record);

@@ -1,7 +1,8 @@
-# Disparity estimation on rectified pairs: the DisparityEstimator interface and factory,
-# the OpenCV SGBM/BM baselines, and the sparse-match search-range estimate.
+# Disparity estimation on rectified pairs: the DisparityEstimator interface, the registry of
+# methods and their options (disparity_method.h), the OpenCV SGBM/BM baselines, and the
+# sparse-match search-range estimate.
 whvs_library(stereo
-  SOURCES disparity_estimator.cc sgbm_estimator.cc bm_estimator.cc rectified_pair.cc photometric.cc plane_prior.cc
+  SOURCES disparity_estimator.cc disparity_method.cc sgbm_estimator.cc bm_estimator.cc rectified_pair.cc photometric.cc plane_prior.cc
   DEPS whvs_core whvs_camera Eigen3::Eigen ${OpenCV_LIBS})
 if(WHVS_BUILD_MODEL)
   # The "whvs" method: WHVS-Net (src/whvs/model) behind the same interface.

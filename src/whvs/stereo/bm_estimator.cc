@@ -11,19 +11,21 @@ BmEstimator::BmEstimator(const DisparityOptions& options) : options_(options) {
   WHVS_CHECK(options_.num_disparities > 0, "bm: disparity.num_disparities: the search range is not set (got ",
              options_.num_disparities, ")");
   options_.num_disparities = RoundedNumDisparities(options_.num_disparities);
-  bm_ = cv::StereoBM::create(options_.num_disparities, options_.block_size);
+  const BlockMatchingOptions& b = options_.block;
+  const BmOptions& m = options_.bm;
+  bm_ = cv::StereoBM::create(options_.num_disparities, b.block_size);
   bm_->setMinDisparity(options_.min_disparity);
-  bm_->setPreFilterType(options_.bm_prefilter == "xsobel" ? cv::StereoBM::PREFILTER_XSOBEL
-                                                          : cv::StereoBM::PREFILTER_NORMALIZED_RESPONSE);
-  bm_->setPreFilterSize(options_.bm_prefilter_size);
-  bm_->setPreFilterCap(options_.prefilter_cap);
-  bm_->setTextureThreshold(options_.bm_texture_threshold);
-  bm_->setUniquenessRatio(options_.uniqueness_ratio);
-  bm_->setSpeckleWindowSize(options_.speckle_window);
+  bm_->setPreFilterType(m.prefilter == "xsobel" ? cv::StereoBM::PREFILTER_XSOBEL
+                                                : cv::StereoBM::PREFILTER_NORMALIZED_RESPONSE);
+  bm_->setPreFilterSize(m.prefilter_size);
+  bm_->setPreFilterCap(b.prefilter_cap);
+  bm_->setTextureThreshold(m.texture_threshold);
+  bm_->setUniquenessRatio(b.uniqueness_ratio);
+  bm_->setSpeckleWindowSize(b.speckle_window);
   // BM filters speckles on the fixed-point map (1/16 px) without scaling the range, unlike
   // SGBM: scaled here so that speckle_range means pixels for both.
-  bm_->setSpeckleRange(16 * options_.speckle_range);
-  bm_->setDisp12MaxDiff(options_.disp12_max_diff);
+  bm_->setSpeckleRange(16 * b.speckle_range);
+  bm_->setDisp12MaxDiff(b.disp12_max_diff);
 }
 
 cv::Mat BmEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {

@@ -1,6 +1,6 @@
 // Block matching (OpenCV StereoBM): the fast local baseline. Same conventions as SGBM
 // (left reference, float px, NaN invalid); normalized-response (or x-Sobel) prefilter capped
-// at prefilter_cap (<= 63), odd block size 5..255, texture threshold bm_texture_threshold.
+// at prefilter_cap (<= 63), odd block size 5..255, texture threshold BmOptions.texture_threshold.
 // On sea images BM is much noisier than SGBM (no smoothness term): a reference, not a tool.
 #pragma once
 

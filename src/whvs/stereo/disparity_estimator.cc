@@ -1,7 +1,4 @@
 #include "whvs/stereo/disparity_estimator.h"
-#ifdef WHVS_HAVE_MODEL
-#include "whvs/stereo/whvs_estimator.h"
-#endif
 
 #include <algorithm>
 #include <cmath>
@@ -11,18 +8,11 @@
 
 #include "whvs/core/error.h"
 #include "whvs/core/logging.h"
-#include "whvs/stereo/bm_estimator.h"
-#include "whvs/stereo/sgbm_estimator.h"
+#include "whvs/stereo/disparity_method.h"
 
 namespace whvs {
 
 namespace {
-
-std::string Join(const std::vector<std::string>& v) {
-  std::string s;
-  for (size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + v[i];
-  return s;
-}
 
 std::string TypeName(int type) {
   return cv::typeToString(type);
@@ -126,58 +116,67 @@ std::vector<cv::Point3f> ConsistentMatches(std::vector<cv::Point3f> m, double ra
 
 }  // namespace
 
-void DisparityOptions::Check() const {
-  const std::vector<std::string> methods = DisparityEstimator::Methods();
-  WHVS_CHECK(std::find(methods.begin(), methods.end(), method) != methods.end(), "disparity.method: unknown method '",
-             method, "'; known methods: ", Join(methods));
-  if (method == "whvs") {
-    WHVS_CHECK(device == "cpu" || device == "cuda", "disparity.device: expected cpu or cuda, got '", device, "'");
-    WHVS_CHECK(precision == "auto" || precision == "fp32" || precision == "bf16",
-               "disparity.precision: expected auto, fp32 or bf16, got '", precision, "'");
-    WHVS_CHECK(precision != "bf16" || device == "cpu", "disparity.precision: bf16 is for the cpu device only");
-    WHVS_CHECK(extrinsics.empty() || extrinsics.size() == 12, "disparity.extrinsics: expected 12 values, got ",
-               extrinsics.size());
-    WHVS_CHECK(strip_rows >= 64 && strip_overlap >= 0 && 2 * strip_overlap < strip_rows,
-               "disparity.strip_rows/strip_overlap: need strip_rows >= 64 and 0 <= 2 x overlap < strip_rows, got ",
-               strip_rows, ", ", strip_overlap);
-    WHVS_CHECK(key_mask_margin >= 0 && key_mask_margin <= 256, "disparity.key_mask_margin: expected 0..256 px, got ",
-               key_mask_margin);
-    WHVS_CHECK(candidate_window >= 0, "disparity.candidate_window: expected >= 0 px, got ", candidate_window);
-    WHVS_CHECK(key_prior_radius >= 0 && key_prior_radius <= 256,
-               "disparity.key_prior_radius: expected 0..256 px, got ", key_prior_radius);
-  }
+void BlockMatchingOptions::Check() const {
   WHVS_CHECK(block_size >= 1 && block_size <= 255 && block_size % 2 == 1,
              "disparity.block_size: must be odd and in [1, 255] px, got ", block_size);
-  if (method == "bm")
-    WHVS_CHECK(block_size >= 5, "disparity.block_size: BM needs an odd block size in [5, 255] px, got ", block_size);
-  WHVS_CHECK(p1 >= 0, "disparity.p1: must be >= 0 (0 = 2 w^2), got ", p1);
-  WHVS_CHECK(p2 >= 0, "disparity.p2: must be >= 0 (0 = 64 w^2), got ", p2);
-  const int w2 = block_size * block_size;
-  const int P1 = p1 > 0 ? p1 : 2 * w2, P2 = p2 > 0 ? p2 : 64 * w2;
-  WHVS_CHECK(P2 > P1, "disparity.p2: must be > p1 (", P1, "), got ", P2);
   WHVS_CHECK(uniqueness_ratio >= 0 && uniqueness_ratio < 100,
              "disparity.uniqueness_ratio: must be in [0, 100) percent, got ", uniqueness_ratio);
   WHVS_CHECK(prefilter_cap >= 1 && prefilter_cap <= 255, "disparity.prefilter_cap: must be in [1, 255], got ",
              prefilter_cap);
-  if (method == "bm")
-    WHVS_CHECK(prefilter_cap <= 63, "disparity.prefilter_cap: BM needs a value in [1, 63], got ", prefilter_cap);
   WHVS_CHECK(speckle_window >= 0, "disparity.speckle_window: must be >= 0 px (0 disables), got ", speckle_window);
   WHVS_CHECK(speckle_range >= 0, "disparity.speckle_range: must be >= 0 px, got ", speckle_range);
   WHVS_CHECK(speckle_window == 0 || speckle_range > 0,
              "disparity.speckle_range: must be > 0 px when speckle filtering is on (speckle_window = ",
              speckle_window, ")");
+}
+
+void SgbmOptions::Check(const BlockMatchingOptions& block) const {
+  WHVS_CHECK(p1 >= 0, "disparity.p1: must be >= 0 (0 = 2 w^2), got ", p1);
+  WHVS_CHECK(p2 >= 0, "disparity.p2: must be >= 0 (0 = 64 w^2), got ", p2);
+  const int w2 = block.block_size * block.block_size;
+  const int P1 = p1 > 0 ? p1 : 2 * w2, P2 = p2 > 0 ? p2 : 64 * w2;
+  WHVS_CHECK(P2 > P1, "disparity.p2: must be > p1 (", P1, "), got ", P2);
+}
+
+void BmOptions::Check(const BlockMatchingOptions& block) const {
+  WHVS_CHECK(block.block_size >= 5, "disparity.block_size: BM needs an odd block size in [5, 255] px, got ",
+             block.block_size);
+  WHVS_CHECK(block.prefilter_cap <= 63, "disparity.prefilter_cap: BM needs a value in [1, 63], got ",
+             block.prefilter_cap);
+  WHVS_CHECK(prefilter == "normalized" || prefilter == "xsobel",
+             "disparity.bm_prefilter: must be normalized or xsobel, got '", prefilter, "'");
+  WHVS_CHECK(texture_threshold >= 0, "disparity.bm_texture_threshold: must be >= 0, got ", texture_threshold);
+  WHVS_CHECK(prefilter_size >= 5 && prefilter_size <= 255 && prefilter_size % 2 == 1,
+             "disparity.bm_prefilter_size: must be odd and in [5, 255], got ", prefilter_size);
+}
+
+void WhvsNetOptions::Check() const {
+  WHVS_CHECK(device == "cpu" || device == "cuda", "disparity.device: expected cpu or cuda, got '", device, "'");
+  WHVS_CHECK(precision == "auto" || precision == "fp32" || precision == "bf16",
+             "disparity.precision: expected auto, fp32 or bf16, got '", precision, "'");
+  WHVS_CHECK(precision != "bf16" || device == "cpu", "disparity.precision: bf16 is for the cpu device only");
+  WHVS_CHECK(strip_rows >= 64 && strip_overlap >= 0 && 2 * strip_overlap < strip_rows,
+             "disparity.strip_rows/strip_overlap: need strip_rows >= 64 and 0 <= 2 x overlap < strip_rows, got ",
+             strip_rows, ", ", strip_overlap);
+  WHVS_CHECK(key_mask_margin >= 0 && key_mask_margin <= 256, "disparity.key_mask_margin: expected 0..256 px, got ",
+             key_mask_margin);
+  WHVS_CHECK(candidate_window >= 0, "disparity.candidate_window: expected >= 0 px, got ", candidate_window);
+  WHVS_CHECK(key_prior_radius >= 0 && key_prior_radius <= 256, "disparity.key_prior_radius: expected 0..256 px, got ",
+             key_prior_radius);
+}
+
+void DisparityOptions::Check() const {
+  const DisparityMethod& m = FindDisparityMethod(method);  // unknown: the methods of this build
   WHVS_CHECK(!clahe || (std::isfinite(clahe_clip) && clahe_clip > 0),
              "disparity.clahe_clip: must be > 0 when clahe is on, got ", clahe_clip);
   WHVS_CHECK(threads >= 0, "disparity.threads: must be >= 0 (0 = all cores), got ", threads);
-  WHVS_CHECK(bm_prefilter == "normalized" || bm_prefilter == "xsobel",
-             "disparity.bm_prefilter: must be normalized or xsobel, got '", bm_prefilter, "'");
-  WHVS_CHECK(bm_texture_threshold >= 0, "disparity.bm_texture_threshold: must be >= 0, got ", bm_texture_threshold);
-  WHVS_CHECK(bm_prefilter_size >= 5 && bm_prefilter_size <= 255 && bm_prefilter_size % 2 == 1,
-             "disparity.bm_prefilter_size: must be odd and in [5, 255], got ", bm_prefilter_size);
+  WHVS_CHECK(extrinsics.empty() || extrinsics.size() == 12, "disparity.extrinsics: expected 12 values, got ",
+             extrinsics.size());
   if (num_disparities > 0) {
     WHVS_CHECK(num_disparities <= 4096, "disparity.num_disparities: at most 4096, got ", num_disparities);
     WHVS_CHECK(std::abs(min_disparity) <= 100000, "disparity.min_disparity: out of range, got ", min_disparity);
   }
+  m.check(*this);
 }
 
 int RoundedNumDisparities(int num_disparities) { return std::max(16, CeilTo16(num_disparities)); }
@@ -193,25 +192,14 @@ void CheckStereoPair(const cv::Mat& left, const cv::Mat& right, const std::strin
              ", right ", right.cols, "x", right.rows, " (a rectified pair has one size)");
 }
 
-std::vector<std::string> DisparityEstimator::Methods() {
-#ifdef WHVS_HAVE_MODEL
-  return {"sgbm", "bm", "whvs"};
-#else
-  return {"sgbm", "bm"};
-#endif
-}
+std::vector<std::string> DisparityEstimator::Methods() { return DisparityMethodNames(); }
 
 std::unique_ptr<DisparityEstimator> DisparityEstimator::Create(const DisparityOptions& options) {
   options.Check();
   WHVS_CHECK(options.num_disparities > 0,
              "disparity.num_disparities: the search range is not set (got ", options.num_disparities,
              "); set min_disparity/num_disparities from the geometry or with EstimateDisparityRange");
-  if (options.method == "sgbm") return std::make_unique<SgbmEstimator>(options);
-  if (options.method == "bm") return std::make_unique<BmEstimator>(options);
-#ifdef WHVS_HAVE_MODEL
-  if (options.method == "whvs") return std::make_unique<WhvsEstimator>(options);
-#endif
-  WHVS_THROW("disparity.method: unknown method '", options.method, "'; known methods: ", Join(Methods()));
+  return FindDisparityMethod(options.method).create(options);
 }
 
 void DisparityRangeOptions::Check() const {

@@ -1,5 +1,6 @@
-// Disparity estimation on a rectified pair: the interface every method implements
-// (SGBM and BM baselines now, WHVS-Net later) and its factory.
+// Disparity estimation on a rectified pair: the interface every method implements (the SGBM
+// and BM baselines, WHVS-Net in a libtorch build) and its factory, which creates the methods
+// registered in stereo/disparity_method.h.
 // Convention: the left image is the reference; disparity d = u_left - u_right >= 0 in pixels,
 // CV_32FC1, NaN where the method gives no value.
 #pragma once
@@ -11,36 +12,40 @@
 
 namespace whvs {
 
-struct DisparityOptions {
-  std::string method = "sgbm";  // sgbm | bm | whvs (WHVS-Net, when built with libtorch)
-  // Search range [min_disparity, min_disparity + num_disparities), px. num_disparities <= 0
-  // means "not set": the caller (pipeline) sets it from the geometry or from sparse matches
-  // (EstimateDisparityRange); Create() rejects an unset range.
-  int min_disparity = 0;
-  int num_disparities = 0;       // rounded up to a multiple of 16 by the estimators
-  // WASS's documented SGBM defaults.
+// The matching window of the OpenCV block matchers (methods sgbm and bm); WASS's documented
+// SGBM defaults.
+struct BlockMatchingOptions {
   int block_size = 13;           // matching window, px (odd)
-  int p1 = 0, p2 = 0;            // smoothness penalties; 0 = WASS defaults 2 w^2 and 64 w^2 (w = block size)
   int uniqueness_ratio = 1;      // percent
   int prefilter_cap = 60;
   int speckle_window = 0;        // px; 0 disables speckle filtering
   int speckle_range = 16;        // px (x16 internally, as OpenCV)
   int disp12_max_diff = -1;      // left-right check tolerance, px; < 0 disables
+  void Check() const;            // throws whvs::Error naming the field
+};
+
+// StereoSGBM only.
+struct SgbmOptions {
+  int p1 = 0, p2 = 0;            // smoothness penalties; 0 = WASS defaults 2 w^2 and 64 w^2 (w = block size)
   bool full_dp = false;          // SGBM MODE_HH (8 paths) instead of 5-path
-  bool clahe = false;            // contrast-limited histogram equalization before matching
-  double clahe_clip = 2.0;
-  int threads = 0;               // 0 = all cores (cv::setNumThreads)
-  // StereoBM only. The prefilter: "normalized" (local mean removed and divided by the local
-  // contrast over bm_prefilter_size; measured better on sea images) or "xsobel" (OpenCV's default).
-  std::string bm_prefilter = "normalized";
-  int bm_prefilter_size = 9;     // normalized prefilter window, odd, 5..255
-  int bm_texture_threshold = 10; // minimum window texture (OpenCV's units); 0 disables
-  // WHVS-Net only (stereo/whvs_estimator.h).
+  void Check(const BlockMatchingOptions& block) const;  // the defaults of p1, p2 depend on the block size
+};
+
+// StereoBM only.
+struct BmOptions {
+  // The prefilter: "normalized" (local mean removed and divided by the local contrast over
+  // prefilter_size; measured better on sea images) or "xsobel" (OpenCV's default).
+  std::string prefilter = "normalized";
+  int prefilter_size = 9;        // normalized prefilter window, odd, 5..255
+  int texture_threshold = 10;    // minimum window texture (OpenCV's units); 0 disables
+  void Check(const BlockMatchingOptions& block) const;  // also BM's limits of the block options
+};
+
+// WHVS-Net only (stereo/whvs_estimator.h).
+struct WhvsNetOptions {
   std::string model;             // weights file; empty = $WHVS_MODEL or the shipped models/whvsnet.pt
   std::string device = "cpu";    // cpu | cuda
   std::string precision = "auto";  // auto | fp32 | bf16 (bfloat16 convolutions, CPU; auto: bf16 where the CPU has AVX512-BF16)
-  cv::Rect roi;                  // compute only here (left image; empty = the whole image)
-  std::vector<float> extrinsics; // [vec(R), T] cam0 -> cam1 for the FiLM layer; empty = R = I, T = (-1, 0, 0)
   bool temporal = true;          // fuse t-1, t, t+1 (Eqs. 15-16) in the sequence pipeline
   int strip_rows = 256, strip_overlap = 64, guess_margin = 32;  // px
   bool left_context = true;      // the network's window starts left of the region (whvs_estimator.h)
@@ -50,6 +55,29 @@ struct DisparityOptions {
   int search_window = 192;       // px: candidates k in [j - window, j] of the shifted pair (0 = whole row)
   int candidate_window = 32;     // px: with a guess, also only candidates within this of it (0 = off; whvs_estimator.h)
   void Check() const;            // throws whvs::Error naming the field
+};
+
+// The options of every method (stereo/disparity_method.h lists the methods of this build and
+// the options each one uses).
+struct DisparityOptions {
+  std::string method = "sgbm";  // sgbm | bm | whvs (WHVS-Net, when built with libtorch)
+  // Search range [min_disparity, min_disparity + num_disparities), px. num_disparities <= 0
+  // means "not set": the caller (pipeline) sets it from the geometry or from sparse matches
+  // (EstimateDisparityRange); Create() rejects an unset range.
+  int min_disparity = 0;
+  int num_disparities = 0;       // rounded up to a multiple of 16 by the estimators
+  bool clahe = false;            // contrast-limited histogram equalization before matching
+  double clahe_clip = 2.0;
+  int threads = 0;               // 0 = all cores (cv::setNumThreads)
+  cv::Rect roi;                  // compute only here (left image; empty = the whole image)
+  std::vector<float> extrinsics; // [vec(R), T] cam0 -> cam1 for the FiLM layer; empty = R = I, T = (-1, 0, 0)
+  BlockMatchingOptions block;    // sgbm and bm
+  SgbmOptions sgbm;
+  BmOptions bm;
+  WhvsNetOptions whvs;
+  // The common fields and the options of `method` (the other methods' are not looked at);
+  // throws whvs::Error naming the field.
+  void Check() const;
 };
 
 struct DisparityPlane;
@@ -73,9 +101,11 @@ class DisparityEstimator {
   // left out) and uses its result as frame t's disparity.
   virtual bool temporal() const { return false; }
   virtual cv::Mat Fuse(const cv::Mat& /*prev*/, const cv::Mat& cur, const cv::Mat& /*next*/) const { return cur.clone(); }
-  // "sgbm" -> SgbmEstimator, "bm" -> BmEstimator, "whvs" -> WhvsEstimator (with libtorch);
-  // unknown method: whvs::Error listing the known.
+  // The estimator of options.method from the registry (stereo/disparity_method.h): "sgbm" ->
+  // SgbmEstimator, "bm" -> BmEstimator, "whvs" -> WhvsEstimator (with libtorch); checks the
+  // options first; unknown method: whvs::Error listing the known.
   static std::unique_ptr<DisparityEstimator> Create(const DisparityOptions& options);
+  // The methods of this build (DisparityMethodNames).
   static std::vector<std::string> Methods();
 };
 

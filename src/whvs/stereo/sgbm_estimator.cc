@@ -11,13 +11,14 @@ SgbmEstimator::SgbmEstimator(const DisparityOptions& options) : options_(options
   WHVS_CHECK(options_.num_disparities > 0, "sgbm: disparity.num_disparities: the search range is not set (got ",
              options_.num_disparities, ")");
   options_.num_disparities = RoundedNumDisparities(options_.num_disparities);
-  const int w2 = options_.block_size * options_.block_size;
-  options_.p1 = options_.p1 > 0 ? options_.p1 : 2 * w2;
-  options_.p2 = options_.p2 > 0 ? options_.p2 : 64 * w2;
-  sgbm_ = cv::StereoSGBM::create(options_.min_disparity, options_.num_disparities, options_.block_size, options_.p1,
-                                 options_.p2, options_.disp12_max_diff, options_.prefilter_cap,
-                                 options_.uniqueness_ratio, options_.speckle_window, options_.speckle_range,
-                                 options_.full_dp ? cv::StereoSGBM::MODE_HH : cv::StereoSGBM::MODE_SGBM);
+  const BlockMatchingOptions& b = options_.block;
+  SgbmOptions& g = options_.sgbm;
+  const int w2 = b.block_size * b.block_size;
+  g.p1 = g.p1 > 0 ? g.p1 : 2 * w2;
+  g.p2 = g.p2 > 0 ? g.p2 : 64 * w2;
+  sgbm_ = cv::StereoSGBM::create(options_.min_disparity, options_.num_disparities, b.block_size, g.p1, g.p2,
+                                 b.disp12_max_diff, b.prefilter_cap, b.uniqueness_ratio, b.speckle_window,
+                                 b.speckle_range, g.full_dp ? cv::StereoSGBM::MODE_HH : cv::StereoSGBM::MODE_SGBM);
 }
 
 cv::Mat SgbmEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {

@@ -1,4 +1,4 @@
-// Tests of the disparity estimators (SGBM, BM), their factory and options, and the search
+// Tests of the disparity estimators (SGBM, BM), their factory, registry and options, and the search
 // range from sparse matches, against the exact ground truth of the synthetic renderer.
 //
 // Measured on the A1 sea at half resolution (1228x1029, t = 1 s; 2-core VM, OpenCV 4.6), the
@@ -19,12 +19,14 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <set>
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
 #include "whvs/core/error.h"
 #include "whvs/stereo/bm_estimator.h"
 #include "whvs/stereo/disparity_estimator.h"
+#include "whvs/stereo/disparity_method.h"
 #include "whvs/stereo/sgbm_estimator.h"
 #include "whvs/stereo/test_pairs.h"
 #include "whvs/synth/test_scenes.h"
@@ -267,7 +269,7 @@ TEST(Sgbm, MatchesTheGroundTruthOfTheSyntheticSea) {
 
   // 8-path dynamic programming: better and unbiased (see the top of the file).
   DisparityOptions o = OptionsFor("sgbm", r);
-  o.full_dp = true;
+  o.sgbm.full_dp = true;
   const auto t1 = std::chrono::steady_clock::now();
   const Errors eh = Compare(DisparityEstimator::Create(o)->Compute(p.left, p.right), p);
   Print("SGBM 8-path", eh, Seconds(t1));
@@ -277,7 +279,7 @@ TEST(Sgbm, MatchesTheGroundTruthOfTheSyntheticSea) {
   EXPECT_GT(eh.coverage, kSgbm8Coverage);
 
   // CLAHE: runs, stays sane (it amplifies the sensor noise of the soft near field).
-  o.full_dp = false;
+  o.sgbm.full_dp = false;
   o.clahe = true;
   const auto t2 = std::chrono::steady_clock::now();
   const Errors ec = Compare(DisparityEstimator::Create(o)->Compute(p.left, p.right), p);
@@ -328,7 +330,7 @@ TEST(Estimators, RecoverAConstantShift) {
     const cv::Mat d = DisparityEstimator::Create(o)->Compute(left, right);
     // Interior: right of the band where the full range cannot be searched, inside the
     // window borders.
-    const int m = o.block_size;
+    const int m = o.block.block_size;
     long n = 0, valid = 0, within = 0;
     double max_err = 0;
     for (int v = m; v < d.rows - m; ++v)
@@ -382,30 +384,30 @@ TEST(Estimators, RejectBadInput) {
   ExpectError([&] { SgbmEstimator x(unset); }, "not set");
   DisparityOptions even;
   even.num_disparities = 32;
-  even.block_size = 12;
+  even.block.block_size = 12;
   ExpectError([&] { DisparityEstimator::Create(even); }, "disparity.block_size");
   even.method = "bm";
   ExpectError([&] { DisparityEstimator::Create(even); }, "odd");
   DisparityOptions small_bm;
   small_bm.method = "bm";
   small_bm.num_disparities = 32;
-  small_bm.block_size = 3;
+  small_bm.block.block_size = 3;
   ExpectError([&] { DisparityEstimator::Create(small_bm); }, "[5, 255]");
-  small_bm.block_size = 13;
-  small_bm.prefilter_cap = 64;
+  small_bm.block.block_size = 13;
+  small_bm.block.prefilter_cap = 64;
   ExpectError([&] { DisparityEstimator::Create(small_bm); }, "disparity.prefilter_cap");
-  small_bm.prefilter_cap = 60;  // WASS's default is fine for BM too
+  small_bm.block.prefilter_cap = 60;  // WASS's default is fine for BM too
   EXPECT_NO_THROW(DisparityEstimator::Create(small_bm));
   DisparityOptions pen;
   pen.num_disparities = 32;
-  pen.p1 = 100;
-  pen.p2 = 50;
+  pen.sgbm.p1 = 100;
+  pen.sgbm.p2 = 50;
   ExpectError([&] { DisparityEstimator::Create(pen); }, "disparity.p2");
   DisparityOptions neg;
   neg.num_disparities = 32;
-  neg.uniqueness_ratio = -1;
+  neg.block.uniqueness_ratio = -1;
   ExpectError([&] { neg.Check(); }, "disparity.uniqueness_ratio");
-  neg.uniqueness_ratio = 1;
+  neg.block.uniqueness_ratio = 1;
   neg.threads = -2;
   ExpectError([&] { neg.Check(); }, "disparity.threads");
   // An unset range passes Check() (the pipeline fills it in later), only Create rejects it.
@@ -426,11 +428,58 @@ TEST(Estimators, FactoryAndRounding) {
   o.num_disparities = 40;
   SgbmEstimator s(o);
   EXPECT_EQ(s.options().num_disparities, 48);
-  EXPECT_EQ(s.options().p1, 2 * 13 * 13);   // WASS defaults when p1 = p2 = 0
-  EXPECT_EQ(s.options().p2, 64 * 13 * 13);
+  EXPECT_EQ(s.options().sgbm.p1, 2 * 13 * 13);   // WASS defaults when p1 = p2 = 0
+  EXPECT_EQ(s.options().sgbm.p2, 64 * 13 * 13);
   EXPECT_EQ(RoundedNumDisparities(1), 16);
   EXPECT_EQ(RoundedNumDisparities(16), 16);
   EXPECT_EQ(RoundedNumDisparities(17), 32);
+}
+
+// The registry: this build's methods, how each is searched, its options' tables (every key
+// once in the union, in the group of the methods that use it), and a method's options only
+// checked when it is the chosen one.
+TEST(Estimators, MethodRegistry) {
+  const std::vector<std::string> names = DisparityMethodNames();
+  EXPECT_EQ(names, DisparityEstimator::Methods());
+  ASSERT_GE(names.size(), 2u);
+  EXPECT_EQ(names[0], "sgbm");
+  EXPECT_EQ(names[1], "bm");
+  EXPECT_EQ(FindDisparityMethod("sgbm").search, DisparitySearch::kDense);
+  EXPECT_EQ(FindDisparityMethod("bm").search, DisparitySearch::kDense);
+  ExpectError([] { FindDisparityMethod("magic"); }, "known methods: sgbm, bm");
+  for (const std::string& n : {"sgbm", "bm"})
+    EXPECT_EQ(FindDisparityMethod(n).run_identity(DisparityOptions()), nlohmann::json::object()) << n;
+  // sgbm and bm share the block options; the SGBM penalties and the BM prefilter are their own.
+  EXPECT_EQ(DisparityMethodsUsing("block_size"), (std::vector<std::string>{"sgbm", "bm"}));
+  EXPECT_EQ(DisparityMethodsUsing("p1"), (std::vector<std::string>{"sgbm"}));
+  EXPECT_EQ(DisparityMethodsUsing("bm_prefilter"), (std::vector<std::string>{"bm"}));
+  EXPECT_TRUE(DisparityMethodsUsing("method").empty());
+  const OptionTable<DisparityOptions>& all = DisparityOptionTable();
+  std::set<std::string> keys;
+  for (const auto& o : all.options()) EXPECT_TRUE(keys.insert(o.info.key).second) << o.info.key;
+  for (const std::string& n : names)
+    for (const auto& o : FindDisparityMethod(n).options.options()) EXPECT_TRUE(keys.count(o.info.key)) << o.info.key;
+  for (const auto& o : DisparityCommonOptionTable().options()) {
+    EXPECT_TRUE(keys.count(o.info.key)) << o.info.key;
+    EXPECT_EQ(all.Find(o.info.key)->info.group, "") << o.info.key;
+  }
+  EXPECT_EQ(all.Find("block_size")->info.group, "SGBM/BM (--method sgbm or bm)");
+  EXPECT_EQ(all.Find("p1")->info.group, "SGBM (--method sgbm)");
+  // A table writes the field it names.
+  DisparityOptions d;
+  *std::get<int*>(all.Find("bm_prefilter_size")->ref(d)) = 11;
+  *std::get<int*>(all.Find("disp12_max_diff")->ref(d)) = 2;
+  EXPECT_EQ(d.bm.prefilter_size, 11);
+  EXPECT_EQ(d.block.disp12_max_diff, 2);
+  // Only the chosen method's options are checked.
+  DisparityOptions o;
+  o.bm.prefilter = "none";
+  EXPECT_NO_THROW(o.Check());
+  o.method = "bm";
+  ExpectError([&] { o.Check(); }, "disparity.bm_prefilter");
+  o.bm.prefilter = "xsobel";
+  o.whvs.device = "tpu";
+  EXPECT_NO_THROW(o.Check());
 }
 
 // Timing at the full 2456x2058 resolution (rendering takes a while on 2 cores); run with

@@ -47,8 +47,8 @@ std::string WhvsEstimator::ResolveModelPath(const std::string& requested) {
 }
 
 std::string WhvsEstimator::ResolvePrecision(const DisparityOptions& options) {
-  if (options.precision != "auto") return options.precision;
-  if (options.device != "cpu") return "fp32";
+  if (options.whvs.precision != "auto") return options.whvs.precision;
+  if (options.whvs.device != "cpu") return "fp32";
 #if defined(__x86_64__) && defined(__GNUC__)
   return __builtin_cpu_supports("avx512bf16") ? "bf16" : "fp32";
 #else
@@ -57,10 +57,11 @@ std::string WhvsEstimator::ResolvePrecision(const DisparityOptions& options) {
 }
 
 WhvsEstimator::WhvsEstimator(const DisparityOptions& options) : impl_(std::make_unique<Impl>()), options_(options) {
+  options_.method = "whvs";
   options_.Check();
-  model_path_ = ResolveModelPath(options.model);
+  model_path_ = ResolveModelPath(options.whvs.model);
   bf16_ = ResolvePrecision(options_) == "bf16";
-  if (options.device == "cuda") {
+  if (options.whvs.device == "cuda") {
     WHVS_CHECK(torch::cuda::is_available(), "whvs: --device cuda: this libtorch has no CUDA device");
     impl_->device = torch::Device(torch::kCUDA);
   }
@@ -70,8 +71,8 @@ WhvsEstimator::WhvsEstimator(const DisparityOptions& options) : impl_(std::make_
   if (impl_->net->options.channels_last()) model::UseChannelsLast(*impl_->net);
   // The soft-argmax (Eq. 12) of a wide row is pulled towards the middle of its candidates by
   // the probability left on far ones: keep the candidates to the window training saw.
-  impl_->net->set_max_disparity(options.search_window);
-  impl_->net->set_candidate_window(options.candidate_window);
+  impl_->net->set_max_disparity(options.whvs.search_window);
+  impl_->net->set_candidate_window(options.whvs.candidate_window);
   std::vector<float> e = options.extrinsics;
   if (e.empty()) e = {1, 0, 0, 0, 1, 0, 0, 0, 1, -1, 0, 0};
   impl_->extrinsics = torch::from_blob(e.data(), {1, 12}, torch::kFloat32).clone().to(impl_->device);
@@ -79,7 +80,7 @@ WhvsEstimator::WhvsEstimator(const DisparityOptions& options) : impl_(std::make_
 
 WhvsEstimator::~WhvsEstimator() = default;
 
-bool WhvsEstimator::temporal() const { return options_.temporal && impl_->net->options.use_temporal(); }
+bool WhvsEstimator::temporal() const { return options_.whvs.temporal && impl_->net->options.use_temporal(); }
 long long WhvsEstimator::parameters() const { return model::CountParameters(*impl_->net); }
 
 namespace {
@@ -184,19 +185,19 @@ void WhvsEstimator::SetMasks(const cv::Mat& left, const cv::Mat& right) {
   // grown for the keys' matches (a match by the guess is a few px off), as given for candidates.
   masks_both_ = !left.empty() && !right.empty();
   key_left_ = grow(left, 0);
-  key_right_ = grow(right, options_.key_mask_margin);
+  key_right_ = grow(right, options_.whvs.key_mask_margin);
   candidates_right_ = grow(right, 0);
   // The masked regions whose keys keep their place with the guess as cue: those holding a disk
   // of key_prior_radius px (speckles narrower than that are no keys); the right one grown as
   // the keys' right mask is. Only with both views' masks given (header).
   prior_left_ = prior_right_ = cv::Mat();
-  if (options_.key_prior && masks_both_) {
-    if (!key_left_.empty()) prior_left_ = LargeMaskedRegions(key_left_, options_.key_prior_radius);
+  if (options_.whvs.key_prior && masks_both_) {
+    if (!key_left_.empty()) prior_left_ = LargeMaskedRegions(key_left_, options_.whvs.key_prior_radius);
     if (!candidates_right_.empty()) {
-      prior_right_ = LargeMaskedRegions(candidates_right_, options_.key_prior_radius);
-      if (options_.key_mask_margin > 0)
+      prior_right_ = LargeMaskedRegions(candidates_right_, options_.whvs.key_prior_radius);
+      if (options_.whvs.key_mask_margin > 0)
         cv::dilate(prior_right_, prior_right_,
-                   cv::getStructuringElement(cv::MORPH_RECT, {2 * options_.key_mask_margin + 1, 2 * options_.key_mask_margin + 1}));
+                   cv::getStructuringElement(cv::MORPH_RECT, {2 * options_.whvs.key_mask_margin + 1, 2 * options_.whvs.key_mask_margin + 1}));
     }
   }
 }
@@ -207,8 +208,8 @@ cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
                                                : cv::Rect(0, 0, left.cols, left.rows);
   WHVS_CHECK(roi.area() > 0, "whvs: the region ", options_.roi, " is outside the ", left.cols, "x", left.rows, " image");
   const int m = static_cast<int>(impl_->net->size_multiple());
-  const int strip = std::min(options_.strip_rows, (roi.height + m - 1) / m * m) / m * m;
-  const int overlap = std::min(options_.strip_overlap, strip / 4);
+  const int strip = std::min(options_.whvs.strip_rows, (roi.height + m - 1) / m * m) / m * m;
+  const int overlap = std::min(options_.whvs.strip_overlap, strip / 4);
   cv::Mat out(left.size(), CV_32FC1, cv::Scalar(std::numeric_limits<float>::quiet_NaN()));
   torch::InferenceMode guard;
   // Strip starts: stride strip - overlap, the last one aligned to the region's bottom.
@@ -227,16 +228,16 @@ cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
       double lo = 1e30;
       for (int y : {y0, y0 + strip - 1})
         for (int x : {roi.x, roi.br().x - 1}) lo = std::min(lo, guess_.At(x, y));  // affine: min at a corner
-      shift = static_cast<int>(std::floor(lo)) - options_.guess_margin;
+      shift = static_cast<int>(std::floor(lo)) - options_.whvs.guess_margin;
     }
     shift = std::max(0, shift);
     // Left context: a left pixel of the window's first d - shift columns has its match left of
     // the right window, so the network cannot find it (whvs_estimator.h). The window therefore
     // starts `pad` px left of the region, as far as the image allows: the largest d - shift at
     // the region's left edge (by the guess; without one, 2 guess_margin) plus 16 px.
-    int pad = 2 * options_.guess_margin;
+    int pad = 2 * options_.whvs.guess_margin;
     if (has_guess_) pad = int(std::ceil(std::max(guess_.At(roi.x, y0), guess_.At(roi.x, y0 + strip - 1)))) - shift + 16;
-    pad = options_.left_context ? std::clamp(pad, 0, roi.x) : 0;
+    pad = options_.whvs.left_context ? std::clamp(pad, 0, roi.x) : 0;
     const int x0 = roi.x - pad;
     const int W = (roi.width + pad + m - 1) / m * m;
     auto l = Window(left, x0, y0, W, strip).to(impl_->device);

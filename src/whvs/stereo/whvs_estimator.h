@@ -13,7 +13,7 @@
 // guess): the first d - shift columns of a window have their matches left of the right window,
 // where the network cannot see them (without the pad those columns are biased; with it,
 // scripts/whvsnet-table.sh gives A1 EPE 0.747 -> 0.603 px, B1 0.476 -> 0.405 px,
-// docs/whvsnet.md; DisparityOptions.left_context = false gives the window without the pad). Strip width and height are
+// docs/whvsnet.md; WhvsNetOptions.left_context = false gives the window without the pad). Strip width and height are
 // padded to the network's multiple (replicated edge pixels). Output:
 // d = d_net + shift inside the region, NaN outside it and where u - d < 0 (the match is
 // outside the right image). The correlation's candidates are limited to search_window px
@@ -27,10 +27,10 @@
 // scripts/whvsnet-strip-bias.py; Table 2: A1 EPE 0.603 -> 0.487 px, docs/whvsnet.md).
 // Not with the right view's occluders known but not the left's (worse on the guard crop).
 //
-// The model file: DisparityOptions.model, else $WHVS_MODEL, else models/whvsnet.pt of the
+// The model file: WhvsNetOptions.model, else $WHVS_MODEL, else models/whvsnet.pt of the
 // source tree (WHVS_MODELS_DIR, compiled in). Runs on CPU (or "cuda" when libtorch has it),
 // in torch::InferenceMode, with the threads of DisparityOptions.threads (0 = all cores),
-// convolution weights in channels_last order. DisparityOptions.precision "bf16" runs the
+// convolution weights in channels_last order. WhvsNetOptions.precision "bf16" runs the
 // convolutions in bfloat16 and everything that carries a disparity in float32
 // (model/precision.h); "auto" (the default) picks bf16 on a CPU with AVX512-BF16 (where it is
 // faster with the same accuracy, README) and fp32 elsewhere and on cuda.
@@ -44,7 +44,7 @@
 // a masked right pixel (the right mask grown by key_mask_margin px for this: the guess is a
 // few px off the true match); except in a wide masked region (one holding a disk of
 // key_prior_radius px, in the left mask or, for the match, in the right mask grown as above):
-// with a guess, both views' masks given and DisparityOptions.key_prior (the default) such a
+// with a guess, both views' masks given and WhvsNetOptions.key_prior (the default) such a
 // position stays a key whose value is the guess's d - shift (model/whvs_net.h cue_prior). The
 // attention's value is a disparity, so removing a wide block of keys moves the mean every
 // query sees: in the occlusion study's non-overlap case (the band is widest at the bottom of
@@ -90,7 +90,7 @@ class WhvsEstimator : public DisparityEstimator {
 
   // The model file that Create would load for `options` (see above); throws when none exists.
   static std::string ResolveModelPath(const std::string& requested);
-  // "fp32" or "bf16": what DisparityOptions.precision means on this machine.
+  // "fp32" or "bf16": what WhvsNetOptions.precision means on this machine.
   static std::string ResolvePrecision(const DisparityOptions& options);
   std::string precision() const { return bf16_ ? "bf16" : "fp32"; }
 

@@ -8,9 +8,11 @@
 #include <cmath>
 #include <cstdlib>
 
+#include "whvs/core/hash.h"
 #include "whvs/core/test_support.h"
 #include "whvs/model/threads.h"
 #include "whvs/model/whvs_net.h"
+#include "whvs/stereo/disparity_method.h"
 #include "whvs/stereo/whvs_estimator.h"
 
 namespace whvs {
@@ -29,7 +31,7 @@ std::string TinyModel(const std::filesystem::path& dir, bool temporal = true) {
 DisparityOptions TinyOptions(const std::filesystem::path& dir, int min_disparity, int num_disparities) {
   DisparityOptions o;
   o.method = "whvs";
-  o.model = TinyModel(dir);
+  o.whvs.model = TinyModel(dir);
   o.min_disparity = min_disparity;
   o.num_disparities = num_disparities;
   return o;
@@ -46,8 +48,8 @@ TEST(WhvsEstimatorTest, RegionStripsAndShift) {
   const auto dir = testing::TestDir();
   DisparityOptions o = TinyOptions(dir, 10, 64);
   o.roi = cv::Rect(40, 20, 150, 130);  // not a multiple of 16: padded
-  o.strip_rows = 64;
-  o.strip_overlap = 16;
+  o.whvs.strip_rows = 64;
+  o.whvs.strip_overlap = 16;
   o.threads = 1;
   auto est = DisparityEstimator::Create(o);
   EXPECT_EQ(est->name(), "whvs");
@@ -71,7 +73,7 @@ TEST(WhvsEstimatorTest, RegionStripsAndShift) {
     }
   EXPECT_GT(inside, o.roi.area() / 2);
   // A sea-plane guess sets the shift: d = a u + b v + c = 30 everywhere -> shift 30 - margin.
-  o.guess_margin = 4;
+  o.whvs.guess_margin = 4;
   auto est2 = DisparityEstimator::Create(o);
   DisparityPlane p;
   p.c = 30;
@@ -91,7 +93,7 @@ TEST(WhvsEstimatorTest, WindowStartsLeftOfTheRegion) {
   const auto dir = testing::TestDir();
   DisparityOptions o = TinyOptions(dir, 0, 64);
   o.roi = cv::Rect(160, 16, 128, 64);
-  o.guess_margin = 32;  // window from 160 - 64 = 96
+  o.whvs.guess_margin = 32;  // window from 160 - 64 = 96
   o.threads = 1;
   auto est = DisparityEstimator::Create(o);
   const cv::Mat l = Texture(320, 96, 1), r = Texture(320, 96, 2);
@@ -107,7 +109,7 @@ TEST(WhvsEstimatorTest, WindowStartsLeftOfTheRegion) {
   };
   EXPECT_EQ(changed(0, 96), 0.0);  // left of the window
   EXPECT_GT(changed(100, 160), 1.0);  // inside the window, left of the region
-  o.left_context = false;  // the window starts at the region
+  o.whvs.left_context = false;  // the window starts at the region
   est = DisparityEstimator::Create(o);
   const cv::Mat d0 = est->Compute(l, r);
   EXPECT_GT(cv::norm(d0(o.roi), d(o.roi), cv::NORM_L1), 1.0);
@@ -125,10 +127,10 @@ TEST(WhvsEstimatorTest, MasksRemoveAttentionKeys) {
   const auto dir = testing::TestDir();
   DisparityOptions o = TinyOptions(dir, 10, 64);
   o.roi = cv::Rect(16, 16, 192, 128);
-  o.strip_rows = 128;
-  o.strip_overlap = 16;
+  o.whvs.strip_rows = 128;
+  o.whvs.strip_overlap = 16;
   o.threads = 1;
-  o.key_mask_margin = 4;
+  o.whvs.key_mask_margin = 4;
   const cv::Mat l = Texture(240, 180, 1), r = Texture(240, 180, 2);
   const cv::Mat plain = DisparityEstimator::Create(o)->Compute(l, r);
   auto est = DisparityEstimator::Create(o);
@@ -181,7 +183,7 @@ TEST(WhvsEstimatorTest, FusionPullsAgreeingNeighboursOnly) {
   EXPECT_TRUE(std::isnan(f.at<float>(1, 1)));                               // NaN stays NaN
   EXPECT_NEAR(est->Fuse(cv::Mat(), cur, cv::Mat()).at<float>(2, 2), 100, 1e-6);
   // A model trained without temporal fusion (Table 3 ablation) returns d_t unchanged.
-  o.model = TinyModel(dir, false);
+  o.whvs.model = TinyModel(dir, false);
   auto plain = DisparityEstimator::Create(o);
   EXPECT_FALSE(plain->temporal());
 }
@@ -190,28 +192,47 @@ TEST(WhvsEstimatorTest, ModelFileErrors) {
   DisparityOptions o;
   o.method = "whvs";
   o.num_disparities = 16;
-  o.model = "/nonexistent/w.pt";
+  o.whvs.model = "/nonexistent/w.pt";
   testing::ExpectError([&] { DisparityEstimator::Create(o); }, {"/nonexistent/w.pt", "no such file"});
-  o.model.clear();
+  o.whvs.model.clear();
   ::setenv("WHVS_MODEL", "/nonexistent/env.pt", 1);
   testing::ExpectError([&] { DisparityEstimator::Create(o); }, {"WHVS_MODEL", "/nonexistent/env.pt"});
   ::unsetenv("WHVS_MODEL");
-  o.device = "tpu";
+  o.whvs.device = "tpu";
   testing::ExpectError([&] { o.Check(); }, {"disparity.device", "tpu"});
 }
 
-// DisparityOptions.precision: fp32 and bf16 give nearly the same disparities (bf16 only rounds
+// The registered method: guided search, its table, and the run identity (the weights by
+// content, the precision as resolved here).
+TEST(WhvsEstimatorTest, RegisteredMethod) {
+  const auto dir = testing::TestDir();
+  const DisparityMethod& m = FindDisparityMethod("whvs");
+  EXPECT_EQ(m.search, DisparitySearch::kGuided);
+  EXPECT_EQ(DisparityMethodNames().back(), "whvs");
+  EXPECT_EQ(DisparityOptionTable().Find("model")->info.group, "WHVS-Net (--method whvs)");
+  EXPECT_EQ(DisparityOptionTable().Find("temporal")->info.flag, "!--no-temporal");
+  DisparityOptions o = TinyOptions(dir, 0, 32);
+  o.whvs.precision = "fp32";
+  const nlohmann::json id = m.run_identity(o);
+  EXPECT_EQ(id.at("model_fnv1a64"), HashHex(HashFile(o.whvs.model)));
+  EXPECT_EQ(id.at("precision"), "fp32");
+  EXPECT_EQ(m.create(o)->name(), "whvs");
+  o.whvs.model = "/nonexistent/w.pt";
+  EXPECT_THROW(m.run_identity(o), Error);
+}
+
+// WhvsNetOptions.precision: fp32 and bf16 give nearly the same disparities (bf16 only rounds
 // the convolutions; the disparity path is float32, model_test), auto resolves per device, and
 // a bad value or bf16 on cuda is refused naming the field.
 TEST(WhvsEstimatorTest, Precision) {
   const auto dir = testing::TestDir();
   DisparityOptions o = TinyOptions(dir, 4, 32);
   const cv::Mat l = Texture(128, 64, 5), r = Texture(128, 64, 6);
-  o.precision = "fp32";
+  o.whvs.precision = "fp32";
   auto f32 = DisparityEstimator::Create(o);
   EXPECT_EQ(static_cast<WhvsEstimator*>(f32.get())->precision(), "fp32");
   const cv::Mat d32 = f32->Compute(l, r);
-  o.precision = "bf16";
+  o.whvs.precision = "bf16";
   auto b16 = DisparityEstimator::Create(o);
   EXPECT_EQ(static_cast<WhvsEstimator*>(b16.get())->precision(), "bf16");
   const cv::Mat d16 = b16->Compute(l, r);
@@ -223,15 +244,15 @@ TEST(WhvsEstimatorTest, Precision) {
         sum += std::abs(d32.at<float>(v, u) - d16.at<float>(v, u)), ++n;
   ASSERT_GT(n, d32.total() / 2);
   EXPECT_LT(sum / n, 0.5);  // px; an untrained net's soft-argmax is the sensitive part
-  o.precision = "auto";
+  o.whvs.precision = "auto";
   const std::string a = WhvsEstimator::ResolvePrecision(o);
   EXPECT_TRUE(a == "fp32" || a == "bf16") << a;
-  o.device = "cuda";
+  o.whvs.device = "cuda";
   EXPECT_EQ(WhvsEstimator::ResolvePrecision(o), "fp32");
-  o.precision = "bf16";
+  o.whvs.precision = "bf16";
   EXPECT_THROW(o.Check(), Error);
-  o.device = "cpu";
-  o.precision = "fp16";
+  o.whvs.device = "cpu";
+  o.whvs.precision = "fp16";
   try {
     o.Check();
     ADD_FAILURE() << "fp16 accepted";
