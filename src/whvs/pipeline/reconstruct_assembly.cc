@@ -200,6 +200,7 @@ void WriteSummaryJson(const AssemblyInputs& a, const ReconstructSummary& summary
   const cv::Rect& r = a.region;
   nlohmann::json j;
   j["software"] = std::string("whvs ") + WHVS_VERSION;
+  j["settings"] = a.run.manifest.at("options");  // every recorded option (reconstruct_options.h)
   j["method"] = summary.method;
   j["plane_mode"] = summary.plane_mode;
   j["plane_spread_deg"] = a.setup.spread_deg;

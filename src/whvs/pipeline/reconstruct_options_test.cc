@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <fstream>
 #include <set>
 #include <string>
 #include <type_traits>
@@ -12,6 +13,9 @@
 #include <vector>
 
 #include "whvs/pipeline/reconstruct_options.h"
+#include "whvs/core/option_table_test_support.h"
+#include "whvs/pipeline/frame_store.h"
+#include "whvs/pipeline/reconstruct_setup.h"
 #include "whvs/stereo/disparity_method.h"
 
 namespace whvs {
@@ -300,6 +304,50 @@ TEST(ReconstructOptionTable, SettingsAddTheMethodsIdentity) {
   EXPECT_EQ(s.at("method"), "sgbm");
   EXPECT_EQ(s.at("grid"), (nlohmann::json{0.0, 0.0, 0.0, 0.0}));
   EXPECT_FALSE(s.contains("threads"));
+}
+
+// A resume compares manifests: every recorded option, changed, makes the manifest differ, and
+// the first difference (what the refusal names) is that option (or, for a file, its content
+// hash); the options that are not recorded leave it equal.
+TEST(ReconstructManifest, NamesEveryChangedOption) {
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "whvs_manifest_test";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  StereoSequence seq;  // one frame; its files need not exist (size 0), no calibration folder
+  seq.root = dir;
+  seq.config_dir = dir / "config";
+  StereoFrame frame;
+  frame.cam0 = dir / "cam0.png", frame.cam1 = dir / "cam1.png";
+  seq.frames = {frame};
+  ReconstructOptions base;
+  base.input = dir;
+  base.out = dir / "out";
+  const nlohmann::json before = ReconstructManifest(base, seq);
+  for (const Option<ReconstructOptions>& o : ReconstructOptionTable().options()) {
+    ReconstructOptions changed = base;
+    if (o.info.key == "method") {
+      changed.disparity.method = "bm";  // a method this build has
+    } else if (o.info.key == "fixed_plane") {
+      o.set_list(changed, {0, 0, 1, -2});  // a plane instead of none
+    } else {
+      ChangeOption(o, changed);
+    }
+    for (std::filesystem::path* p : {&changed.mask, &changed.mask1, &changed.grid_like}) {
+      if (p->empty() || p->is_absolute()) continue;
+      *p = dir / *p;  // a file the manifest can hash
+      std::ofstream(*p) << "x";
+    }
+    const std::string diff = FirstDifference(before, ReconstructManifest(changed, seq));
+    if (!o.info.recorded) {
+      EXPECT_EQ(diff, "") << o.info.key;
+      continue;
+    }
+    const std::string hash_key = o.info.key + "_fnv1a64";
+    const bool named = diff.rfind("options." + o.info.key + ":", 0) == 0 || diff.rfind(o.info.key + ":", 0) == 0 ||
+                       diff.rfind(hash_key + ":", 0) == 0 || (o.info.key == "mask0" && diff.rfind("mask_fnv1a64:", 0) == 0);
+    EXPECT_TRUE(named) << o.info.key << ": " << diff;
+  }
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

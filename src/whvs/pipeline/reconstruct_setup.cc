@@ -18,7 +18,7 @@
 #include "whvs/pipeline/frame_reconstructor.h"
 #include "whvs/stereo/photometric.h"
 #include "whvs/stereo/plane_prior.h"
-#include "whvs/stereo/disparity_method.h"
+#include "whvs/pipeline/reconstruct_options.h"
 
 namespace whvs {
 namespace fs = std::filesystem;
@@ -54,75 +54,11 @@ Plane PlaneFromJson(const nlohmann::json& j) {
   return p;
 }
 
-std::string Hex(uint64_t h) {
-  char s[24];
-  std::snprintf(s, sizeof(s), "%016llx", static_cast<unsigned long long>(h));
-  return s;
-}
-namespace {
-
-// Every option that changes what a run writes (not threads, overwrite, quiet, stop-after).
-// A field added to ReconstructOptions (or the option structs below) belongs here too.
-nlohmann::json OptionsJson(const ReconstructOptions& o, const SequenceOptions& seq) {
-  const auto& d = o.disparity;
-  const auto& t = o.triangulation;
-  const auto& s = o.self_calibration;
-  const auto& g = o.gridding;
-  nlohmann::json j;
-  j["sequence"] = {{"fps", seq.fps}, {"first", seq.first}, {"count", seq.count}, {"step", seq.step},
-                   {"config_dir", seq.config_dir.string()}, {"timestamp_unit", seq.timestamp_unit},
-                   {"max_skew", seq.max_skew}};
-  // The common disparity options, the chosen method's, and what its result depends on
-  // beyond them (WHVS-Net: the weights by content, so a model retrained at the same path does
-  // not resume the run; the precision resolved on this machine).
-  const DisparityMethod& method = FindDisparityMethod(d.method);
-  j["disparity"] = whvs::OptionsJson(DisparityCommonOptionTable(), d);
-  j["disparity"].update(whvs::OptionsJson(method.options, d));
-  j["disparity"]["identity"] = method.run_identity(d);
-  j["plane_prior"] = o.plane_prior;
-  j["match_focus"] = o.match_focus;
-  j["triangulation"] = {{"region", {t.region.x, t.region.y, t.region.width, t.region.height}},
-                        {"stride", t.stride}, {"min_ray_angle_deg", t.min_ray_angle_deg},
-                        {"saturation_dn", t.saturation_dn}, {"max_range", t.max_range}};
-  j["outliers"] = {{"max_depth_gap", o.outliers.max_depth_gap},
-                   {"min_component_fraction", o.outliers.min_component_fraction}};
-  j["plane_fit"] = {{"ransac_iterations", o.plane_fit.ransac_iterations},
-                    {"inlier_threshold", o.plane_fit.inlier_threshold}, {"max_points", o.plane_fit.max_points},
-                    {"seed", o.plane_fit.seed}, {"refine_iterations", o.plane_fit.refine_iterations}};
-  j["plane_mode"] = o.plane_mode;
-  if (o.fixed_plane) j["fixed_plane"] = PlaneJson(*o.fixed_plane);
-  j["plane_agreement_deg"] = o.plane_agreement_deg;
-  j["max_plane_tilt_deg"] = o.max_plane_tilt_deg;
-  j["self_calibration"] = {
-      {"max_features", s.max_features}, {"ransac_threshold_px", s.ransac_threshold_px},
-      {"min_inliers", s.min_inliers}, {"detector", s.detector}, {"sift_contrast_threshold", s.sift_contrast_threshold},
-      {"ratio", s.ratio}, {"grid", s.grid}, {"robust", s.robust}, {"ransac_iterations", s.ransac_iterations},
-      {"min_parallax_deg", s.min_parallax_deg}, {"auto_mask", s.auto_mask}, {"clahe_clip", s.clahe_clip},
-      {"guided_matching", s.guided_matching}, {"guided_ratio", s.guided_ratio}, {"guided_passes", s.guided_passes},
-      {"first_pass_features", s.first_pass_features}, {"lk_window", s.lk_window},
-      {"lk_max_error_px", s.lk_max_error_px}, {"lk_blur_sigma", s.lk_blur_sigma}};
-  j["baseline"] = o.baseline;
-  j["grid"] = {o.grid_dx, o.grid_x_min, o.grid_x_max, o.grid_y_min, o.grid_y_max};
-  j["grid_like"] = o.grid_like.empty() ? "" : fs::absolute(o.grid_like).string();
-  j["gridding"] = {{"interpolator", g.interpolator}, {"radius", g.radius}, {"min_points", g.min_points},
-                   {"max_fill", g.max_fill}, {"idw_power", g.idw_power}};
-  j["mask"] = o.mask.empty() ? "" : fs::absolute(o.mask).string();
-  j["mask1"] = o.mask1.empty() ? "" : fs::absolute(o.mask1).string();
-  j["mask_fill"] = o.mask_fill;
-  j["mask_paint_radius"] = o.mask_paint_radius;
-  j["mask_cross_fill"] = o.mask_cross_fill;
-  j["mask_drop_margin"] = o.mask_drop_margin;
-  j["mask_paint_dn"] = o.mask_paint_dn;
-  j["write"] = {o.write_disparity, o.write_ply, o.write_rectified, o.wass_compat};
-  return j;
-}
-
-// What the run is: software, options, inputs (frame files and sizes, calibration, masks).
-nlohmann::json Manifest(const ReconstructOptions& o, const SequenceOptions& seq_options, const StereoSequence& seq) {
+nlohmann::json ReconstructManifest(const ReconstructOptions& o, const StereoSequence& seq) {
   nlohmann::json m;
   m["software"] = std::string("whvs ") + WHVS_VERSION;
   m["input"] = fs::absolute(o.input).string();
-  m["options"] = OptionsJson(o, seq_options);
+  m["options"] = ReconstructSettingsJson(o);
   uint64_t h = Fnv1a64(nullptr, 0);
   for (const auto& fr : seq.frames) {
     for (const fs::path* p : {&fr.cam0, &fr.cam1}) {
@@ -137,7 +73,7 @@ nlohmann::json Manifest(const ReconstructOptions& o, const SequenceOptions& seq_
   m["frames"] = {{"count", seq.frames.size()},
                  {"first", seq.frames.front().cam0.filename().string()},
                  {"last", seq.frames.back().cam0.filename().string()},
-                 {"paths_sizes_times_fnv1a64", Hex(h)}};
+                 {"paths_sizes_times_fnv1a64", HashHex(h)}};
   nlohmann::json cfg = nlohmann::json::object();
   std::error_code ec;
   if (fs::is_directory(seq.config_dir, ec)) {
@@ -145,14 +81,16 @@ nlohmann::json Manifest(const ReconstructOptions& o, const SequenceOptions& seq_
     for (const auto& e : fs::directory_iterator(seq.config_dir))
       if (e.is_regular_file()) files.push_back(e.path());
     std::sort(files.begin(), files.end());
-    for (const auto& f : files) cfg[f.filename().string()] = Hex(HashFile(f));
+    for (const auto& f : files) cfg[f.filename().string()] = HashHex(HashFile(f));
   }
   m["config"] = cfg;
   for (const auto& [key, path] : {std::pair<const char*, fs::path>{"mask_fnv1a64", o.mask},
                                   {"mask1_fnv1a64", o.mask1}, {"grid_like_fnv1a64", o.grid_like}})
-    m[key] = path.empty() ? "" : Hex(HashFile(path));
+    m[key] = path.empty() ? "" : HashHex(HashFile(path));
   return m;
 }
+
+namespace {
 
 // The image size of a sequence. WASS calibrations do not store it, so it is the size that most
 // of up to 9 frames spread through the record have (both cameras; unreadable images skipped),
@@ -232,7 +170,7 @@ constexpr const char* kSetupChecksum = "content_fnv1a64";
 void WriteSetupRecord(const fs::path& path, nlohmann::json s) {
   s.erase(kSetupChecksum);
   const std::string body = s.dump();
-  s[kSetupChecksum] = Hex(Fnv1a64(body.data(), body.size()));
+  s[kSetupChecksum] = HashHex(Fnv1a64(body.data(), body.size()));
   WriteJson(path, s);
 }
 
@@ -249,7 +187,7 @@ nlohmann::json ReadSetupRecord(const fs::path& path) {
   const std::string recorded = s[kSetupChecksum].get<std::string>();
   s.erase(kSetupChecksum);
   const std::string body = s.dump();
-  WHVS_CHECK(Hex(Fnv1a64(body.data(), body.size())) == recorded, path.string(),
+  WHVS_CHECK(HashHex(Fnv1a64(body.data(), body.size())) == recorded, path.string(),
              ": checksum mismatch (the file was damaged or edited after the run wrote it)", how);
   return s;
 }
@@ -357,7 +295,7 @@ std::string OpenOrResumePartial(const ReconstructOptions& o, const ReconstructIn
 RunFolder PrepareRunFolder(ProcessGroup& group, const ReconstructOptions& o, const ReconstructInputs& in) {
   RunFolder run;
   run.partial = PartialFolderFor(o.out);
-  run.manifest = Manifest(o, in.sequence_options, in.sequence);
+  run.manifest = ReconstructManifest(o, in.sequence);
   const std::string prepared = OnRootThenBroadcast(group, [&] { return OpenOrResumePartial(o, in, &run); });
   if (!prepared.empty()) run.resumed_setup = nlohmann::json::parse(prepared);
   return run;

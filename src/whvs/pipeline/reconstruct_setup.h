@@ -35,7 +35,6 @@ std::string OnRootThenBroadcast(ProcessGroup& group, const std::function<std::st
 
 nlohmann::json PlaneJson(const Plane& p);        // exact (bit patterns)
 Plane PlaneFromJson(const nlohmann::json& j);
-std::string Hex(uint64_t h);                     // 16 hex digits
 
 // ---- inputs --------------------------------------------------------------------------------
 struct ReconstructInputs {
@@ -51,6 +50,11 @@ struct ReconstructInputs {
 ReconstructInputs OpenReconstructInputs(const ReconstructOptions& o);
 
 // ---- the run folder ------------------------------------------------------------------------
+// What the run is: software, input, every recorded option (ReconstructSettingsJson), the
+// input frames (paths, sizes, times), the content hashes of the calibration files, masks and
+// --grid-like file. A resume needs an equal manifest; the first difference names the option
+// ("options.block_size: 13 vs 11").
+nlohmann::json ReconstructManifest(const ReconstructOptions& o, const StereoSequence& sequence);
 struct RunFolder {
   std::filesystem::path partial;     // OUT.partial
   nlohmann::json manifest;           // what the run is (options, inputs)
