@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""WHVS-Net against SGBM on the real arctic ship sequence (issue 4: "agreement with SGBM where
+"""WHVS-Net against SGBM on the real arctic ship sequence ("agreement with SGBM where
 SGBM is valid, and coverage where it is not").
 
 Runs `whvs reconstruct` on ../shared/data/arctic twice, as the README's arctic section does

@@ -6,7 +6,7 @@ used in training), cut as the training crops are (src/whvs/train/dataset.h): the
 starts `shift` px further left, shift = floor(min disparity of the crop) - 32, so the network
 sees residual disparities d - shift. Writes left.png, right.png (8-bit), disparity.npy
 (float16 residual d - shift, NaN where the ground truth is invalid) and crop.json, and the
-occluders of the occlusion guard (issue 7): occluders_left.png, occluders_right.png (255 =
+occluders of the occlusion guard: occluders_left.png, occluders_right.png (255 =
 occluded; two bright blobs and ~3% of small speckles per view, different in each view, from
 fixed shapes and numpy seeds 1 and 2: they do not depend on the frame). Rerun, it reproduces
 the committed files pixel for pixel (the PNG encoder's compression may differ).

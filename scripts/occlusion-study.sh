@@ -58,7 +58,7 @@ if n:
         print(f"| {m} | {mm(x['band_vs_truth']['rmse_m'])} | {mm(x['centre_vs_truth']['rmse_m'])} | "
               f"{'–' if q is None else f'{q:.2f}'} | {pc(x['coverage']['occluded'])} | {mm(x['vs_sv0']['occluded']['mean_abs_m'])} |")
 g = r["goals"]
-print("\nGoals (issue 7):")
+print("\nGoals:")
 for p, v in g.get("nn_below_sv_vs_truth", {}).items():
     print(f"- NN below SV (mean abs η − η_true) at every ratio ≤ {100 * v['up_to_ratio']:.0f}%, {p}: **{'met' if v['met'] else 'not met'}**")
 if "nn_band_rmse_within_2x_centre" in g:

@@ -27,7 +27,7 @@ d = whvs.disparity(l, r, method="whvs", model=model, min_disparity=0, threads=1)
 inside = np.isfinite(gt) & (np.arange(gt.shape[1])[None, :] - gt >= 1)
 ok = inside & np.isfinite(d)
 epe = float(np.abs(d - gt)[ok].mean())
-# The occlusion guard (issue 7): the same crop with the committed occluders painted at DN 235
+# The occlusion guard: the same crop with the committed occluders painted at DN 235
 # (the grey value of whvs study occlusion) into each view.
 ol, orr = whvs.read_image(D + "occluders_left.png") > 0, whvs.read_image(D + "occluders_right.png") > 0
 lo, ro = l.copy(), r.copy()

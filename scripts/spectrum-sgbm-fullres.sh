@@ -8,7 +8,7 @@
 #        rendered pairs once reconstructed, ~4 GB each), METHODS="sgbm" (also "whvs": the
 #        shipped WHVS-Net on the same pairs, into rec-whvs/ and spec-whvs/; MODEL=file for
 #        another model)
-# Writes OUT_DIR/<preset>/{gt,rec,spec} (OUT_DIR/{gt,rec,spec} for a lone A1, as before) and
+# Writes OUT_DIR/<preset>/{gt,rec,spec} (OUT_DIR/{gt,rec,spec} for a lone A1) and
 # OUT_DIR/table.md (scripts/spectrum-sgbm-table.py).
 # Time here: ~3.5 s per rendered pair + ~1.2 s per reconstructed frame (2-vCPU machine).
 set -euo pipefail

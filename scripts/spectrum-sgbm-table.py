@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The README table "Hs and fp from stereo-derived eta" (issue 5): for each preset run by
+"""The README table "Hs and fp from stereo-derived eta": for each preset run by
 scripts/spectrum-sgbm-fullres.sh, Hm0 and fp of the SGBM-derived point spectrum (and of the
 WHVS-Net-derived one where METHODS="sgbm whvs" made it) against those of the ground truth at
 the same point and over the same record, and against the preset's input.

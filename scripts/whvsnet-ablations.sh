@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Table 3 analogue (issue 4): the ablations of WHVS-Net, each trained with the same budget,
+# Table 3 analogue: the ablations of WHVS-Net, each trained with the same budget,
 # then measured like Table 2 (scripts/whvsnet-table.sh: held-out A1 and B1, seed 9001, 3 frames
 # at 4 Hz, full frames, the paper's region).
 #

@@ -34,7 +34,7 @@ def test_arctic_ship_sequence(whvs_bin, tmp_path):
     mean = n.mean(axis=0) / np.linalg.norm(n.mean(axis=0))
     tilt = np.degrees(np.arccos(np.clip(n @ mean, -1, 1)))
     assert tilt.max() < 2.0, tilt
-    # The criterion: the std of eta within 20% of its mean over the frames (measured
+    # The criterion: the std of eta within 20% of its mean over the frames (measured
     # -7% .. +7%).
     std = np.array([f["eta_std"] for f in frames])
     assert np.all(np.abs(std / std.mean() - 1) < 0.2), std

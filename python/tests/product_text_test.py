@@ -1,6 +1,7 @@
 """The product's text: the README is a user's manual of at most 500 lines, the measurements live in
-docs/, and neither they nor the shipped model's record narrate the development or name paths of
-the machine they were made on. Plain Python: needs no build."""
+docs/, and neither they, the shipped model's record nor the code (comments, --help texts, tests,
+scripts) narrate the development; the model's record names no paths of the machine it was made
+on. Plain Python: needs no build."""
 import json
 import pathlib
 import re
@@ -37,6 +38,17 @@ MACHINE_PATHS = [r"/work/", r"/tmp/", r"/home/", r"/root/", r"/scratch/"]
 
 def product_texts():
     return [README] + DOCS + MODEL_RECORDS
+
+
+def code_texts():
+    """Sources, tests, scripts and build files (their comments, --help texts and messages)."""
+    files = [ROOT / "Makefile", ROOT / "CMakeLists.txt", ROOT / ".ci" / "run"]
+    for top in ("src", "apps", "python", "scripts", "bench"):
+        for path in sorted((ROOT / top).rglob("*")):
+            if (path.is_file() and "__pycache__" not in path.parts and path.name != pathlib.Path(__file__).name
+                    and (path.suffix in (".cc", ".h", ".py", ".sh", ".in", ".txt") or path.name == "CMakeLists.txt")):
+                files.append(path)
+    return files
 
 
 def strip_code(markdown):
@@ -79,7 +91,7 @@ def test_the_measurement_documents_exist():
     assert not (ROOT / "src" / "whvs" / "model" / "STATUS.md").exists(), "the lab notebook lives in docs/whvsnet.md"
 
 
-@pytest.mark.parametrize("path", product_texts(), ids=lambda p: str(p.relative_to(ROOT)))
+@pytest.mark.parametrize("path", product_texts() + code_texts(), ids=lambda p: str(p.relative_to(ROOT)))
 def test_no_development_history(path):
     text = path.read_text(encoding="utf-8")
     found = []

@@ -1,4 +1,4 @@
-"""Regression guard for the shipped WHVS-Net weights (models/whvsnet.pt, issue 4).
+"""Regression guard for the shipped WHVS-Net weights (models/whvsnet.pt).
 
 The crop (python/tests/data/whvsnet_guard, made by scripts/make-whvsnet-guard-crop.py) is a
 256x512 piece of a held-out validation frame (make-training-data.py --seed 2, never trained
@@ -19,7 +19,7 @@ MODEL = ROOT / "models" / "whvsnet.pt"
 # The shipped model measured GUARD_MEASURED px here (models/whvsnet.json); the guard allows 30% more.
 RECORD = json.load(open(ROOT / "models" / "whvsnet.json")) if (ROOT / "models" / "whvsnet.json").exists() else {}
 GUARD_MEASURED = RECORD.get("guard_crop_epe_px")
-# ...and GUARD_OCCLUDED_MEASURED px with the committed occluders painted in (issue 7).
+# ...and GUARD_OCCLUDED_MEASURED px with the committed occluders painted in.
 GUARD_OCCLUDED_MEASURED = RECORD.get("guard_crop_occluded_epe_px")
 
 

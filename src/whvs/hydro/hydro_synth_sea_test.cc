@@ -1,4 +1,4 @@
-// The acceptance check on a synthetic sea like A1 (directional JONSWAP, Hs 0.45 m,
+// The acceptance check on a synthetic sea like A1 (directional JONSWAP, Hs 0.45 m,
 // fp 0.35 Hz), from ground-truth eta, against the exact linear velocities of SeaSurface.
 // The sea holds wavenumbers up to 4 rad/m only, on one 100 m / 256^2 cascade: that is what a
 // 0.5 m grid (Nyquist 6.3 rad/m) sampled at 4 Hz (Nyquist 16 rad/m) resolves; shorter waves

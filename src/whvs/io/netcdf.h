@@ -73,7 +73,7 @@ class NetcdfWriter {
   void AddGroup(const std::string& path);
   // Adds a dimension; size 0 means unlimited (several unlimited dimensions are allowed).
   void AddDimension(const std::string& name, size_t size);
-  // Adds a variable over previously added dimensions (names, slowest-varying first; an empty
+  // Adds a variable over dimensions added before (names, slowest-varying first; an empty
   // list makes a scalar). deflate: zlib level 0 (off) .. 9, with the shuffle filter when > 0;
   // ignored for scalars. Chunk sizes are chosen by the netCDF library.
   void AddVariable(const std::string& name, NcType type, const std::vector<std::string>& dims,

@@ -56,7 +56,7 @@
 //   study.json           options, scene, per condition and method the masks' ratios and the
 //                        errors (mean |Δη| against SV without occlusion, and mean |η − η_true|,
 //                        RMSE, coverage; all / occluded / visible), the non-overlap band and
-//                        centre errors, and whether the goals were met
+//                        centre errors, and whether the study's goals were met
 //   table.csv            the same per (pattern, ratio, method), one row each
 //   fig5c_error_vs_ratio.png  mean |Δη| (against SV without occlusion) and mean |η − η_true|
 //                        against the ratio: SV-L, SV-D, NN-L, NN-D
@@ -116,7 +116,7 @@ struct OcclusionStudyOptions {
   double fill_dn = 235;                       // DN painted into occluded pixels
   double map_ratio = 0.15;                    // ratio of the Fig. 5d maps (nearest NN ratio > 0)
   double centre_fraction = 0.5;               // non-overlap "centre": this fraction of the region
-  double goal_max_ratio = 0.15;               // the goal: NN below SV up to this ratio
+  double goal_max_ratio = 0.15;               // the study's goal: NN below SV up to this ratio
   bool keep_work = false;                     // keep the image sequences in OUT/work
   int threads = 0;                            // 0 = all cores
   bool quiet = false;

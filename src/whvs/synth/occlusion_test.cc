@@ -20,7 +20,7 @@ TEST(Occlusion, MasksHitTheRequestedRatio) {
 }
 
 TEST(Occlusion, MasksHitTheRatioAtEverySizeSeedAndStep) {
-  // The requirement: within 0.5% (absolute) of the requested ratio, for the paper's
+  // The requirement: within 0.5% (absolute) of the requested ratio, for the paper's
   // full-resolution region, the quarter-resolution one `whvs study occlusion`'s test uses, and
   // every 5% step to 30%, over several seeds (the generator aims at 0.02%).
   struct Case {
