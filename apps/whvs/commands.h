@@ -106,9 +106,8 @@ void setup_velocity(CLI::App& app, VelocityCommand& cmd);
 int run_velocity(VelocityCommand& cmd);
 // whvs spectrum
 struct SpectrumCommand {
-  SpectrumOptions options;
-  std::vector<double> point;  // --point X Y
-  bool no_3d = false, no_figures = false, quiet = false;
+  SpectrumOptions options;    // its flags from SpectrumOptionTable (pipeline/spectrum_options.h)
+  bool quiet = false;
   GivenOptions given;         // --depth with --no-3d is refused
 };
 void setup_spectrum(CLI::App& app, SpectrumCommand& cmd);

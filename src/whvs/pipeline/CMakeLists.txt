@@ -1,6 +1,6 @@
 whvs_library(pipeline
   SOURCES synth_sequence.cc reconstruct.cc reconstruct_options.cc frame_store.cc evaluate.cc wass_compat.cc spectrum.cc velocity.cc velocity_figure.cc
-          occlusion_study.cc
+          occlusion_study.cc spectrum_options.cc
   DEPS whvs_hydro whvs_waves whvs_synth whvs_stereo whvs_geometry whvs_eval whvs_io whvs_camera whvs_core
        OpenMP::OpenMP_CXX)
 if(WHVS_BUILD_MODEL)
@@ -14,6 +14,7 @@ whvs_test(wass_compat_test wass_compat_test.cc whvs_pipeline)
 # The spectral analysis against the synthetic sea (needs whvs_synth, so it lives here).
 whvs_test(spectrum_sea_test spectrum_sea_test.cc whvs_synth whvs_waves)
 whvs_test(spectrum_pipeline_test spectrum_test.cc whvs_pipeline)
+whvs_test(spectrum_options_test spectrum_options_test.cc whvs_pipeline)
 whvs_test(velocity_test velocity_test.cc whvs_pipeline)
 whvs_test(occlusion_study_test occlusion_study_test.cc whvs_pipeline)
 whvs_test(evaluate_test evaluate_test.cc whvs_pipeline)

@@ -13,6 +13,7 @@
 #include "whvs/io/figure.h"
 #include "whvs/io/image.h"
 #include "whvs/io/netcdf.h"
+#include "whvs/pipeline/spectrum_options.h"
 #include "whvs/waves/eta_volume.h"
 #include "whvs/waves/psd.h"
 
@@ -504,6 +505,7 @@ nlohmann::json RunSpectrum(const SpectrumOptions& o) {
     result["reference"] = rj;
     result["comparison"] = c;
   }
+  result["settings"] = OptionsJson(SpectrumOptionTable(), o);
 
   WriteFolderAtomically(o.out, "spectrum", [&](const fs::path& partial) {
     WriteJson(partial / "spectrum.json", result);

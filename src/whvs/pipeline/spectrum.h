@@ -18,7 +18,8 @@
 //    series metrics at the point. Both records are cut to their common number of frames; their
 //    sampling rate and start time must agree.
 // Output folder OUT (written as OUT.partial, renamed when complete; nothing on error):
-//   spectrum.json   every number with its unit, the bands, the point, segment, dof, CI
+//   spectrum.json   every number with its unit, the bands, the point, segment, dof, CI, and the
+//                   settings (the options, pipeline/spectrum_options.h)
 //   psd.csv         f, S, CI lo/hi (and the reference S)
 //   spectrum.nc     psd(f) and S(theta, f) (and the reference, residual; S(kx, ky, f) if small)
 //   psd.png, directional.png (+ directional_reference.png, directional_residual.png), series.png
