@@ -98,7 +98,7 @@ int run_eval(const EvalCommand& cmd);
 
 // whvs velocity
 struct VelocityCommand {
-  VelocityOptions options;
+  VelocityOptions options;    // its flags from VelocityOptionTable (pipeline/velocity_options.h)
   bool quiet = false;
   GivenOptions given;         // solver-, edge-, truth- and vtk-specific options without their mode are refused
 };

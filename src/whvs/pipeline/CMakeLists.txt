@@ -1,6 +1,6 @@
 whvs_library(pipeline
   SOURCES synth_sequence.cc reconstruct.cc reconstruct_options.cc frame_store.cc evaluate.cc wass_compat.cc spectrum.cc velocity.cc velocity_figure.cc
-          occlusion_study.cc spectrum_options.cc
+          occlusion_study.cc spectrum_options.cc velocity_options.cc
   DEPS whvs_hydro whvs_waves whvs_synth whvs_stereo whvs_geometry whvs_eval whvs_io whvs_camera whvs_core
        OpenMP::OpenMP_CXX)
 if(WHVS_BUILD_MODEL)
@@ -15,6 +15,8 @@ whvs_test(wass_compat_test wass_compat_test.cc whvs_pipeline)
 whvs_test(spectrum_sea_test spectrum_sea_test.cc whvs_synth whvs_waves)
 whvs_test(spectrum_pipeline_test spectrum_test.cc whvs_pipeline)
 whvs_test(spectrum_options_test spectrum_options_test.cc whvs_pipeline)
+whvs_test(spectrum_options_test spectrum_options_test.cc whvs_pipeline)
 whvs_test(velocity_test velocity_test.cc whvs_pipeline)
+whvs_test(velocity_options_test velocity_options_test.cc whvs_pipeline)
 whvs_test(occlusion_study_test occlusion_study_test.cc whvs_pipeline)
 whvs_test(evaluate_test evaluate_test.cc whvs_pipeline)

@@ -19,6 +19,7 @@
 #include "whvs/io/netcdf.h"
 #include "whvs/io/vtk.h"
 #include "whvs/pipeline/velocity_figure.h"
+#include "whvs/pipeline/velocity_options.h"
 #ifdef WHVS_HAVE_NETWORK_SOLVER
 #include "whvs/hydro/network_solver.h"
 #endif
@@ -535,6 +536,7 @@ nlohmann::json MakeSummary(const VelocityOptions& o, const EtaInput& in, const S
                      {"edge_mode", o.solver.edge_mode},
                      {"depths_m", o.depths}};
   if (!solver.Details().empty()) s["subsurface"]["network"] = solver.Details();
+  s["settings"] = OptionsJson(VelocityOptionTable(), o);
   s["timings_s"] = {{"read", tm.read},          {"surface", tm.surface}, {"fit", tm.fit},
                     {"subsurface_and_write", tm.subsurface},
                     {"vtk", tm.vtk},            {"figures", tm.figures}, {"total", Seconds(t_start)}};

@@ -10,7 +10,8 @@
 //                 every vtk_every-th frame, and velocity.pvd (the time series for ParaView)
 //   figures/      uz_over_eta_NNNNNN.png: U_z colour-mapped over the grid with eta contours, at
 //                 `figures` instants spread over the record (paper Fig. 6a)
-//   summary.json  input, grid, schemes, cut-off, lambda, timings and, with a truth, the metrics
+//   summary.json  input, grid, schemes, cut-off, lambda, timings, the settings (the options,
+//                 pipeline/velocity_options.h) and, with a truth, the metrics
 //
 // With `truth` (a `whvs synth` folder or its gt/velocity.nc) the result is compared with the
 // exact linear velocities: relative RMSE sqrt(sum (a - a_true)^2 / sum a_true^2) of each

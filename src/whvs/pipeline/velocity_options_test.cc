@@ -1,0 +1,37 @@
+#include "whvs/pipeline/velocity_options.h"
+
+#include "whvs/core/option_table_test_support.h"
+
+namespace whvs {
+namespace {
+
+TEST(VelocityOptionTable, EachOptionReachesTheRecordsUnderItsKey) {
+  ExpectEachOptionChangesItsKeyAlone(VelocityOptionTable());
+}
+
+TEST(VelocityOptionTable, HasAnOptionForEveryField) {
+  // The fields of VelocityOptions in their order; solver: PotentialSolverOptions (lambda is the
+  // Python keyword lambda_), then its NetworkSolverOptions (net_*; seed, an unsigned long long,
+  // is declared by the command).
+  ExpectKeys(VelocityOptionTable(),
+             {"eta", "out", "depths", "scheme", "time_derivative", "space_derivative", "linear", "cutoff_hz", "denoise",
+              // solver
+              "solver", "lambda_", "fit_level", "eta_iterations", "gcv_frames", "horizontal_weight", "edge_mode",
+              "edge_band",
+              // solver.network
+              "net_epochs", "net_eta_epochs", "net_lr", "net_batch", "net_hidden", "net_layers", "net_mode_energy",
+              "net_max_modes", "net_time_energy", "net_max_time_features", "net_threads",
+              // the rest
+              "truth", "metrics_margin", "vtk", "vtk_every", "figures", "frames", "overwrite"});
+  ExpectHelpAndDistinctFlags(VelocityOptionTable());
+}
+
+TEST(VelocityOptionTable, DepthsAreAList) {
+  VelocityOptions o;
+  EXPECT_EQ(OptionsJson(VelocityOptionTable(), o).at("depths"), (nlohmann::json{-0.5, -1.0, -2.0}));
+  VelocityOptionTable().Find("depths")->set_list(o, {-3});
+  EXPECT_EQ(o.depths, std::vector<double>{-3});
+}
+
+}  // namespace
+}  // namespace whvs
