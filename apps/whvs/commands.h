@@ -58,7 +58,7 @@ inline void WarnUnused(const GivenOptions& given, const std::string& flag, bool 
 struct SynthCommand {
   std::string scene_file;     // --scene FILE (JSON), applied on top of the preset
   std::string preset = "default";
-  SynthOptions options;
+  SynthOptions options;       // its flags from SynthOptionTable (pipeline/synth_options.h)
   bool quiet = false;
   // Scene overrides from the command line (empty: the preset's or the scene file's value).
   std::optional<double> hs, tp, fp, baseline;

@@ -1,7 +1,9 @@
 #include <cstdio>
 
 #include "commands.h"
+#include "option_cli.h"
 #include "whvs/core/logging.h"
+#include "whvs/pipeline/synth_options.h"
 
 namespace whvs::cli {
 
@@ -11,11 +13,9 @@ void setup_synth(CLI::App& app, SynthCommand& c) {
   app.add_option("--preset", c.preset, "scene preset (" + presets + "); A1-B3 are the paper's Table 1")
       ->capture_default_str();
   app.add_option("--scene", c.scene_file, "scene file (JSON) applied on top of the preset");
-  app.add_option("--frames,-n", c.options.frames, "number of stereo pairs")->capture_default_str();
-  app.add_option("--fps", c.options.fps, "frames per second, (0, 1000]")->capture_default_str();
-  app.add_option("--t0", c.options.t0, "time of the first frame, s")->capture_default_str();
-  app.add_option("--out,-o", c.options.out, "output folder (must not exist)")->required();
-  app.add_flag("--overwrite", c.options.overwrite, "replace an existing output folder");
+  AddOptions(app, SynthOptionTable(), c.options);
+  app.get_option("--out")->required();
+  // The scene overrides: optional values (not given: the scene's own), which the table cannot hold.
   app.add_option("--hs", c.hs, "override: significant wave height, m, [0.0001, 30]");
   app.add_option("--tp", c.tp, "override: peak period, s, > 0 (or --fp)");
   app.add_option("--fp", c.fp, "override: peak frequency, Hz, > 0 (or --tp)");
@@ -24,13 +24,6 @@ void setup_synth(CLI::App& app, SynthCommand& c) {
   app.add_option("--occlusion", c.occlusion, "override: occlusion pattern (none, localized, distributed)");
   app.add_option("--occlusion-ratio", c.occlusion_ratio,
                  "override: occluded fraction of the region, [0, 0.9] (needs a localized or distributed pattern)");
-  app.add_flag("!--no-images", c.options.images,
-               "ground-truth surface only (gt/eta.nc, velocity.nc, spectrum.json): no rendering, fast");
-  app.add_flag("!--no-rectified", c.options.rectified, "do not write the rectified pair");
-  app.add_flag("!--no-ground-truth", c.options.ground_truth, "do not write ground truth");
-  app.add_flag("!--no-velocity", c.options.velocity, "do not write velocity.nc");
-  app.add_flag("!--no-preview", c.options.preview, "do not write preview images");
-  app.add_option("--threads", c.options.threads, "worker threads (0 = all cores)")->capture_default_str();
   app.add_flag("--quiet,-q", c.quiet, "no progress output");
 }
 

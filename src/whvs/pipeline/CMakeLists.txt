@@ -1,12 +1,14 @@
 whvs_library(pipeline
   SOURCES synth_sequence.cc reconstruct.cc reconstruct_options.cc frame_store.cc evaluate.cc wass_compat.cc spectrum.cc velocity.cc velocity_figure.cc
           occlusion_study.cc spectrum_options.cc velocity_options.cc
+          synth_options.cc
   DEPS whvs_hydro whvs_waves whvs_synth whvs_stereo whvs_geometry whvs_eval whvs_io whvs_camera whvs_core
        OpenMP::OpenMP_CXX)
 if(WHVS_BUILD_MODEL)
   target_link_libraries(whvs_pipeline PUBLIC whvs_hydro_net)
 endif()
 whvs_test(synth_sequence_test synth_sequence_test.cc whvs_pipeline)
+whvs_test(synth_options_test synth_options_test.cc whvs_pipeline)
 whvs_test(reconstruct_test reconstruct_test.cc whvs_pipeline)
 whvs_test(reconstruct_options_test reconstruct_options_test.cc whvs_pipeline)
 whvs_test(frame_store_test frame_store_test.cc whvs_pipeline)

@@ -19,6 +19,7 @@
 #include "whvs/io/image.h"
 #include "whvs/io/netcdf.h"
 #include "whvs/io/pfm.h"
+#include "whvs/pipeline/synth_options.h"
 #include "whvs/synth/occlusion.h"
 #include "whvs/synth/renderer.h"
 
@@ -245,6 +246,7 @@ void WriteRunJson(const fs::path& file, const SynthOptions& o, double exposure) 
   run["exposure"] = exposure;
   run["reproduce"] = "whvs synth --scene scene.json --frames " + std::to_string(o.frames) + " --fps " +
                      std::to_string(o.fps) + " --t0 " + std::to_string(o.t0) + " --out OUT";
+  run["settings"] = OptionsJson(SynthOptionTable(), o);
   WriteJson(file, run);
 }
 
