@@ -146,8 +146,7 @@ int run_train(const TrainCommand& cmd);
 
 // whvs study occlusion (paper Fig. 5): `study` holds the studies as subcommands.
 struct StudyOcclusionCommand {
-  OcclusionStudyOptions options;
-  bool no_nn = false, no_temporal = false, no_non_overlap = false;
+  OcclusionStudyOptions options;  // its flags from OcclusionStudyOptionTable (pipeline/occlusion_study_options.h)
   GivenOptions given;         // NN options with --no-nn, known-mask options with --nn-mask unknown, ...
 };
 // Adds `occlusion` (and later studies) to the `study` subcommand; returns the occlusion one.
