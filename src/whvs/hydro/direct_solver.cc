@@ -174,10 +174,13 @@ void DirectPotentialSolver::Fit(const SurfaceVelocity& s) {
   }
   // GCV over frames spread through the record (z = 0 misfit; see header).
   const int nf = std::min(options_.gcv_frames, ux.nt);
-  double P = 0, D2 = 0;
+  // Per frame, then summed in frame order: the same bits with any number of threads.
+  std::vector<double> frame_p(size_t(nf), 0.0), frame_d2(size_t(nf), 0.0);
   const int mxc = nx_ + 1;
-#pragma omp parallel for reduction(+ : P, D2) schedule(dynamic)
+#pragma omp parallel for schedule(dynamic)
   for (int q = 0; q < nf; ++q) {
+    double& P = frame_p[size_t(q)];
+    double& D2 = frame_d2[size_t(q)];
     const int t = nf == 1 ? 0 : int(std::lround(double(q) * (ux.nt - 1) / (nf - 1)));
     FftwBuffer<double> r(plans_->nreal());
     FftwBuffer<fftw_complex> c[3] = {FftwBuffer<fftw_complex>(plans_->ncomplex()),
@@ -206,6 +209,8 @@ void DirectPotentialSolver::Fit(const SurfaceVelocity& s) {
       }
     }
   }
+  double P = 0, D2 = 0;
+  for (int q = 0; q < nf; ++q) P += frame_p[size_t(q)], D2 += frame_d2[size_t(q)];
   gcv_p_ = P, gcv_r_ = std::max(0.0, D2 - P);
   double sh = P > 0 ? 1 - gcv_r_ / (2 * P) : 1;
   sh = std::clamp(sh, 0.05, 1.0);
