@@ -139,8 +139,14 @@ void CheckReconstructCommand(const ReconstructCommand& c, bool warn) {
   CheckMethodOptions(method, d);
 
   // Masks.
-  RefuseUnused(given, "--mask-fill", d.method != "whvs",
-               "a WHVS-Net option; --method " + d.method + " does not use it (add --method whvs)");
+  // The masked pixels are prepared for the methods that search rows themselves (reconstruct's
+  // FrameReconstructor); a dense search about the sea plane drops them instead.
+  std::string guided;
+  for (const std::string& m : methods)
+    if (FindDisparityMethod(m).search == DisparitySearch::kGuided) guided += (guided.empty() ? "" : " or ") + m;
+  RefuseUnused(given, "--mask-fill", method.search != DisparitySearch::kGuided,
+               "prepares masked pixels for a method that searches rows itself; --method " + d.method +
+                   " does not use it" + (guided.empty() ? std::string(" (this build has none)") : " (add --method " + guided + ")"));
   const bool masks = !o.mask.empty() || !o.mask1.empty();
   RefuseUnused(given, "--mask-fill", !masks, "needs a mask (--mask and/or --mask1)");
   RefuseUnused(given, "--mask-drop-margin", !masks, "needs a mask (--mask and/or --mask1)");
