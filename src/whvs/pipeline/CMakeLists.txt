@@ -1,5 +1,6 @@
 whvs_library(pipeline
-  SOURCES synth_sequence.cc reconstruct.cc reconstruct_options.cc frame_store.cc evaluate.cc wass_compat.cc spectrum.cc velocity.cc velocity_figure.cc
+  SOURCES synth_sequence.cc reconstruct.cc reconstruct_options.cc reconstruct_setup.cc calibration_pass.cc frame_reconstructor.cc
+          reconstruct_assembly.cc frame_store.cc evaluate.cc wass_compat.cc spectrum.cc velocity.cc velocity_figure.cc
           occlusion_study.cc spectrum_options.cc velocity_options.cc
           synth_options.cc occlusion_study_options.cc
   DEPS whvs_hydro whvs_waves whvs_synth whvs_stereo whvs_geometry whvs_eval whvs_io whvs_camera whvs_core
@@ -16,7 +17,6 @@ whvs_test(wass_compat_test wass_compat_test.cc whvs_pipeline)
 # The spectral analysis against the synthetic sea (needs whvs_synth, so it lives here).
 whvs_test(spectrum_sea_test spectrum_sea_test.cc whvs_synth whvs_waves)
 whvs_test(spectrum_pipeline_test spectrum_test.cc whvs_pipeline)
-whvs_test(spectrum_options_test spectrum_options_test.cc whvs_pipeline)
 whvs_test(spectrum_options_test spectrum_options_test.cc whvs_pipeline)
 whvs_test(velocity_test velocity_test.cc whvs_pipeline)
 whvs_test(velocity_options_test velocity_options_test.cc whvs_pipeline)
