@@ -22,6 +22,7 @@
 #include "whvs/pipeline/synth_options.h"
 #include "whvs/synth/occlusion.h"
 #include "whvs/synth/renderer.h"
+#include "whvs/waves/eta_volume.h"
 
 namespace whvs {
 namespace fs = std::filesystem;
@@ -137,21 +138,8 @@ using WriteJobs = std::vector<std::function<void()>>;
 // The coordinates and global attributes that gt/eta.nc and gt/velocity.nc share.
 void AddGridCoordinates(NetcdfWriter& w, const SeaGrid& grid, double fps, double baseline_m,
                         const nlohmann::json& scene_json) {
-  w.AddDimension("time", 0);
-  w.AddDimension("y", int(grid.y.size()));
-  w.AddDimension("x", int(grid.x.size()));
-  w.AddVariable("time", NcType::kDouble, {"time"});
-  w.SetAttribute("time", "units", "s");
-  w.SetAttribute("time", "long_name", "time since the first frame");
-  w.SetAttribute("time", "axis", "T");
-  w.AddVariable("x", NcType::kDouble, {"x"});
-  w.SetAttribute("x", "units", "m");
-  w.SetAttribute("x", "long_name", "sea-frame X (horizontal projection of cam0's optical axis)");
-  w.SetAttribute("x", "axis", "X");
-  w.AddVariable("y", NcType::kDouble, {"y"});
-  w.SetAttribute("y", "units", "m");
-  w.SetAttribute("y", "long_name", "sea-frame Y (Z x X, to the left of the view)");
-  w.SetAttribute("y", "axis", "Y");
+  DefineEtaDimensions(w, grid.y.size(), grid.x.size());
+  DefineEtaCoordinates(w, "m");
   w.SetAttribute("", "Conventions", "CF-1.8");
   w.SetAttribute("", "source", std::string("whvs ") + WHVS_VERSION + " synth (ground truth)");
   w.SetAttribute("", "fps", fps);
@@ -173,17 +161,13 @@ GroundTruthFiles OpenGroundTruthFiles(const fs::path& gt_dir, bool velocity, con
   f.eta = std::make_unique<NetcdfWriter>(gt_dir / "eta.nc");
   NetcdfWriter& e = *f.eta;
   AddGridCoordinates(e, grid, fps, baseline_m, scene_json);
-  e.AddVariable("eta", NcType::kFloat, {"time", "y", "x"});
-  e.SetAttribute("eta", "units", "m");
-  e.SetAttribute("eta", "long_name", "sea surface elevation above mean sea level");
-  e.SetAttribute("eta", "standard_name", "sea_surface_height_above_mean_sea_level");
+  DefineEtaVariable(e, "m", "sea surface elevation above mean sea level", /*nan_fill=*/false);
   e.AddVariable("valid", NcType::kUByte, {"y", "x"});
   e.SetAttribute("valid", "long_name", "1 where the point lies in the footprint of the reconstruction region");
   e.SetAttribute("valid", "units", "1");
   e.SetAttribute("", "title", "WHVS synthetic sea: exact surface elevation");
   e.EndDefine();
-  e.Write("x", grid.x);
-  e.Write("y", grid.y);
+  WriteEtaAxes(e, grid.x, grid.y);
   e.Write("valid", grid.valid);
   if (!velocity) return f;
   f.velocity = std::make_unique<NetcdfWriter>(gt_dir / "velocity.nc");
@@ -446,8 +430,7 @@ void SynthRun::WriteGroundTruthFrame(const fs::path& partial, int i, double t, c
   for (int j = 0; j < ny; ++j)
     for (int k = 0; k < nx; ++k) eta[size_t(j) * nx + k] = sea_ ? float(sea_->Height(grid_.x[k], grid_.y[j])) : 0.f;
   const std::vector<double> tv{t - o_.t0};
-  gt.eta->WriteSlab("time", {size_t(i)}, {1}, tv.data());
-  gt.eta->WriteSlab("eta", {size_t(i), 0, 0}, {1, size_t(ny), size_t(nx)}, field->data());
+  WriteEtaFrame(*gt.eta, size_t(i), tv[0], size_t(ny), size_t(nx), field->data());
   if (gt.velocity) WriteVelocityFrame(i, tv, *gt.velocity, field->size());
   if (i == 0 && o_.preview) {
     if (o_.images) {

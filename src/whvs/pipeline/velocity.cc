@@ -20,6 +20,7 @@
 #include "whvs/io/vtk.h"
 #include "whvs/pipeline/velocity_figure.h"
 #include "whvs/pipeline/velocity_options.h"
+#include "whvs/waves/eta_volume.h"
 #ifdef WHVS_HAVE_NETWORK_SOLVER
 #include "whvs/hydro/network_solver.h"
 #endif
@@ -224,23 +225,12 @@ void StartVelocityNc(NetcdfWriter& nc, const VelocityOptions& o, const EtaInput&
   nc.AddDimension("z", int(o.depths.size()));
   nc.AddDimension("y", in.ny);
   nc.AddDimension("x", in.nx);
-  nc.AddVariable("time", NcType::kDouble, {"time"});
-  nc.SetAttribute("time", "units", "s");
-  nc.SetAttribute("time", "long_name", "time (as in the input eta.nc)");
-  nc.SetAttribute("time", "axis", "T");
+  DefineEtaCoordinates(nc, "m");  // time, x, y as in the input eta.nc
   nc.AddVariable("z", NcType::kDouble, {"z"});
   nc.SetAttribute("z", "units", "m");
   nc.SetAttribute("z", "positive", "up");
   nc.SetAttribute("z", "axis", "Z");
   nc.SetAttribute("z", "long_name", "depth level, height above mean sea level (negative below)");
-  nc.AddVariable("y", NcType::kDouble, {"y"});
-  nc.SetAttribute("y", "units", "m");
-  nc.SetAttribute("y", "axis", "Y");
-  nc.SetAttribute("y", "long_name", "sea-frame Y");
-  nc.AddVariable("x", NcType::kDouble, {"x"});
-  nc.SetAttribute("x", "units", "m");
-  nc.SetAttribute("x", "axis", "X");
-  nc.SetAttribute("x", "long_name", "sea-frame X");
   const char* comp[3] = {"x", "y", "upward"};
   const char* sname[3] = {"sea_water_x_velocity", "sea_water_y_velocity", "upward_sea_water_velocity"};
   const char* surf[3] = {"u_s", "v_s", "w_s"};
