@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 #include <cmath>
+#include <memory>
 #include <optional>
 #include <set>
 #include <string>
@@ -18,6 +19,10 @@
 #include "whvs/pipeline/velocity.h"
 #include "whvs/pipeline/spectrum.h"
 #include "whvs/pipeline/occlusion_study.h"
+
+namespace whvs::train {
+struct TrainOptions;
+}  // namespace whvs::train
 
 namespace whvs::cli {
 
@@ -120,26 +125,13 @@ struct ReportCommand {
 };
 void setup_report(CLI::App& app, ReportCommand& cmd);
 int run_report(const ReportCommand& cmd);
-// whvs train (WHVS-Net; needs the build with libtorch, WHVS_BUILD_MODEL)
+// whvs train (WHVS-Net; needs the build with libtorch, WHVS_BUILD_MODEL). The options are a
+// train::TrainOptions (train/trainer.h, which needs libtorch's headers), made by setup_train and
+// held by a pointer that this header can declare without them (none in builds without libtorch).
 struct TrainCommand {
-  std::vector<std::string> data, val;
-  std::string out;
-  bool resume = false, overwrite = false, quiet = false;
-  long long steps = 20000, stop_after = 0, warmup = 300, val_every = 250;
-  int batch = 2, threads = 0, val_crops = 4;
-  std::vector<int> crop{256, 512};  // --crop H W
-  int max_residual_min = 48;
-  double occlusion = 0.0, occlusion_max_ratio = 0.3, occlusion_fill = 0.0;  // train/dataset.h CropOptions
-  double lr = 2e-4, weight_decay = 1e-4, checkpoint_minutes = 5, max_minutes = 0;
-  double w_decoded = 0.5, w_match = 0.25;
-  unsigned long long seed = 1;
-  // Network (Table 3 ablations and attention design).
-  int scales = 3, key_dim = 32;
-  int refine_iterations = 2, refine_radius = 4;
-  double w_refined = 0.5;
-  std::string init;
-  bool no_attention = false, no_temporal = false;
-  std::string attention_eighth = "linear";
+  std::shared_ptr<train::TrainOptions> options;  // its flags from TrainOptionTable (train/train_options.h)
+  std::string attention_eighth;  // --attention-eighth linear | exact (empty: TrainOptions' own)
+  bool quiet = false;
 };
 void setup_train(CLI::App& app, TrainCommand& cmd);
 int run_train(const TrainCommand& cmd);

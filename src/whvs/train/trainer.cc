@@ -18,6 +18,7 @@
 #include "whvs/model/loss.h"
 #include "whvs/model/threads.h"
 #include "whvs/model/weights_file.h"
+#include "whvs/train/train_options.h"
 
 namespace whvs::train {
 namespace fs = std::filesystem;
@@ -450,6 +451,7 @@ void PrepareOutputFolder(const TrainOptions& o, const TrainingData& data, const 
   t["training_frames"] = data.frames.size();
   t["validation_crops"] = data.val.size();
   t["parameters"] = model::CountParameters(*net);
+  t["settings"] = OptionsJson(TrainOptionTable(), o);
   t["threads"] = at::get_num_threads();
   WriteAtomically(o.out / "train.json", [&](const fs::path& tmp) { std::ofstream(tmp) << t.dump(1) << "\n"; });
 }

@@ -27,7 +27,8 @@
 //                 occluders, dataset.h)
 //   log.csv       step, lr, loss, train EPE, validation EPE / Bad1 / far-field EPE,
 //                 [occluded validation EPE,] seconds
-//   train.json    every option, the data folders and frame counts, parameters, the seed
+//   train.json    every option, the data folders and frame counts, parameters, the seed, and the
+//                 settings (the options, train/train_options.h)
 #pragma once
 
 #include <filesystem>
@@ -39,16 +40,18 @@
 
 namespace whvs::train {
 
+// Declared as options in train/train_options.h (the step counts are long long, a type an option
+// table holds, rather than int64_t).
 struct TrainOptions {
   std::vector<std::filesystem::path> data;  // training runs (folders of whvs synth runs)
   std::vector<std::filesystem::path> val;   // held-out runs for validation
   std::filesystem::path out;
   bool resume = false, overwrite = false;
-  int64_t steps = 20000;
+  long long steps = 20000;
   int batch = 2;
   CropOptions crop;
   double lr = 2e-4, lr_final_fraction = 0.05, weight_decay = 1e-4, grad_clip = 1.0;
-  int64_t warmup = 300;
+  long long warmup = 300;
   double w_decoded = 0.5, w_match = 0.25;  // deep supervision weights
   double w_refined = 0.5;                  // each 1/4 refinement iteration (when the net has them)
   std::filesystem::path init;              // start from these weights (a WhvsNet file): every
@@ -56,12 +59,12 @@ struct TrainOptions {
   double loss_alpha = 0.3, loss_beta = 2.0;
   uint64_t seed = 1;
   double checkpoint_minutes = 5;
-  int64_t val_every = 250;      // steps
+  long long val_every = 250;    // steps
   int val_crops_per_frame = 4;
-  int64_t log_every = 10;
+  long long log_every = 10;
   int threads = 0;              // 0: all cores
   double max_minutes = 0;       // stop (with a checkpoint) after this long; 0 = no limit
-  int64_t stop_after = 0;       // stop (with a checkpoint) at this step, schedule unchanged; 0 = at `steps`
+  long long stop_after = 0;     // stop (with a checkpoint) at this step, schedule unchanged; 0 = at `steps`
   model::WhvsNetOptions net;
   void Check() const;
 };
