@@ -20,18 +20,30 @@
 #include "whvs/io/figure.h"
 #include "whvs/io/image.h"
 #include "whvs/io/netcdf.h"
+#include "whvs/pipeline/occlusion_study_options.h"
 #include "whvs/pipeline/reconstruct.h"
 #include "whvs/pipeline/synth_sequence.h"
 #include "whvs/synth/occlusion.h"
 #include "whvs/synth/scene.h"
-#ifdef WHVS_HAVE_MODEL
-#include "whvs/stereo/whvs_estimator.h"
-#endif
+#include "whvs/stereo/disparity_method.h"
 
 namespace whvs {
 namespace fs = std::filesystem;
 
 namespace {
+
+// The study's two arms: SV, the plane-prior search of the classical method, and NN, the network.
+constexpr const char* kSvMethod = "sgbm";
+constexpr const char* kNnMethod = "whvs";
+
+// The network's weights file as the reconstructions use it (--model, $WHVS_MODEL or the shipped
+// weights); throws naming a missing file.
+std::string NnModelPath(const std::string& model) {
+  DisparityOptions d;
+  d.method = kNnMethod;
+  d.whvs.model = model;
+  return FindDisparityMethod(kNnMethod).resolve(d).whvs.model;
+}
 
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 
@@ -160,11 +172,9 @@ void OcclusionStudyOptions::Check() const {
   WHVS_CHECK(threads >= 0, "--threads: must be >= 0");
   WHVS_CHECK(plane == "clean" || plane == "fit" || plane == "exact", "--plane: expected clean, fit or exact, got '",
              plane, "'");
-#ifndef WHVS_HAVE_MODEL
-  WHVS_CHECK(!nn, "study occlusion: this build has no WHVS-Net (libtorch); pass --no-nn for SV only");
-#else
-  if (nn) (void)WhvsEstimator::ResolveModelPath(model);  // throws naming the missing file
-#endif
+  WHVS_CHECK(!nn || HasDisparityMethod(kNnMethod),
+             "study occlusion: this build has no WHVS-Net (libtorch); pass --no-nn for SV only");
+  if (nn) (void)NnModelPath(model);  // throws naming the missing file
 }
 
 namespace {
@@ -815,13 +825,13 @@ ReconstructOptions OcclusionStudy::RunOptions(const Condition& c, const std::str
   ro.triangulation.region = scene_.region;
   ro.threads = o_.threads;
   if (method == "SV") {
-    ro.disparity.method = "sgbm";
+    ro.disparity.method = kSvMethod;
     if (c.pattern != "none") {
       ro.mask = input / "sea_mask_cam0.png";
       ro.mask1 = input / "sea_mask_cam1.png";
     }
   } else {
-    ro.disparity.method = "whvs";
+    ro.disparity.method = kNnMethod;
     ro.disparity.whvs.model = model_path_;
     ro.disparity.whvs.temporal = o_.nn_temporal;
     if (c.pattern != "none" && o_.nn_mask == "known") {
@@ -920,6 +930,8 @@ nlohmann::json OcclusionStudy::StudyJson(const CleanSequence& clean, const nlohm
   result["study"] = "occlusion";
   result["paper"] = "WHVS-Net Fig. 5";
   result["options"] = OptionsJson(o_, sv_ratios_, nn_ratios_, model_path_);
+  result["settings"] = whvs::OptionsJson(OcclusionStudyOptionTable(), o_);
+  result["settings"] = whvs::OptionsJson(OcclusionStudyOptionTable(), o_);
   result["image_size"] = {clean.size.width, clean.size.height};
   result["region_px"] = {region.x, region.y, region.width, region.height};
   result["grid"] = {{"nx", truth.nx}, {"ny", truth.ny}, {"dx_m", truth.x.size() > 1 ? truth.x[1] - truth.x[0] : 0.0}};
@@ -965,11 +977,7 @@ nlohmann::json RunOcclusionStudy(const OcclusionStudyOptions& o) {
   o.Check();
   const auto t_start = std::chrono::steady_clock::now();
   const StudyScene scene = MakeStudyScene(o);
-#ifdef WHVS_HAVE_MODEL
-  const std::string model_path = o.nn ? WhvsEstimator::ResolveModelPath(o.model) : std::string();
-#else
-  const std::string model_path;
-#endif
+  const std::string model_path = o.nn ? NnModelPath(o.model) : std::string();
   const LogLevel saved_level = GetLogLevel();
   nlohmann::json result;
   WriteFolderAtomically(o.out, "study occlusion", [&](const fs::path& partial) {

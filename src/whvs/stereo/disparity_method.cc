@@ -114,6 +114,11 @@ DisparityMethod WhvsNetMethod() {
     return nlohmann::json{{"model_fnv1a64", HashHex(HashFile(WhvsEstimator::ResolveModelPath(o.whvs.model)))},
                           {"precision", WhvsEstimator::ResolvePrecision(o)}};
   };
+  m.resolve = [](const DisparityOptions& o) {
+    DisparityOptions r = o;
+    r.whvs.model = WhvsEstimator::ResolveModelPath(o.whvs.model);
+    return r;
+  };
   m.options
       .Add(Info("model", "--model", "whvs: weights file (default: $WHVS_MODEL or the shipped models/whvsnet.pt)"),
            WHVS_FIELD(whvs.model))
@@ -226,6 +231,12 @@ std::vector<std::string> DisparityMethodNames() {
   std::vector<std::string> names;
   for (const DisparityMethod& m : Registry()) names.push_back(m.name);
   return names;
+}
+
+bool HasDisparityMethod(const std::string& name) {
+  for (const DisparityMethod& m : Registry())
+    if (m.name == name) return true;
+  return false;
 }
 
 std::vector<std::string> DisparityMethodsUsing(const std::string& key) {

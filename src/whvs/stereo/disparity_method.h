@@ -40,6 +40,10 @@ struct DisparityMethod {
   // hash of the resolved weights file (hex), "precision": fp32 or bf16 as resolved on this
   // machine}; sgbm, bm: {}. Throws when whvs has no weights file.
   std::function<nlohmann::json(const DisparityOptions&)> run_identity;
+  // The options with the files the method reads made explicit (WHVS-Net: the weights path as
+  // resolved from --model, $WHVS_MODEL or the shipped file); throws naming a missing file.
+  // sgbm, bm: the options as they are.
+  std::function<DisparityOptions(const DisparityOptions&)> resolve = [](const DisparityOptions& o) { return o; };
   // The options the method uses (keys as the Python keywords: "block_size", "bm_prefilter",
   // "model"); the common ones (DisparityCommonOptionTable) are not repeated here.
   OptionTable<DisparityOptions> options;
@@ -49,6 +53,7 @@ struct DisparityMethod {
 const DisparityMethod& FindDisparityMethod(const std::string& name);
 // This build's methods in the order of --help: sgbm, bm (, whvs).
 std::vector<std::string> DisparityMethodNames();
+bool HasDisparityMethod(const std::string& name);
 // The methods whose table holds the option `key` (empty for the common options).
 std::vector<std::string> DisparityMethodsUsing(const std::string& key);
 
