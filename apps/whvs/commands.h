@@ -86,8 +86,6 @@ int run_calib(const CalibCommand& cmd);
 // whvs reconstruct
 struct ReconstructCommand {
   ReconstructOptions options;
-  std::vector<double> grid;   // --grid X_MIN X_MAX Y_MIN Y_MAX
-  std::vector<int> region;    // --region U0 V0 U1 V1 (rectified reference image, px)
   bool quiet = false;
   GivenOptions given;         // method-specific options given with another method are refused or warned of
 };

@@ -1,5 +1,6 @@
 #include "whvs/pipeline/reconstruct_options.h"
 
+#include <cmath>
 #include <string>
 #include <utility>
 #include <vector>
@@ -150,6 +151,9 @@ void AddPoints(Table& t) {
             },
             [](ReconstructOptions& o, const std::vector<double>& v) {
               if (v.size() != 4) return;  // the command line and ApplyKwargs give 4
+              for (double x : v)
+                WHVS_CHECK(std::isfinite(x) && x == std::floor(x) && std::fabs(x) < 1e9,
+                           "--region (region): expected U0 V0 U1 V1 in whole pixels, got ", x);
               const int u0 = int(v[0]), v0 = int(v[1]), u1 = int(v[2]), v1 = int(v[3]);
               o.triangulation.region = cv::Rect(u0, v0, u1 - u0, v1 - v0);
             })
