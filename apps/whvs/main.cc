@@ -78,6 +78,9 @@ int main(int argc, char** argv) {
     if (e.get_exit_code() == 0) return app.exit(e);  // --help, --version
     std::fprintf(stderr, "whvs: error: %s\nRun with --help for more information.\n", e.what());
     return 1;
+  } catch (const std::exception& e) {  // a value an option's setter refused (whvs::Error)
+    std::fprintf(stderr, "whvs: error: %s\n", e.what());
+    return 1;
   }
   try {
     if (*synth_app) SayWhatAnInterruptLeaves(synth.options.out, false);

@@ -88,6 +88,7 @@ def has_whvs_net(whvs_bin, tmp_path):
 UNUSED = [
     (["reconstruct", "IN", "--region", "10", "10", "10", "80"], "--region", "non-zero width and height"),
     (["reconstruct", "IN", "--region", "10", "10", "80", "10"], "--region", "U0 V0 U1 V1"),
+    (["reconstruct", "IN", "--region", "10", "10.5", "80", "90"], "--region", "whole pixels"),
     (["reconstruct", "IN", "--min-disparity", "16"], "--min-disparity", "needs --num-disparities"),
     (["reconstruct", "IN", "--method", "sgbm", "--model", "m.pt"], "--model", "--method whvs"),
     (["reconstruct", "IN", "--method", "bm", "--device", "cuda"], "--device", "--method whvs"),
