@@ -53,10 +53,11 @@
 // central centre_fraction (in width and height) of the region in cam0.
 //
 // Output folder OUT (written as OUT.partial and renamed when complete):
-//   study.json           options, scene, per condition and method the masks' ratios and the
-//                        errors (mean |Δη| against SV without occlusion, and mean |η − η_true|,
-//                        RMSE, coverage; all / occluded / visible), the non-overlap band and
-//                        centre errors, and whether the study's goals were met
+//   study.json           options, the settings (pipeline/occlusion_study_options.h), scene, per
+//                        condition and method the masks' ratios and the errors (mean |Δη|
+//                        against SV without occlusion, and mean |η − η_true|, RMSE, coverage;
+//                        all / occluded / visible), the non-overlap band and centre errors, and
+//                        whether the study's goals were met
 //   table.csv            the same per (pattern, ratio, method), one row each
 //   fig5c_error_vs_ratio.png  mean |Δη| (against SV without occlusion) and mean |η − η_true|
 //                        against the ratio: SV-L, SV-D, NN-L, NN-D
