@@ -40,7 +40,9 @@
 #include "whvs/pipeline/reconstruct.h"
 #include "whvs/pipeline/reconstruct_options.h"
 #include "whvs/pipeline/spectrum.h"
+#include "whvs/pipeline/spectrum_options.h"
 #include "whvs/pipeline/velocity.h"
+#include "whvs/pipeline/velocity_options.h"
 #include "whvs/stereo/disparity_estimator.h"
 #include "whvs/stereo/disparity_method.h"
 #include "whvs/stereo/photometric.h"
@@ -585,27 +587,11 @@ py::dict DirectionalSpectrum(const py::array& eta, double dt, double dx, double 
 
 py::object Spectrum(const fs::path& eta, const fs::path& out, const py::kwargs& kwargs) {
   SpectrumOptions o;
+  Kwargs k(kwargs, "spectrum");
+  ApplyKwargs(k, SpectrumOptionTable(), o);
+  k.Finish();
   o.eta = eta;
   o.out = out;
-  Kwargs k(kwargs, "spectrum");
-  k.Get("reference", &o.reference);
-  if (k.Has("point")) {
-    std::vector<double> p;
-    k.Get("point", &p);
-    WHVS_CHECK(p.size() == 2, "spectrum: point: expected (x, y) in m, got ", p.size(), " values");
-    o.has_point = true, o.point_x = p[0], o.point_y = p[1];
-  }
-  k.Get("neighbourhood", &o.neighbourhood);
-  k.Get("segment", &o.segment);
-  k.Get("confidence", &o.confidence);
-  k.Get("spectrum_3d", &o.spectrum_3d);
-  k.Get("depth", &o.depth);
-  k.Get("peak_band_lo", &o.peak_band_lo);
-  k.Get("peak_band_hi", &o.peak_band_hi);
-  k.Get("theta_bins", &o.theta_bins);
-  k.Get("figures", &o.figures);
-  k.Get("overwrite", &o.overwrite);
-  k.Finish();
   nlohmann::json r;
   {
     py::gil_scoped_release release;
@@ -713,30 +699,13 @@ py::dict SubsurfaceVelocityOf(const py::array& eta, double dt, double dx, double
 
 py::object Velocity(const fs::path& eta, const fs::path& out, const py::kwargs& kwargs) {
   VelocityOptions o;
-  o.eta_file = eta;
-  o.out = out;
   Kwargs k(kwargs, "velocity");
-  k.Get("depths", &o.depths);
-  k.Get("scheme", &o.scheme);
-  k.Get("time_derivative", &o.time_derivative);
-  k.Get("space_derivative", &o.space_derivative);
-  k.Get("linear", &o.linear);
-  k.Get("cutoff_hz", &o.cutoff_hz);
-  k.Get("solver", &o.solver.solver);
-  k.Get("lambda_", &o.solver.lambda);
-  k.Get("fit_level", &o.solver.fit_level);
-  k.Get("edge_mode", &o.solver.edge_mode);
-  k.Get("edge_band", &o.solver.edge_band);
-  k.Get("truth", &o.truth);
-  k.Get("metrics_margin", &o.metrics_margin);
-  k.Get("vtk", &o.vtk);
-  k.Get("vtk_every", &o.vtk_every);
-  k.Get("figures", &o.figures);
-  k.Get("frames", &o.frames);
-  k.Get("overwrite", &o.overwrite);
+  ApplyKwargs(k, VelocityOptionTable(), o);
   bool quiet = true;
   k.Get("quiet", &quiet);
   k.Finish();
+  o.eta_file = eta;
+  o.out = out;
   nlohmann::json r;
   {
     py::gil_scoped_release release;
@@ -914,9 +883,10 @@ Keywords: theta_bins=72, depth=0 (deep), min_valid_fraction=0.9, shell_halfwidth
   m.def("spectrum", &Spectrum, py::arg("eta"), py::arg("out"),
         R"doc(Runs `whvs spectrum` on an eta NetCDF file: writes OUT (spectrum.json, psd.csv, spectrum.nc, PNGs).
 
-Returns spectrum.json as a dict. Keywords (SpectrumOptions): reference (a reference eta.nc), point=(x, y) m,
-neighbourhood (m), segment=256, confidence=0.95, spectrum_3d=True, depth (m, 0 = deep), peak_band_lo,
-peak_band_hi, theta_bins, figures=True, overwrite=False.)doc");
+Returns spectrum.json as a dict. Keywords: the options of SpectrumOptionTable (pipeline/spectrum_options.h) by
+key: reference (a reference eta.nc), point=(x, y) m, neighbourhood (m), segment=256, confidence=0.95,
+spectrum_3d=True, depth (m, 0 = deep), peak_band_lo, peak_band_hi, theta_bins, tail_* (the tail bands),
+figures=True, overwrite=False.)doc");
 
   // velocity
   m.def("surface_velocity", &SurfaceVelocityOf, py::arg("eta"), py::arg("dt"), py::arg("dx"), py::arg("dy"),
@@ -935,7 +905,8 @@ edge_mode="potential" | "blend", edge_band=4 (m), eta_iterations=3.)doc");
   m.def("velocity", &Velocity, py::arg("eta"), py::arg("out"),
         R"doc(Runs `whvs velocity` on an eta NetCDF file: writes OUT (velocity.nc, summary.json, figures/, vtk/).
 
-Returns summary.json as a dict. Keywords (VelocityOptions): depths=[-0.5, -1, -2], scheme, time_derivative,
-space_derivative, linear, cutoff_hz, solver, lambda_, fit_level, edge_mode, edge_band, truth (a synth folder),
-metrics_margin, vtk, vtk_every, figures=4, frames="A:B", overwrite, quiet=True.)doc");
+Returns summary.json as a dict. Keywords: the options of VelocityOptionTable (pipeline/velocity_options.h) by
+key: depths=[-0.5, -1, -2], scheme, time_derivative, space_derivative, linear, cutoff_hz, denoise, solver,
+lambda_, fit_level, edge_mode, edge_band, eta_iterations, net_* (solver="network"), truth (a synth folder),
+metrics_margin, vtk, vtk_every, figures=4, frames="A:B", overwrite; and quiet=True.)doc");
 }
