@@ -21,7 +21,6 @@
 #include "whvs/io/image.h"
 #include "whvs/io/netcdf.h"
 #include "whvs/pipeline/occlusion_study_options.h"
-#include "whvs/pipeline/occlusion_study_options.h"
 #include "whvs/pipeline/reconstruct.h"
 #include "whvs/pipeline/synth_sequence.h"
 #include "whvs/synth/occlusion.h"
@@ -931,8 +930,6 @@ nlohmann::json OcclusionStudy::StudyJson(const CleanSequence& clean, const nlohm
   result["study"] = "occlusion";
   result["paper"] = "WHVS-Net Fig. 5";
   result["options"] = OptionsJson(o_, sv_ratios_, nn_ratios_, model_path_);
-  result["settings"] = whvs::OptionsJson(OcclusionStudyOptionTable(), o_);
-  result["settings"] = whvs::OptionsJson(OcclusionStudyOptionTable(), o_);
   result["settings"] = whvs::OptionsJson(OcclusionStudyOptionTable(), o_);
   result["image_size"] = {clean.size.width, clean.size.height};
   result["region_px"] = {region.x, region.y, region.width, region.height};
