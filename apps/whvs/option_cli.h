@@ -28,6 +28,10 @@ void AddOptions(CLI::App& app, const OptionTable<T>& table, T& target) {
             using V = std::decay_t<decltype(*p)>;
             if constexpr (std::is_same_v<V, bool>) {
               return app.add_flag(info.flag, *p, info.help);
+            } else if constexpr (std::is_unsigned_v<V>) {
+              // An unsigned value would take -1 as 2^64 - 1.
+              return app.add_option(info.flag, *p, info.help)->capture_default_str()->check(
+                  [](const std::string& v) { return v.find('-') == std::string::npos ? "" : "must be >= 0, got " + v; });
             } else {
               return app.add_option(info.flag, *p, info.help)->capture_default_str();
             }

@@ -15,8 +15,8 @@
 namespace whvs::cli {
 
 #ifdef WHVS_HAVE_MODEL
-// The flags of the options that TrainOptionTable cannot hold (train/train_options.h), bound to
-// their fields; the defaults are TrainOptions' own.
+// The flags that TrainOptionTable does not declare (train/train_options.h): the crop size as
+// one pair, the attention kind (an enum). The defaults are TrainOptions' own.
 void AddUntabledTrainOptions(CLI::App& app, TrainCommand& c) {
   train::TrainOptions& o = *c.options;
   app.add_option_function<std::vector<int>>(
@@ -24,17 +24,8 @@ void AddUntabledTrainOptions(CLI::App& app, TrainCommand& c) {
          "crop height and width, px (multiples of 8 * 2^(scales-1))")
       ->expected(2)
       ->default_str("[" + std::to_string(o.crop.height) + "," + std::to_string(o.crop.width) + "]");
-  app.add_option("--seed", o.seed, "random seed (weights, crops, augmentation)")->capture_default_str();
-  app.add_option("--scales", o.net.num_scales(), "multi-scale depth: 3 (1/8, 1/16, 1/32), 2 or 1 (Table 3)")
-      ->capture_default_str();
   app.add_option("--attention-eighth", c.attention_eighth, "attention at 1/8: linear (default) or exact")
       ->default_str(train::AttentionKindName(o.net.attention_kind_eighth()));
-  app.add_option("--key-dim", o.net.attention_key_dim(), "attention query/key width D_a")->capture_default_str();
-  app.add_option("--refine-iterations", o.net.refine_iterations(),
-                 "iterations of the 1/4 local-correlation refinement (0 = none, the paper's network; "
-                 "runs started before it existed resume with 0)")->capture_default_str();
-  app.add_option("--refine-radius", o.net.refine_radius(), "refinement search radius, px at 1/4")
-      ->capture_default_str();
 }
 #endif
 

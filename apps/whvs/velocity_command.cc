@@ -14,11 +14,6 @@ void setup_velocity(CLI::App& app, VelocityCommand& c) {
   app.get_option("eta")->required();
   app.get_option("--out")->required();
   app.get_option("--depths")->delimiter(',')->default_str(CLI::detail::to_string(o.depths));
-  // An unsigned long long, which the table cannot hold.
-  app.add_option("--net-seed", o.solver.network.seed, "network: random seed (initialization, minibatch order), >= 0")
-      ->capture_default_str()
-      ->check(  // an unsigned option would take -1 as 2^64 - 1
-          [](const std::string& v) { return v.find('-') == std::string::npos ? "" : "must be >= 0, got " + v; });
   app.add_flag("--quiet,-q", c.quiet, "no progress output");
   RecordGivenOptions(app, c.given);
 }

@@ -8,11 +8,12 @@
 // so a field declared here reaches all of them, and a field left out reaches none (the test of
 // each table walks every field of its struct through OptionsJson).
 //
-// Values: bool, int, long long, double, std::string, std::filesystem::path, or a list of
+// Values: bool, int, (unsigned) long long, int64_t, uint64_t, double, std::string, std::filesystem::path, or a list of
 // numbers kept in another form in T (a region as U0 V0 U1 V1, grid extents) through a
 // getter and a setter (AddList).
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
 #include <functional>
 #include <nlohmann/json.hpp>
@@ -24,7 +25,9 @@
 namespace whvs {
 
 // Where a plain option's value lives.
-using OptionRef = std::variant<bool*, int*, long long*, double*, std::string*, std::filesystem::path*>;
+// (int64_t, uint64_t: seeds and libtorch's sizes; distinct types from long long on LP64.)
+using OptionRef = std::variant<bool*, int*, long long*, unsigned long long*, std::int64_t*, std::uint64_t*, double*,
+                               std::string*, std::filesystem::path*>;
 
 struct OptionInfo {
   std::string key;            // snake_case; unique within a table

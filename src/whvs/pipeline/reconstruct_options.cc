@@ -176,11 +176,7 @@ void AddPoints(Table& t) {
            WHVS_FIELD(plane_fit.inlier_threshold))
       .Add(Info("plane_fit_max_points", "", "plane fit: random subsample of at most this many points"),
            WHVS_FIELD(plane_fit.max_points))
-      .AddList(Info("plane_fit_seed", "", "plane fit: the seed of RANSAC's samples (one value)"), 1,
-               [](const ReconstructOptions& o) { return std::vector<double>{double(o.plane_fit.seed)}; },
-               [](ReconstructOptions& o, const std::vector<double>& v) {
-                 if (v.size() == 1) o.plane_fit.seed = uint64_t(v[0]);
-               })
+      .Add(Info("plane_fit_seed", "", "plane fit: the seed of RANSAC's samples"), WHVS_FIELD(plane_fit.seed))
       .Add(Info("plane_fit_refine_iterations", "", "plane fit: reweighted least-squares (Tukey) rounds after RANSAC"),
            WHVS_FIELD(plane_fit.refine_iterations));
 }

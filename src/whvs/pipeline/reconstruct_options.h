@@ -8,7 +8,7 @@
 // in stereo/disparity_method.h) and otherwise the field's name, prefixed by its struct where
 // the name alone is not clear ("plane_fit_seed", "self_calibration_ratio", "gridding_radius").
 // Lists: region U0 V0 U1 V1 (px of the rectified reference image), grid X_MIN X_MAX Y_MIN Y_MAX,
-// fixed_plane nx ny nz d (empty = fitted), plane_fit_seed (one value).
+// fixed_plane nx ny nz d (empty = fitted).
 // Not in the table: the fields the pipeline sets itself (sequence.keep_unpaired from
 // fail_on_bad_frame, self_calibration.baseline from baseline, disparity.threads from threads,
 // disparity.roi and disparity.extrinsics from the geometry).

@@ -30,7 +30,9 @@ OptionTable<NetworkSolverOptions> MakeNetworkTable() {
       .Add({"time_energy", "", "network: retained temporal features hold this fraction of their energy", ""},
            WHVS_FIELD(time_energy))
       .Add({"max_time_features", "", "network: at most this many temporal features", ""},
-           WHVS_FIELD(max_time_features));
+           WHVS_FIELD(max_time_features))
+      .Add({"seed", "--net-seed", "network: random seed (initialization, minibatch order), >= 0", ""},
+           WHVS_FIELD(seed));
   return t;
 }
 

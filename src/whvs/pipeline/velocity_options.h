@@ -9,9 +9,8 @@
 namespace whvs {
 
 // Every field of VelocityOptions, with those of its PotentialSolverOptions and
-// NetworkSolverOptions (keys net_*), but solver.network.seed: an unsigned long long, which
-// OptionRef cannot point to (the command declares --net-seed itself). The --solver help names
-// the solvers of this build (VelocitySolverNames).
+// NetworkSolverOptions (keys net_*). The --solver help names the solvers of this build
+// (VelocitySolverNames).
 const OptionTable<VelocityOptions>& VelocityOptionTable();
 
 }  // namespace whvs

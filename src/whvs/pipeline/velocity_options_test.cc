@@ -11,8 +11,7 @@ TEST(VelocityOptionTable, EachOptionReachesTheRecordsUnderItsKey) {
 
 TEST(VelocityOptionTable, HasAnOptionForEveryField) {
   // The fields of VelocityOptions in their order; solver: PotentialSolverOptions (lambda is the
-  // Python keyword lambda_), then its NetworkSolverOptions (net_*; seed, an unsigned long long,
-  // is declared by the command).
+  // Python keyword lambda_), then its NetworkSolverOptions (net_*).
   ExpectKeys(VelocityOptionTable(),
              {"eta", "out", "depths", "scheme", "time_derivative", "space_derivative", "linear", "cutoff_hz", "denoise",
               // solver
@@ -20,7 +19,7 @@ TEST(VelocityOptionTable, HasAnOptionForEveryField) {
               "edge_band",
               // solver.network
               "net_epochs", "net_eta_epochs", "net_lr", "net_batch", "net_hidden", "net_layers", "net_mode_energy",
-              "net_max_modes", "net_time_energy", "net_max_time_features", "net_threads",
+              "net_max_modes", "net_time_energy", "net_max_time_features", "net_threads", "net_seed",
               // the rest
               "truth", "metrics_margin", "vtk", "vtk_every", "figures", "frames", "overwrite"});
   ExpectHelpAndDistinctFlags(VelocityOptionTable());

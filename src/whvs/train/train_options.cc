@@ -51,6 +51,17 @@ OptionTable<TrainOptions> MakeTrainOptionTable() {
            WHVS_FIELD(net.use_attention()))
       .Add({"use_temporal", "!--no-temporal", "ablation: the model is used without temporal fusion (Table 3)", ""},
            WHVS_FIELD(net.use_temporal()))
+      .Add({"seed", "--seed", "random seed (weights, crops, augmentation)", ""}, WHVS_FIELD(seed))
+      .Add({"scales", "--scales", "multi-scale depth: 3 (1/8, 1/16, 1/32), 2 or 1 (Table 3)", ""},
+           WHVS_FIELD(net.num_scales()))
+      .Add({"key_dim", "--key-dim", "attention query/key width D_a", ""}, WHVS_FIELD(net.attention_key_dim()))
+      .Add({"refine_iterations", "--refine-iterations",
+            "iterations of the 1/4 local-correlation refinement (0 = none, the paper's network; runs started "
+            "before it existed resume with 0)",
+            ""},
+           WHVS_FIELD(net.refine_iterations()))
+      .Add({"refine_radius", "--refine-radius", "refinement search radius, px at 1/4", ""},
+           WHVS_FIELD(net.refine_radius()))
       .Add({"w_refined", "--w-refined", "deep supervision weight of each refinement iteration", ""},
            WHVS_FIELD(w_refined))
       .Add({"init", "--init",

@@ -9,12 +9,11 @@
 
 namespace whvs::train {
 
-// The fields of TrainOptions, with those of its CropOptions, that an option can point to: all
-// but the data and validation folders (lists of paths), the seed (an unsigned 64-bit integer)
-// and, of the network (model::WhvsNetOptions), all but use_attention and use_temporal (its
-// TORCH_ARG members are int64_t or an enum). The command declares the flags of those itself
-// (--data, --val, --seed, --crop, --scales, --key-dim, --refine-iterations, --refine-radius,
-// --attention-eighth); train.json records them in its other keys.
+// The fields of TrainOptions, with those of its CropOptions and of the network
+// (model::WhvsNetOptions: the ablation switches and the sizes), but the data and validation
+// folders (lists of paths) and the network's attention kind (an enum): the command declares
+// --data, --val, --crop (two values into crop_height, crop_width) and --attention-eighth itself;
+// train.json records them in its other keys.
 const OptionTable<TrainOptions>& TrainOptionTable();
 
 // "linear" or "exact" (--attention-eighth).

@@ -11,8 +11,8 @@ TEST(TrainOptionTable, EachOptionReachesTheRecordsUnderItsKey) {
 
 TEST(TrainOptionTable, HasAnOptionForEveryField) {
   // The fields of TrainOptions in their order (crop: CropOptions; net: of WhvsNetOptions the two
-  // bools), but data, val, seed and the network's int64_t and enum members, whose flags the
-  // command declares itself.
+  // bools and the sizes), but data, val (lists of folders) and the network's attention kind (an
+  // enum), whose flags the command declares itself.
   ExpectKeys(TrainOptionTable(),
              {"out", "resume", "overwrite", "steps", "batch",
               // crop
@@ -24,7 +24,7 @@ TEST(TrainOptionTable, HasAnOptionForEveryField) {
               "init", "loss_alpha", "loss_beta", "checkpoint_minutes", "val_every", "val_crops", "log_every",
               "threads", "max_minutes", "stop_after",
               // net
-              "use_attention", "use_temporal"});
+              "use_attention", "use_temporal", "seed", "scales", "key_dim", "refine_iterations", "refine_radius"});
   ExpectHelpAndDistinctFlags(TrainOptionTable());
 }
 
