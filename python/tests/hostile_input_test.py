@@ -305,12 +305,20 @@ def test_leftovers_of_a_run_killed_during_assembly_do_not_reach_the_output(whvs_
     assert eta_variables(out / "eta.nc") == eta_variables(reference / "eta.nc")
 
 
+def default_signals():
+    """In the child: SIGINT and SIGTERM as a terminal gives them. A shell's background job (and so
+    a test run started with `&`) ignores SIGINT, and WHVS, like any program, keeps an inherited
+    ignore."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_an_interrupted_reconstruction_says_how_to_continue(whvs_bin, seq, reference, tmp_path, sig, code):
     out = tmp_path / "rec"
     partial = pathlib.Path(str(out) + ".partial")
     p = subprocess.Popen([whvs_bin, "reconstruct", str(seq), "--out", str(out), *map(str, grid_like(seq)), "--quiet"],
-                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, preexec_fn=default_signals)
     deadline = time.time() + 120
     while not (partial / "manifest.json").exists() and time.time() < deadline and p.poll() is None:
         time.sleep(0.01)
@@ -331,7 +339,8 @@ def test_an_interrupted_synth_leaves_the_earlier_output_whole(whvs_bin, tmp_path
     args = [whvs_bin, "synth", "--preset", "A1", "--no-images", "--out", str(out), "--quiet"]
     assert subprocess.run(args + ["--frames", "2"]).returncode == 0
     before = tree_digest(out)
-    p = subprocess.Popen(args + ["--frames", "4000", "--overwrite"], stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(args + ["--frames", "4000", "--overwrite"], stderr=subprocess.PIPE, text=True,
+                         preexec_fn=default_signals)
     partial = pathlib.Path(str(out) + ".partial")
     deadline = time.time() + 120
     while not partial.exists() and time.time() < deadline and p.poll() is None:

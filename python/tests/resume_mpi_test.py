@@ -120,7 +120,7 @@ def test_a_restart_with_other_options_is_refused_and_keeps_the_frames(whvs_bin, 
                        capture_output=True, text=True)
     assert r.returncode == 1
     assert r.stderr.startswith("whvs: error:"), r.stderr
-    assert "interrupted run" in r.stderr and "options.disparity.block_size: 13" in r.stderr, r.stderr
+    assert "interrupted run" in r.stderr and "options.block_size: 13" in r.stderr, r.stderr
     assert "--restart" in r.stderr
     assert {p.name: p.read_bytes() for p in records(partial)} == before
     assert not out.exists()
