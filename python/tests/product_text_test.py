@@ -32,8 +32,9 @@ HISTORY_PATTERNS = [
     r"\bSTATUS\.md\b",
 ]
 
-# Paths of a particular machine (the model's record must say how it was made, not where).
-MACHINE_PATHS = [r"/work/", r"/tmp/", r"/home/", r"/root/", r"/scratch/"]
+# Paths of a particular machine (the model's record must say how it was made, not where): an
+# absolute path anywhere in a string, e.g. "--data /home/x/runs".
+MACHINE_PATHS = [r"(^|[\s=:,;(\"'])/\w+/"]
 
 
 def product_texts():
