@@ -122,7 +122,9 @@ cv::Mat MakeOcclusionMask(cv::Size size, const cv::Rect& region_in, const std::s
 void ApplyOcclusion(cv::Mat* image, const cv::Mat& mask, double fill_dn) {
   WHVS_CHECK(image->size() == mask.size(), "occlusion: mask size ", mask.cols, "x", mask.rows,
              " differs from the image size ", image->cols, "x", image->rows);
-  image->setTo(cv::Scalar(fill_dn), mask);
+  // fill_dn is in 8-bit DN of full scale; a 16-bit image gets the same fraction of 65535.
+  const double fill = image->depth() == CV_16U ? std::round(fill_dn * 65535.0 / 255.0) : fill_dn;
+  image->setTo(cv::Scalar(fill), mask);
 }
 
 }  // namespace whvs

@@ -19,7 +19,8 @@ cv::Mat MakeOcclusionMask(cv::Size size, const cv::Rect& region, const std::stri
 // Fraction of `region` that is non-zero in `mask`.
 double MaskRatio(const cv::Mat& mask, const cv::Rect& region);
 
-// Sets the masked pixels of an 8-bit image to fill_dn.
+// Sets the masked pixels of an 8-bit image to fill_dn (8-bit DN); of a 16-bit image to
+// the same fraction of full scale, fill_dn * 65535 / 255.
 void ApplyOcclusion(cv::Mat* image, const cv::Mat& mask, double fill_dn);
 
 }  // namespace whvs

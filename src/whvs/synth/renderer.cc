@@ -5,6 +5,7 @@
 #include <random>
 
 #include "whvs/core/error.h"
+#include "whvs/synth/sensor_effects.h"
 
 namespace whvs {
 namespace {
@@ -31,21 +32,8 @@ inline double Fresnel(double c) {
   return 0.5 * (rs * rs + rp * rp);
 }
 
-// Counter-based random numbers: deterministic per (seed, stream, index), thread-safe.
-inline uint64_t SplitMix(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
-inline double Uniform01(uint64_t h) { return ((h >> 11) + 0.5) * (1.0 / 9007199254740992.0); }
-// Unit normal deviate for sensor noise: Irwin-Hall sum of four 16-bit uniforms from one
-// hash (variance 1, tails cut at 3.5 sigma; cheaper than Box-Muller by ~5x per pixel).
-inline double Gaussian(uint64_t key) {
-  const uint64_t h = SplitMix(key);
-  const double s = double(h & 0xFFFF) + double((h >> 16) & 0xFFFF) + double((h >> 32) & 0xFFFF) + double(h >> 48);
-  return (s * (1.0 / 65536.0) + 2.0 / 65536.0 - 2.0) * 1.7320508075688772;
-}
+using synth_random::SplitMix;
+using synth_random::Uniform01;
 
 // Periodic fBm value noise on a kCloudN^2 grid, normalized to [0, 1].
 std::vector<float> MakeCloudTexture(uint64_t seed) {
@@ -101,6 +89,20 @@ double NormalQuantile(double p) {
          (((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1);
 }
 
+// Smooth value noise in [0, 1] on a lattice of `cell` m (smoothstep interpolation).
+double ValueNoise(double x, double y, double cell, uint64_t seed) {
+  const double gx = x / cell, gy = y / cell;
+  const double fx = std::floor(gx), fy = std::floor(gy);
+  const int64_t ix = int64_t(fx), iy = int64_t(fy);
+  double ax = gx - fx, ay = gy - fy;
+  ax = ax * ax * (3 - 2 * ax);
+  ay = ay * ay * (3 - 2 * ay);
+  auto at = [&](int64_t i, int64_t j) {
+    return Uniform01(SplitMix(seed ^ (uint64_t(i) * 0x9E3779B97F4A7C15ull) ^ (uint64_t(j) * 0xC2B2AE3D27D4EB4Full)));
+  };
+  return (at(ix, iy) * (1 - ax) + at(ix + 1, iy) * ax) * (1 - ay) + (at(ix, iy + 1) * (1 - ax) + at(ix + 1, iy + 1) * ax) * ay;
+}
+
 // The flat sea Z = 0 through the same interface as SeaSurface (sea == nullptr).
 struct Surface {
   const SeaSurface* sea;
@@ -120,6 +122,7 @@ StereoRenderer::StereoRenderer(const Scene& scene, const SceneGeometry& geometry
   const double el = l.sun_elevation_deg * kDeg, az = l.sun_azimuth_deg * kDeg;
   sun_ = Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
   clouds_ = MakeCloudTexture(l.seed);
+  sky_ = l.sky == "overcast" ? SkyModel::kOvercast : l.sky == "uniform" ? SkyModel::kUniform : SkyModel::kClear;
   if (!scene_.sensor.auto_exposure) exposure_ = scene_.sensor.exposure;
   // Geometric-mean wavenumber of each cascade band (for the footprint filter in Shade).
   for (const auto& c : scene_.sea.EffectiveCascades())
@@ -167,9 +170,17 @@ float StereoRenderer::CloudTexture(double x, double y) const {
                (t[jy * kCloudN + ix] * (1 - ax) + t[jy * kCloudN + jx] * ax) * ay);
 }
 
+double TurbidityPatch(double x, double y, uint64_t seed) {
+  // Two octaves (10 m and 5 m cells), normalized back to [0, 1].
+  const uint64_t key = SplitMix(seed ^ 0x7475726269646974ull);
+  return (ValueNoise(x, y, 10.0, key) + 0.5 * ValueNoise(x, y, 5.0, key + 1)) / 1.5;
+}
+
 double StereoRenderer::SkyRadiance(const Eigen::Vector3d& r) const {
   const auto& l = scene_.light;
   const double rz = std::max(r.z(), 0.0);
+  if (sky_ == SkyModel::kUniform) return 1.0;
+  if (sky_ == SkyModel::kOvercast) return 1.0 + 2.0 * std::min(rz / std::max(r.norm(), 1e-12), 1.0);
   const double elev = std::asin(std::min(rz, 1.0));
   double L = l.sky_zenith + (1.0 - l.sky_zenith) * std::exp(-elev / 0.3);
   const double cos_sun = r.dot(sun_);
@@ -302,10 +313,15 @@ double StereoRenderer::Shade(const SeaSurface* sea, const RayHit& hit, const Eig
   Eigen::Vector3d r = 2 * c * n - v;
   if (r.z() < 0) r.z() = -r.z();  // reflected ray into the water: second reflection off the surface
   const double F = Fresnel(c);
-  double L = F * SkyRadiance(r) + (1 - F) * l.water_radiance;
-  // Sun glint: the sun disk (soft-edged) seen in the reflected direction.
+  // Turbid water: brighter and patchy, a function of the surface point (stereo-consistent).
+  const double water = l.turbidity > 0 ? l.water_radiance *
+                                             (1 + 2 * l.turbidity * (TurbidityPatch(hit.point.x(), hit.point.y(), l.seed) - 0.5)) *
+                                             (1 + l.turbidity)
+                                       : l.water_radiance;
+  double L = F * SkyRadiance(r) + (1 - F) * water;
+  // Sun glint: the sun disk (soft-edged) seen in the reflected direction (clear sky only).
   const double cs = r.normalized().dot(sun_), rad = l.sun_radius_deg * kDeg;
-  if (cs > std::cos(1.3 * rad)) L += F * l.sun_radiance * Smoothstep(std::cos(1.3 * rad), std::cos(0.7 * rad), cs);
+  if (sky_ == SkyModel::kClear && cs > std::cos(1.3 * rad)) L += F * l.sun_radiance * Smoothstep(std::cos(1.3 * rad), std::cos(0.7 * rad), cs);
   if (l.foam_coverage > 0 && hit.eta_coarse > foam_threshold_) {
     const double sigma = scene_.sea.spectrum.hs / 4.0;
     const double w = Smoothstep(foam_threshold_, foam_threshold_ + 0.5 * sigma, hit.eta_coarse);
@@ -456,16 +472,20 @@ cv::Mat StereoRenderer::Render(const SeaSurface* sea, int cam, long frame_index,
     const size_t i = size_t(v) * W + u;
     return Eigen::Vector3d(rays[3 * i], rays[3 * i + 1], rays[3 * i + 2]);
   };
+  // Without spray or blur, vignetting is applied at once; else after them (ApplyOptics).
+  const auto& sn = scene_.sensor;
+  const bool optics = scene_.light.spray_density > 0 || sn.defocus_px[cam] > 0 || sn.motion_blur_px > 0;
   auto on_pixel = [&](int u, int v, const RayHit& hit, const Eigen::Vector3d& d) {
     const size_t i = size_t(v) * W + u;
     const double L = hit.hit ? Shade(sea, hit, d, time, pixel_angle) : SkyRadiance(d);
-    radiance_[i] = float(L * vig[i]);
+    radiance_[i] = optics ? float(L) : float(L * vig[i]);
   };
   // Images: a residual of 5 mm before the last Newton step leaves the hit within ~0.1 mm of
   // the surface along the ray, far below a pixel footprint, with mostly one evaluation.
   TraceGrid(sea, o, W, H, ray, on_pixel, &tmap_[cam], 5e-3, pixel_angle);
   tmap_time_[cam] = sea ? sea->time() : 0.0;
-  const auto& sn = scene_.sensor;
+  cv::Mat radiance(H, W, CV_32FC1, radiance_.data());
+  if (optics) ApplyOptics(&radiance, cam, frame_index);
   if (exposure_ < 0) {  // auto exposure from the median of cam0's reconstruction region
     std::vector<float> region;
     const auto& g = scene_.region;
@@ -475,29 +495,31 @@ cv::Mat StereoRenderer::Render(const SeaSurface* sea, int cam, long frame_index,
     const double median = std::max(1e-6, double(region[region.size() / 2]));
     exposure_ = std::pow(sn.target_dn / 255.0, sn.gamma) / median;
   }
-  cv::Mat image(H, W, CV_8UC1);
-  const uint64_t base = SplitMix(sn.seed * 0x100000001B3ull + uint64_t(frame_index) * 4 + cam);
-  // Gamma encoding by table: 255 x^(1/gamma) on 4097 knots, linear in between (error
-  // < 0.05 DN above 1% of full scale; up to ~1 DN in the darkest 0.05%).
-  constexpr int kLut = 4096;
-  double lut[kLut + 1];
-  for (int k = 0; k <= kLut; ++k) lut[k] = 255.0 * std::pow(double(k) / kLut, 1.0 / sn.gamma);
-#pragma omp parallel for schedule(static)
-  for (int v = 0; v < H; ++v) {
-    uint8_t* row = image.ptr<uint8_t>(v);
-    for (int u = 0; u < W; ++u) {
-      const size_t i = size_t(v) * W + u;
-      const double lin = exposure_ * radiance_[i];
-      const double electrons = lin * sn.full_well;
-      const double noisy = electrons + std::sqrt(std::max(electrons, 0.0)) * Gaussian(base ^ (2 * i));
-      const double x = std::clamp(noisy / sn.full_well, 0.0, 1.0) * kLut;
-      const int k = std::min(int(x), kLut - 1);
-      const double enc = lut[k] + (x - k) * (lut[k + 1] - lut[k]);
-      const double dn = enc + sn.read_noise_dn * Gaussian(base ^ (2 * i + 1));
-      row[u] = static_cast<uint8_t>(std::clamp(std::lround(dn), 0l, 255l));
-    }
-  }
+  SensorEncoding e;
+  e.exposure = cam == 1 ? exposure_ * sn.gain1 : exposure_;
+  e.full_well = sn.full_well;
+  e.gamma = cam == 1 && sn.gamma1 > 0 ? sn.gamma1 : sn.gamma;
+  e.read_noise_dn = sn.read_noise_dn;
+  e.bits = sn.bits;
+  e.noise_key = SplitMix(sn.seed * 0x100000001B3ull + uint64_t(frame_index) * 4 + cam);
+  cv::Mat image = EncodeSensor(radiance, e);
+  if (sn.bayer) image = BayerRoundTrip(image, sn.bits, sn.white_balance[cam][0], sn.white_balance[cam][1]);
+  if (sn.jpeg_quality > 0) image = JpegRoundTrip(image, sn.jpeg_quality);
   return image;
+}
+
+void StereoRenderer::ApplyOptics(cv::Mat* radiance, int cam, long frame_index) const {
+  const auto& l = scene_.light;
+  const auto& sn = scene_.sensor;
+  // Drops first (they are near the lens, so they blur with the scene), then the optics.
+  AddSprayDrops(radiance, l.spray_density,
+                SplitMix(l.seed * 0x2545F4914F6CDD1Dull + uint64_t(frame_index) * 4 + cam + 0x7370726179ull));
+  GaussianDefocus(radiance, sn.defocus_px[cam]);
+  MotionBlur(radiance, sn.motion_blur_px, sn.motion_blur_deg);
+  const float* vig = vignette_[cam].data();
+  float* L = radiance->ptr<float>();
+  const size_t n = radiance->total();
+  for (size_t i = 0; i < n; ++i) L[i] *= vig[i];
 }
 
 void StereoRenderer::GroundTruthDisparity(const SeaSurface* sea, cv::Mat* disparity, cv::Mat* valid) {

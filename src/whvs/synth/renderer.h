@@ -14,6 +14,11 @@
 // same scene from their own positions, so reflections are view dependent, as at sea.
 // Sensor: auto exposure on the first frame, vignetting (cos^4 blend), shot noise (Poisson,
 // as Gaussian), gamma encoding, read noise, rounding to 8 bits, clipping (saturation).
+// Optional variations (scene.light.sky, turbidity, spray_density; scene.sensor defocus,
+// motion blur, cam1 gain and gamma, 10-16 bits, Bayer and JPEG round trips): the sky model
+// and turbidity in the radiance, the image-space effects from sensor_effects.h in the order
+// radiance + spray -> blur -> vignetting -> exposure -> noise, gamma, quantization -> Bayer
+// -> JPEG. All off by default, where the images are those of the model above.
 #pragma once
 
 #include <cmath>
@@ -36,6 +41,10 @@ struct RayHit {
   bool filtered = false;      // sample slopes already footprint-filtered (see Shade)
 };
 
+// The turbidity patches: smooth value noise in [0, 1] of the sea-frame point (x, y) in m
+// (features of ~10 m, two octaves), fixed to the water, from the light seed.
+double TurbidityPatch(double x, double y, uint64_t seed);
+
 class StereoRenderer {
  public:
   // sea == nullptr renders the flat sea Z = 0 (scene.flat_sea).
@@ -45,8 +54,8 @@ class StereoRenderer {
   // time (sea may be null: flat sea).
   RayHit Cast(const SeaSurface* sea, const Eigen::Vector3d& origin, const Eigen::Vector3d& direction) const;
 
-  // Renders the raw (distorted) image of camera `cam` (0 or 1), CV_8UC1. frame_index seeds the
-  // sensor noise. The first call fixes the exposure when auto exposure is on.
+  // Renders the raw (distorted) image of camera `cam` (0 or 1), CV_8UC1 (CV_16UC1 with
+  // scene.sensor.bits > 8). frame_index seeds the sensor noise and the spray drops. The first call fixes the exposure when auto exposure is on.
   cv::Mat Render(const SeaSurface* sea, int cam, long frame_index, double time);
 
   // Ground truth for the rectified left image (cam0): disparity in pixels (CV_32FC1, NaN where
@@ -58,6 +67,9 @@ class StereoRenderer {
   void GroundTruthDisparity(const SeaSurface* sea, cv::Mat* disparity, cv::Mat* valid);
 
   double exposure() const { return exposure_; }
+
+  // Sky radiance in the direction r (sea frame; horizon = 1) of the scene's sky model.
+  double SkyRadiance(const Eigen::Vector3d& r) const;
 
   // Counters of the last traced image: pixels refined from the lattice by Newton, and
   // pixels that needed the full robust cast (lattice points, discontinuities, grazing).
@@ -88,7 +100,8 @@ class StereoRenderer {
                  const PixelFn& on_pixel, std::vector<float>* tmap, double tolerance, double pixel_angle);
   // Footprint filter weights of the cascades' slopes for a hit at distance t (see Shade).
   void FootprintWeights(double t, const Eigen::Vector3d& view_dir, double pixel_angle, float* w) const;
-  double SkyRadiance(const Eigen::Vector3d& r) const;
+  // Spray drops, defocus and motion blur of camera `cam`'s linear radiance, then vignetting.
+  void ApplyOptics(cv::Mat* radiance, int cam, long frame_index) const;
   // pixel_angle: angular size of a pixel (rad), for the footprint filter of the short waves.
   double Shade(const SeaSurface* sea, const RayHit& hit, const Eigen::Vector3d& view_dir, double time,
                double pixel_angle) const;
@@ -98,6 +111,8 @@ class StereoRenderer {
   SceneGeometry geometry_;
   Rectification rect_;
   Eigen::Vector3d sun_;                       // unit vector towards the sun (sea frame)
+  enum class SkyModel { kClear, kOvercast, kUniform };
+  SkyModel sky_ = SkyModel::kClear;           // scene.light.sky
   std::vector<float> rays_[2];                // per-pixel unit ray directions (sea frame), xyz
   std::vector<float> vignette_[2];            // per-pixel vignetting factor
   std::vector<double> fine_kc_;               // per cascade: geometric-mean band wavenumber

@@ -75,6 +75,30 @@ Eigen::Matrix3d RotationFromVectorDeg(const std::vector<double>& rv) {
   return Eigen::AngleAxisd(a, v / a).toRotationMatrix();
 }
 
+void CheckSensorVariations(const SensorOptions& x) {
+  const std::string s = "scene.sensor.";
+  WHVS_CHECK(x.defocus_px.size() == 2, s, "defocus_px: expected 2 values (cam0, cam1), got ", x.defocus_px.size());
+  for (double d : x.defocus_px) CheckRange(d, 0, 20, s + "defocus_px", " px");
+  CheckRange(x.motion_blur_px, 0, 100, s + "motion_blur_px", " px");
+  CheckRange(x.motion_blur_deg, -360, 360, s + "motion_blur_deg", " degrees");
+  CheckRange(x.gain1, 0.25, 4, s + "gain1", "");
+  CheckFinite(x.gamma1, s + "gamma1");
+  WHVS_CHECK(x.gamma1 == 0 || (x.gamma1 >= 0.5 && x.gamma1 <= 4), s,
+             "gamma1: must be 0 (same as gamma) or in [0.5, 4], got ", x.gamma1);
+  WHVS_CHECK(x.bits == 8 || x.bits == 10 || x.bits == 12 || x.bits == 16, s,
+             "bits: must be 8, 10, 12 or 16, got ", x.bits);
+  WHVS_CHECK(x.jpeg_quality == 0 || (x.jpeg_quality >= 30 && x.jpeg_quality <= 100), s,
+             "jpeg_quality: must be 0 (off) or in [30, 100], got ", x.jpeg_quality);
+  WHVS_CHECK(x.jpeg_quality == 0 || x.bits == 8, s, "jpeg_quality: JPEG needs 8-bit images, but sensor.bits is ",
+             x.bits, " (set scene.sensor.bits to 8 or scene.sensor.jpeg_quality to 0)");
+  WHVS_CHECK(x.white_balance.size() == 2, s, "white_balance: expected 2 pairs [r, b] (cam0, cam1), got ",
+             x.white_balance.size());
+  for (const auto& wb : x.white_balance) {
+    WHVS_CHECK(wb.size() == 2, s, "white_balance: each camera's gains are [r, b], got ", wb.size(), " values");
+    for (double g : wb) CheckRange(g, 0.25, 4, s + "white_balance", "");
+  }
+}
+
 }  // namespace
 
 void Scene::Check() const {
@@ -115,12 +139,17 @@ void Scene::Check() const {
   CheckRange(light.cloud_height, 10, 1e5, s + "light.cloud_height", " m");
   CheckRange(light.water_radiance, 0, 10, s + "light.water_radiance", "");
   CheckRange(light.foam_coverage, 0, 0.5, s + "light.foam_coverage", "");
+  WHVS_CHECK(light.sky == "clear" || light.sky == "overcast" || light.sky == "uniform", s,
+             "light.sky: expected clear, overcast or uniform, got '", light.sky, "'");
+  CheckRange(light.turbidity, 0, 1, s + "light.turbidity", "");
+  CheckRange(light.spray_density, 0, 0.05, s + "light.spray_density", " (fraction of the image)");
   CheckRange(sensor.target_dn, 1, 254, s + "sensor.target_dn", " DN");
   CheckRange(sensor.exposure, 1e-6, 1e6, s + "sensor.exposure", "");
   CheckRange(sensor.gamma, 0.5, 4, s + "sensor.gamma", "");
   CheckRange(sensor.vignetting, 0, 1, s + "sensor.vignetting", "");
   CheckRange(sensor.full_well, 10, 1e7, s + "sensor.full_well", " electrons");
   CheckRange(sensor.read_noise_dn, 0, 50, s + "sensor.read_noise_dn", " DN");
+  CheckSensorVariations(sensor);
   const auto& g = region;
   WHVS_CHECK(g.u0 >= 0 && g.v0 >= 0 && g.u1 <= r.width && g.v1 <= r.height && g.u0 < g.u1 && g.v0 < g.v1,
              s, "region: u in [", g.u0, ", ", g.u1, "), v in [", g.v0, ", ", g.v1,
@@ -223,6 +252,9 @@ Scene SceneFromJson(const nlohmann::json& j, const Scene& base, const std::strin
     o.Get("water_radiance", &l.water_radiance);
     o.Get("foam_coverage", &l.foam_coverage);
     o.Get("seed", &l.seed);
+    o.Get("sky", &l.sky);
+    o.Get("turbidity", &l.turbidity);
+    o.Get("spray_density", &l.spray_density);
   }
   if (top.Has("sensor")) {
     ObjectReader o(top.Sub("sensor"), top.Path("sensor"));
@@ -235,6 +267,15 @@ Scene SceneFromJson(const nlohmann::json& j, const Scene& base, const std::strin
     o.Get("full_well", &x.full_well);
     o.Get("read_noise_dn", &x.read_noise_dn);
     o.Get("seed", &x.seed);
+    o.Get("defocus_px", &x.defocus_px);
+    o.Get("motion_blur_px", &x.motion_blur_px);
+    o.Get("motion_blur_deg", &x.motion_blur_deg);
+    o.Get("gain1", &x.gain1);
+    o.Get("gamma1", &x.gamma1);
+    o.Get("bits", &x.bits);
+    o.Get("jpeg_quality", &x.jpeg_quality);
+    o.Get("bayer", &x.bayer);
+    o.Get("white_balance", &x.white_balance);
   }
   if (top.Has("region")) {
     ObjectReader o(top.Sub("region"), top.Path("region"));
@@ -316,11 +357,18 @@ nlohmann::json SceneToJson(const Scene& s) {
                 {"sky_zenith", l.sky_zenith},               {"cloud_cover", l.cloud_cover},
                 {"cloud_brightness", l.cloud_brightness},   {"cloud_scale", l.cloud_scale},
                 {"cloud_height", l.cloud_height},           {"water_radiance", l.water_radiance},
-                {"foam_coverage", l.foam_coverage},         {"seed", l.seed}};
+                {"foam_coverage", l.foam_coverage},         {"seed", l.seed},
+                {"sky", l.sky},                             {"turbidity", l.turbidity},
+                {"spray_density", l.spray_density}};
   const auto& x = s.sensor;
   j["sensor"] = {{"auto_exposure", x.auto_exposure}, {"target_dn", x.target_dn}, {"exposure", x.exposure},
                  {"gamma", x.gamma},                 {"vignetting", x.vignetting}, {"full_well", x.full_well},
-                 {"read_noise_dn", x.read_noise_dn}, {"seed", x.seed}};
+                 {"read_noise_dn", x.read_noise_dn}, {"seed", x.seed},
+                 {"defocus_px", x.defocus_px},       {"motion_blur_px", x.motion_blur_px},
+                 {"motion_blur_deg", x.motion_blur_deg}, {"gain1", x.gain1},
+                 {"gamma1", x.gamma1},               {"bits", x.bits},
+                 {"jpeg_quality", x.jpeg_quality},   {"bayer", x.bayer},
+                 {"white_balance", x.white_balance}};
   j["region"] = {{"u0", s.region.u0}, {"u1", s.region.u1}, {"v0", s.region.v0}, {"v1", s.region.v1}};
   j["grid"] = {{"dx", s.grid.dx},
                {"x_min", s.grid.x_min},

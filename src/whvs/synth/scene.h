@@ -52,7 +52,17 @@ struct LightOptions {
   // Whitecaps: crests above the (1 - foam_coverage) Gaussian quantile of eta carry a foam
   // texture (about half of that area is foam); 0 disables; ~0.05-0.15 for breaking seas.
   double foam_coverage = 0.0;
-  uint64_t seed = 7;                // clouds and foam texture
+  uint64_t seed = 7;                // clouds, foam texture, turbidity patches and spray drops
+  // Sky model: "clear" (gradient, sun aureole, clouds, sun glint), "overcast" (CIE-overcast-like
+  // L = 1 + 2 sin(elevation), horizon = 1, no clouds, no sun, no glint) or "uniform" (L = 1).
+  std::string sky = "clear";
+  // Turbid water, 0..1: the upwelling radiance becomes water_radiance (1 + 2 turbidity
+  // (patch - 0.5)) (1 + turbidity), patch a ~10 m value noise in [0, 1] fixed to the water.
+  double turbidity = 0.0;
+  // Spray / rain drops on the lenses, 0..0.05: the fraction of image pixels covered by bright
+  // soft disks (radius 0.7-3 px, radiance 0.3-1.5 x the horizon sky), different in each view.
+  // The ground truth ignores them (like occlusions).
+  double spray_density = 0.0;
 };
 
 struct SensorOptions {
@@ -64,6 +74,23 @@ struct SensorOptions {
   double full_well = 12000;         // electrons at saturation (shot noise)
   double read_noise_dn = 1.2;       // read noise, DN (8-bit)
   uint64_t seed = 11;               // sensor noise
+  // Optics and sensor variations (all off by default). Applied in this order: defocus and
+  // motion blur (linear radiance), vignetting, exposure (x gain1 for cam1), shot noise,
+  // gamma, read noise, quantization to `bits`, Bayer round trip, JPEG round trip.
+  std::vector<double> defocus_px = {0, 0};  // Gaussian blur sigma of cam0 and cam1, px, [0, 20]
+  double motion_blur_px = 0;        // length of a line blur (both cameras), px, [0, 100]
+  double motion_blur_deg = 0;       // its direction in the image, degrees (0 = along +x)
+  double gain1 = 1;                 // cam1 exposure / cam0 exposure, [0.25, 4]
+  double gamma1 = 0;                // cam1's encoding gamma, [0.5, 4]; 0 = gamma
+  // Image depth: 8, 10, 12 or 16 bits. Above 8 the PNGs are 16-bit, values 0..2^bits - 1
+  // shifted left by 16 - bits (read_noise_dn stays in 8-bit DN of full scale).
+  int bits = 8;
+  int jpeg_quality = 0;             // JPEG encode/decode round trip at this quality, [30, 100]; 0 = off (8-bit only)
+  // Colour-filter-array round trip: the image as luminance, an RGGB mosaic with the channel
+  // gains 1 / white_balance, bilinear demosaicing, white balance, back to grey.
+  bool bayer = false;
+  // [r, b] white-balance gains of cam0 and cam1, each in [0.25, 4] (with bayer).
+  std::vector<std::vector<double>> white_balance = {{1, 1}, {1, 1}};
 };
 
 // Reconstruction region in cam0 pixels (paper: u in [412, 2044), v in [389, 1669)).
