@@ -48,7 +48,7 @@ train() {
   echo "== train $v ($(date -u +%H:%M:%S))"
   OMP_WAIT_POLICY=passive "$OUT/bin/whvs" train --data "$DATA/train" --val "$DATA/val" --out "$dir" $resume \
     --init "$INIT" $(flags_of "$v") --steps "$STEPS" --warmup 100 --lr 1e-4 --batch 2 --crop 256 512 \
-    --max-residual-min 64 --seed 7 --checkpoint-minutes 4 --val-every 250 --threads 1 --occlusion 0.5 \
+    --residual-margin 32 --seed 7 --checkpoint-minutes 4 --val-every 250 --threads 1 --occlusion 0.5 \
     --quiet > "$dir.log" 2>&1
   touch "$dir.done"
   echo "== done $v ($(date -u +%H:%M:%S))"

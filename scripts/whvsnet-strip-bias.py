@@ -1,17 +1,15 @@
 #!/usr/bin/env python3
 """WHVS-Net's disparity bias per band of rows, against the exact disparities.
 
-What README's "candidate window" and "key prior" paragraphs quote. Two held-out A1 cases, each
-rendered by `whvs study occlusion --keep-work` (3 frames at 1 Hz, only the clean and the
-non-overlap conditions) and reconstructed again with `whvs reconstruct --method whvs
---write-disparity`, with and without the fix in question:
+What docs/whvsnet.md's "key prior" paragraph quotes. Held-out A1 cases rendered by `whvs study
+occlusion --keep-work` (3 frames at 1 Hz, only the clean and the non-overlap conditions) and
+reconstructed again with `whvs reconstruct --method whvs --write-disparity`:
 
-  window: seed 9002, the clean images, frame 1 (a smooth near field at the bottom of the
-          region): the default against `--candidate-window 0`;
+  clean:  seeds 9001 and 9002, the clean images, frames 0 and 1 (seed 9002's frame 1 has a smooth
+          near field at the bottom of the region, where a soft-argmax over flat matching drifts);
   prior:  seed 9001, the non-overlap images (both views cropped to the region) with the study's
           known-mask options (--mask --mask1 --mask-fill --mask-cross-fill --mask-drop-margin 8),
-          frame 0, all with `--candidate-window 0` (the state the key prior was found in): the
-          default against `--no-mask-key-prior`, and the clean images without masks.
+          frame 0: the default against `--no-mask-key-prior`.
 
 Prints, per run, the mean signed error d - d_true and the mean |d - d_true| (px) over the
 reconstruction region, and the signed error per 128-row band of the region (the network works
@@ -63,12 +61,10 @@ def main():
     masks = ["--mask", nov9001 / "sea_mask_cam0.png", "--mask1", nov9001 / "sea_mask_cam1.png", "--mask-fill",
              "--mask-cross-fill", "--mask-drop-margin", 8]
     cases = [
-        ("window", "seed 9002 clean, candidate window (default)", clean9002, [], 1),
-        ("window", "seed 9002 clean, --candidate-window 0", clean9002, ["--candidate-window", 0], 1),
-        ("prior", "seed 9001 non-overlap, key prior (default)", nov9001, masks + ["--candidate-window", 0], 0),
-        ("prior", "seed 9001 non-overlap, --no-mask-key-prior", nov9001,
-         masks + ["--candidate-window", 0, "--no-mask-key-prior"], 0),
-        ("prior", "seed 9001 clean images, no masks", clean9001, ["--candidate-window", 0], 0),
+        ("clean", "seed 9002 clean", clean9002, [], 1),
+        ("clean", "seed 9001 clean", clean9001, [], 0),
+        ("prior", "seed 9001 non-overlap, key prior (default)", nov9001, masks, 0),
+        ("prior", "seed 9001 non-overlap, --no-mask-key-prior", nov9001, masks + ["--no-mask-key-prior"], 0),
     ]
     for k, (group, label, data, flags, frame) in enumerate(cases):
         rec = out / f"run_{k}"

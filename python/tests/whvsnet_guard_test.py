@@ -52,7 +52,7 @@ def test_shipped_model_stays_under_its_epe_on_a_held_out_crop():
     gt = np.load(DATA / "disparity.npy").astype(np.float32)
     crop = json.load(open(DATA / "crop.json"))
     assert left.shape == gt.shape == (crop["height"], crop["width"])
-    d = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0,
+    d = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, plane=sea_plane_of(gt),
                        threads=int(os.environ.get("WHVS_TEST_THREADS", "1")))
     inside = np.isfinite(gt) & (np.arange(gt.shape[1])[None, :] - gt >= 1)  # the match lies in the right crop
     ok = inside & np.isfinite(d)
@@ -80,7 +80,7 @@ def test_shipped_model_stays_under_its_epe_with_occluders():
     assert 0.10 < ol.mean() < 0.25 and 0.10 < orr.mean() < 0.25 and (ol != orr).any()
     left[ol], right[orr] = 235, 235
     gt = np.load(DATA / "disparity.npy").astype(np.float32)
-    d = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0,
+    d = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, plane=sea_plane_of(gt),
                        threads=int(os.environ.get("WHVS_TEST_THREADS", "1")))
     inside = np.isfinite(gt) & (np.arange(gt.shape[1])[None, :] - gt >= 1)
     ok = inside & np.isfinite(d)
@@ -135,18 +135,13 @@ def test_known_right_occluders_are_no_candidates():
     assert ok.sum() > 0.99 * visible.sum()
     epe = float(np.abs(d - gt)[ok].mean())
     unknown = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
-                             plane=plane, candidate_window=0)
+                             plane=plane)
     epe_unknown = float(np.abs(unknown - gt)[ok & np.isfinite(unknown)].mean())
-    windowed = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
-                              plane=plane)
-    epe_windowed = float(np.abs(windowed - gt)[ok & np.isfinite(windowed)].mean())
     print(f"guard crop, cam1 occluders known: WHVS-Net EPE {epe:.3f} px on the pixels visible in both views "
-          f"({epe_unknown:.3f} px with the occluders unknown and the whole search window, {epe_windowed:.3f} px "
-          f"unknown with the candidates around the plane, candidate_window=32)")
-    assert epe < epe_unknown
-    # The candidate window alone keeps the occluders' wrong matches out (they are far from the plane).
-    assert epe_windowed <= 1.3 * GUARD_MEASURED, (
-        f"EPE {epe_windowed:.3f} px > 1.3 x the recorded clean {GUARD_MEASURED:.3f} px")
+          f"({epe_unknown:.3f} px with the occluders unknown)")
+    # The residual window about the plane alone keeps the occluders' wrong matches out (they are far from it).
+    assert epe_unknown <= 1.3 * GUARD_MEASURED, (
+        f"EPE {epe_unknown:.3f} px > 1.3 x the recorded clean {GUARD_MEASURED:.3f} px")
     assert epe <= 1.3 * GUARD_MEASURED, f"EPE {epe:.3f} px > 1.3 x the recorded clean {GUARD_MEASURED:.3f} px"
     mask_left = np.where(ol, 0, 255).astype(np.uint8)
     both = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=threads,
@@ -193,8 +188,9 @@ def test_region_limits_the_values():
     left = whvs.read_image(str(DATA / "left.png"))
     right = whvs.read_image(str(DATA / "right.png"))
     h, w = left.shape
+    gt = np.load(DATA / "disparity.npy").astype(np.float32)
     d = whvs.disparity(left, right, method="whvs", model=str(MODEL), min_disparity=0, threads=1,
-                       region=(160, 32, w, h))
+                       plane=sea_plane_of(gt), region=(160, 32, w, h))
     assert np.isnan(d[:, :160]).all() and np.isnan(d[:32]).all()
     assert np.isfinite(d[32:, 160:]).mean() > 0.9
     with pytest.raises(whvs.Error, match="region"):

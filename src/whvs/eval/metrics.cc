@@ -7,6 +7,7 @@
 #include <map>
 #include <utility>
 
+#include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "whvs/core/error.h"
@@ -155,6 +156,48 @@ double TemporalSigma(const std::vector<cv::Mat>& d, const std::vector<cv::Mat>& 
   return steps > 0 ? sum_rms / steps : kNaN;
 }
 
+namespace {
+
+// The RMSE of eta - gt after removing from each frame its least-squares plane a + b x + c y
+// (metrics.h); NaN when a frame with samples has under 3 or they are collinear.
+double RmsePlaneRemoved(const std::vector<float>& eta, const std::vector<float>& eta_gt, int nt, int ny, int nx,
+                        const std::vector<double>& x, const std::vector<double>& y) {
+  const size_t plane = static_cast<size_t>(ny) * nx;
+  double sum = 0;
+  long n = 0;
+  for (int t = 0; t < nt; ++t) {
+    const float* p = eta.data() + static_cast<size_t>(t) * plane;
+    const float* g = eta_gt.data() + static_cast<size_t>(t) * plane;
+    cv::Matx33d A = cv::Matx33d::zeros();
+    cv::Vec3d b(0, 0, 0);
+    long k = 0;
+    for (int j = 0; j < ny; ++j)
+      for (int i = 0; i < nx; ++i) {
+        const size_t c = static_cast<size_t>(j) * nx + i;
+        if (!std::isfinite(p[c]) || !std::isfinite(g[c])) continue;
+        const cv::Vec3d r(1.0, x[i] - x[0], y[j] - y[0]);
+        A += r * r.t();
+        b += r * (double(p[c]) - g[c]);
+        ++k;
+      }
+    if (k == 0) continue;
+    cv::Vec3d q;
+    if (k < 3 || !cv::solve(A, b, q, cv::DECOMP_LU) || std::abs(cv::determinant(A)) < 1e-12 * std::pow(cv::trace(A), 3))
+      return kNaN;
+    for (int j = 0; j < ny; ++j)
+      for (int i = 0; i < nx; ++i) {
+        const size_t c = static_cast<size_t>(j) * nx + i;
+        if (!std::isfinite(p[c]) || !std::isfinite(g[c])) continue;
+        const double e = double(p[c]) - g[c] - (q[0] + q[1] * (x[i] - x[0]) + q[2] * (y[j] - y[0]));
+        sum += e * e;
+        ++n;
+      }
+  }
+  return n ? std::sqrt(sum / n) : kNaN;
+}
+
+}  // namespace
+
 EtaMetrics CompareEta(const std::vector<float>& eta, const std::vector<float>& eta_gt, int nt,
                       int ny, int nx, const std::vector<double>& x, const std::vector<double>& y,
                       double centre_x, double centre_y, double ring_width) {
@@ -219,6 +262,7 @@ EtaMetrics CompareEta(const std::vector<float>& eta, const std::vector<float>& e
   m.bias = sum_e / n;
   m.mae = sum_ae / n;
   m.rmse = std::sqrt(sum_e2 / n);
+  m.rmse_plane_removed = RmsePlaneRemoved(eta, eta_gt, nt, ny, nx, x, y);
   m.r2 = ss_g > 0 ? 1.0 - sum_e2 / ss_g : kNaN;
   m.nrmse = gmax > gmin ? m.rmse / (gmax - gmin) : kNaN;
   m.hs_pred = 4.0 * std::sqrt(ss_p / n);

@@ -57,6 +57,10 @@ struct EtaMetrics {
   double hs_gt = 0;         // m, 4 * std(eta_gt) over the same samples
   double hs_error_pct = 0;  // %, 100 (hs_pred - hs_gt) / hs_gt (signed; NaN if hs_gt = 0)
   long samples = 0;         // number of samples
+  // m, the RMSE after removing from each frame the plane a + b x + c y fitted (least squares)
+  // to its error eta - gt: the stereo error alone, without the sea-plane (calibration) error,
+  // which tilts or lifts a whole frame; NaN where a frame has under 3 samples.
+  double rmse_plane_removed = 0;
   std::vector<float> mae_map;  // (ny, nx), m, mean over t of |eta - gt|; NaN where no sample
   std::vector<double> radial_r;    // m, mean distance from the centre of the ring's samples
   std::vector<double> radial_mae;  // m, MAE over the ring's samples (all t)

@@ -253,6 +253,27 @@ TEST(CompareEta, ScaleAndOffsetGiveAnalyticalMetrics) {
   EXPECT_NEAR(m.mae, mae / 8, 1e-6);
 }
 
+// An error that is a tilted plane per frame (the sea-plane error) plus a known stereo error:
+// removing each frame's fitted plane leaves the stereo error's RMSE. The stereo error is
+// 0.03 cos(2 pi (i + j + t) / 8), a full period along every row and column of the 8 x 8 grid,
+// so it is orthogonal to 1, x and y and the plane fit does not absorb any of it.
+TEST(CompareEta, RmseWithThePlaneRemovedIsTheStereoErrorAlone) {
+  const Grid g = MakeGrid(3, 8, 8);
+  const std::vector<float> gt = PeriodicGt(g, 0.5), stereo = PeriodicGt(g, 0.03);
+  std::vector<float> eta(gt.size());
+  for (int t = 0; t < g.nt; ++t)
+    for (int j = 0; j < g.ny; ++j)
+      for (int i = 0; i < g.nx; ++i) {
+        const size_t k = (size_t(t) * g.ny + j) * g.nx + i;
+        eta[k] = gt[k] + stereo[k] + float(0.1 + 0.02 * t + 0.01 * g.x[i] - 0.03 * (g.y[j] - 10));
+      }
+  const EtaMetrics m = CompareEta(eta, gt, g.nt, g.ny, g.nx, g.x, g.y, 0, 10, 1.0);
+  EXPECT_NEAR(m.rmse_plane_removed, 0.03 / std::sqrt(2.0), 1e-5);
+  EXPECT_GT(m.rmse, 3 * m.rmse_plane_removed);
+  const EtaMetrics same = CompareEta(gt, gt, g.nt, g.ny, g.nx, g.x, g.y, 0, 10, 1.0);
+  EXPECT_NEAR(same.rmse_plane_removed, 0.0, 1e-9);
+}
+
 TEST(CompareEta, NaNsAreExcluded) {
   const Grid g = MakeGrid(3, 4, 8);
   const std::vector<float> gt0 = PeriodicGt(g, 0.5);

@@ -25,6 +25,8 @@ void WhvsNetOptions::Check() const {
   WHVS_CHECK(refine_iterations() >= 0 && refine_iterations() <= 8,
              "WhvsNetOptions.refine_iterations: expected 0..8, got ", refine_iterations());
   WHVS_CHECK(max_disparity() >= 0, "WhvsNetOptions.max_disparity: expected >= 0, got ", max_disparity());
+  WHVS_CHECK(residual_margin() >= 1 && residual_margin() <= 256, "WhvsNetOptions.residual_margin: expected 1-256 px, got ",
+             residual_margin());
 }
 
 namespace {
@@ -110,6 +112,10 @@ WhvsNetOutput WhvsNetImpl::forward(const torch::Tensor& left_in, const torch::Te
   WHVS_CHECK(ext.size(0) == b && ext.size(1) == 12, "WhvsNet extrinsics: expected [", b, ", 12], got ",
              extrinsics.sizes());
   ext = ext.to(left.dtype());
+  {  // T / |T| (header)
+    auto t = ext.narrow(1, 9, 3);
+    ext = torch::cat({ext.narrow(1, 0, 9), t / t.norm(2, 1, true).clamp_min(1e-6)}, 1);
+  }
   CheckMap(key_weight, b, left.size(2), left.size(3), "WhvsNet key_weight");
   CheckMap(right_weight, b, left.size(2), left.size(3), "WhvsNet right_weight");
   CheckMap(norm_weight, 2 * b, left.size(2), left.size(3), "WhvsNet norm_weight");
@@ -225,6 +231,7 @@ void SaveWhvsNet(const WhvsNet& net, const std::string& path) {
   Put(a, "refine_radius", o.refine_radius());
   Put(a, "refine_channels", o.refine_channels());
   Put(a, "max_disparity", o.max_disparity());
+  Put(a, "residual_margin", o.residual_margin());
   Put(a, "channels_last", o.channels_last());
   Put(a, "temporal.sigma_d", o.temporal().sigma_d());
   Put(a, "temporal.tau_prev", o.temporal().tau_prev());
@@ -268,6 +275,7 @@ WhvsNet LoadWhvsNet(const std::string& path, const torch::Device& device) {
         .refine_radius(GetInt(a, "refine_radius", 4))
         .refine_channels(GetInt(a, "refine_channels", 32))
         .max_disparity(Get(a, "max_disparity").toInt())
+        .residual_margin(GetInt(a, "residual_margin", 32))
         .channels_last(Get(a, "channels_last").toBool())
         .temporal(TemporalFusionOptions()
                       .sigma_d(Get(a, "temporal.sigma_d").toDouble())

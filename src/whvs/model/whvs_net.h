@@ -2,7 +2,9 @@
 //
 //   left, right [B, C, H, W] in [-1, 1]  (C = 1 grayscale; C = 3 is averaged to gray when
 //                                          in_channels = 1), H, W multiples of 8 * 2^(num_scales-1)
-//   extrinsics  [B, 12] = [vec(R) row-major, T] (cam0 -> cam1, OpenCV/WASS convention)
+//   extrinsics  [B, 12] = [vec(R) row-major, T] (cam0 -> cam1, OpenCV/WASS convention);
+//                the FiLM layer sees T / |T| (the baseline's direction, not its length: with
+//                the plane-warped input the residual does not scale with the baseline)
 //
 //   F_L, F_R   = SharedEncoder(left), SharedEncoder(right)         1/8, D = feature_dim  (Eq. 6)
 //   F_L, F_R  <- Film(F, extrinsics)                                (Eq. 8, shared FiLM)
@@ -59,6 +61,10 @@ struct WhvsNetOptions {
   TORCH_ARG(int64_t, refine_radius) = 4;      // px at 1/4
   TORCH_ARG(int64_t, refine_channels) = 32;   // features at 1/4
   TORCH_ARG(int64_t, max_disparity) = 0;  // full-resolution px; 0 = no limit besides k <= j
+  // The input convention the network is trained for (stereo/whvs_estimator.h, train/dataset.h):
+  // the right view warped by the sea-plane disparity less this margin, so that the waves'
+  // residual disparity lies in [0, 2 x margin] px whatever the rig.
+  TORCH_ARG(int64_t, residual_margin) = 32;
   TORCH_ARG(bool, channels_last) = true;  // run the convolutions in channels_last (CPU: faster)
   TORCH_ARG(TemporalFusionOptions, temporal) = TemporalFusionOptions();
 

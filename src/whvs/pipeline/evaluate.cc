@@ -168,6 +168,7 @@ nlohmann::json RunEvaluate(const EvaluateOptions& o) {
   const double cx = 0.5 * (gx.front() + gx.back()), cy = 0.5 * (gy.front() + gy.back());
   const EtaMetrics m = CompareEta(pe, ge, int(nt), int(ny), int(nx), gx, gy, cx, cy, o.ring_width);
   result["eta"] = {{"frames", nt},         {"r2", m.r2},       {"rmse_m", m.rmse},
+                   {"rmse_plane_removed_m", m.rmse_plane_removed},
                    {"nrmse", m.nrmse},     {"mae_m", m.mae},   {"bias_m", m.bias},
                    {"hs_pred_m", m.hs_pred}, {"hs_gt_m", m.hs_gt}, {"hs_error_pct", m.hs_error_pct},
                    {"coverage", footprint ? double(covered) / footprint : 0.0},
@@ -202,9 +203,12 @@ std::string FormatEvaluation(const nlohmann::json& r) {
   }
   const auto& e = r["eta"];
   std::snprintf(buf, sizeof(buf),
-                "eta                  R2 %.3f, RMSE %.4f m, NRMSE %.4f, MAE %.4f m, Hs %.3f vs %.3f m (%+.1f%%), "
-                "coverage %.1f%% (%d frames)\n",
-                double(e["r2"]), double(e["rmse_m"]), double(e["nrmse"]), double(e["mae_m"]), double(e["hs_pred_m"]),
+                "eta                  R2 %.3f, RMSE %.4f m (%.4f m with each frame's error plane removed), NRMSE %.4f, "
+                "MAE %.4f m, Hs %.3f vs %.3f m (%+.1f%%), coverage %.1f%% (%d frames)\n",
+                double(e["r2"]), double(e["rmse_m"]),
+                e.contains("rmse_plane_removed_m") && e["rmse_plane_removed_m"].is_number()
+                    ? double(e["rmse_plane_removed_m"]) : NAN,
+                double(e["nrmse"]), double(e["mae_m"]), double(e["hs_pred_m"]),
                 double(e["hs_gt_m"]), double(e["hs_error_pct"]), 100 * double(e["coverage"]), int(e["frames"]));
   os << buf;
   return os.str();

@@ -132,13 +132,10 @@ const Fields kWhvs = {  // in a build with WHVS-Net only
     {"temporal", "temporal"},
     {"strip_rows", "strip_rows"},
     {"strip_overlap", "strip_overlap"},
-    {"guess_margin", "guess_margin"},
     {"left_context", "left_context"},
     {"key_mask_margin", "key_mask_margin"},
     {"key_prior", "key_prior"},
     {"key_prior_radius", "key_prior_radius"},
-    {"search_window", "search_window"},
-    {"candidate_window", "candidate_window"},
 };
 const Fields kTriangulation = {
     {"region", "region"},

@@ -160,7 +160,6 @@ void WhvsNetOptions::Check() const {
              strip_rows, ", ", strip_overlap);
   WHVS_CHECK(key_mask_margin >= 0 && key_mask_margin <= 256, "disparity.key_mask_margin: expected 0..256 px, got ",
              key_mask_margin);
-  WHVS_CHECK(candidate_window >= 0, "disparity.candidate_window: expected >= 0 px, got ", candidate_window);
   WHVS_CHECK(key_prior_radius >= 0 && key_prior_radius <= 256, "disparity.key_prior_radius: expected 0..256 px, got ",
              key_prior_radius);
 }

@@ -47,13 +47,11 @@ struct WhvsNetOptions {
   std::string device = "cpu";    // cpu | cuda
   std::string precision = "auto";  // auto | fp32 | bf16 (bfloat16 convolutions, CPU; auto: bf16 where the CPU has AVX512-BF16)
   bool temporal = true;          // fuse t-1, t, t+1 (Eqs. 15-16) in the sequence pipeline
-  int strip_rows = 256, strip_overlap = 64, guess_margin = 32;  // px
+  int strip_rows = 256, strip_overlap = 64;  // px
   bool left_context = true;      // the network's window starts left of the region (whvs_estimator.h)
   int key_mask_margin = 16;      // px: the right mask grown by this for the attention keys' matches (SetMasks)
   bool key_prior = true;         // wide masked regions' keys keep their place with the sea-plane guess as cue (whvs_estimator.h)
   int key_prior_radius = 8;      // px: ... regions that hold a disk this wide; narrower ones are no keys (0 = every masked pixel)
-  int search_window = 192;       // px: candidates k in [j - window, j] of the shifted pair (0 = whole row)
-  int candidate_window = 32;     // px: with a guess, also only candidates within this of it (0 = off; whvs_estimator.h)
   void Check() const;            // throws whvs::Error naming the field
 };
 

@@ -132,10 +132,6 @@ DisparityMethod WhvsNetMethod() {
       .Add(Info("left_context", "!--no-left-context",
                 "whvs: the network's window starts at the region's left edge, not left of it"),
            WHVS_FIELD(whvs.left_context))
-      .Add(Info("candidate_window", "--candidate-window",
-                "whvs: px; the correlation's candidates only within this of the sea-plane disparity (0 = the whole "
-                "search window)"),
-           WHVS_FIELD(whvs.candidate_window))
       .Add(Info("key_prior", "!--no-mask-key-prior",
                 "whvs with masks: masked pixels are no attention keys, rather than keys with the sea-plane "
                 "disparity as cue"),
@@ -144,19 +140,13 @@ DisparityMethod WhvsNetMethod() {
                 "whvs: rows shared by neighbouring strips (each row is taken from the strip where it is furthest from "
                 "an edge)"),
            WHVS_FIELD(whvs.strip_overlap))
-      .Add(Info("guess_margin", "",
-                "whvs: px; each strip's shift lies this far below the lowest sea-plane disparity over it"),
-           WHVS_FIELD(whvs.guess_margin))
       .Add(Info("key_mask_margin", "",
                 "whvs with masks: px; the right mask grown by this for the attention keys' matches"),
            WHVS_FIELD(whvs.key_mask_margin))
       .Add(Info("key_prior_radius", "",
                 "whvs with masks: px; masked regions holding a disk this wide keep their keys with the sea-plane "
                 "disparity as cue (0 = every masked pixel)"),
-           WHVS_FIELD(whvs.key_prior_radius))
-      .Add(Info("search_window", "",
-                "whvs: px; the candidates of a pixel lie within this left of it (0 = the whole row)"),
-           WHVS_FIELD(whvs.search_window));
+           WHVS_FIELD(whvs.key_prior_radius));
   return m;
 }
 #endif

@@ -129,6 +129,26 @@ cv::Mat WarpRightByPlane(const cv::Mat& right, const DisparityPlane& p) {
   return out;
 }
 
+cv::Mat WarpRightByPlane(const cv::Mat& right, const DisparityPlane& p, const cv::Rect& window, int interpolation,
+                         int border) {
+  WHVS_CHECK(!right.empty() && right.type() == CV_8UC1, "plane warp: expected an 8-bit gray image");
+  WHVS_CHECK(window.width > 0 && window.height > 0, "plane warp: empty window");
+  cv::Mat mx(window.size(), CV_32FC1), my(window.size(), CV_32FC1);
+  for (int y = 0; y < window.height; ++y) {
+    float* x = mx.ptr<float>(y);
+    float* yy = my.ptr<float>(y);
+    const int v = window.y + y;
+    for (int k = 0; k < window.width; ++k) {
+      const int u = window.x + k;
+      x[k] = float(u - p.At(u, v));
+      yy[k] = float(v);
+    }
+  }
+  cv::Mat out;
+  cv::remap(right, out, mx, my, interpolation, border, 0);
+  return out;
+}
+
 cv::Mat AddPlaneDisparity(const cv::Mat& residual, const DisparityPlane& p) {
   WHVS_CHECK(!residual.empty() && residual.type() == CV_32FC1, "plane disparity: expected a CV_32FC1 disparity");
   cv::Mat d(residual.size(), CV_32FC1);

@@ -51,6 +51,11 @@ DisparityPlaneFit EstimateDisparityPlane(const cv::Mat& left, const cv::Mat& rig
 
 // right'(u, v) = right(u - d_p(u, v), v), bilinear, 0 outside. Same size and type (8-bit).
 cv::Mat WarpRightByPlane(const cv::Mat& right, const DisparityPlane& plane);
+// The same over `window` of the left image's pixel grid (it may reach outside the image),
+// window.size() out, with the given cv::remap interpolation and border mode: WHVS-Net's input
+// (bicubic, edge pixels replicated) in training crops and at inference alike. 8-bit in and out.
+cv::Mat WarpRightByPlane(const cv::Mat& right, const DisparityPlane& plane, const cv::Rect& window, int interpolation,
+                         int border);
 
 // The residual disparity r of (left, right') to the disparity of (left, right):
 // d = d_p(u, v) + (1 - a) r, NaN stays NaN. CV_32FC1 in and out.

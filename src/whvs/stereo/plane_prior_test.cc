@@ -248,4 +248,33 @@ TEST(MaskFill, CrossFillShowsTheOtherViewThroughThePlane) {
 }
 
 }  // namespace
+
+// The window form of the warp (WHVS-Net's input) is the full warp's sub-image, bit for bit,
+// with the same interpolation, also where the window reaches outside the image (replicated
+// edges); bicubic at integer disparities is an exact shift; and a bicubic warp by the true
+// plane reproduces the left view more closely than the bilinear one (less smoothing).
+TEST(PlanePrior, WindowWarpIsTheFullWarpsSubImage) {
+  const DisparityPlane p{0.02, 0.35, 20.0};
+  const cv::Mat left = Texture(640, 480, 3);
+  const cv::Mat right = RightView(left, p);
+  const cv::Mat full = WarpRightByPlane(right, p);
+  const cv::Rect w(200, 100, 256, 128);
+  const cv::Mat win = WarpRightByPlane(right, p, w, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+  ASSERT_EQ(win.size(), w.size());
+  EXPECT_EQ(cv::norm(win, full(w), cv::NORM_INF), 0.0);
+  // Integer plane: right'(u) = right(u - 7) exactly; left of the image: the edge pixel.
+  const cv::Mat shifted = WarpRightByPlane(right, {0, 0, 7}, {-20, 10, 100, 50}, cv::INTER_CUBIC, cv::BORDER_REPLICATE);
+  for (int y = 0; y < 50; ++y)
+    for (int x = 0; x < 100; ++x)
+      ASSERT_EQ(shifted.at<uint8_t>(y, x), right.at<uint8_t>(10 + y, std::max(0, x - 20 - 7))) << x << "," << y;
+  const cv::Rect inner(240, 20, 380, 440);
+  const cv::Mat cubic = WarpRightByPlane(right, p, inner, cv::INTER_CUBIC, cv::BORDER_REPLICATE);
+  cv::Mat d1, d3;
+  cv::absdiff(left(inner), full(inner), d1);
+  cv::absdiff(left(inner), cubic, d3);
+  std::printf("[ plane    ] warp by the true plane: mean |left - right'| bilinear %.2f, bicubic %.2f DN\n",
+              cv::mean(d1)[0], cv::mean(d3)[0]);
+  EXPECT_LT(cv::mean(d3)[0], cv::mean(d1)[0]);
+}
+
 }  // namespace whvs

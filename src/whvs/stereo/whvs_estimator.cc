@@ -16,6 +16,7 @@
 #include "whvs/model/threads.h"
 #include "whvs/model/whvs_net.h"
 #include "whvs/stereo/photometric.h"
+#include "whvs/stereo/plane_prior.h"
 
 #ifndef WHVS_MODELS_DIR
 #define WHVS_MODELS_DIR "models"
@@ -71,8 +72,7 @@ WhvsEstimator::WhvsEstimator(const DisparityOptions& options) : impl_(std::make_
   if (impl_->net->options.channels_last()) model::UseChannelsLast(*impl_->net);
   // The soft-argmax (Eq. 12) of a wide row is pulled towards the middle of its candidates by
   // the probability left on far ones: keep the candidates to the window training saw.
-  impl_->net->set_max_disparity(options.whvs.search_window);
-  impl_->net->set_candidate_window(options.whvs.candidate_window);
+  impl_->net->set_max_disparity(2 * impl_->net->options.residual_margin());
   std::vector<float> e = options.extrinsics;
   if (e.empty()) e = {1, 0, 0, 0, 1, 0, 0, 0, 1, -1, 0, 0};
   impl_->extrinsics = torch::from_blob(e.data(), {1, 12}, torch::kFloat32).clone().to(impl_->device);
@@ -157,19 +157,6 @@ torch::Tensor MaskWeights(const cv::Mat& mask, int x0, int y0, int w, int h) {
   return sum >= 0.05 * double(w) * h ? t : torch::Tensor();
 }
 
-// The guess's disparity minus `shift` [1, 1, h, w] over the window at (x0, y0), edge positions
-// replicated as Window does: the network's d - shift there (the cue_prior of model/whvs_net.h).
-torch::Tensor GuessWindow(const DisparityPlane& guess, const cv::Size& size, int x0, int y0, int w, int h, int shift) {
-  auto t = torch::empty({1, 1, h, w}, torch::kFloat32);
-  float* p = t.data_ptr<float>();
-  for (int y = 0; y < h; ++y) {
-    const int v = std::clamp(y0 + y, 0, size.height - 1);
-    for (int x = 0; x < w; ++x)
-      p[int64_t(y) * w + x] = static_cast<float>(guess.At(std::clamp(x0 + x, 0, size.width - 1), v) - shift);
-  }
-  return t;
-}
-
 }  // namespace
 
 void WhvsEstimator::SetMasks(const cv::Mat& left, const cv::Mat& right) {
@@ -202,17 +189,18 @@ void WhvsEstimator::SetMasks(const cv::Mat& left, const cv::Mat& right) {
   }
 }
 
-cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
-  CheckStereoPair(left, right, "whvs");
-  const cv::Rect roi = options_.roi.area() > 0 ? (options_.roi & cv::Rect(0, 0, left.cols, left.rows))
-                                               : cv::Rect(0, 0, left.cols, left.rows);
-  WHVS_CHECK(roi.area() > 0, "whvs: the region ", options_.roi, " is outside the ", left.cols, "x", left.rows, " image");
-  const int m = static_cast<int>(impl_->net->size_multiple());
-  const int strip = std::min(options_.whvs.strip_rows, (roi.height + m - 1) / m * m) / m * m;
-  const int overlap = std::min(options_.whvs.strip_overlap, strip / 4);
-  cv::Mat out(left.size(), CV_32FC1, cv::Scalar(std::numeric_limits<float>::quiet_NaN()));
-  torch::InferenceMode guard;
-  // Strip starts: stride strip - overlap, the last one aligned to the region's bottom.
+namespace {
+
+// The plane the right view is warped by: the sea-plane guess less the model's residual margin
+// (without a guess, the constant min_disparity), so that the network's d' = (d - base) / (1 - a)
+// lies in [0, 2 margin] (header).
+DisparityPlane WarpBase(const DisparityPlane* guess, int min_disparity, int margin) {
+  if (!guess) return {0, 0, double(min_disparity)};
+  return {guess->a, guess->b, guess->c - margin};
+}
+
+// Strip starts: stride strip - overlap, the last one aligned to the region's bottom.
+std::vector<int> StripStarts(const cv::Rect& roi, int strip, int overlap) {
   std::vector<int> starts;
   for (int y = roi.y;; y += strip - overlap) {
     if (y + strip >= roi.br().y) {
@@ -221,68 +209,110 @@ cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
     }
     starts.push_back(y);
   }
+  return starts;
+}
+
+// 8-bit window -> [1, 1, h, w] in [-1, 1].
+torch::Tensor ToTensor(const cv::Mat& img) {
+  auto t = torch::empty({1, 1, img.rows, img.cols}, torch::kFloat32);
+  float* p = t.data_ptr<float>();
+  for (int y = 0; y < img.rows; ++y) {
+    const uint8_t* row = img.ptr<uint8_t>(y);
+    for (int x = 0; x < img.cols; ++x) p[int64_t(y) * img.cols + x] = row[x] / 127.5f - 1.f;
+  }
+  return t;
+}
+
+// A usable-mask's window warped as the right view is (nearest; outside the image: unusable),
+// as weights [1, 1, h, w]; undefined when the mask is empty or under 5% are usable.
+torch::Tensor WarpedMaskWeights(const cv::Mat& mask, const DisparityPlane& base, const cv::Rect& window) {
+  if (mask.empty()) return {};
+  const cv::Mat w = WarpRightByPlane(mask, base, window, cv::INTER_NEAREST, cv::BORDER_CONSTANT);
+  auto t = torch::empty({1, 1, w.rows, w.cols}, torch::kFloat32);
+  float* p = t.data_ptr<float>();
+  double sum = 0;
+  for (int y = 0; y < w.rows; ++y) {
+    const uint8_t* m = w.ptr<uint8_t>(y);
+    for (int x = 0; x < w.cols; ++x) sum += p[int64_t(y) * w.cols + x] = m[x] ? 1.f : 0.f;
+  }
+  return sum >= 0.05 * double(w.total()) ? t : torch::Tensor();
+}
+
+}  // namespace
+
+struct WhvsEstimator::StripMaps {
+  torch::Tensor keys, candidates, norm, prior, prior_weight;  // undefined = not used
+};
+
+// The strip's attention keys, candidates, GroupNorm weights and key prior (header).
+WhvsEstimator::StripMaps WhvsEstimator::MaskMaps(const cv::Size& size, const DisparityPlane& base,
+                                                 const cv::Rect& window) const {
+  StripMaps s;
+  const int x0 = window.x, y0 = window.y, W = window.width, H = window.height;
+  const Keys keys = KeyWeights(key_left_, key_right_, prior_left_, prior_right_, has_guess_ ? &guess_ : nullptr, size,
+                               x0, y0, W, H);
+  s.keys = keys.weight;
+  s.candidates = WarpedMaskWeights(candidates_right_, base, window);
+  // GroupNorm position weights only with both views' masks given (either may be all usable):
+  // with one view's occluders unknown, the two views would be normalised over different
+  // content and their features compared unlike with like (measured worse).
+  if (masks_both_) {
+    const auto lw = MaskWeights(key_left_, x0, y0, W, H);
+    const auto ones = [&] { return torch::ones({1, 1, H, W}); };
+    if (lw.defined() || s.candidates.defined())
+      s.norm = torch::cat({lw.defined() ? lw : ones(), s.candidates.defined() ? s.candidates : ones()}, 0);
+  }
+  // A key with the prior has the guess's residual as its cue: margin / (1 - a) everywhere.
+  if (keys.prior.defined()) {
+    s.prior_weight = keys.prior;
+    s.prior = torch::full({1, 1, H, W}, float((guess_.c - base.c) / (1 - base.a)));
+  }
+  const auto dev = [&](torch::Tensor& t) { if (t.defined()) t = t.to(impl_->device); };
+  for (torch::Tensor* t : {&s.keys, &s.candidates, &s.norm, &s.prior, &s.prior_weight}) dev(*t);
+  return s;
+}
+
+cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
+  CheckStereoPair(left, right, "whvs");
+  const cv::Rect roi = options_.roi.area() > 0 ? (options_.roi & cv::Rect(0, 0, left.cols, left.rows))
+                                               : cv::Rect(0, 0, left.cols, left.rows);
+  WHVS_CHECK(roi.area() > 0, "whvs: the region ", options_.roi, " is outside the ", left.cols, "x", left.rows, " image");
+  const int m = static_cast<int>(impl_->net->size_multiple());
+  const int strip = std::min(options_.whvs.strip_rows, (roi.height + m - 1) / m * m) / m * m;
+  const int overlap = std::min(options_.whvs.strip_overlap, strip / 4);
+  const int margin = static_cast<int>(impl_->net->options.residual_margin());
+  const DisparityPlane base = WarpBase(has_guess_ ? &guess_ : nullptr, options_.min_disparity, margin);
+  WHVS_CHECK(std::abs(1 - base.a) > 1e-3, "whvs: degenerate sea-plane guess (a = ", base.a, ")");
+  // Left context: the first 2 margin columns of a window have their matches left of it, so the
+  // window starts that far (+ 16 px) left of the region, as far as the image allows.
+  const int pad = options_.whvs.left_context ? std::clamp(2 * margin + 16, 0, roi.x) : 0;
+  const int x0 = roi.x - pad, W = (roi.width + pad + m - 1) / m * m;
+  cv::Mat out(left.size(), CV_32FC1, cv::Scalar(std::numeric_limits<float>::quiet_NaN()));
+  torch::InferenceMode guard;
+  const std::vector<int> starts = StripStarts(roi, strip, overlap);
   for (size_t k = 0; k < starts.size(); ++k) {
     const int y0 = starts[k];
-    int shift = options_.min_disparity;
-    if (has_guess_) {
-      double lo = 1e30;
-      for (int y : {y0, y0 + strip - 1})
-        for (int x : {roi.x, roi.br().x - 1}) lo = std::min(lo, guess_.At(x, y));  // affine: min at a corner
-      shift = static_cast<int>(std::floor(lo)) - options_.whvs.guess_margin;
-    }
-    shift = std::max(0, shift);
-    // Left context: a left pixel of the window's first d - shift columns has its match left of
-    // the right window, so the network cannot find it (whvs_estimator.h). The window therefore
-    // starts `pad` px left of the region, as far as the image allows: the largest d - shift at
-    // the region's left edge (by the guess; without one, 2 guess_margin) plus 16 px.
-    int pad = 2 * options_.whvs.guess_margin;
-    if (has_guess_) pad = int(std::ceil(std::max(guess_.At(roi.x, y0), guess_.At(roi.x, y0 + strip - 1)))) - shift + 16;
-    pad = options_.whvs.left_context ? std::clamp(pad, 0, roi.x) : 0;
-    const int x0 = roi.x - pad;
-    const int W = (roi.width + pad + m - 1) / m * m;
+    const cv::Rect window(x0, y0, W, strip);
     auto l = Window(left, x0, y0, W, strip).to(impl_->device);
-    auto r = Window(right, x0 - shift, y0, W, strip).to(impl_->device);
-    const Keys keys = KeyWeights(key_left_, key_right_, prior_left_, prior_right_, has_guess_ ? &guess_ : nullptr,
-                                 left.size(), x0, y0, W, strip);
-    torch::Tensor kw = keys.weight, pw = keys.prior;
-    torch::Tensor rw = MaskWeights(candidates_right_, x0 - shift, y0, W, strip);
-    // GroupNorm position weights only with both views' masks given (either may be all usable):
-    // with one view's occluders unknown, the two views would be normalised over different
-    // content and their features compared unlike with like (measured worse, README).
-    torch::Tensor nw;
-    if (masks_both_) {
-      const auto lw = MaskWeights(key_left_, x0, y0, W, strip);
-      const auto ones = [&] { return torch::ones({1, 1, strip, W}); };
-      if (lw.defined() || rw.defined())
-        nw = torch::cat({lw.defined() ? lw : ones(), rw.defined() ? rw : ones()}, 0).to(impl_->device);
-    }
-    // The guess's d - shift: the cue of a key with the prior, and the centre of the candidates
-    // (header; not with the right view's occluders known but not the left's).
-    const bool window = has_guess_ && impl_->net->candidate_window() > 0 && (candidates_right_.empty() || masks_both_);
-    torch::Tensor prior, centre;
-    if (pw.defined() || window) {
-      const auto g = GuessWindow(guess_, left.size(), x0, y0, W, strip, shift).to(impl_->device);
-      if (pw.defined()) prior = g, pw = pw.to(impl_->device);
-      if (window) centre = g;
-    }
-    if (kw.defined()) kw = kw.to(impl_->device);
-    if (rw.defined()) rw = rw.to(impl_->device);
+    auto r = ToTensor(WarpRightByPlane(right, base, window, cv::INTER_CUBIC, cv::BORDER_REPLICATE)).to(impl_->device);
+    const StripMaps s = MaskMaps(left.size(), base, window);
     torch::Tensor d;
     {
       model::BFloat16Autocast bf16(bf16_);
-      d = impl_->net->forward(l, r, impl_->extrinsics, kw, rw, nw, prior, pw, centre).disparity.to(torch::kCPU).to(torch::kFloat32).contiguous();
+      d = impl_->net->forward(l, r, impl_->extrinsics, s.keys, s.candidates, s.norm, s.prior, s.prior_weight)
+              .disparity.to(torch::kCPU).to(torch::kFloat32).contiguous();
     }
     const float* p = d.data_ptr<float>();
     // Rows this strip owns: from the middle of the overlap with the previous strip to the
-    // middle of the overlap with the next one.
+    // middle of the overlap with the next one. d = base + (1 - a) d' (plane_prior.h).
     const int own0 = k == 0 ? y0 : (y0 + starts[k - 1] + strip) / 2;
     const int own1 = k + 1 == starts.size() ? std::min(roi.br().y, y0 + strip) : (y0 + strip + starts[k + 1]) / 2;
     for (int y = own0; y < own1; ++y) {
       float* o = out.ptr<float>(y);
       const float* q = p + int64_t(y - y0) * W + pad;
       for (int x = 0; x < roi.width; ++x) {
-        const float dv = q[x] + static_cast<float>(shift);
         const int u = roi.x + x;
+        const float dv = static_cast<float>(base.At(u, y) + (1 - base.a) * q[x]);
         o[u] = (std::isfinite(dv) && u - dv >= 0) ? dv : std::numeric_limits<float>::quiet_NaN();
       }
     }

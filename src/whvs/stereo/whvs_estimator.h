@@ -1,31 +1,20 @@
 // WHVS-Net as a DisparityEstimator ("whvs"; built when libtorch is, WHVS_HAVE_MODEL).
 //
-// The network (src/whvs/model) was trained on 256-row crops whose right image starts
-// `shift` px further left than the left one, so that it sees disparities d - shift with the
-// crop's smallest in [0, 64] px (train/dataset.h). Inference does the same on the
-// reconstruction region: it is cut into horizontal strips of strip_rows rows (overlapping by
-// strip_overlap rows; each output row is taken from the strip where it is furthest from a
-// strip edge), each with its own shift = floor(min of the disparity guess over the strip)
-// - guess_margin, where the guess is the sea-plane disparity d = a u + b v + c of the frame
-// (SetDisparityGuess; stereo/plane_prior.h), or min_disparity when no guess was set. The
-// window of a strip starts `pad` px left of the region, as far as the image allows (pad = the
-// largest d - shift on the region's left edge by the guess, + 16 px; 2 guess_margin without a
-// guess): the first d - shift columns of a window have their matches left of the right window,
-// where the network cannot see them (without the pad those columns are biased; with it,
-// scripts/whvsnet-table.sh gives A1 EPE 0.747 -> 0.603 px, B1 0.476 -> 0.405 px,
-// docs/whvsnet.md; WhvsNetOptions.left_context = false gives the window without the pad). Strip width and height are
-// padded to the network's multiple (replicated edge pixels). Output:
-// d = d_net + shift inside the region, NaN outside it and where u - d < 0 (the match is
-// outside the right image). The correlation's candidates are limited to search_window px
-// left of each pixel (training crops are 512 px wide with disparities mostly below 128 px),
-// and, with a guess, to candidate_window px (default 32 = guess_margin, so the window never
-// reaches below the shift) either side of the guess's disparity (model/whvs_net.h
-// set_candidate_window): where the matching is flat (low texture) Eq. 12's soft-argmax drifts
-// to the middle of its candidates, which with the 192 px window was ~100 px above the shift:
-// the bottom of one held-out A1 frame (seed 9002, frame 1) came out +1.9 and +6.9 px high over
-// the region's last two 128-row bands, and -0.1 / -0.0 px with the window (
-// scripts/whvsnet-strip-bias.py; Table 2: A1 EPE 0.603 -> 0.487 px, docs/whvsnet.md).
-// Not with the right view's occluders known but not the left's (worse on the guard crop).
+// Rig-independent input: the network sees the left view and the right view warped by the
+// frame's sea-plane disparity (the plane prior's sparse fit, SetDisparityGuess;
+// stereo/plane_prior.h) less the model's residual margin m (model/whvs_net.h,
+// residual_margin, 32 px for the shipped model): right'(u, v) = right(u - base(u, v), v) with
+// base = d_p - m, bicubic, edge pixels replicated (WarpRightByPlane). The waves' residual
+// d' = (d - base) / (1 - a) then lies in [0, 2m] whatever the baseline, height, pitch, focal
+// length or image size, as in training (train/dataset.h), and the correlation's candidates are
+// limited to those 2m px (set_max_disparity). Without a guess, base = min_disparity.
+// The region is cut into horizontal strips of strip_rows rows (overlapping by strip_overlap
+// rows; each output row is taken from the strip where it is furthest from a strip edge); a
+// strip's window starts 2m + 16 px left of the region, as far as the image allows (the
+// first columns' matches lie left of them; WhvsNetOptions.left_context = false: at the
+// region's edge). Strip width and height are padded to the network's multiple (replicated
+// edge pixels). Output: d = base + (1 - a) d' inside the region, NaN outside it and where
+// u - d < 0 (the match is outside the right image).
 //
 // The model file: WhvsNetOptions.model, else $WHVS_MODEL, else models/whvsnet.pt of the
 // source tree (WHVS_MODELS_DIR, compiled in). Runs on CPU (or "cuda" when libtorch has it),
@@ -105,6 +94,8 @@ class WhvsEstimator : public DisparityEstimator {
   cv::Mat prior_left_, prior_right_;  // SetMasks: 255 = a masked region whose keys get the guess as cue
   cv::Mat key_left_, key_right_, candidates_right_;  // candidates: the right mask as given (not grown)  // SetMasks, grown by key_mask_margin (255 = usable, 0 = masked)
   bool bf16_ = false;
+  struct StripMaps;  // a strip's mask-derived maps (keys, candidates, GroupNorm weights, key prior)
+  StripMaps MaskMaps(const cv::Size& size, const DisparityPlane& base, const cv::Rect& window) const;
 };
 
 }  // namespace whvs

@@ -1,5 +1,5 @@
 // WhvsEstimator plumbing with a tiny untrained network (the accuracy of trained weights is
-// measured by scripts/whvsnet-table.sh): region, strips, shift, NaN handling, model lookup,
+// measured by scripts/whvsnet-table.sh): region, strips, plane warp, NaN handling, model lookup,
 // temporal fusion.
 #include <gtest/gtest.h>
 #include <omp.h>
@@ -21,7 +21,7 @@ namespace {
 std::string TinyModel(const std::filesystem::path& dir, bool temporal = true) {
   torch::manual_seed(3);
   model::WhvsNet net(model::WhvsNetOptions().num_scales(2).reference_channels({16, 24}).decoder_hidden(16)
-                         .attention_key_dim(8).use_temporal(temporal));
+                         .attention_key_dim(8).use_temporal(temporal).residual_margin(8));
   const auto path = (dir / "tiny.pt").string();
   model::SaveWhvsNet(net, path);
   return path;
@@ -67,33 +67,37 @@ TEST(WhvsEstimatorTest, RegionStripsAndShift) {
       }
       if (std::isnan(x)) continue;
       ++inside;
-      EXPECT_GE(x, 10.f - 1e-3f);   // d = d_net + shift, d_net >= 0 (k <= j)
+      EXPECT_GE(x, 10.f - 1e-3f);   // no guess: d = min_disparity + d', d' in [0, 2 margin]
+      EXPECT_LE(x, 10.f + 16 + 1e-3f);
       EXPECT_LE(u - x, u + 1e-3f);  // the match is inside the right image
       EXPECT_GE(u - x, -1e-3f);
     }
   EXPECT_GT(inside, o.roi.area() / 2);
-  // A sea-plane guess sets the shift: d = a u + b v + c = 30 everywhere -> shift 30 - margin.
-  o.whvs.guess_margin = 4;
+  // A sea-plane guess d_p = a u + b v + c: the network's residual d' in [0, 16] (margin 8) maps
+  // to d = d_p - 8 + (1 - a) d', so d - d_p lies in [-8, -8 + 16 (1 - a)] at every pixel.
   auto est2 = DisparityEstimator::Create(o);
   DisparityPlane p;
-  p.c = 30;
+  p.a = 0.05, p.b = 0.1, p.c = 20;
   est2->SetDisparityGuess(p);
   const cv::Mat d2 = est2->Compute(l, r);
-  double lo = 1e9;
+  double lo = 1e9, hi = -1e9;
   for (int v = o.roi.y; v < o.roi.br().y; ++v)
     for (int u = o.roi.x; u < o.roi.br().x; ++u)
-      if (std::isfinite(d2.at<float>(v, u))) lo = std::min(lo, double(d2.at<float>(v, u)));
-  EXPECT_GE(lo, 26.0 - 1e-3);
+      if (std::isfinite(d2.at<float>(v, u))) {
+        lo = std::min(lo, d2.at<float>(v, u) - p.At(u, v));
+        hi = std::max(hi, d2.at<float>(v, u) - p.At(u, v));
+      }
+  EXPECT_GE(lo, -8.0 - 1e-3);
+  EXPECT_LE(hi, -8.0 + 16 * 0.95 + 1e-3);
 }
 
-// Left context: the network's window starts left of the region (by 2 guess_margin without a
-// guess), so the image just left of the region changes the region's values, and the image
+// Left context: the network's window starts left of the region (by 2 margin + 16 px), so the image just left of the region changes the region's values, and the image
 // left of the window does not (bit for bit).
 TEST(WhvsEstimatorTest, WindowStartsLeftOfTheRegion) {
   const auto dir = testing::TestDir();
   DisparityOptions o = TinyOptions(dir, 0, 64);
   o.roi = cv::Rect(160, 16, 128, 64);
-  o.whvs.guess_margin = 32;  // window from 160 - 64 = 96
+  // margin 8: window from 160 - 32 = 128
   o.threads = 1;
   auto est = DisparityEstimator::Create(o);
   const cv::Mat l = Texture(320, 96, 1), r = Texture(320, 96, 2);
@@ -107,14 +111,13 @@ TEST(WhvsEstimatorTest, WindowStartsLeftOfTheRegion) {
       for (int u = o.roi.x; u < o.roi.br().x; ++u) diff += std::fabs(d2.at<float>(v, u) - d.at<float>(v, u));
     return diff;
   };
-  EXPECT_EQ(changed(0, 96), 0.0);  // left of the window
-  EXPECT_GT(changed(100, 160), 1.0);  // inside the window, left of the region
+  EXPECT_EQ(changed(0, 128), 0.0);  // left of the window
+  EXPECT_GT(changed(130, 160), 1.0);  // inside the window, left of the region
   o.whvs.left_context = false;  // the window starts at the region
   est = DisparityEstimator::Create(o);
   const cv::Mat d0 = est->Compute(l, r);
   EXPECT_GT(cv::norm(d0(o.roi), d(o.roi), cv::NORM_L1), 1.0);
-  // The left view left of the region is now outside the window (the right window still starts
-  // at 160 - shift: only the left view's change must not show).
+  // The left view left of the region is now outside the window.
   cv::Mat l2 = l.clone();
   l2.colRange(0, 160).setTo(0);
   EXPECT_EQ(cv::norm(est->Compute(l2, r)(o.roi), d0(o.roi), cv::NORM_L1), 0.0);

@@ -10,6 +10,7 @@
 #include "whvs/core/error.h"
 #include "whvs/io/pfm.h"
 #include "whvs/stereo/photometric.h"
+#include "whvs/stereo/plane_prior.h"
 #include "whvs/synth/occlusion.h"
 
 namespace whvs::train {
@@ -38,6 +39,23 @@ std::vector<float> ReadExtrinsics(const fs::path& config) {
     for (int j = 0; j < 3; ++j) e.push_back(static_cast<float>(R(i, j)));
   for (int i = 0; i < 3; ++i) e.push_back(static_cast<float>(T(i)));
   return e;
+}
+
+// The frame's sea-plane disparity as inference estimates it (sparse matches of the rectified
+// pair, stereo/plane_prior.h), so that training sees the plane's real errors; where that finds
+// too few matches (small or textureless test frames), the plane fitted to the exact disparity.
+DisparityPlane FramePlane(const StereoFrame& f) {
+  try {
+    return EstimateDisparityPlane(f.left, f.right).plane;
+  } catch (const Error&) {
+  }
+  std::vector<cv::Point3f> pts;
+  const int step = std::max(1, int(std::sqrt(double(f.disparity.total()) / 4000)));
+  for (int v = 0; v < f.disparity.rows; v += step)
+    for (int u = 0; u < f.disparity.cols; u += step)
+      if (f.valid.at<uint8_t>(v, u)) pts.emplace_back(float(u), float(v), f.disparity.at<float>(v, u));
+  if (pts.size() < 20) return {0, 0, f.disparity_min};
+  return FitDisparityPlane(pts).plane;
 }
 
 void LoadRun(const fs::path& run, std::vector<StereoFrame>& out) {
@@ -75,6 +93,7 @@ void LoadRun(const fs::path& run, std::vector<StereoFrame>& out) {
     if (hi < lo) WHVS_THROW(pfm.string(), ": no valid disparity");
     f.disparity_min = lo;
     f.disparity_max = hi;
+    f.plane = FramePlane(f);
     out.push_back(std::move(f));
   }
 }
@@ -82,22 +101,14 @@ void LoadRun(const fs::path& run, std::vector<StereoFrame>& out) {
 // Fills sample b of the batch tensors from the crop at (u0, v0) with `shift`. `occ`: null, or
 // the two views' occluder masks (crop-sized) painted with fill[0], fill[1].
 // The H x W crops of both views as the network sees them before the photometric mapping:
-// left at (u0, v0), right shifted by `shift` (edge pixels replicated), each view's occluders
-// (occ[k] != 0) painted with fill[k], or with `smooth` filled from their surroundings.
-void CropViews(const StereoFrame& f, int u0, int v0, int shift, int W, int H, const cv::Mat* occ,
+// left at (u0, v0), right warped by `base` (bicubic, edge pixels replicated, as at inference),
+// each view's occluders (occ[k] != 0) painted with fill[k], or with `smooth` filled from their
+// surroundings.
+void CropViews(const StereoFrame& f, int u0, int v0, const DisparityPlane& base, int W, int H, const cv::Mat* occ,
                const uint8_t* fill, bool smooth, cv::Mat views[2]) {
-  views[0].create(H, W, CV_8UC1);
-  views[1].create(H, W, CV_8UC1);
-  for (int y = 0; y < H; ++y) {
-    const uint8_t* l = f.left.ptr<uint8_t>(v0 + y);
-    const uint8_t* r = f.right.ptr<uint8_t>(v0 + y);
-    uint8_t* a = views[0].ptr<uint8_t>(y);
-    uint8_t* c = views[1].ptr<uint8_t>(y);
-    for (int x = 0; x < W; ++x) {
-      a[x] = l[u0 + x];
-      c[x] = r[std::clamp(u0 - shift + x, 0, f.right.cols - 1)];
-    }
-  }
+  const cv::Rect window(u0, v0, W, H);
+  views[0] = f.left(window).clone();
+  views[1] = WarpRightByPlane(f.right, base, window, cv::INTER_CUBIC, cv::BORDER_REPLICATE);
   if (!occ) return;
   for (int k = 0; k < 2; ++k) {
     if (smooth) {
@@ -110,7 +121,7 @@ void CropViews(const StereoFrame& f, int u0, int v0, int shift, int W, int H, co
   }
 }
 
-void FillSample(const StereoFrame& f, int u0, int v0, int shift, const CropOptions& o, Batch& batch, int b,
+void FillSample(const StereoFrame& f, int u0, int v0, const DisparityPlane& base, const CropOptions& o, Batch& batch, int b,
                 std::mt19937_64* rng, const cv::Mat* occ = nullptr, const uint8_t* fill = nullptr,
                 bool smooth = false) {
   const int H = o.height, W = o.width;
@@ -135,7 +146,8 @@ void FillSample(const StereoFrame& f, int u0, int v0, int shift, const CropOptio
     return std::clamp(y, 0.f, 1.f) * 2.f - 1.f;
   };
   cv::Mat views[2];
-  CropViews(f, u0, v0, shift, W, H, occ, fill, smooth, views);
+  CropViews(f, u0, v0, base, W, H, occ, fill, smooth, views);
+  const double scale = 1 / (1 - base.a), top = 2.0 * o.residual_margin;
   for (int y = 0; y < H; ++y) {
     const uint8_t* l = views[0].ptr<uint8_t>(y);
     const uint8_t* r = views[1].ptr<uint8_t>(y);
@@ -145,14 +157,15 @@ void FillSample(const StereoFrame& f, int u0, int v0, int shift, const CropOptio
       const int64_t i = static_cast<int64_t>(y) * W + x;
       L[i] = map(l[x], 0);
       R[i] = map(r[x], 1);
-      const bool ok = m[u0 + x] != 0 && d[u0 + x] - shift >= 0;
+      const double r = (d[u0 + x] - base.At(u0 + x, v0 + y)) * scale;  // d' (plane_prior.h)
+      const bool ok = m[u0 + x] != 0 && r >= 0 && r <= top;
       V[i] = ok ? 1.f : 0.f;
-      D[i] = ok ? d[u0 + x] - shift : 0.f;
+      D[i] = ok ? static_cast<float>(r) : 0.f;
     }
   }
   float* E = batch.extrinsics.data_ptr<float>() + 12 * b;
   for (int i = 0; i < 12; ++i) E[i] = f.extrinsics[i];
-  batch.shift[b] = shift;
+  batch.base[b] = base;
 }
 
 Batch Allocate(int n, const CropOptions& o) {
@@ -162,7 +175,7 @@ Batch Allocate(int n, const CropOptions& o) {
   b.disparity = torch::zeros({n, 1, o.height, o.width});
   b.valid = torch::zeros({n, 1, o.height, o.width});
   b.extrinsics = torch::zeros({n, 12});
-  b.shift.assign(n, 0);
+  b.base.assign(n, DisparityPlane{});
   return b;
 }
 
@@ -264,8 +277,8 @@ Batch SampleBatch(const std::vector<StereoFrame>& frames, int n, const CropOptio
                      "): their gt/valid masks are (nearly) empty");
         continue;
       }
-      const int residual = std::uniform_int_distribution<int>(0, o.max_residual_min)(rng);
-      const int shift = std::max(0, static_cast<int>(std::floor(dmin)) - residual);
+      DisparityPlane base = f.plane;  // the sea plane less the margin, its offset jittered
+      base.c += std::uniform_real_distribution<double>(-o.plane_jitter, o.plane_jitter)(rng) - o.residual_margin;
       // (drawn only when enabled, so that runs without it keep their random sequence)
       const bool occluded =
           o.occlusion_probability > 0 && std::uniform_real_distribution<double>(0, 1)(rng) < o.occlusion_probability;
@@ -275,14 +288,14 @@ Batch SampleBatch(const std::vector<StereoFrame>& frames, int n, const CropOptio
       // (drawn only when enabled, as above)
       const bool smooth = occluded && o.occlusion_fill_probability > 0 &&
                           std::uniform_real_distribution<double>(0, 1)(rng) < o.occlusion_fill_probability;
-      FillSample(f, u0, v0, shift, o, batch, b, &rng, occluded ? occ : nullptr, fill, smooth);
+      FillSample(f, u0, v0, base, o, batch, b, &rng, occluded ? occ : nullptr, fill, smooth);
       break;
     }
   }
   return batch;
 }
 
-Batch FixedCrop(const StereoFrame& f, int u0, int v0, int shift, const CropOptions& o, int64_t occlusion_seed,
+Batch FixedCrop(const StereoFrame& f, int u0, int v0, const DisparityPlane& base, const CropOptions& o, int64_t occlusion_seed,
                 bool smooth) {
   if (u0 < 0 || v0 < 0 || u0 + o.width > f.left.cols || v0 + o.height > f.left.rows)
     WHVS_THROW(f.name, ": crop ", o.width, "x", o.height, " at (", u0, ", ", v0, ") outside the image");
@@ -293,7 +306,7 @@ Batch FixedCrop(const StereoFrame& f, int u0, int v0, int shift, const CropOptio
     std::mt19937_64 rng(static_cast<uint64_t>(occlusion_seed));
     DrawOcclusion(o, rng, occ, fill);
   }
-  FillSample(f, u0, v0, shift, o, batch, 0, nullptr, occlusion_seed >= 0 ? occ : nullptr, fill, smooth);
+  FillSample(f, u0, v0, base, o, batch, 0, nullptr, occlusion_seed >= 0 ? occ : nullptr, fill, smooth);
   return batch;
 }
 
@@ -313,8 +326,8 @@ std::vector<Batch> ValidationCrops(const std::vector<StereoFrame>& frames, int p
       double valid;
       CropStats(f, u0, v0, o, &dmin, &valid);
       if (valid < o.min_valid) continue;
-      const int shift = std::max(0, static_cast<int>(std::floor(dmin)) - o.max_residual_min / 2);
-      out.push_back(FixedCrop(f, u0, v0, shift, o, occluded ? 1000 + static_cast<int64_t>(out.size()) : -1));
+      const DisparityPlane base{f.plane.a, f.plane.b, f.plane.c - o.residual_margin};
+      out.push_back(FixedCrop(f, u0, v0, base, o, occluded ? 1000 + static_cast<int64_t>(out.size()) : -1));
       ++made;
     }
   }

@@ -5,14 +5,14 @@
 // NNNNNN.pfm, gt/valid/NNNNNN.png, config/ext_R.xml, ext_T.xml) or a folder of such runs.
 // rectified/cam0 is the left (reference) image of the disparities.
 //
-// A crop (SampleCrop) is H x W pixels of the left image at (u0, v0) and the same rows of the
-// right image starting `shift` pixels further left, u0 - shift, so that the network sees the
-// disparity d - shift (>= 0 is kept: the causal mask k <= j of Eq. 10 still holds). The
-// shift is drawn per crop so that the crop's smallest true disparity lands uniformly in
-// [0, max_residual_min] px: the network sees residual disparities from 0 to
-// max_residual_min + (the crop's disparity span), and at inference the pipeline shifts
-// the right image by the minimum of its sparse disparity range (the same convention).
-// Pixels of the shifted right crop that fall left of the image are replicated edge pixels.
+// A crop (SampleBatch) is H x W pixels of the left image at (u0, v0) and the same window of
+// the right image warped by the frame's sea-plane disparity less residual_margin m, as at
+// inference (stereo/whvs_estimator.h): right'(u, v) = right(u - base(u, v), v), base = d_p - m,
+// bicubic, edge pixels replicated. The target is the residual d' = (d - base) / (1 - a), kept
+// where it lies in [0, 2m] (the causal mask k <= j of Eq. 10 and the correlation's 2m
+// candidates). d_p is the frame's plane as inference estimates it (sparse matches; StereoFrame
+// ::plane), its offset jittered uniformly by +-plane_jitter px per crop: the network sees
+// residuals of every rig alike, never the absolute disparities.
 //
 // Occlusion augmentation (CropOptions::occlusion_probability > 0; paper Fig. 5):
 // with that probability a crop gets occluders painted into each view independently (each
@@ -40,6 +40,8 @@
 #include <opencv2/core.hpp>
 #include <torch/torch.h>
 
+#include "whvs/stereo/plane_prior.h"
+
 namespace whvs::train {
 
 struct StereoFrame {
@@ -50,6 +52,7 @@ struct StereoFrame {
   cv::Mat valid;               // CV_8UC1, 255 = visible in both views
   std::vector<float> extrinsics;  // [vec(R) row-major, T (m)], cam0 -> cam1
   float disparity_min = 0, disparity_max = 0;  // over valid pixels
+  DisparityPlane plane;        // the sea-plane disparity d_p = a u + b v + c (see above)
 };
 
 // Every frame of the runs under `folders`. Throws whvs::Error naming the file when something
@@ -59,7 +62,8 @@ std::vector<StereoFrame> LoadStereoFrames(const std::vector<std::filesystem::pat
 
 struct CropOptions {
   int height = 256, width = 512;
-  int max_residual_min = 48;   // px, see above
+  int residual_margin = 32;    // px, m above (the network's residual_margin)
+  double plane_jitter = 4.0;   // px, see above
   double min_valid = 0.6;      // crops with fewer valid pixels are redrawn
   // Photometric augmentation, drawn independently per view: gain, gamma, additive noise.
   double gain_jitter = 0.15, gamma_jitter = 0.15, noise_dn = 2.0;
@@ -73,10 +77,10 @@ struct CropOptions {
 
 struct Batch {
   torch::Tensor left, right;   // [B, 1, H, W] in [-1, 1]
-  torch::Tensor disparity;     // [B, 1, H, W] residual disparity (true - shift), 0 where invalid
+  torch::Tensor disparity;     // [B, 1, H, W] residual disparity d' (see above), 0 where invalid
   torch::Tensor valid;         // [B, 1, H, W] float 0/1
   torch::Tensor extrinsics;    // [B, 12]
-  std::vector<int> shift;      // per sample, px
+  std::vector<DisparityPlane> base;  // per sample: the plane the right view is warped by
 };
 
 // Random crops from random frames (uniform over frames). Throws whvs::Error naming the frame
@@ -84,11 +88,11 @@ struct Batch {
 Batch SampleBatch(const std::vector<StereoFrame>& frames, int batch_size, const CropOptions& options,
                   std::mt19937_64& rng);
 
-// One crop at a given place and shift, no augmentation (validation). With `occlusion_seed`
+// One crop at a given place, right view warped by `base`, no augmentation (validation). With `occlusion_seed`
 // >= 0 the crop gets the occluders of that seed (same generator and ranges as the
 // augmentation, always applied), for a deterministic occluded validation set.
 // `smooth`: those occluders filled from their surroundings instead of painted (see above).
-Batch FixedCrop(const StereoFrame& frame, int u0, int v0, int shift, const CropOptions& options,
+Batch FixedCrop(const StereoFrame& frame, int u0, int v0, const DisparityPlane& base, const CropOptions& options,
                 int64_t occlusion_seed = -1, bool smooth = false);
 
 // The occluders of one view of one crop (CV_8UC1 height x width, 255 = occluded): pattern,
@@ -96,7 +100,7 @@ Batch FixedCrop(const StereoFrame& frame, int u0, int v0, int shift, const CropO
 cv::Mat DrawCropOcclusion(const CropOptions& options, std::mt19937_64& rng);
 
 // Deterministic validation crops: `per_frame` crops per frame on a regular layout inside the
-// valid area, each with shift = floor(crop's min disparity) - max_residual_min / 2.
+// valid area, each warped by the frame's plane less the margin (no jitter).
 // With `occluded`, the same crops with the occluders of seed 1000 + crop index. Throws
 // whvs::Error naming the frame when one is smaller than the crop, or when no crop qualifies.
 std::vector<Batch> ValidationCrops(const std::vector<StereoFrame>& frames, int per_frame, const CropOptions& options,

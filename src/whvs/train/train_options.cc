@@ -21,9 +21,13 @@ OptionTable<TrainOptions> MakeTrainOptionTable() {
       .Add({"max_minutes", "--max-minutes", "stop with a checkpoint after this many minutes (0 = no limit)", ""},
            WHVS_FIELD(max_minutes))
       .Add({"batch", "--batch", "crops per step", ""}, WHVS_FIELD(batch))
-      .Add({"max_residual_min", "--max-residual-min",
-            "right-crop shift: the crop's smallest disparity lands in [0, this] px", ""},
-           WHVS_FIELD(crop.max_residual_min))
+      .Add({"residual_margin", "--residual-margin",
+            "px: the right view is warped by the sea-plane disparity less this, so the network learns residuals in "
+            "[0, 2 x this] (recorded in the model)",
+            ""},
+           WHVS_FIELD(crop.residual_margin))
+      .Add({"plane_jitter", "--plane-jitter", "px: the sea plane's offset is jittered by up to this per crop", ""},
+           WHVS_FIELD(crop.plane_jitter))
       .Add({"occlusion", "--occlusion",
             "occlusion augmentation: probability that a crop gets painted occluders in each view (0 = off; "
             "train/dataset.h)",

@@ -16,7 +16,7 @@ TEST(TrainOptionTable, HasAnOptionForEveryField) {
   ExpectKeys(TrainOptionTable(),
              {"out", "resume", "overwrite", "steps", "batch",
               // crop
-              "crop_height", "crop_width", "max_residual_min", "crop_min_valid", "gain_jitter", "gamma_jitter",
+              "crop_height", "crop_width", "residual_margin", "plane_jitter", "crop_min_valid", "gain_jitter", "gamma_jitter",
               "noise_dn", "occlusion", "occlusion_max_ratio", "occlusion_dn_low", "occlusion_dn_high",
               "occlusion_frame_width", "occlusion_frame_height", "occlusion_fill",
               // the rest

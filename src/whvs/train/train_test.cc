@@ -84,7 +84,7 @@ TrainOptions TinyTraining(const fs::path& root, int batch, double lr, int64_t wa
   o.val = {root / "val"};
   o.crop.height = 32;
   o.crop.width = 96;
-  o.crop.max_residual_min = 6;
+  o.crop.residual_margin = 8;
   o.batch = batch;
   o.net = TinyNet();
   o.lr = lr;
@@ -114,16 +114,17 @@ TEST(TrainTest, LoadsRunsAndRejectsBadFolders) {
   testing::ExpectError([&] { LoadStereoFrames({root / "set"}); }, {"run_001/rectified/cam1/000000.png", "cannot read"});
 }
 
-// The residual disparity of a crop is the true one minus the shift, and the shifted right
-// crop really holds the match there: right_crop(x - d_res) == left_crop(x), exactly.
-TEST(TrainTest, CropsCarryTheShiftedDisparity) {
+// The residual disparity of a crop is d' = (d - base) / (1 - a) for the plane `base` the right
+// view is warped by. With a constant integer plane the warp is an exact shift, so the right
+// crop really holds the match: right_crop(x - d') == left_crop(x), exactly.
+TEST(TrainTest, CropsCarryTheResidualDisparity) {
   const fs::path root = testing::TestDir();
   const auto frames = LoadStereoFrames({MakeRun(root / "run", 1, 3)});
   CropOptions o;
   o.height = 32;
   o.width = 96;
   for (int shift : {0, 17, 29}) {
-    const Batch b = FixedCrop(frames[0], 80, 40, shift, o);
+    const Batch b = FixedCrop(frames[0], 80, 40, DisparityPlane{0, 0, double(shift)}, o);
     const auto l0 = b.left[0][0], r0 = b.right[0][0], d0 = b.disparity[0][0], v0 = b.valid[0][0];
     auto L = l0.accessor<float, 2>();
     auto R = r0.accessor<float, 2>();
@@ -142,24 +143,37 @@ TEST(TrainTest, CropsCarryTheShiftedDisparity) {
       }
     EXPECT_GT(checked, o.height * o.width / 2);
   }
-  // Random crops: residual disparities within [0, max_residual_min + span], valid fraction met.
+  // A slanted plane: the target is the residual of the true disparity to it.
+  const DisparityPlane slant{0.02, 0.1, 20};
+  const Batch s = FixedCrop(frames[0], 80, 40, slant, o);
+  const auto s00 = s.disparity[0][0];
+  auto D = s00.accessor<float, 2>();
+  for (int y = 0; y < o.height; y += 5)
+    for (int x = 0; x < o.width; x += 7)
+      ASSERT_NEAR(D[y][x], (TrueDisparity(40 + y) - slant.At(80 + x, 40 + y)) / 0.98, 1e-4) << x << "," << y;
+  // Random crops: the frame's plane (d = 30 + v / 8 to within half a px) less the margin, its
+  // offset jittered by +-plane_jitter: residuals within [m - jitter - 1, m + jitter + 1].
   std::mt19937_64 rng(5);
-  o.max_residual_min = 8;
+  o.residual_margin = 8, o.plane_jitter = 3;
   const Batch b = SampleBatch(frames, 6, o, rng);
-  EXPECT_GE(b.disparity.min().item<float>(), 0.f);
-  const float span = static_cast<float>(TrueDisparity(kH - 1) - TrueDisparity(0));
-  EXPECT_LE((b.disparity * b.valid).max().item<float>(), 8.f + span + 1.f);
+  for (int k = 0; k < 6; ++k) {
+    const auto valid = b.valid[k] > 0.5f;
+    const auto r = b.disparity[k].masked_select(valid);
+    ASSERT_GT(r.numel(), 0);
+    EXPECT_GE(r.min().item<float>(), 8.f - 3.f - 1.f) << k;
+    EXPECT_LE(r.max().item<float>(), 8.f + 3.f + 1.f) << k;
+  }
   EXPECT_GE(b.valid.mean().item<double>(), o.min_valid);
 }
 
 // Occlusion augmentation: each view gets its own occluders painted with its own grey value,
 // every other pixel and the ground truth are those of the clean crop, and the occluded
 // fractions follow the drawn ratios (uniform in [0.02, max]: mean 0.16 for max 0.3).
-// FixedCrop's 32 x 96 crop at (80, 40), shift 20, with the occluders of `seed` (painted, or
+// FixedCrop's 32 x 96 crop at (80, 40), right view shifted by 20 px, with the occluders of `seed` (painted, or
 // filled when `smooth`), and those occluders redrawn in FixedCrop's order: left mask, left
 // grey, right mask, right grey.
 Batch OccludedCrop(const StereoFrame& f, const CropOptions& o, int64_t seed, bool smooth, cv::Mat m[2], int grey[2]) {
-  Batch b = FixedCrop(f, 80, 40, 20, o, seed, smooth);
+  Batch b = FixedCrop(f, 80, 40, DisparityPlane{0, 0, 20}, o, seed, smooth);
   std::mt19937_64 rng(static_cast<uint64_t>(seed));
   for (int k = 0; k < 2; ++k) {
     m[k] = DrawCropOcclusion(o, rng);
@@ -179,7 +193,7 @@ TEST(TrainTest, OcclusionAugmentationPaintsEachViewAndKeepsTheTruth) {
   const fs::path root = testing::TestDir();
   const auto frames = LoadStereoFrames({MakeRun(root / "run", 1, 4)});
   const CropOptions o = SmallCrop();
-  const Batch clean = FixedCrop(frames[0], 80, 40, 20, o);
+  const Batch clean = FixedCrop(frames[0], 80, 40, DisparityPlane{0, 0, 20}, o);
   long painted[2] = {0, 0};
   for (int64_t seed : {1000, 1001, 1002, 1003, 1004, 1005}) {
     cv::Mat m[2];
@@ -231,7 +245,7 @@ TEST(TrainTest, FilledOccludersKeepTheRestAndStayInRange) {
   const fs::path root = testing::TestDir();
   const auto frames = LoadStereoFrames({MakeRun(root / "run", 1, 4)});
   const CropOptions o = SmallCrop();
-  const Batch clean = FixedCrop(frames[0], 80, 40, 20, o);
+  const Batch clean = FixedCrop(frames[0], 80, 40, DisparityPlane{0, 0, 20}, o);
   long filled = 0, unlike_paint = 0;
   for (int64_t seed : {1000, 1001, 1002}) {
     cv::Mat m[2];

@@ -65,7 +65,7 @@ std::string OneLine(std::string s) {
 std::string FlagOf(const std::string& key) {
   static const std::map<std::string, std::string> flags = {
       {"batch", "--batch"}, {"crop.height", "--crop"}, {"crop.width", "--crop"},
-      {"crop.max_residual_min", "--max-residual-min"}, {"crop.occlusion", "--occlusion"},
+      {"crop.residual_margin", "--residual-margin"}, {"crop.plane_jitter", "--plane-jitter"}, {"crop.occlusion", "--occlusion"},
       {"crop.occlusion.probability", "--occlusion"}, {"crop.occlusion.max_ratio", "--occlusion-max-ratio"},
       {"crop.occlusion.fill_probability", "--occlusion-fill"}, {"lr", "--lr"}, {"weight_decay", "--weight-decay"},
       {"warmup", "--warmup"}, {"w_decoded", "--w-decoded"}, {"w_match", "--w-match"}, {"w_refined", "--w-refined"},
@@ -135,7 +135,8 @@ json ToJson(const TrainOptions& o) {
   };
   const auto& n = o.net;
   json j = {{"data", paths(o.data)}, {"val", paths(o.val)}, {"steps", o.steps}, {"batch", o.batch},
-          {"crop", {{"height", o.crop.height}, {"width", o.crop.width}, {"max_residual_min", o.crop.max_residual_min},
+          {"crop", {{"height", o.crop.height}, {"width", o.crop.width}, {"residual_margin", o.crop.residual_margin},
+                    {"plane_jitter", o.crop.plane_jitter},
                     {"min_valid", o.crop.min_valid}, {"gain_jitter", o.crop.gain_jitter},
                     {"gamma_jitter", o.crop.gamma_jitter}, {"noise_dn", o.crop.noise_dn}}},
           {"lr", o.lr}, {"lr_final_fraction", o.lr_final_fraction}, {"weight_decay", o.weight_decay},
@@ -235,7 +236,10 @@ void TrainOptions::Check() const {
   WHVS_CHECK(lr > 0 && lr < 1, "train: --lr must be in (0, 1), got ", lr);
   WHVS_CHECK(warmup >= 0, "train: --warmup must be >= 0");
   WHVS_CHECK(checkpoint_minutes > 0, "train: --checkpoint-minutes must be > 0");
-  WHVS_CHECK(crop.max_residual_min >= 0, "train: crop.max_residual_min must be >= 0");
+  WHVS_CHECK(crop.residual_margin >= 1 && crop.residual_margin <= 256, "train: --residual-margin: expected 1-256 px, got ",
+             crop.residual_margin);
+  WHVS_CHECK(crop.plane_jitter >= 0 && crop.plane_jitter <= crop.residual_margin,
+             "train: --plane-jitter: expected 0 to --residual-margin px, got ", crop.plane_jitter);
   WHVS_CHECK(crop.occlusion_probability >= 0 && crop.occlusion_probability <= 1,
              "train: --occlusion: a probability in [0, 1], got ", crop.occlusion_probability);
   WHVS_CHECK(crop.occlusion_fill_probability >= 0 && crop.occlusion_fill_probability <= 1,
@@ -600,7 +604,10 @@ TrainSummary RunTraining(const TrainOptions& o) {
   model::SetIntraOpThreads(o.threads);  // 0: the process's cores (model/threads.h)
   torch::manual_seed(o.seed);
   const TrainingData data = LoadTrainingData(o);
-  model::WhvsNet net(o.net);
+  // The input convention (train/dataset.h) travels with the model: its residual margin, and the
+  // correlation's candidates limited to the 2 x margin px of the residual, as at inference.
+  model::WhvsNet net(model::WhvsNetOptions(o.net).residual_margin(o.crop.residual_margin));
+  net->set_max_disparity(2 * o.crop.residual_margin);
   torch::optim::AdamW opt(net->parameters(), torch::optim::AdamWOptions(o.lr).weight_decay(o.weight_decay));
   if (!o.init.empty() && !start.resuming) InitFromWeights(o.init, net);
   State st;
