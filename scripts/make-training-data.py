@@ -11,8 +11,8 @@ The draws span what real rigs see (domain randomization):
   rigs     image 1600x1200 to 2456x2058, focal 1200-5000 px, baseline 0.3-5 m (log-uniform),
            height 6-40 m (log-uniform), pitch 10-70 deg, roll +-2 deg, lens distortion k1 -0.15..0.05,
            the two lenses' focal lengths and distortions differing by up to 1% / 10%; combinations
-           whose sea-plane disparity at the image centre is below 12 px or above 30% of the width
-           are redrawn;
+           whose sea-plane disparity at the image centre is below 12 px or above 30% of the width,
+           or whose image top lies less than 2 deg below the horizon, are redrawn;
   looks    clear or uniform sky, sun glint from none to saturating (sun_radiance 0 or 20-5000),
            sun elevation 5-75 deg, clouds, water radiance and turbidity, whitecaps with steep seas,
            rain/spray speckle;
@@ -66,10 +66,12 @@ TRAIN_SIZES = [(1920, 1080), (2048, 1536), (2456, 2058), (1600, 1200)]
 
 def rig_fits(rig):
     """The sea-plane disparity at the image centre, f B sin(pitch) / H, between 12 px and 30% of
-    the width: the views overlap and the sea is resolved."""
-    import math
+    the width (the views overlap and the sea is resolved), and the image's top edge at least 2 deg
+    below the horizon (rays that graze the sea far away cost rendering time and carry
+    disparities of a pixel or two)."""
     d = rig["focal_px"] * rig["baseline"] * math.sin(math.radians(rig["pitch_deg"])) / rig["height_above_sea"]
-    return 12 <= d <= 0.3 * rig["width"]
+    top = rig["pitch_deg"] - math.degrees(math.atan(0.5 * rig["height"] / rig["focal_px"]))
+    return 12 <= d <= 0.3 * rig["width"] and top >= 2.0
 
 
 def draw_rig(rng, family):
@@ -161,16 +163,20 @@ def draw_sensor(rng, family):
             "seed": rng.randrange(1, 2**31)}
 
 
+def region_of(rig):
+    """The region (auto exposure; the truth grid of test sequences): the central part of the
+    image, below the horizon (v = h / 2 - f tan(pitch)) by at least 8% of the height."""
+    w, h = rig["width"], rig["height"]
+    horizon = h / 2 - rig["focal_px"] * math.tan(math.radians(rig["pitch_deg"]))
+    v0 = int(max(h // 4, horizon + 0.08 * h))
+    return {"u0": w // 6, "u1": w - w // 6, "v0": min(v0, h // 2), "v1": h - h // 10}
+
+
 def draw_scene(rng, family="train"):
     rig = draw_rig(rng, family)
     sea, foam = draw_sea(rng)
-    w, h = rig["width"], rig["height"]
-    # The region (auto exposure; the truth grid of test sequences) over the central part of
-    # the image, below the horizon (v = h / 2 - f tan(pitch)) by at least 8% of the height.
-    horizon = h / 2 - rig["focal_px"] * math.tan(math.radians(rig["pitch_deg"]))
-    v0 = int(max(h // 4, horizon + 0.08 * h))
     scene = {"sea": sea, "rig": rig, "light": draw_look(rng, family, foam), "sensor": draw_sensor(rng, family),
-             "region": {"u0": w // 6, "u1": w - w // 6, "v0": min(v0, h // 2), "v1": h - h // 10}}
+             "region": region_of(rig)}
     if family == "train":  # training reads disparities only: a small truth grid keeps the render cheap
         scene["grid"] = {"dx": 1.0, "x_min": 0.0, "x_max": 4.0, "y_min": -2.0, "y_max": 2.0}
     return scene

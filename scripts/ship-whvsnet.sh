@@ -23,7 +23,12 @@ model = "models/whvsnet.pt.partial"
 D = "python/tests/data/whvsnet_guard/"
 l, r = whvs.read_image(D + "left.png"), whvs.read_image(D + "right.png")
 gt = np.load(D + "disparity.npy").astype(np.float32)
-d = whvs.disparity(l, r, method="whvs", model=model, min_disparity=0, threads=1)
+# The crop's sea-plane disparity (least squares on the exact disparities), which the network's
+# input is warped by, as whvs reconstruct warps it by the sparse fit.
+rows_, cols_ = np.indices(gt.shape)
+fin = np.isfinite(gt)
+plane = tuple(np.linalg.lstsq(np.c_[cols_[fin], rows_[fin], np.ones(fin.sum())], gt[fin], rcond=None)[0])
+d = whvs.disparity(l, r, method="whvs", model=model, min_disparity=0, threads=1, plane=plane)
 inside = np.isfinite(gt) & (np.arange(gt.shape[1])[None, :] - gt >= 1)
 ok = inside & np.isfinite(d)
 epe = float(np.abs(d - gt)[ok].mean())
@@ -32,16 +37,25 @@ epe = float(np.abs(d - gt)[ok].mean())
 ol, orr = whvs.read_image(D + "occluders_left.png") > 0, whvs.read_image(D + "occluders_right.png") > 0
 lo, ro = l.copy(), r.copy()
 lo[ol], ro[orr] = 235, 235
-do = whvs.disparity(lo, ro, method="whvs", model=model, min_disparity=0, threads=1)
+do = whvs.disparity(lo, ro, method="whvs", model=model, min_disparity=0, threads=1, plane=plane)
 oko = inside & np.isfinite(do)
 epe_occ = float(np.abs(do - gt)[oko].mean())
 rows = [row for row in csv.DictReader(open(f"{run}/log.csv")) if row["val_epe"]]
+# The record names no machine's folders: the data folders as DATA_DIR/NAME, the --init model
+# as models/whvsnet.pt when it is the shipped one, else MODEL_DIR/NAME.
+train = json.load(open(f"{run}/train.json"))
+for k in ("data", "val"):
+    train[k] = ["DATA_DIR/" + os.path.basename(os.path.normpath(p)) for p in train.get(k, [])]
+if train.get("init"):
+    shipped = os.path.realpath("models/whvsnet.pt")
+    train["init"] = ("models/whvsnet.pt" if os.path.realpath(train["init"]) == shipped
+                     else "MODEL_DIR/" + os.path.basename(train["init"]))
 rec = {
     "file": "models/whvsnet.pt",
     "md5": hashlib.md5(open(model, "rb").read()).hexdigest(),
     "bytes": os.path.getsize(model),
-    "made_by": f"scripts/ship-whvsnet.sh {run}",
-    "train": json.load(open(f"{run}/train.json")),
+    "made_by": "scripts/ship-whvsnet.sh RUN_DIR",
+    "train": train,
     "validation": [{"step": int(x["step"]), "epe_px": float(x["val_epe"]), "bad1": float(x["val_bad1"]),
                     "far_epe_px": float(x["val_far_epe"]),
                     **({"occluded_epe_px": float(x["val_occluded_epe"])} if x.get("val_occluded_epe") else {})}
@@ -54,7 +68,7 @@ rec = {
 # A model fine-tuned from a shipped model (--init models/whvsnet.pt): keep that model's whole
 # record (its own training and what it started from), so the lineage back to the first run
 # stays in one file.
-init = rec["train"].get("init")
+init = json.load(open(f"{run}/train.json")).get("init")
 if init and os.path.exists(os.path.join(os.path.dirname(init), "train.json")):
     rec["init_train"] = json.load(open(os.path.join(os.path.dirname(init), "train.json")))
 elif init and os.path.exists(os.path.splitext(init)[0] + ".json"):
