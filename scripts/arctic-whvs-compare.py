@@ -21,6 +21,10 @@ region outside the ship masks:
     images better (SGBM minimises a photometric cost itself, so the check leans its way), on
     the pixels only WHVS-Net covers whether its values there match as well as elsewhere.
 
+A last line gives the three numbers over all frames: the median of the frames' median |Δd|,
+std(η) of WHVS-Net over SGBM's on the common cells, and the share of common pixels where
+WHVS-Net's fine-texture ZNCC is higher than SGBM's.
+
 Usage: scripts/arctic-whvs-compare.py BUILD_DIR OUT_DIR [MODEL]   (env WHVS_THREADS, default 0 = all cores;
        WHVS_FLAGS: extra whvs reconstruct options for the WHVS-Net run, e.g. "--strip-rows 128")
 Prints a Markdown table (also OUT_DIR/compare.md) and writes OUT_DIR/compare.json.
@@ -138,6 +142,7 @@ def main():
                      "whvs_fill_where_sgbm_not": float((np.isfinite(dw) & ~vs).sum() / max(1, (sea & ~vs).sum())),
                      "grid_cells_both": int(gb.sum()), "eta_rms_diff": float(np.sqrt(np.mean(de ** 2))),
                      "eta_mean_diff": float(de.mean()), "eta_std_sgbm": float(np.std(eta_s[k][gb])),
+                     "eta_std_whvs": float(np.std(eta_w[k][gb])),
                      "grid_cells_whvs_only": int((gw & ~gs).sum()), "grid_cells_sgbm_only": int((gs & ~gw).sum()),
                      **zncc_stats(zs, zw, both, np.isfinite(dw) & ~vs)})
     res = {"model": model, "region_px": s_sum["region"], "frames": rows,
@@ -145,7 +150,7 @@ def main():
                                            "whvs": w_sum["seconds_per_frame"]["disparity"]}}
     json.dump(res, open(out / "compare.json", "w"), indent=1)
     lines = ["| frame | SGBM valid | WHVS-Net there | median abs Δd px | mean abs Δd px | mean Δd px | within 1 px "
-             "| WHVS-Net fills where SGBM has none | grid cells both | RMS Δη (baseline units) | std η SGBM "
+             "| WHVS-Net fills where SGBM has none | grid cells both | RMS Δη (baseline units) | std η SGBM / WHVS-Net "
              "| cells WHVS-Net only / SGBM only | fine-texture ZNCC SGBM / WHVS-Net (both valid) | WHVS-Net ZNCC higher "
              "| ZNCC WHVS-Net where SGBM has none |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -153,10 +158,20 @@ def main():
         lines.append(f"| {r['frame']} | {100 * r['sgbm_valid']:.1f}% | {100 * r['whvs_cover_where_sgbm']:.1f}% | "
                      f"{r['median_abs_px']:.2f} | {r['mean_abs_px']:.2f} | {r['mean_diff_px']:+.2f} | "
                      f"{100 * r['within_1px']:.1f}% | {100 * r['whvs_fill_where_sgbm_not']:.1f}% | "
-                     f"{r['grid_cells_both']} | {r['eta_rms_diff']:.4f} | {r['eta_std_sgbm']:.4f} | "
+                     f"{r['grid_cells_both']} | {r['eta_rms_diff']:.4f} | {r['eta_std_sgbm']:.4f} / {r['eta_std_whvs']:.4f} | "
                      f"{r['grid_cells_whvs_only']} / {r['grid_cells_sgbm_only']} | "
                      f"{r['zncc_median_sgbm']:.3f} / {r['zncc_median_whvs']:.3f} | {100 * r['zncc_whvs_higher']:.1f}% | "
                      f"{r['zncc_median_whvs_only']:.3f} |")
+    # The three checks of the real-frame comparison, over the frames: the median |Δd| where both
+    # have values, std(η) of WHVS-Net relative to SGBM's on the common cells, and the share of
+    # common pixels where WHVS-Net's fine-texture ZNCC is at least SGBM's.
+    med = float(np.median([r["median_abs_px"] for r in rows]))
+    ratio = float(np.mean([r["eta_std_whvs"] for r in rows]) / np.mean([r["eta_std_sgbm"] for r in rows]))
+    higher = float(np.mean([r["zncc_whvs_higher"] for r in rows]))
+    res["summary"] = {"median_abs_px": med, "eta_std_ratio": ratio, "zncc_whvs_higher": higher}
+    json.dump(res, open(out / "compare.json", "w"), indent=1)
+    lines.append(f"\nOver the frames: median |Δd| {med:.2f} px where both have values; std(η) WHVS-Net / SGBM "
+                 f"{ratio:.3f}; WHVS-Net's fine-texture ZNCC higher on {100 * higher:.1f}% of the common pixels.")
     t = res["seconds_per_frame_disparity"]
     lines.append(f"\nDisparity time per frame: SGBM {t['sgbm']:.1f} s, WHVS-Net {t['whvs']:.1f} s (same machine, "
                  f"{os.cpu_count()} cores). Model: {model}.")

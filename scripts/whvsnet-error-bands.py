@@ -2,8 +2,8 @@
 """WHVS-Net against SGBM on a window of one synthetic frame, with the error by row and column band.
 
 Fits a plane d = a u + b v + c to the true disparity of the window and passes it to WHVS-Net
-as the sea-plane guess (the strips' shifts, as `whvs reconstruct` does with its fitted plane);
-with --no-plane every strip is shifted by min(true d) - 32 instead. SGBM searches the window's
+as the sea-plane guess (the right view is warped by it, as `whvs reconstruct` warps it by its
+fitted plane); with --no-plane the right view is shifted by min(true d) - 32 instead. SGBM searches the window's
 true range (+-16 px). Prints coverage, EPE, median, p90, p99, bias and Bad1 of both, and WHVS-Net's
 EPE and bias in 8 row and 8 column bands (the diagnosis in docs/whvsnet.md).
 

@@ -283,7 +283,7 @@ TEST_F(WeightsFileTest, ShippedWeightsVerifyAndADamagedCopyIsRefused) {
   fs::copy_file(fs::path(WHVS_SOURCE_DIR) / "models" / "whvsnet.json", dir / "whvsnet.json");
   testing::ExpectError([&] { LoadWhvsNet((dir / "whvsnet.pt").string()); },
                        {"checksum mismatch (md5 " + Md5Of(bad) + ", the record " + (dir / "whvsnet.json").string() +
-                        " says 8f19a207eeebfeedee5722ceb6ba9a57)"});
+                        " says " + record.at("md5").get<std::string>() + ")"});
   fs::rename(dir / "whvsnet.pt", dir / "bad.pt");
   testing::ExpectError([&] { LoadWhvsNet((dir / "bad.pt").string()); },
                        {(dir / "bad.pt").string() + ": checksum mismatch in zip entry " + e.name});
