@@ -46,10 +46,12 @@ rows = [row for row in csv.DictReader(open(f"{run}/log.csv")) if row["val_epe"]]
 train = json.load(open(f"{run}/train.json"))
 for k in ("data", "val"):
     train[k] = ["DATA_DIR/" + os.path.basename(os.path.normpath(p)) for p in train.get(k, [])]
-if train.get("init"):
+def model_name(path):
     shipped = os.path.realpath("models/whvsnet.pt")
-    train["init"] = ("models/whvsnet.pt" if os.path.realpath(train["init"]) == shipped
-                     else "MODEL_DIR/" + os.path.basename(train["init"]))
+    return "models/whvsnet.pt" if os.path.realpath(path) == shipped else "MODEL_DIR/" + os.path.basename(path)
+for d in (train, train.get("settings", {})):
+    if d.get("init"):
+        d["init"] = model_name(d["init"])
 rec = {
     "file": "models/whvsnet.pt",
     "md5": hashlib.md5(open(model, "rb").read()).hexdigest(),
