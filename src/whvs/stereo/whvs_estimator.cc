@@ -212,30 +212,12 @@ std::vector<int> StripStarts(const cv::Rect& roi, int strip, int overlap) {
   return starts;
 }
 
-// 8-bit window -> [1, 1, h, w] in [-1, 1].
-torch::Tensor ToTensor(const cv::Mat& img) {
-  auto t = torch::empty({1, 1, img.rows, img.cols}, torch::kFloat32);
-  float* p = t.data_ptr<float>();
-  for (int y = 0; y < img.rows; ++y) {
-    const uint8_t* row = img.ptr<uint8_t>(y);
-    for (int x = 0; x < img.cols; ++x) p[int64_t(y) * img.cols + x] = row[x] / 127.5f - 1.f;
-  }
-  return t;
-}
-
 // A usable-mask's window warped as the right view is (nearest; outside the image: unusable),
-// as weights [1, 1, h, w]; undefined when the mask is empty or under 5% are usable.
+// as MaskWeights gives it (undefined when the mask is empty or under 5% are usable).
 torch::Tensor WarpedMaskWeights(const cv::Mat& mask, const DisparityPlane& base, const cv::Rect& window) {
   if (mask.empty()) return {};
   const cv::Mat w = WarpRightByPlane(mask, base, window, cv::INTER_NEAREST, cv::BORDER_CONSTANT);
-  auto t = torch::empty({1, 1, w.rows, w.cols}, torch::kFloat32);
-  float* p = t.data_ptr<float>();
-  double sum = 0;
-  for (int y = 0; y < w.rows; ++y) {
-    const uint8_t* m = w.ptr<uint8_t>(y);
-    for (int x = 0; x < w.cols; ++x) sum += p[int64_t(y) * w.cols + x] = m[x] ? 1.f : 0.f;
-  }
-  return sum >= 0.05 * double(w.total()) ? t : torch::Tensor();
+  return MaskWeights(w, 0, 0, w.cols, w.rows);
 }
 
 }  // namespace
@@ -294,7 +276,8 @@ cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
     const int y0 = starts[k];
     const cv::Rect window(x0, y0, W, strip);
     auto l = Window(left, x0, y0, W, strip).to(impl_->device);
-    auto r = ToTensor(WarpRightByPlane(right, base, window, cv::INTER_CUBIC, cv::BORDER_REPLICATE)).to(impl_->device);
+    auto r = Window(WarpRightByPlane(right, base, window, cv::INTER_CUBIC, cv::BORDER_REPLICATE), 0, 0, W, strip)
+                 .to(impl_->device);
     const StripMaps s = MaskMaps(left.size(), base, window);
     torch::Tensor d;
     {

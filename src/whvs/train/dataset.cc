@@ -179,21 +179,14 @@ Batch Allocate(int n, const CropOptions& o) {
   return b;
 }
 
-// Min disparity and valid fraction of a crop.
-void CropStats(const StereoFrame& f, int u0, int v0, const CropOptions& o, float* dmin, double* valid) {
-  float lo = 1e30f;
+// The valid fraction of a crop (every other row and column).
+double CropValid(const StereoFrame& f, int u0, int v0, const CropOptions& o) {
   long n = 0;
   for (int y = 0; y < o.height; y += 2) {
-    const float* d = f.disparity.ptr<float>(v0 + y);
     const uint8_t* m = f.valid.ptr<uint8_t>(v0 + y);
-    for (int x = 0; x < o.width; x += 2)
-      if (m[u0 + x]) {
-        lo = std::min(lo, d[u0 + x]);
-        ++n;
-      }
+    for (int x = 0; x < o.width; x += 2) n += m[u0 + x] != 0;
   }
-  *dmin = lo;
-  *valid = n / (std::ceil(o.height / 2.0) * std::ceil(o.width / 2.0));
+  return n / (std::ceil(o.height / 2.0) * std::ceil(o.width / 2.0));
 }
 
 // Both views' occluders and grey values of one crop.
@@ -266,9 +259,7 @@ Batch SampleBatch(const std::vector<StereoFrame>& frames, int n, const CropOptio
       CheckCropFits(f, o);
       const int u0 = std::uniform_int_distribution<int>(0, f.left.cols - o.width)(rng);
       const int v0 = std::uniform_int_distribution<int>(0, f.left.rows - o.height)(rng);
-      float dmin;
-      double valid;
-      CropStats(f, u0, v0, o, &dmin, &valid);
+      const double valid = CropValid(f, u0, v0, o);
       if (valid < o.min_valid && attempt < 100) continue;
       if (valid <= 0) {
         if (attempt >= 10000)
@@ -322,9 +313,7 @@ std::vector<Batch> ValidationCrops(const std::vector<StereoFrame>& frames, int p
       const int idx = (k * 7919) % (nu * nv);
       const int u0 = (idx % nu) * (f.left.cols - o.width) / std::max(1, nu - 1);
       const int v0 = (idx / nu) * (f.left.rows - o.height) / std::max(1, nv - 1);
-      float dmin;
-      double valid;
-      CropStats(f, u0, v0, o, &dmin, &valid);
+      const double valid = CropValid(f, u0, v0, o);
       if (valid < o.min_valid) continue;
       const DisparityPlane base{f.plane.a, f.plane.b, f.plane.c - o.residual_margin};
       out.push_back(FixedCrop(f, u0, v0, base, o, occluded ? 1000 + static_cast<int64_t>(out.size()) : -1));
