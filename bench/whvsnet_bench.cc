@@ -4,10 +4,11 @@
 // `whvs reconstruct --method whvs` runs: 256-row strips, the refinement's kernels, bf16. torch::InferenceMode, channels_last for the
 // convolutions, at::set_num_threads(WHVS_THREADS or 2).
 //
-// Run with and without jemalloc (first touch of fresh buffers is slow on these VMs):
-//   build-net/bench/whvs_bench_whvsnet
-//   LD_PRELOAD=libjemalloc.so.2 MALLOC_CONF=retain:true,dirty_decay_ms:-1,muzzy_decay_ms:-1 \
-//     build-net/bench/whvs_bench_whvsnet
+// glibc's allocator is tuned as `whvs` tunes it (core/memory.h: freed buffers reused, not
+// page-faulted anew). The context lines name the CPU's SIMD and the ISA limits of the run: to
+// time the kernels of an AVX2-only CPU on an AVX-512 one,
+//   ATEN_CPU_CAPABILITY=avx2 DNNL_MAX_CPU_ISA=AVX2 build/bench/whvs_bench_whvsnet
+// (frame-level figures as ratios to the plane-prior SGBM: bench/whvsnet-speed.sh).
 // Each benchmark runs one untimed warm-up call, then fixed iterations; peak_rss_MB is the
 // process's peak resident size so far (cumulative over the benchmarks run before).
 #include <sys/resource.h>
@@ -15,10 +16,12 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <string>
 
 #include <benchmark/benchmark.h>
 #include <torch/torch.h>
 
+#include "whvs/core/memory.h"
 #include "whvs/model/attention.h"
 #include "whvs/model/correlation.h"
 #include "whvs/model/decoder.h"
@@ -33,9 +36,21 @@ using namespace whvs::model;
 
 constexpr int64_t kH = 1280, kW = 1632;
 
+bool CpuHas(const char* feature) {
+#if defined(__x86_64__) && defined(__GNUC__)
+  __builtin_cpu_init();
+  if (std::string(feature) == "avx2") return __builtin_cpu_supports("avx2");
+  if (std::string(feature) == "avx512f") return __builtin_cpu_supports("avx512f");
+  if (std::string(feature) == "avx512bf16") return __builtin_cpu_supports("avx512bf16");
+#endif
+  (void)feature;
+  return false;
+}
+
 void Setup() {
   static bool done = false;
   if (done) return;
+  whvs::TuneAllocatorForLargeBuffers();
   const char* t = std::getenv("WHVS_THREADS");
   at::set_num_threads(t ? std::atoi(t) : 2);
   torch::manual_seed(0);
@@ -253,4 +268,15 @@ BENCHMARK(BM_Conv3x3Precision)->Arg(0)->Arg(1)->Iterations(10)->Unit(benchmark::
 
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  const auto env = [](const char* name) { const char* v = std::getenv(name); return std::string(v ? v : "unset"); };
+  benchmark::AddCustomContext("cpu_simd", std::string("avx2 ") + (CpuHas("avx2") ? "yes" : "no") + ", avx512f " +
+                                              (CpuHas("avx512f") ? "yes" : "no") + ", avx512_bf16 " +
+                                              (CpuHas("avx512bf16") ? "yes" : "no"));
+  benchmark::AddCustomContext("ATEN_CPU_CAPABILITY", env("ATEN_CPU_CAPABILITY"));
+  benchmark::AddCustomContext("DNNL_MAX_CPU_ISA", env("DNNL_MAX_CPU_ISA"));
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -8,6 +8,8 @@ whvs_library(model
           checksum.cc inflate.cc weights_file.cc
   DEPS whvs_core ${TORCH_LIBRARIES} OpenMP::OpenMP_CXX nlohmann_json::nlohmann_json)
 target_precompile_headers(whvs_model PRIVATE <torch/torch.h>)
+# Lets the inference kernels' exponentials vectorize (decoder.cc ConvexRows); no number changes.
+target_compile_options(whvs_model PRIVATE -fno-math-errno)
 
 whvs_test(model_test model_test.cc whvs_model)
 # (The test is one translation unit: a precompiled header would not save time there, and

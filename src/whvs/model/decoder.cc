@@ -1,6 +1,11 @@
 #include "whvs/model/decoder.h"
 
+#include <algorithm>
+#include <cmath>
 #include <string>
+#include <vector>
+
+#include <ATen/Parallel.h>
 
 #include "whvs/core/error.h"
 #include "whvs/model/check.h"
@@ -11,14 +16,60 @@ namespace whvs::model {
 namespace nn = torch::nn;
 namespace F = torch::nn::functional;
 
-torch::Tensor ConvexUpsample(const torch::Tensor& d, const torch::Tensor& mask, int64_t f) {
-  CheckDim(d, 4, "ConvexUpsample d", "[B, 1, h, w]");
-  CheckSize(d, 1, 1, "ConvexUpsample d", "[B, 1, h, w]");
-  CheckDim(mask, 4, "ConvexUpsample mask", "[B, 9*f*f, h, w]");
-  WHVS_CHECK(mask.size(0) == d.size(0) && mask.size(1) == 9 * f * f && mask.size(2) == d.size(2) &&
-                 mask.size(3) == d.size(3),
-             "ConvexUpsample mask: expected [", d.size(0), ", ", 9 * f * f, ", ", d.size(2), ", ",
-             d.size(3), "], got ", mask.sizes());
+namespace {
+
+// The weights' softmax and the weighted sum of ConvexUpsampleGeneric for the coarse rows
+// [r0, r1) (r = b h + y), in one pass: mask in channels_last order ([B, h, w, 9 f f]), d
+// [B, 1, h, w] contiguous, out [B, 1, h f, w f]. Compiled for AVX-512, AVX2 and the baseline,
+// picked at run time (the exponentials vectorize; CMakeLists: -fno-math-errno).
+__attribute__((target_clones("avx512f", "avx2", "default"))) void ConvexRows(const float* pm, const float* pd,
+                                                                             float* po, int64_t h, int64_t w,
+                                                                             int64_t f, int64_t r0, int64_t r1) {
+  const int64_t ff = f * f, channels = 9 * ff;
+  std::vector<float> mx(ff), sum(ff), acc(ff);
+  for (int64_t r = r0; r < r1; ++r) {
+    const int64_t bi = r / h, y = r % h;
+    for (int64_t x = 0; x < w; ++x) {
+      const float* m = pm + (r * w + x) * channels;
+      float nb[9];  // the 3 x 3 neighbours of (y, x), edge replicated, times f
+      for (int ky = 0; ky < 3; ++ky)
+        for (int kx = 0; kx < 3; ++kx) {
+          const int64_t yy = std::clamp<int64_t>(y + ky - 1, 0, h - 1), xx = std::clamp<int64_t>(x + kx - 1, 0, w - 1);
+          nb[ky * 3 + kx] = pd[(bi * h + yy) * w + xx] * static_cast<float>(f);
+        }
+      for (int64_t s = 0; s < ff; ++s) mx[s] = m[s], sum[s] = 0.f, acc[s] = 0.f;
+      for (int k = 1; k < 9; ++k)
+        for (int64_t s = 0; s < ff; ++s) mx[s] = std::max(mx[s], m[k * ff + s]);
+      for (int k = 0; k < 9; ++k) {
+        const float* mk = m + k * ff;
+#pragma omp simd
+        for (int64_t s = 0; s < ff; ++s) {
+          const float e = std::exp(mk[s] - mx[s]);
+          sum[s] += e;
+          acc[s] += e * nb[k];
+        }
+      }
+      for (int64_t i = 0; i < f; ++i)
+        for (int64_t j = 0; j < f; ++j) po[((r * f + i) * w + x) * f + j] = acc[i * f + j] / sum[i * f + j];
+    }
+  }
+}
+
+torch::Tensor ConvexUpsampleFast(const torch::Tensor& d_in, const torch::Tensor& mask_in, int64_t f) {
+  const int64_t b = d_in.size(0), h = d_in.size(2), w = d_in.size(3);
+  const auto mask = mask_in.contiguous(torch::MemoryFormat::ChannelsLast);
+  const auto d = d_in.contiguous();
+  auto out = torch::empty({b, 1, h * f, w * f}, d.options());
+  const float* pm = mask.data_ptr<float>();
+  const float* pd = d.data_ptr<float>();
+  float* po = out.data_ptr<float>();
+  at::parallel_for(0, b * h, 4, [&](int64_t r0, int64_t r1) { ConvexRows(pm, pd, po, h, w, f, r0, r1); });
+  return out;
+}
+
+}  // namespace
+
+torch::Tensor ConvexUpsampleGeneric(const torch::Tensor& d, const torch::Tensor& mask, int64_t f) {
   const int64_t b = d.size(0), h = d.size(2), w = d.size(3);
   Float32Scope fp32;  // convex weights and the disparity: float32 (precision.h)
   auto m = torch::softmax(Float(mask).reshape({b, 1, 9, f, f, h, w}), 2);  // reshape: mask may be channels_last
@@ -28,6 +79,24 @@ torch::Tensor ConvexUpsample(const torch::Tensor& d, const torch::Tensor& mask, 
   u = u.reshape({b, 1, 9, 1, 1, h, w});
   auto out = (m * u).sum(2);                       // [B, 1, f, f, h, w]
   return out.permute({0, 1, 4, 2, 5, 3}).reshape({b, 1, h * f, w * f});
+}
+
+torch::Tensor ConvexUpsample(const torch::Tensor& d, const torch::Tensor& mask, int64_t f) {
+  CheckDim(d, 4, "ConvexUpsample d", "[B, 1, h, w]");
+  CheckSize(d, 1, 1, "ConvexUpsample d", "[B, 1, h, w]");
+  CheckDim(mask, 4, "ConvexUpsample mask", "[B, 9*f*f, h, w]");
+  WHVS_CHECK(mask.size(0) == d.size(0) && mask.size(1) == 9 * f * f && mask.size(2) == d.size(2) &&
+                 mask.size(3) == d.size(3),
+             "ConvexUpsample mask: expected [", d.size(0), ", ", 9 * f * f, ", ", d.size(2), ", ",
+             d.size(3), "], got ", mask.sizes());
+  // Inference on the CPU: one fused pass (the generic form's softmax over a 7-D view, its
+  // copy and product took 107 ms of each 256-row strip on an AVX2 CPU, the pass 10 ms).
+  const bool grad = torch::GradMode::is_enabled() && (d.requires_grad() || mask.requires_grad());
+  if (!grad && d.device().is_cpu() && mask.device().is_cpu()) {
+    Float32Scope fp32;
+    return ConvexUpsampleFast(Float(d), Float(mask), f);
+  }
+  return ConvexUpsampleGeneric(d, mask, f);
 }
 
 DecoderImpl::DecoderImpl(const DecoderOptions& o) : options(o) {

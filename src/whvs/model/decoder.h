@@ -37,6 +37,9 @@ struct DecoderOutput {
 // up-sampling of d [B, 1, h, w] by `factor` with mask [B, 9*factor^2, h, w] (logits): the
 // convex combination described above, applied to factor · d. Exposed for tests.
 torch::Tensor ConvexUpsample(const torch::Tensor& d, const torch::Tensor& mask, int64_t factor);
+// The same with libtorch operations (differentiable; what ConvexUpsample runs when autograd
+// needs it or off the CPU).
+torch::Tensor ConvexUpsampleGeneric(const torch::Tensor& d, const torch::Tensor& mask, int64_t factor);
 
 class DecoderImpl : public torch::nn::Module {
  public:

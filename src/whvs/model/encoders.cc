@@ -60,6 +60,11 @@ torch::Tensor ForwardWeighted(nn::Sequential& seq, torch::Tensor x, const torch:
   return x;
 }
 
+torch::Tensor ChannelsLast(const torch::Tensor& x) {
+  if (x.dim() != 4 || x.suggest_memory_format() == torch::MemoryFormat::ChannelsLast) return x;
+  return torch::empty(x.sizes(), x.options().memory_format(torch::MemoryFormat::ChannelsLast)).copy_(x);
+}
+
 ResidualBlockImpl::ResidualBlockImpl(const ResidualBlockOptions& o) : options(o) {
   WHVS_CHECK(o.stride() == 1 || o.stride() == 2, "ResidualBlockOptions.stride: expected 1 or 2, got ",
              o.stride());

@@ -55,6 +55,12 @@ TORCH_MODULE(ResidualBlock);
 // and ResidualBlock of the sequence.
 torch::Tensor ForwardWeighted(torch::nn::Sequential& seq, torch::Tensor x, const torch::Tensor& position_weight);
 
+// x [B, C, H, W] with channels_last strides, also when C = 1: `contiguous(ChannelsLast)` keeps
+// a one-channel image's NCHW strides (it is contiguous in both senses), and a convolution then
+// runs in NCHW and hands its output to the next, channels_last, layer through a copy at full
+// size (measured: 40 ms of each 256-row strip on an AVX2 CPU).
+torch::Tensor ChannelsLast(const torch::Tensor& x);
+
 // Widths and depths are set by cost: at 1632x1280 one 3x3 32->32 conv at 1/2 resolution is
 // 4.8 GMAC, so a RAFT-like encoder with residual blocks at 1/2 costs ~100 GFLOP per image and
 // ~2 s for the three encoder passes on 2 cores (measured, first version). The defaults put

@@ -307,6 +307,39 @@ TEST_F(ModelTest, ConvexUpsampleKeepsConstantsAndScales) {
   EXPECT_NEAR(up2[0][0][8 + 3][8 + 5].item<double>(), 8.0 * 5.0, 1e-4);  // centre cell (1,1): mean of ramp 3x3 = 5
 }
 
+// The inference pass of ConvexUpsample gives the generic (differentiable) form's numbers:
+// B = 2, factors 4 and 8, mask logits of either memory format with a wide range, edges.
+TEST_F(ModelTest, ConvexUpsampleFastEqualsGeneric) {
+  for (const int64_t f : {4, 8}) {
+    auto d = torch::rand({2, 1, 5, 7}) * 40.0 - 5.0;
+    auto mask = torch::randn({2, 9 * f * f, 5, 7}) * 6.0;
+    const auto ref = ConvexUpsampleGeneric(d, mask, f);
+    for (const auto fmt : {torch::MemoryFormat::Contiguous, torch::MemoryFormat::ChannelsLast}) {
+      const auto fast = ConvexUpsample(d, mask.contiguous(fmt), f);
+      ASSERT_EQ(fast.sizes(), ref.sizes());
+      EXPECT_LT(MaxAbs(fast - ref), 1e-5 * (1.0 + MaxAbs(ref))) << "factor " << f;
+    }
+  }
+  // With gradients needed it is the generic form, and differentiable.
+  auto d = (torch::rand({1, 1, 3, 4}) * 10.0).requires_grad_(true);
+  ConvexUpsample(d, torch::randn({1, 9 * 16, 3, 4}), 4).sum().backward();
+  ASSERT_TRUE(d.grad().defined());
+  EXPECT_NEAR(d.grad().sum().item<double>(), 4.0 * 16.0 * 12.0, 1e-3);  // convex weights: d(sum)/dd = f f f per cell
+}
+
+// ChannelsLast gives a one-channel image channels_last strides (contiguous(ChannelsLast)
+// keeps NCHW ones), values unchanged; a tensor already channels_last is returned as is.
+TEST_F(ModelTest, ChannelsLastForOneChannel) {
+  auto x = torch::rand({2, 1, 8, 16});
+  EXPECT_EQ(x.contiguous(torch::MemoryFormat::ChannelsLast).stride(1), 8 * 16);  // what libtorch does
+  auto y = ChannelsLast(x);
+  EXPECT_EQ(y.stride(1), 1);
+  EXPECT_EQ(y.suggest_memory_format(), torch::MemoryFormat::ChannelsLast);
+  EXPECT_EQ(MaxAbs(y - x), 0.0);
+  auto z = torch::rand({1, 4, 8, 16}).contiguous(torch::MemoryFormat::ChannelsLast);
+  EXPECT_EQ(ChannelsLast(z).data_ptr(), z.data_ptr());
+}
+
 TEST_F(ModelTest, ShapesAndDisparityScaling) {
   WhvsNet net(WhvsNetOptions{});
   auto left = torch::rand({1, 1, 64, 96}) * 2 - 1, right = torch::rand({1, 1, 64, 96}) * 2 - 1;

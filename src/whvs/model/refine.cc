@@ -155,7 +155,7 @@ RefineOutput RefineImpl::forward(const torch::Tensor& left, const torch::Tensor&
   WHVS_CHECK(d8.size(0) == b && d8.size(1) == 1 && d8.size(2) * 2 == h && d8.size(3) * 2 == w,
              "Refine d8: expected [", b, ", 1, ", h / 2, ", ", w / 2, "], got ", d8.sizes());
   CheckMap(position_weight, 2 * b, left.size(2), left.size(3), "Refine position_weight");
-  auto feats = Float(ForwardWeighted(encoder_, torch::cat({left, right}, 0).contiguous(torch::MemoryFormat::ChannelsLast),
+  auto feats = Float(ForwardWeighted(encoder_, ChannelsLast(torch::cat({left, right}, 0)),
                                      position_weight))
                    .contiguous();
   auto fl = feats.narrow(0, 0, b), fr = feats.narrow(0, b, b);

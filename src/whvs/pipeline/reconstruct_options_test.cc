@@ -131,6 +131,7 @@ const Fields kWhvs = {  // in a build with WHVS-Net only
     {"precision", "precision"},
     {"temporal", "temporal"},
     {"strip_rows", "strip_rows"},
+    {"parallel", "parallel"},
     {"strip_overlap", "strip_overlap"},
     {"left_context", "left_context"},
     {"key_mask_margin", "key_mask_margin"},

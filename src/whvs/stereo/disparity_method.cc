@@ -129,6 +129,10 @@ DisparityMethod WhvsNetMethod() {
       .Add(Info("temporal", "!--no-temporal", "whvs: no temporal fusion of t-1, t, t+1 (Eqs. 15-16)"),
            WHVS_FIELD(whvs.temporal))
       .Add(Info("strip_rows", "--strip-rows", "whvs: rows per network pass"), WHVS_FIELD(whvs.strip_rows))
+      .Add(Info("parallel", "--parallel",
+                "whvs on cpu: strips = a frame's strips on parallel threads, one libtorch thread each (degrades "
+                "in proportion on a busy CPU); ops = libtorch's threads inside one strip at a time"),
+           WHVS_FIELD(whvs.parallel))
       .Add(Info("left_context", "!--no-left-context",
                 "whvs: the network's window starts at the region's left edge, not left of it"),
            WHVS_FIELD(whvs.left_context))

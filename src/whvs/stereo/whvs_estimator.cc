@@ -6,6 +6,7 @@
 #include <cstring>
 #include <filesystem>
 #include <limits>
+#include <string>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -50,6 +51,12 @@ std::string WhvsEstimator::ResolveModelPath(const std::string& requested) {
 std::string WhvsEstimator::ResolvePrecision(const DisparityOptions& options) {
   if (options.whvs.precision != "auto") return options.whvs.precision;
   if (options.whvs.device != "cpu") return "fp32";
+  // oneDNN limited to an ISA without bf16 (DNNL_MAX_CPU_ISA, e.g. AVX2 to time what an
+  // AVX2-only CPU runs) has no bf16 convolutions either.
+  if (const char* isa = std::getenv("DNNL_MAX_CPU_ISA")) {
+    const std::string s = isa;
+    if (s.find("BF16") == std::string::npos && s.find("AMX") == std::string::npos && s != "ALL") return "fp32";
+  }
 #if defined(__x86_64__) && defined(__GNUC__)
   return __builtin_cpu_supports("avx512bf16") ? "bf16" : "fp32";
 #else
@@ -66,7 +73,10 @@ WhvsEstimator::WhvsEstimator(const DisparityOptions& options) : impl_(std::make_
     WHVS_CHECK(torch::cuda::is_available(), "whvs: --device cuda: this libtorch has no CUDA device");
     impl_->device = torch::Device(torch::kCUDA);
   }
-  model::SetIntraOpThreads(options.threads);  // 0: the process's cores (model/threads.h)
+  // Threads (header): "strips" runs a frame's strips on parallel threads, "ops" one strip at a
+  // time with libtorch's threads inside it.
+  threads_ = options.threads > 0 ? options.threads : model::DefaultIntraOpThreads();
+  model::SetIntraOpThreads(threads_);
   impl_->net = model::LoadWhvsNet(model_path_, impl_->device);
   impl_->net->eval();
   if (impl_->net->options.channels_last()) model::UseChannelsLast(*impl_->net);
@@ -254,52 +264,80 @@ WhvsEstimator::StripMaps WhvsEstimator::MaskMaps(const cv::Size& size, const Dis
   return s;
 }
 
-cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
-  CheckStereoPair(left, right, "whvs");
-  const cv::Rect roi = options_.roi.area() > 0 ? (options_.roi & cv::Rect(0, 0, left.cols, left.rows))
-                                               : cv::Rect(0, 0, left.cols, left.rows);
-  WHVS_CHECK(roi.area() > 0, "whvs: the region ", options_.roi, " is outside the ", left.cols, "x", left.rows, " image");
+// How a region is cut into strips and where each strip's window lies (Compute).
+struct WhvsEstimator::StripPlan {
+  cv::Rect roi;
+  int strip = 0, pad = 0, x0 = 0, W = 0;
+  DisparityPlane base;
+  std::vector<int> starts;
+};
+
+WhvsEstimator::StripPlan WhvsEstimator::PlanStrips(const cv::Mat& left) const {
+  StripPlan p;
+  p.roi = options_.roi.area() > 0 ? (options_.roi & cv::Rect(0, 0, left.cols, left.rows))
+                                  : cv::Rect(0, 0, left.cols, left.rows);
+  WHVS_CHECK(p.roi.area() > 0, "whvs: the region ", options_.roi, " is outside the ", left.cols, "x", left.rows,
+             " image");
   const int m = static_cast<int>(impl_->net->size_multiple());
-  const int strip = std::min(options_.whvs.strip_rows, (roi.height + m - 1) / m * m) / m * m;
-  const int overlap = std::min(options_.whvs.strip_overlap, strip / 4);
+  p.strip = std::min(options_.whvs.strip_rows, (p.roi.height + m - 1) / m * m) / m * m;
+  const int overlap = std::min(options_.whvs.strip_overlap, p.strip / 4);
   const int margin = static_cast<int>(impl_->net->options.residual_margin());
-  const DisparityPlane base = WarpBase(has_guess_ ? &guess_ : nullptr, options_.min_disparity, margin);
-  WHVS_CHECK(std::abs(1 - base.a) > 1e-3, "whvs: degenerate sea-plane guess (a = ", base.a, ")");
+  p.base = WarpBase(has_guess_ ? &guess_ : nullptr, options_.min_disparity, margin);
+  WHVS_CHECK(std::abs(1 - p.base.a) > 1e-3, "whvs: degenerate sea-plane guess (a = ", p.base.a, ")");
   // Left context: the first 2 margin columns of a window have their matches left of it, so the
   // window starts that far (+ 16 px) left of the region, as far as the image allows.
-  const int pad = options_.whvs.left_context ? std::clamp(2 * margin + 16, 0, roi.x) : 0;
-  const int x0 = roi.x - pad, W = (roi.width + pad + m - 1) / m * m;
-  cv::Mat out(left.size(), CV_32FC1, cv::Scalar(std::numeric_limits<float>::quiet_NaN()));
-  torch::InferenceMode guard;
-  const std::vector<int> starts = StripStarts(roi, strip, overlap);
-  for (size_t k = 0; k < starts.size(); ++k) {
-    const int y0 = starts[k];
-    const cv::Rect window(x0, y0, W, strip);
-    auto l = Window(left, x0, y0, W, strip).to(impl_->device);
-    auto r = Window(WarpRightByPlane(right, base, window, cv::INTER_CUBIC, cv::BORDER_REPLICATE), 0, 0, W, strip)
-                 .to(impl_->device);
-    const StripMaps s = MaskMaps(left.size(), base, window);
-    torch::Tensor d;
-    {
-      model::BFloat16Autocast bf16(bf16_);
-      d = impl_->net->forward(l, r, impl_->extrinsics, s.keys, s.candidates, s.norm, s.prior, s.prior_weight)
-              .disparity.to(torch::kCPU).to(torch::kFloat32).contiguous();
-    }
-    const float* p = d.data_ptr<float>();
-    // Rows this strip owns: from the middle of the overlap with the previous strip to the
-    // middle of the overlap with the next one. d = base + (1 - a) d' (plane_prior.h).
-    const int own0 = k == 0 ? y0 : (y0 + starts[k - 1] + strip) / 2;
-    const int own1 = k + 1 == starts.size() ? std::min(roi.br().y, y0 + strip) : (y0 + strip + starts[k + 1]) / 2;
-    for (int y = own0; y < own1; ++y) {
-      float* o = out.ptr<float>(y);
-      const float* q = p + int64_t(y - y0) * W + pad;
-      for (int x = 0; x < roi.width; ++x) {
-        const int u = roi.x + x;
-        const float dv = static_cast<float>(base.At(u, y) + (1 - base.a) * q[x]);
-        o[u] = (std::isfinite(dv) && u - dv >= 0) ? dv : std::numeric_limits<float>::quiet_NaN();
-      }
+  p.pad = options_.whvs.left_context ? std::clamp(2 * margin + 16, 0, p.roi.x) : 0;
+  p.x0 = p.roi.x - p.pad;
+  p.W = (p.roi.width + p.pad + m - 1) / m * m;
+  p.starts = StripStarts(p.roi, p.strip, overlap);
+  return p;
+}
+
+// The network's residual d' [1, 1, strip, W] (CPU, float32) of strip k.
+torch::Tensor WhvsEstimator::StripResidual(const cv::Mat& left, const cv::Mat& right, const StripPlan& p,
+                                           size_t k) const {
+  torch::InferenceMode guard;  // thread-local: set in the thread that runs the strip
+  const cv::Rect window(p.x0, p.starts[k], p.W, p.strip);
+  auto l = Window(left, window.x, window.y, p.W, p.strip).to(impl_->device);
+  auto r = Window(WarpRightByPlane(right, p.base, window, cv::INTER_CUBIC, cv::BORDER_REPLICATE), 0, 0, p.W, p.strip)
+               .to(impl_->device);
+  const StripMaps s = MaskMaps(left.size(), p.base, window);
+  model::BFloat16Autocast bf16(bf16_);
+  return impl_->net->forward(l, r, impl_->extrinsics, s.keys, s.candidates, s.norm, s.prior, s.prior_weight)
+      .disparity.to(torch::kCPU)
+      .to(torch::kFloat32)
+      .contiguous();
+}
+
+// Writes the rows strip k owns, d = base + (1 - a) d', into out: from the middle of the
+// overlap with the previous strip to the middle of the overlap with the next one.
+void WhvsEstimator::WriteStrip(const StripPlan& p, size_t k, const torch::Tensor& residual, cv::Mat& out) {
+  const float* q0 = residual.data_ptr<float>();
+  const int y0 = p.starts[k], n = static_cast<int>(p.starts.size());
+  const int own0 = k == 0 ? y0 : (y0 + p.starts[k - 1] + p.strip) / 2;
+  const int own1 = static_cast<int>(k) + 1 == n ? std::min(p.roi.br().y, y0 + p.strip) : (y0 + p.strip + p.starts[k + 1]) / 2;
+  for (int y = own0; y < own1; ++y) {
+    float* o = out.ptr<float>(y);
+    const float* q = q0 + int64_t(y - y0) * p.W + p.pad;
+    for (int x = 0; x < p.roi.width; ++x) {
+      const int u = p.roi.x + x;
+      const float dv = static_cast<float>(p.base.At(u, y) + (1 - p.base.a) * q[x]);
+      o[u] = (std::isfinite(dv) && u - dv >= 0) ? dv : std::numeric_limits<float>::quiet_NaN();
     }
   }
+}
+
+cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
+  CheckStereoPair(left, right, "whvs");
+  const StripPlan plan = PlanStrips(left);
+  cv::Mat out(left.size(), CV_32FC1, cv::Scalar(std::numeric_limits<float>::quiet_NaN()));
+  // Strips in parallel (model/threads.h), each with threads / workers intra-op threads; the
+  // strips own disjoint output rows.
+  const int n = static_cast<int>(plan.starts.size());
+  const int workers = impl_->device.is_cpu() && options_.whvs.parallel == "strips" ? std::min(threads_, n) : 1;
+  model::ForEachOnWorkers(plan.starts.size(), workers, std::max(1, threads_ / workers), [&](size_t k) {
+    WriteStrip(plan, k, StripResidual(left, right, plan, k), out);
+  });
   has_guess_ = false;  // one guess per frame
   return out;
 }

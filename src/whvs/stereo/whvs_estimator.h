@@ -18,7 +18,13 @@
 //
 // The model file: WhvsNetOptions.model, else $WHVS_MODEL, else models/whvsnet.pt of the
 // source tree (WHVS_MODELS_DIR, compiled in). Runs on CPU (or "cuda" when libtorch has it),
-// in torch::InferenceMode, with the threads of DisparityOptions.threads (0 = all cores),
+// in torch::InferenceMode, with the threads of DisparityOptions.threads (0 = all cores):
+// WhvsNetOptions.parallel "strips" (the default) runs a frame's strips on min(threads, strips)
+// parallel threads, each with threads / that many libtorch threads (one on a 2-core machine),
+// so that no OpenMP team spin-waits for a thread that another process has descheduled
+// (beside a busy loop on one of two cores a frame took 1.3x its time, against 3.1x with
+// "ops", libtorch's threads inside one strip at a time; unloaded "ops" is ~9% faster on
+// two cores: bench/whvsnet-speed.sh, docs/whvsnet.md); on cuda strips run one at a time;
 // convolution weights in channels_last order. WhvsNetOptions.precision "bf16" runs the
 // convolutions in bfloat16 and everything that carries a disparity in float32
 // (model/precision.h); "auto" (the default) picks bf16 on a CPU with AVX512-BF16 (where it is
@@ -59,6 +65,10 @@
 #include <string>
 
 #include "whvs/stereo/disparity_estimator.h"
+
+namespace at {
+class Tensor;
+}
 #include "whvs/stereo/plane_prior.h"
 
 namespace whvs {
@@ -94,7 +104,12 @@ class WhvsEstimator : public DisparityEstimator {
   cv::Mat prior_left_, prior_right_;  // SetMasks: 255 = a masked region whose keys get the guess as cue
   cv::Mat key_left_, key_right_, candidates_right_;  // candidates: the right mask as given (not grown)  // SetMasks, grown by key_mask_margin (255 = usable, 0 = masked)
   bool bf16_ = false;
+  int threads_ = 1;  // DisparityOptions.threads resolved (0 = the process's cores)
   struct StripMaps;  // a strip's mask-derived maps (keys, candidates, GroupNorm weights, key prior)
+  struct StripPlan;  // the region's strips and their windows
+  StripPlan PlanStrips(const cv::Mat& left) const;
+  at::Tensor StripResidual(const cv::Mat& left, const cv::Mat& right, const StripPlan& plan, size_t k) const;
+  static void WriteStrip(const StripPlan& plan, size_t k, const at::Tensor& residual, cv::Mat& out);
   StripMaps MaskMaps(const cv::Size& size, const DisparityPlane& base, const cv::Rect& window) const;
 };
 

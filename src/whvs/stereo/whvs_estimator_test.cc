@@ -5,7 +5,9 @@
 #include <omp.h>
 #include <torch/torch.h>
 
+#include <atomic>
 #include <cmath>
+#include <vector>
 #include <cstdlib>
 
 #include "whvs/core/hash.h"
@@ -279,6 +281,65 @@ TEST(WhvsEstimatorTest, TorchThreadsFollowOptionOrCores) {
   EXPECT_EQ(at::get_num_threads(), model::DefaultIntraOpThreads());
   if (!std::getenv("OMP_NUM_THREADS")) EXPECT_EQ(at::get_num_threads(), omp_get_num_procs());
   at::set_num_threads(before);
+}
+
+// Strips on parallel threads (one libtorch thread each) give the numbers of one strip at a
+// time on one thread: each strip's rows are written once, by the same single-threaded kernels.
+// The option is checked by name.
+TEST(WhvsEstimatorTest, ParallelStripsEqualSequential) {
+  const auto dir = testing::TestDir();
+  DisparityOptions o = TinyOptions(dir, 10, 64);
+  o.whvs.strip_rows = 64;
+  o.whvs.strip_overlap = 16;
+  const cv::Mat l = Texture(160, 200, 5), r = Texture(160, 200, 6);
+  o.whvs.parallel = "ops";
+  o.threads = 1;
+  const cv::Mat seq = DisparityEstimator::Create(o)->Compute(l, r);
+  o.whvs.parallel = "strips";
+  o.threads = 3;  // 3 workers over the 5 strips of 200 rows
+  const cv::Mat par = DisparityEstimator::Create(o)->Compute(l, r);
+  ASSERT_EQ(seq.size(), par.size());
+  int compared = 0;
+  for (int v = 0; v < seq.rows; ++v)
+    for (int u = 0; u < seq.cols; ++u) {
+      const float a = seq.at<float>(v, u), b = par.at<float>(v, u);
+      ASSERT_EQ(std::isnan(a), std::isnan(b)) << u << "," << v;
+      if (std::isnan(a)) continue;
+      ASSERT_NEAR(a, b, 1e-5) << u << "," << v;
+      ++compared;
+    }
+  EXPECT_GT(compared, seq.rows * seq.cols / 2);
+  o.whvs.parallel = "rows";
+  try {
+    o.Check();
+    ADD_FAILURE() << "parallel = rows accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("disparity.parallel"), std::string::npos) << e.what();
+  }
+}
+
+// ForEachOnWorkers: every task once, each on a thread with the given OpenMP count, the calling
+// thread's count restored, a task's exception rethrown after the others stopped.
+TEST(WhvsEstimatorTest, ForEachOnWorkersRunsEachTaskOnce) {
+  const int before = omp_get_max_threads();
+  std::vector<std::atomic<int>> runs(23);
+  std::atomic<int> wrong_count{0};
+  model::ForEachOnWorkers(runs.size(), 4, 2, [&](size_t k) {
+    runs[k]++;
+    if (omp_get_max_threads() != 2) wrong_count++;
+  });
+  for (size_t k = 0; k < runs.size(); ++k) EXPECT_EQ(runs[k].load(), 1) << k;
+  EXPECT_EQ(wrong_count.load(), 0);
+  EXPECT_EQ(omp_get_max_threads(), before);
+  std::atomic<int> done{0};
+  EXPECT_THROW(model::ForEachOnWorkers(50, 3, 1,
+                                       [&](size_t k) {
+                                         if (k == 7) throw Error("task 7 failed");
+                                         done++;
+                                       }),
+               Error);
+  EXPECT_LT(done.load(), 50);
+  EXPECT_EQ(omp_get_max_threads(), before);
 }
 
 }  // namespace
