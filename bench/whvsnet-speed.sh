@@ -9,7 +9,7 @@
 #                 4 Hz, rendered into a temporary folder)
 #        REPEATS  rounds (default 2)
 #        ISA      native (default) | avx2: libtorch and oneDNN limited to AVX2
-#                 (ATEN_CPU_CAPABILITY=avx2, DNNL_MAX_CPU_ISA=AVX2; OpenCV's AVX-512 paths off),
+#                 (ATEN_CPU_CAPABILITY=avx2, DNNL_MAX_CPU_ISA=AVX2; Debian's OpenCV has no AVX-512 paths),
 #                 the kernels an AVX2-only CPU runs; precision auto is then fp32
 #        HOG      1: a busy loop on one core during every run (another process on the CPU)
 #        CONFIGS  rows, ';'-separated "label|whvs reconstruct flags" (default below)
@@ -33,14 +33,14 @@ if [ -z "$RUN" ]; then
 fi
 case $ISA in
   native) ;;
-  avx2) export ATEN_CPU_CAPABILITY=avx2 DNNL_MAX_CPU_ISA=AVX2 OPENCV_CPU_DISABLE=AVX512_SKX,AVX512_COMMON ;;
+  avx2) export ATEN_CPU_CAPABILITY=avx2 DNNL_MAX_CPU_ISA=AVX2 ;;
   *) echo "ISA: expected native or avx2, got '$ISA'" >&2; exit 1 ;;
 esac
 flags=$(grep -m1 '^flags' /proc/cpuinfo || true)
 has() { case " $flags " in *" $1 "*) echo yes;; *) echo no;; esac; }
 echo "CPU: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | xargs), $(nproc) cores;" \
   "avx2 $(has avx2), avx512f $(has avx512f), avx512_bf16 $(has avx512_bf16); run ISA: $ISA; hog: ${HOG:-0};" \
-  "$(date -u +%Y-%m-%d) commit $(git rev-parse --short HEAD 2>/dev/null || echo unknown)"
+  "$(date -u +%Y-%m-%d) commit $(git rev-parse --short HEAD 2>/dev/null || echo unknown)$(git diff --quiet HEAD -- src apps 2>/dev/null || echo +modified)"
 if [ "${HOG:-0}" = 1 ]; then
   sh -c 'while :; do :; done' &
   HOG_PID=$!

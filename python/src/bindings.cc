@@ -819,7 +819,7 @@ Keyword arguments (the options of this build's methods, DisparityOptionTable in 
   WHVS-Net: model="" (weights file; default $WHVS_MODEL or models/whvsnet.pt), device="cpu", precision="auto" (fp32 | bf16: bfloat16 convolutions on CPU; auto = bf16 with AVX512-BF16),
   plane=(a, b, c) (the sea-plane disparity guess d = a u + b v + c: the right view is warped by it less the model's
   residual margin, and the network finds the waves' residual within 2 x margin; without it the right view is
-  shifted by min_disparity), strip_rows=256, strip_overlap=48, parallel="strips" (or "ops"), left_context=True
+  shifted by min_disparity), strip_rows=256, strip_overlap=64, parallel="strips" (or "ops"), left_context=True
   (the network's window starts left of the region),
   mask_left, mask_right (2-D uint8 arrays of the images' shape, 0 = occluded: no attention keys there, or, in
   regions holding a disk of key_prior_radius=8 px and with plane and key_prior=True, keys with the sea-plane

@@ -1,4 +1,4 @@
-whvs_library(core SOURCES logging.cc progress.cc fs.cc interrupt.cc memory.cc parallel.cc fftw_planner.cc
+whvs_library(core SOURCES logging.cc progress.cc fs.cc interrupt.cc memory.cc parallel.cc fftw_planner.cc cpu_load.cc
   DEPS nlohmann_json::nlohmann_json)
 if(WHVS_WITH_MPI)
   target_link_libraries(whvs_core PUBLIC MPI::MPI_CXX)

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "whvs/core/cpu_load.h"
 #include "whvs/core/error.h"
 #include "whvs/core/fs.h"
 #include "whvs/core/logging.h"
@@ -12,6 +13,26 @@
 
 namespace whvs {
 namespace {
+
+// The kernel's counters as /proc shows them (proc(5)): the busy ticks of the summary line, a
+// process's utime + stime behind a command name with spaces and parentheses, the cores others
+// used between two readings.
+TEST(CpuLoad, ParsesCountersAndSubtractsOwnTime) {
+  EXPECT_EQ(OtherCpuLoad::BusyTicks("cpu  100 5 40 9000 7 3 2 1 0 0"), 100 + 5 + 40 + 3 + 2 + 1);
+  EXPECT_EQ(OtherCpuLoad::BusyTicks("cpu0 100 5 40 9000 7 3 2 1 0 0"), -1);  // a per-core line
+  EXPECT_EQ(OtherCpuLoad::BusyTicks("cpu 1 2 3"), -1);
+  const std::string stat = "4144 (my (odd) prog) R 4137 4137 26885 0 -1 4194304 130 0 0 0 250 31 0 0 20 0 1";
+  EXPECT_EQ(OtherCpuLoad::ProcessTicks(stat), 250 + 31);
+  EXPECT_EQ(OtherCpuLoad::ProcessTicks("4144 (x) R 1 2"), -1);
+  EXPECT_EQ(OtherCpuLoad::ProcessTicks("no parenthesis"), -1);
+  // 2 s at 100 ticks/s: 300 busy ticks of which 180 ours -> others used 0.6 cores.
+  EXPECT_NEAR(OtherCpuLoad::OtherCores(1000, 500, 1300, 680, 100, 2.0), 0.6, 1e-12);
+  EXPECT_EQ(OtherCpuLoad::OtherCores(1000, 500, 1100, 650, 100, 2.0), 0.0);  // counter skew: not negative
+  EXPECT_EQ(OtherCpuLoad::OtherCores(-1, 500, 1100, 650, 100, 2.0), -1);
+  OtherCpuLoad load;  // on this machine: readable, a finite number of cores
+  const double cores = load.Sample();
+  EXPECT_TRUE(cores == -1 || (cores >= 0 && cores < 4096)) << cores;
+}
 
 TEST(Error, CheckThrowsWithMessage) {
   try {

@@ -155,7 +155,8 @@ void WhvsNetOptions::Check() const {
   WHVS_CHECK(precision == "auto" || precision == "fp32" || precision == "bf16",
              "disparity.precision: expected auto, fp32 or bf16, got '", precision, "'");
   WHVS_CHECK(precision != "bf16" || device == "cpu", "disparity.precision: bf16 is for the cpu device only");
-  WHVS_CHECK(parallel == "strips" || parallel == "ops", "disparity.parallel: expected strips or ops, got '",
+  WHVS_CHECK(parallel == "auto" || parallel == "strips" || parallel == "ops",
+             "disparity.parallel: expected auto, strips or ops, got '",
              parallel, "'");
   WHVS_CHECK(strip_rows >= 64 && strip_overlap >= 0 && 2 * strip_overlap < strip_rows,
              "disparity.strip_rows/strip_overlap: need strip_rows >= 64 and 0 <= 2 x overlap < strip_rows, got ",

@@ -47,8 +47,8 @@ struct WhvsNetOptions {
   std::string device = "cpu";    // cpu | cuda
   std::string precision = "auto";  // auto | fp32 | bf16 (bfloat16 convolutions, CPU; auto: bf16 where the CPU has AVX512-BF16)
   bool temporal = true;          // fuse t-1, t, t+1 (Eqs. 15-16) in the sequence pipeline
-  int strip_rows = 256, strip_overlap = 48;  // px (48: six strips for the 1280 rows of the paper's region, a multiple of 2 and 3 workers)
-  std::string parallel = "strips";  // strips (one thread per strip, one libtorch thread each) | ops (libtorch's threads, one strip at a time)
+  int strip_rows = 256, strip_overlap = 64;  // px
+  std::string parallel = "auto";  // auto | strips (one thread per strip, one libtorch thread each) | ops (libtorch's threads, one strip at a time)
   bool left_context = true;      // the network's window starts left of the region (whvs_estimator.h)
   int key_mask_margin = 16;      // px: the right mask grown by this for the attention keys' matches (SetMasks)
   bool key_prior = true;         // wide masked regions' keys keep their place with the sea-plane guess as cue (whvs_estimator.h)

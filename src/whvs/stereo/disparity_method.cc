@@ -130,8 +130,9 @@ DisparityMethod WhvsNetMethod() {
            WHVS_FIELD(whvs.temporal))
       .Add(Info("strip_rows", "--strip-rows", "whvs: rows per network pass"), WHVS_FIELD(whvs.strip_rows))
       .Add(Info("parallel", "--parallel",
-                "whvs on cpu: strips = a frame's strips on parallel threads, one libtorch thread each (degrades "
-                "in proportion on a busy CPU); ops = libtorch's threads inside one strip at a time"),
+                "whvs on cpu: strips = a frame's strips on parallel threads, one libtorch thread each (slowed only "
+                "in proportion by other processes); ops = libtorch's threads inside one strip at a time (faster on "
+                "an idle CPU); auto = strips while other processes kept a quarter core busy during the last frame"),
            WHVS_FIELD(whvs.parallel))
       .Add(Info("left_context", "!--no-left-context",
                 "whvs: the network's window starts at the region's left edge, not left of it"),

@@ -12,7 +12,9 @@
 #include <opencv2/imgproc.hpp>
 #include <torch/torch.h>
 
+#include "whvs/core/cpu_load.h"
 #include "whvs/core/error.h"
+#include "whvs/core/logging.h"
 #include "whvs/model/precision.h"
 #include "whvs/model/threads.h"
 #include "whvs/model/whvs_net.h"
@@ -27,6 +29,7 @@ namespace whvs {
 namespace fs = std::filesystem;
 
 struct WhvsEstimator::Impl {
+  OtherCpuLoad load;  // parallel "auto": other processes' use of the CPU since the last frame
   model::WhvsNet net{nullptr};
   torch::Device device{torch::kCPU};
   torch::Tensor extrinsics;  // [1, 12]
@@ -327,6 +330,17 @@ void WhvsEstimator::WriteStrip(const StripPlan& p, size_t k, const torch::Tensor
   }
 }
 
+// "auto": strips while other processes kept over a quarter of a core busy since the previous
+// frame (or since the model was loaded), else libtorch's threads (header).
+bool WhvsEstimator::StripsInParallel() const {
+  if (options_.whvs.parallel != "auto") return options_.whvs.parallel == "strips";
+  const double others = impl_->load.Sample();
+  const bool strips = others > 0.25;
+  WHVS_LOG_DEBUG("whvs: other processes used ", others, " cores since the last frame: ",
+                 strips ? "strips in parallel" : "libtorch's threads");
+  return strips;
+}
+
 cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
   CheckStereoPair(left, right, "whvs");
   const StripPlan plan = PlanStrips(left);
@@ -334,7 +348,7 @@ cv::Mat WhvsEstimator::Compute(const cv::Mat& left, const cv::Mat& right) {
   // Strips in parallel (model/threads.h), each with threads / workers intra-op threads; the
   // strips own disjoint output rows.
   const int n = static_cast<int>(plan.starts.size());
-  const int workers = impl_->device.is_cpu() && options_.whvs.parallel == "strips" ? std::min(threads_, n) : 1;
+  const int workers = impl_->device.is_cpu() && StripsInParallel() ? std::min(threads_, n) : 1;
   model::ForEachOnWorkers(plan.starts.size(), workers, std::max(1, threads_ / workers), [&](size_t k) {
     WriteStrip(plan, k, StripResidual(left, right, plan, k), out);
   });

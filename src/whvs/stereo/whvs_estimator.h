@@ -19,12 +19,15 @@
 // The model file: WhvsNetOptions.model, else $WHVS_MODEL, else models/whvsnet.pt of the
 // source tree (WHVS_MODELS_DIR, compiled in). Runs on CPU (or "cuda" when libtorch has it),
 // in torch::InferenceMode, with the threads of DisparityOptions.threads (0 = all cores):
-// WhvsNetOptions.parallel "strips" (the default) runs a frame's strips on min(threads, strips)
-// parallel threads, each with threads / that many libtorch threads (one on a 2-core machine),
-// so that no OpenMP team spin-waits for a thread that another process has descheduled
-// (beside a busy loop on one of two cores a frame took 1.3x its time, against 3.1x with
-// "ops", libtorch's threads inside one strip at a time; unloaded "ops" is ~9% faster on
-// two cores: bench/whvsnet-speed.sh, docs/whvsnet.md); on cuda strips run one at a time;
+// WhvsNetOptions.parallel "strips" runs a frame's strips on min(threads, strips) parallel
+// threads, each with threads / that many libtorch threads (one on a 2-core machine), so that
+// no OpenMP team spin-waits for a thread that another process has descheduled (beside a busy
+// loop on one of two cores a frame took 1.3x its time, against 3.1x with "ops", libtorch's
+// threads inside one strip at a time, which is 10-15% faster on an idle two-core CPU: 7 strips
+// do not share out evenly over 2 threads; bench/whvsnet-speed.sh, docs/whvsnet.md). "auto" (the
+// default) takes strips for a frame when other processes kept over a quarter of a core busy
+// since the previous one (core/cpu_load.h), else ops; the two differ in rounding only. On cuda
+// strips run one at a time;
 // convolution weights in channels_last order. WhvsNetOptions.precision "bf16" runs the
 // convolutions in bfloat16 and everything that carries a disparity in float32
 // (model/precision.h); "auto" (the default) picks bf16 on a CPU with AVX512-BF16 (where it is
@@ -105,6 +108,7 @@ class WhvsEstimator : public DisparityEstimator {
   cv::Mat key_left_, key_right_, candidates_right_;  // candidates: the right mask as given (not grown)  // SetMasks, grown by key_mask_margin (255 = usable, 0 = masked)
   bool bf16_ = false;
   int threads_ = 1;  // DisparityOptions.threads resolved (0 = the process's cores)
+  bool StripsInParallel() const;  // this frame's layout (parallel, "auto": from the CPU's load)
   struct StripMaps;  // a strip's mask-derived maps (keys, candidates, GroupNorm weights, key prior)
   struct StripPlan;  // the region's strips and their windows
   StripPlan PlanStrips(const cv::Mat& left) const;
