@@ -22,9 +22,9 @@
 // WhvsNetOptions.parallel "strips" runs a frame's strips on min(threads, strips) parallel
 // threads, each with threads / that many libtorch threads (one on a 2-core machine), so that
 // no OpenMP team spin-waits for a thread that another process has descheduled (beside a busy
-// loop on one of two cores a frame took 1.3x its time, against 3.1x with "ops", libtorch's
-// threads inside one strip at a time, which is 10-15% faster on an idle two-core CPU: 7 strips
-// do not share out evenly over 2 threads; bench/whvsnet-speed.sh, docs/whvsnet.md). "auto" (the
+// loop on one of two cores a frame took 1.4x its idle time, against 3.3x with "ops", libtorch's
+// threads inside one strip at a time, which is ~3% faster on an idle two-core CPU: 7 strips do
+// not share out evenly over 2 threads; bench/whvsnet-speed.sh, docs/whvsnet.md). "auto" (the
 // default) takes strips for a frame when other processes kept over a quarter of a core busy
 // since the previous one (core/cpu_load.h), else ops; the two differ in rounding only. On cuda
 // strips run one at a time;
