@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <condition_variable>
 #include <cstdlib>
 #include <exception>
 #include <functional>
@@ -50,10 +51,22 @@ inline void ForEachOnWorkers(size_t n, int workers, int intra_op, const std::fun
   std::atomic<size_t> next{0};
   std::atomic<bool> failed{false};
   std::exception_ptr error;
-  std::mutex error_mutex;
+  std::mutex error_mutex, ready_mutex;
+  std::condition_variable ready_cv;
+  int ready = 0;
   auto run = [&] {
-    (void)at::get_num_threads();  // libtorch's lazy per-thread initialisation first ...
-    omp_set_num_threads(std::max(1, intra_op));  // ... then this thread's own count
+    // libtorch's lazy per-thread initialisation (it resets libtorch's thread settings and
+    // oneDNN's primitive cache) in every thread before any task starts, then this thread's
+    // own OpenMP count.
+    (void)at::get_num_threads();
+    omp_set_num_threads(std::max(1, intra_op));
+    {
+      std::unique_lock<std::mutex> lock(ready_mutex);
+      if (++ready == workers)
+        ready_cv.notify_all();
+      else
+        ready_cv.wait(lock, [&] { return ready == workers; });
+    }
     for (size_t k; !failed && (k = next++) < n;) {
       try {
         fn(k);
