@@ -12,7 +12,8 @@
 #                 (ATEN_CPU_CAPABILITY=avx2, DNNL_MAX_CPU_ISA=AVX2; Debian's OpenCV has no AVX-512 paths),
 #                 the kernels an AVX2-only CPU runs; precision auto is then fp32
 #        HOG      1: a busy loop on one core during every run (another process on the CPU)
-#        CONFIGS  rows, ';'-separated "label|whvs reconstruct flags" (default below)
+#        CONFIGS  rows, ';'-separated "label|whvs reconstruct flags" (default: the plane-prior
+#                 SGBM, then WHVS-Net without temporal fusion with --parallel auto, strips, ops)
 #        THREADS  --threads of every row (default 0: all cores)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -21,7 +22,12 @@ WHVS="$BUILD/apps/whvs/whvs"
 REPEATS=${REPEATS:-2}
 ISA=${ISA:-native}
 THREADS=${THREADS:-0}
-CONFIGS=${CONFIGS:-"SGBM + plane prior|--method sgbm;WHVS-Net, strips in parallel|--method whvs --no-temporal --parallel strips;WHVS-Net, libtorch threads|--method whvs --no-temporal --parallel ops"}
+CONFIGS=${CONFIGS:-"SGBM + plane prior|--method sgbm;WHVS-Net, --parallel auto (default)|--method whvs --no-temporal;WHVS-Net, --parallel strips|--method whvs --no-temporal --parallel strips;WHVS-Net, --parallel ops|--method whvs --no-temporal --parallel ops"}
+case $ISA in
+  native) ;;
+  avx2) export ATEN_CPU_CAPABILITY=avx2 DNNL_MAX_CPU_ISA=AVX2 ;;
+  *) echo "ISA: expected native or avx2, got '$ISA'" >&2; exit 1 ;;
+esac
 TMP=$(mktemp -d)
 HOG_PID=
 cleanup() { [ -n "$HOG_PID" ] && kill "$HOG_PID" 2>/dev/null; rm -rf "$TMP"; }
@@ -31,11 +37,6 @@ if [ -z "$RUN" ]; then
   RUN="$TMP/A1"
   "$WHVS" synth --preset A1 --seed 9001 --frames 4 --fps 4 --out "$RUN" --no-velocity --no-preview --quiet >/dev/null
 fi
-case $ISA in
-  native) ;;
-  avx2) export ATEN_CPU_CAPABILITY=avx2 DNNL_MAX_CPU_ISA=AVX2 ;;
-  *) echo "ISA: expected native or avx2, got '$ISA'" >&2; exit 1 ;;
-esac
 flags=$(grep -m1 '^flags' /proc/cpuinfo || true)
 has() { case " $flags " in *" $1 "*) echo yes;; *) echo no;; esac; }
 echo "CPU: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | xargs), $(nproc) cores;" \

@@ -23,7 +23,7 @@
 // threads, each with threads / that many libtorch threads (one on a 2-core machine), so that
 // no OpenMP team spin-waits for a thread that another process has descheduled (beside a busy
 // loop on one of two cores a frame took 1.4x its idle time, against 3.3x with "ops", libtorch's
-// threads inside one strip at a time, which is ~3% faster on an idle two-core CPU: 7 strips do
+// threads inside one strip at a time, which is 3-14% faster on an idle two-core CPU: 7 strips do
 // not share out evenly over 2 threads; bench/whvsnet-speed.sh, docs/whvsnet.md). "auto" (the
 // default) takes strips for a frame when other processes kept over a quarter of a core busy
 // since the previous one (core/cpu_load.h), else ops; the two differ in rounding only. On cuda
