@@ -25,7 +25,7 @@ long long OtherCpuLoad::ProcessTicks(const std::string& stat) {
   const auto close = stat.rfind(')');
   if (close == std::string::npos) return -1;
   std::istringstream in(stat.substr(close + 1));
-  // fields 3 .. 15 follow the command: state ppid pgrp session tty_nr tpgid flags minflt
+  // fields 3 .. 15 follow the command: state ppid pgrp sid tty_nr tpgid flags minflt
   // cminflt majflt cmajflt utime stime
   std::string f[13];
   for (auto& x : f)

@@ -132,13 +132,15 @@ WhvsNetOutput WhvsNetImpl::forward(const torch::Tensor& left_in, const torch::Te
     norm_left = norm_pair.narrow(0, 0, b);
   }
 
-  auto pair = options.channels_last() ? ChannelsLast(torch::cat({left, right}, 0)) : torch::cat({left, right}, 0).contiguous();
+  // The convolutions' input layout (ChannelsLast also for one channel, encoders.h).
+  const auto layout = [&](const torch::Tensor& t) { return options.channels_last() ? ChannelsLast(t) : t.contiguous(); };
+  auto pair = layout(torch::cat({left, right}, 0));
   auto feats = encoder(pair, norm_pair);
   feats = film(feats, torch::cat({ext, ext}, 0));
   auto fl = feats.narrow(0, 0, b), fr = feats.narrow(0, b, b);
 
   std::vector<torch::Tensor> ref;
-  if (options.use_attention()) ref = reference(options.channels_last() ? ChannelsLast(left) : left.contiguous(), norm_left);
+  if (options.use_attention()) ref = reference(layout(left), norm_left);
 
   WhvsNetOutput out;
   std::vector<torch::Tensor> context;
@@ -188,7 +190,7 @@ torch::Tensor WhvsNetImpl::fuse(const torch::Tensor& d_prev, const torch::Tensor
 void UseChannelsLast(torch::nn::Module& module) {
   torch::NoGradGuard ng;
   for (auto& p : module.parameters())
-    if (p.dim() == 4) p.set_data(ChannelsLast(p.contiguous(torch::MemoryFormat::ChannelsLast)));
+    if (p.dim() == 4) p.set_data(ChannelsLast(p));
 }
 
 int64_t CountParameters(const torch::nn::Module& module) {

@@ -258,12 +258,7 @@ TEST(WhvsEstimatorTest, Precision) {
   EXPECT_THROW(o.Check(), Error);
   o.whvs.device = "cpu";
   o.whvs.precision = "fp16";
-  try {
-    o.Check();
-    ADD_FAILURE() << "fp16 accepted";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("disparity.precision"), std::string::npos) << e.what();
-  }
+  testing::ExpectError([&] { o.Check(); }, {"disparity.precision", "fp16"});
 }
 
 // The network's intra-op threads: the option when set, else the process's cores (libtorch's
@@ -310,12 +305,7 @@ TEST(WhvsEstimatorTest, ParallelStripsEqualSequential) {
     }
   EXPECT_GT(compared, seq.rows * seq.cols / 2);
   o.whvs.parallel = "rows";
-  try {
-    o.Check();
-    ADD_FAILURE() << "parallel = rows accepted";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("disparity.parallel"), std::string::npos) << e.what();
-  }
+  testing::ExpectError([&] { o.Check(); }, {"disparity.parallel", "rows"});
 }
 
 // ForEachOnWorkers: every task once, each on a thread with the given OpenMP count, the calling
