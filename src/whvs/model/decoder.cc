@@ -89,8 +89,8 @@ torch::Tensor ConvexUpsample(const torch::Tensor& d, const torch::Tensor& mask, 
                  mask.size(3) == d.size(3),
              "ConvexUpsample mask: expected [", d.size(0), ", ", 9 * f * f, ", ", d.size(2), ", ",
              d.size(3), "], got ", mask.sizes());
-  // Inference on the CPU: one fused pass (the generic form's softmax over a 7-D view, its
-  // copy and product took 107 ms of each 256-row strip on an AVX2 CPU, the pass 10 ms).
+  // Inference on the CPU: one fused pass instead of the generic form's softmax over a 7-D
+  // view, its copy and its product (the largest non-convolution cost of a strip).
   const bool grad = torch::GradMode::is_enabled() && (d.requires_grad() || mask.requires_grad());
   if (!grad && d.device().is_cpu() && mask.device().is_cpu()) {
     Float32Scope fp32;

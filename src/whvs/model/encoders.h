@@ -58,7 +58,7 @@ torch::Tensor ForwardWeighted(torch::nn::Sequential& seq, torch::Tensor x, const
 // x [B, C, H, W] with channels_last strides, also when C = 1: `contiguous(ChannelsLast)` keeps
 // a one-channel image's NCHW strides (it is contiguous in both senses), and a convolution then
 // runs in NCHW and hands its output to the next, channels_last, layer through a copy at full
-// size (measured: 40 ms of each 256-row strip on an AVX2 CPU).
+// size.
 torch::Tensor ChannelsLast(const torch::Tensor& x);
 
 // Widths and depths are set by cost: at 1632x1280 one 3x3 32->32 conv at 1/2 resolution is
