@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <sstream>
+#include <string>
 
 #include "whvs/core/error.h"
 #include "whvs/core/logging.h"
@@ -145,8 +147,18 @@ FrameRecord PassRecord(const ReconstructOptions& o, int i, FrameReconstructor& f
     pr.report.plane = FitPlane(fd.cloud.points, o.plane_fit).plane;
     sec.plane += Since(t0);
     pr.report.ok = true;
-    for (size_t k = 0; k < fd.cloud.points.size(); k += 16)
-      for (int c = 0; c < 3; ++c) pr.eta.push_back(fd.cloud.points[k][c]);
+    // The grid's sample: every 16th point, without those standing off the sea (automatic mask).
+    std::vector<uint8_t> keep(fd.cloud.points.size(), 1);
+    if (o.auto_mask) {
+      const Rigid3 sea_from_cam0 = SeaFromCam0(pr.report.plane);
+      std::vector<Eigen::Vector3f> in_sea;
+      in_sea.reserve(fd.cloud.points.size());
+      for (const auto& p : fd.cloud.points) in_sea.push_back((sea_from_cam0 * p.cast<double>()).cast<float>());
+      keep = frames.JudgeOffSea(in_sea, fd.cloud.pixels).keep;
+    }
+    for (size_t k = 0, n = 0; k < fd.cloud.points.size(); ++k)
+      if (keep[k] && n++ % 16 == 0)
+        for (int c = 0; c < 3; ++c) pr.eta.push_back(fd.cloud.points[k][c]);
     if (!cache->empty()) (*cache)[size_t(i)] = std::move(fd);
   } catch (const Error& e) {
     if (o.fail_on_bad_frame) throw;
@@ -276,6 +288,20 @@ GridSpec ChooseGrid(const ReconstructOptions& o, const PassResults& pass, const 
   return grid;
 }
 
+// How the grid's extent was chosen, for the log and setup.json.
+std::string GridChoice(const ReconstructOptions& o) {
+  if (!o.grid_like.empty()) return "from --grid-like " + o.grid_like.string();
+  if (o.grid_x_max > o.grid_x_min && o.grid_y_max > o.grid_y_min) return "from --grid";
+  std::ostringstream os;
+  os << "around the points of the calibration frames";
+  if (o.max_height_error > 0)
+    os << " within the resolved range (sea-plane disparity >= " << 1 / o.max_height_error
+       << " px: one pixel of disparity at most " << 100 * o.max_height_error << "% of the cameras' height)";
+  if (o.triangulation.max_range > 0) os << ", at most " << o.triangulation.max_range << " from cam0 (--max-range)";
+  if (o.max_height_error <= 0 && o.triangulation.max_range <= 0) os << " (no range limit)";
+  return os.str();
+}
+
 }  // namespace
 
 nlohmann::json ChooseSeaPlaneAndGrid(const ReconstructOptions& o, const RunFolder& run, const nlohmann::json& range,
@@ -284,6 +310,9 @@ nlohmann::json ChooseSeaPlaneAndGrid(const ReconstructOptions& o, const RunFolde
   const PassResults pass = ReadPass(run.partial, pass_frames);
   const SeaPlane sea = ChooseSeaPlane(o, pass);
   const GridSpec grid = ChooseGrid(o, pass, sea);
+  const std::string choice = GridChoice(o);
+  WHVS_LOG_INFO("grid: x [", grid.x0, ", ", grid.x0 + (grid.nx - 1) * grid.dx, "], y [", grid.y0, ", ",
+                grid.y0 + (grid.ny - 1) * grid.dx, "], dx ", grid.dx, " (", grid.nx, " x ", grid.ny, " cells), ", choice);
   nlohmann::json s = extrinsics.record;
   s["min_disparity"] = d.min_disparity;
   s["num_disparities"] = d.num_disparities;
@@ -300,7 +329,8 @@ nlohmann::json ChooseSeaPlaneAndGrid(const ReconstructOptions& o, const RunFolde
   const Plane& m = sea.mean;
   s["info"] = {{"mean_plane", {m.n.x(), m.n.y(), m.n.z(), m.d}},
                {"disparity_range", {d.min_disparity, d.min_disparity + d.num_disparities}},
-               {"grid", {{"x0", grid.x0}, {"y0", grid.y0}, {"dx", grid.dx}, {"nx", grid.nx}, {"ny", grid.ny}}}};
+               {"grid", {{"x0", grid.x0}, {"y0", grid.y0}, {"dx", grid.dx}, {"nx", grid.nx}, {"ny", grid.ny},
+                         {"chosen", choice}}}};
   WriteSetupRecord(run.partial / "setup.json", s);
   return s;
 }

@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <sstream>
 
+#include <opencv2/core.hpp>
+
 #include "whvs/core/error.h"
 #include "whvs/core/fs.h"
 #include "whvs/eval/metrics.h"
@@ -76,6 +78,42 @@ size_t EtaFrames(const NetcdfReader& r, size_t ny, size_t nx, const fs::path& gr
              ShapeOf(shape), ", expected (time, y, x) = (nt, ", ny, ", ", nx, ") over the grid of ",
              grid_file.string());
   return shape[0];
+}
+
+// The run's sea masks (--write-masks: masks/camK/, 255 sea, 0 not sea, 128 not judged)
+// against the truth's (gt/sea/camK/, 255 = the pixel's first hit is the sea), over the judged
+// pixels: precision, recall and IoU of "sea", per frame and over all frames. Null when the run
+// wrote no masks or the truth has none.
+nlohmann::json EvaluateSeaMasks(const fs::path& run, const fs::path& truth) {
+  int cam = -1;
+  for (int k : {0, 1})
+    if (fs::is_directory(run / "masks" / ("cam" + std::to_string(k)))) cam = k;
+  if (cam < 0 || !fs::is_directory(truth / "gt" / "sea" / ("cam" + std::to_string(cam)))) return nullptr;
+  const std::string sub = "cam" + std::to_string(cam);
+  nlohmann::json per_frame = nlohmann::json::array();
+  double tp = 0, fp = 0, fn = 0;
+  for (int i = 0;; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "%06d.png", i);
+    const fs::path m = run / "masks" / sub / name, g = truth / "gt" / "sea" / sub / name;
+    if (!fs::exists(m) || !fs::exists(g)) break;
+    const cv::Mat mm = ReadGrayImage(m), gm = ReadGrayImage(g);
+    WHVS_CHECK(mm.size() == gm.size() && mm.type() == CV_8UC1 && gm.type() == CV_8UC1, m.string(), " (",
+               SizeOf(mm), ") and ", g.string(), " (", SizeOf(gm), "): expected 8-bit masks of one size");
+    const cv::Mat judged = mm != 128, sea = mm == 255, truth_sea = gm == 255;
+    const double t = cv::countNonZero(judged & sea & truth_sea), f = cv::countNonZero(judged & sea & ~truth_sea);
+    const double n = cv::countNonZero(judged & ~sea & truth_sea);
+    per_frame.push_back({{"frame", i}, {"precision", t / std::max(1.0, t + f)}, {"recall", t / std::max(1.0, t + n)},
+                         {"iou", t / std::max(1.0, t + f + n)}, {"judged_pixels", cv::countNonZero(judged)}});
+    tp += t, fp += f, fn += n;
+  }
+  if (per_frame.empty()) return nullptr;
+  return {{"camera", cam},
+          {"frames", per_frame.size()},
+          {"precision", tp / std::max(1.0, tp + fp)},
+          {"recall", tp / std::max(1.0, tp + fn)},
+          {"iou", tp / std::max(1.0, tp + fp + fn)},
+          {"per_frame", per_frame}};
 }
 
 }  // namespace
@@ -176,6 +214,7 @@ nlohmann::json RunEvaluate(const EvaluateOptions& o) {
   cv::Mat mae(int(ny), int(nx), CV_32FC1, const_cast<float*>(m.mae_map.data()));
   cv::Mat mae_img = ErrorImage(mae.clone(), 0.0);
   cv::flip(mae_img.t(), mae_img, -1);  // as the camera sees it: X up, +Y left
+  if (nlohmann::json masks = EvaluateSeaMasks(o.run, o.truth); !masks.is_null()) result["sea_mask"] = masks;
   result["truth"] = fs::absolute(o.truth).string();
 
   // ---- outputs ----
@@ -211,6 +250,12 @@ std::string FormatEvaluation(const nlohmann::json& r) {
                 double(e["nrmse"]), double(e["mae_m"]), double(e["hs_pred_m"]),
                 double(e["hs_gt_m"]), double(e["hs_error_pct"]), 100 * double(e["coverage"]), int(e["frames"]));
   os << buf;
+  if (r.contains("sea_mask")) {
+    const auto& m = r["sea_mask"];
+    std::snprintf(buf, sizeof(buf), "sea mask             precision %.3f, recall %.3f, IoU %.3f (cam%d, %d frames)\n",
+                  double(m["precision"]), double(m["recall"]), double(m["iou"]), int(m["camera"]), int(m["frames"]));
+    os << buf;
+  }
   return os.str();
 }
 

@@ -55,7 +55,7 @@ void FrameReconstructor::SetEstimator(std::unique_ptr<DisparityEstimator> estima
   guided_ = guided;
 }
 
-void FrameReconstructor::Rectify(const StereoFrame& fr, cv::Mat* left, cv::Mat* right) {
+std::pair<cv::Mat, cv::Mat> FrameReconstructor::ReadPair(const StereoFrame& fr) {
   WHVS_CHECK(!fr.cam0.empty() && !fr.cam1.empty(), "no ", fr.cam0.empty() ? "cam0" : "cam1",
              " image (missing partner of ", (fr.cam0.empty() ? fr.cam1 : fr.cam0).string(), ")");
   const cv::Mat a = ReadGrayImage(fr.cam0), b = ReadGrayImage(fr.cam1);
@@ -68,12 +68,147 @@ void FrameReconstructor::Rectify(const StereoFrame& fr, cv::Mat* left, cv::Mat* 
   cv::Mat a8, b8;
   if (a.depth() == CV_16U) a.convertTo(a8, CV_8U, 1.0 / 256); else a8 = a;
   if (b.depth() == CV_16U) b.convertTo(b8, CV_8U, 1.0 / 256); else b8 = b;
-  RectifyPair(geo_.rect, a8, b8, left, right);  // swaps so that `left` is the left camera
+  return {a8, b8};
+}
+
+void FrameReconstructor::RectifyRaw(const std::pair<cv::Mat, cv::Mat>& raw, cv::Mat* left, cv::Mat* right) {
+  RectifyPair(geo_.rect, raw.first, raw.second, left, right);  // swaps so that `left` is the left camera
   if (o_.match_focus) {
     const FocusMatch fm = MatchFocus(left, right, geo_.triangulation.region);
     std::lock_guard<std::mutex> lock(focus_mutex_);
     focus_sigmas_.push_back(fm.blurred_left ? -fm.sigma : fm.sigma);
   }
+}
+
+void FrameReconstructor::Rectify(const StereoFrame& fr, cv::Mat* left, cv::Mat* right) {
+  RectifyRaw(ReadPair(fr), left, right);
+}
+
+const std::pair<cv::Mat, cv::Mat>& FrameReconstructor::Raw(int j) {
+  if (auto it = raw_images_.find(j); it != raw_images_.end()) return it->second;
+  auto pair = ReadPair(seq_.frames[size_t(j)]);
+  // Keep the frames the motion cue of the frames around j reads (a few), not the record.
+  constexpr size_t kKeep = 6;
+  raw_order_.push_back(j);
+  while (raw_order_.size() > kKeep) raw_images_.erase(raw_order_.front()), raw_order_.pop_front();
+  return raw_images_[j] = std::move(pair);
+}
+
+int FrameReconstructor::MotionNeighbour(int j, int step) const {
+  const double t = seq_.frames[size_t(j)].time;
+  for (int m = j + step; m >= 0 && m < int(seq_.frames.size()); m += step)
+    if (std::fabs(seq_.frames[size_t(m)].time - t) >= o_.motion_gap * (1 - 1e-9)) return m;
+  return -1;
+}
+
+cv::Mat FrameReconstructor::RawNeighbour(int j, int cam) {
+  if (j < 0 || j >= int(seq_.frames.size())) return {};
+  const FrameFailure stage = stage_;
+  try {
+    const auto& raw = Raw(j);
+    return cam == 0 ? raw.first : raw.second;
+  } catch (const Error& e) {
+    WHVS_LOG_DEBUG("frame ", j, ": not used for the motion cue (", e.what(), ")");
+    stage_ = stage;
+    return {};
+  }
+}
+
+// Camera `cam`'s temporal correlation of frame j with the frames motion_gap before and after
+// (raw images) in rectified geometry (outside the raw image: 1, still).
+cv::Mat FrameReconstructor::RectifiedMotion(int j, int cam, int window) {
+  const cv::Mat motion = TemporalZncc(Raw(j).*(cam == 0 ? &std::pair<cv::Mat, cv::Mat>::first
+                                                     : &std::pair<cv::Mat, cv::Mat>::second),
+                                   RawNeighbour(MotionNeighbour(j, -1), cam), RawNeighbour(MotionNeighbour(j, +1), cam),
+                                   window);
+  if (motion.empty()) return {};
+  cv::Mat rect;
+  cv::remap(motion, rect, cam == 0 ? geo_.rect.map0x : geo_.rect.map1x, cam == 0 ? geo_.rect.map0y : geo_.rect.map1y,
+            cv::INTER_LINEAR, cv::BORDER_CONSTANT, 1);
+  return rect;
+}
+
+cv::Mat FrameReconstructor::MovingPixels(int j, cv::Mat* moving_right) {
+  const int window = o_.motion_window > 0 ? o_.motion_window : (geo_.image_size.width / 80) | 1;
+  const int left_cam = geo_.swap ? 1 : 0;
+  const cv::Mat zncc_left = RectifiedMotion(j, left_cam, window);
+  if (zncc_left.empty()) {
+    WHVS_LOG_DEBUG("frame ", j, ": no frame ", o_.motion_gap, " s before or after it, no motion cue");
+    return {};
+  }
+  *moving_right = MovingMask(RectifiedMotion(j, 1 - left_cam, window), o_.still_zncc, window);
+  return MovingMask(zncc_left, o_.still_zncc, window);
+}
+
+namespace {
+
+void AndInto(cv::Mat* mask, const cv::Mat& other) {
+  if (other.empty()) return;
+  if (mask->empty()) *mask = other.clone();
+  else *mask = *mask & other;
+}
+
+// The shares of the region's pixels that `inside` (the raw image and the user's mask),
+// then `range`, then `moving` (each may be empty: all kept) remove.
+SeaMaskShares PixelShares(const cv::Rect& region, const cv::Mat& inside, const cv::Mat& range, const cv::Mat& moving) {
+  SeaMaskShares s;
+  const double n = double(region.area());
+  if (n <= 0) return s;
+  cv::Mat kept = inside(region).clone();
+  s.user = 1 - cv::countNonZero(kept) / n;
+  double before = cv::countNonZero(kept);
+  if (!range.empty()) kept &= range(region);
+  s.range = (before - cv::countNonZero(kept)) / n;
+  before = cv::countNonZero(kept);
+  if (!moving.empty()) kept &= moving(region);
+  s.still = (before - cv::countNonZero(kept)) / n;
+  s.kept = cv::countNonZero(kept) / n;
+  return s;
+}
+
+}  // namespace
+
+const FrameMasks& FrameReconstructor::MasksOf(int j, const cv::Mat& left, const cv::Mat& right) {
+  if (auto it = masks_.find(j); it != masks_.end()) return it->second;
+  FrameMasks m;
+  m.left = geo_.mask_left, m.right = geo_.mask_right;
+  cv::Mat& range_left = m.range_left;
+  cv::Mat moving_left;
+  if (o_.auto_mask || o_.max_height_error > 0) {
+    try {
+      m.plane = EstimateDisparityPlane(left, right, geo_.band);
+    } catch (const Error& e) {
+      WHVS_LOG_DEBUG("frame ", j, ": no sea-plane disparity for the range cue (", e.what(), ")");
+    }
+  }
+  if (o_.max_height_error > 0 && m.plane) {
+    // d_p < 1 / max_height_error: one pixel of disparity is more than that share of the
+    // cameras' height. The right view's pixel u_r = u - d_p(u, v) sees d_p = (a u_r + b v + c) / (1 - a).
+    const DisparityPlane& p = m.plane->plane;
+    const double dmin = 1 / o_.max_height_error, k = 1 / (1 - p.a);
+    range_left = RangeMask(left.size(), p.a, p.b, p.c, dmin);
+    AndInto(&m.left, range_left);
+    AndInto(&m.right, RangeMask(left.size(), p.a * k, p.b * k, p.c * k, dmin));
+  }
+  if (o_.auto_mask) {
+    cv::Mat moving_right;
+    moving_left = MovingPixels(j, &moving_right);
+    AndInto(&m.left, moving_left);
+    AndInto(&m.right, moving_right);
+  }
+  m.shares = PixelShares(geo_.triangulation.region, geo_.inside, range_left, moving_left);
+  const bool own = m.left.data != geo_.mask_left.data || m.right.data != geo_.mask_right.data;
+  m.drop_left = own ? GrowLargeMaskedRegions(m.left, o_.mask_drop_margin) : geo_.drop_left;
+  m.drop_right = own ? GrowLargeMaskedRegions(m.right, o_.mask_drop_margin) : geo_.drop_right;
+  for (auto it = masks_.begin(); it != masks_.end();) it = it->first < j - 2 ? masks_.erase(it) : std::next(it);
+  return masks_[j] = std::move(m);
+}
+
+OffSeaResult FrameReconstructor::JudgeOffSea(const std::vector<Eigen::Vector3f>& pts,
+                                             const std::vector<cv::Point>& pixels) const {
+  OffSeaOptions off = o_.off_sea;
+  if (off.block <= 0) off.block = std::max(4, geo_.image_size.width / 128);
+  return KeepSeaPoints(pts, pixels, off);
 }
 
 // A guided method's raw disparity of frame j (the pair given, or read and rectified here and
@@ -88,22 +223,23 @@ cv::Mat FrameReconstructor::RawDisparity(int j, const cv::Mat* l, const cv::Mat*
   cv::Mat lj, rj;
   if (!l) {
     const auto t0 = Clock::now();
-    Rectify(seq_.frames[size_t(j)], &lj, &rj);
+    RectifyRaw(Raw(j), &lj, &rj);
     rectified_ahead_[j] = {lj, rj};
     seconds_.rectify += Since(t0);
     l = &lj, r = &rj;
   }
+  const FrameMasks& masks = MasksOf(j, *l, *r);
   cv::Mat lf, rf;
-  const bool fill = o_.mask_fill && (!geo_.mask_left.empty() || !geo_.mask_right.empty());
+  const bool fill = o_.mask_fill && (!masks.left.empty() || !masks.right.empty());
   MaskFillOptions mf;
   mf.paint_radius = o_.mask_paint_radius, mf.paint_dn = o_.mask_paint_dn;
   if (fill) {
     lf = l->clone(), rf = r->clone();
-    PrepareMaskedPair(&lf, &rf, geo_.mask_left, geo_.mask_right, mf, nullptr);
+    PrepareMaskedPair(&lf, &rf, masks.left, masks.right, mf, nullptr);
   }
   std::optional<DisparityPlane> guess;
   try {
-    guess = EstimateDisparityPlane(fill ? lf : *l, fill ? rf : *r, geo_.band).plane;
+    guess = !fill && masks.plane ? masks.plane->plane : EstimateDisparityPlane(fill ? lf : *l, fill ? rf : *r, geo_.band).plane;
     estimator_->SetDisparityGuess(*guess);
   } catch (const Error& e) {
     WHVS_LOG_DEBUG("frame ", j, ": no sea-plane disparity guess (", e.what(), "); shift from the sparse range");
@@ -111,9 +247,12 @@ cv::Mat FrameReconstructor::RawDisparity(int j, const cv::Mat* l, const cv::Mat*
   if (fill && o_.mask_cross_fill && guess) {
     mf.cross = true;
     lf = l->clone(), rf = r->clone();
-    PrepareMaskedPair(&lf, &rf, geo_.mask_left, geo_.mask_right, mf, &*guess);
+    PrepareMaskedPair(&lf, &rf, masks.left, masks.right, mf, &*guess);
   }
   if (fill) l = &lf, r = &rf;
+  // The frame's masks, not only the user's: no attention keys on what is not sea.
+  if (masks.left.data != geo_.mask_left.data || masks.right.data != geo_.mask_right.data)
+    estimator_->SetMasks(masks.left, masks.right);
   cv::Mat d = estimator_->Compute(*l, *r);
   for (auto it = raw_cache_.begin(); it != raw_cache_.end();) it = it->first < j - 2 ? raw_cache_.erase(it) : std::next(it);
   raw_cache_[j] = d;
@@ -130,9 +269,9 @@ cv::Mat FrameReconstructor::Neighbour(int j) {
   }
 }
 
-cv::Mat FrameReconstructor::DisparityOf(int i, const cv::Mat& left, const cv::Mat& right) {
+cv::Mat FrameReconstructor::DisparityOf(int i, const cv::Mat& left, const cv::Mat& right, const FrameMasks& masks) {
   if (plane_prior_) {
-    const DisparityPlaneFit fit = EstimateDisparityPlane(left, right, geo_.band);
+    const DisparityPlaneFit fit = masks.plane ? *masks.plane : EstimateDisparityPlane(left, right, geo_.band);
     return AddPlaneDisparity(estimator_->Compute(left, WarpRightByPlane(right, fit.plane)), fit.plane);
   }
   if (guided_) {
@@ -142,22 +281,35 @@ cv::Mat FrameReconstructor::DisparityOf(int i, const cv::Mat& left, const cv::Ma
   return estimator_->Compute(left, right);
 }
 
-void FrameReconstructor::DropMaskedDisparities(cv::Mat* disparity) const {
-  if (!geo_.mask_left.empty()) {
+void FrameReconstructor::DropMaskedDisparities(const FrameMasks& masks, cv::Mat* disparity) const {
+  if (!masks.drop_left.empty()) {
     // A masked left pixel has no value (so the written disparity shows what can give points).
-    disparity->setTo(std::numeric_limits<float>::quiet_NaN(), geo_.drop_left == 0);
+    disparity->setTo(std::numeric_limits<float>::quiet_NaN(), masks.drop_left == 0);
   }
-  if (geo_.mask_right.empty()) return;
+  if (masks.drop_right.empty()) return;
   // A left pixel whose match lands on a masked pixel of the right view is not sea.
   for (int v = 0; v < disparity->rows; ++v) {
     float* d = disparity->ptr<float>(v);
-    const uint8_t* m = geo_.drop_right.ptr<uint8_t>(v);
+    const uint8_t* m = masks.drop_right.ptr<uint8_t>(v);
     for (int u = 0; u < disparity->cols; ++u) {
       if (!std::isfinite(d[u])) continue;
       const long ur = std::lround(u - d[u]);
       if (ur < 0 || ur >= disparity->cols || !m[ur]) d[u] = std::numeric_limits<float>::quiet_NaN();
     }
   }
+}
+
+// The mask written with --write-masks: 128 outside the region, the view or the resolved
+// range; within, 255 where the pixel may give sea points, 0 where a cue removed it.
+cv::Mat FrameReconstructor::JudgedMask(const cv::Mat& keep, const FrameMasks& masks) const {
+  cv::Mat judged = cv::Mat::zeros(keep.size(), CV_8UC1);
+  const cv::Rect& region = geo_.triangulation.region;
+  geo_.in_view(region).copyTo(judged(region));
+  if (!masks.range_left.empty()) judged &= masks.range_left;
+  cv::Mat out(keep.size(), CV_8UC1, cv::Scalar(128));
+  out.setTo(0, judged);
+  out.setTo(255, judged & keep);
+  return out;
 }
 
 FrameData FrameReconstructor::Process(int i) {
@@ -170,7 +322,7 @@ FrameData FrameReconstructor::Process(int i) {
     left = it->second.first, right = it->second.second;
     rectified_ahead_.erase(it);
   } else {
-    Rectify(fr, &left, &right);
+    RectifyRaw(Raw(i), &left, &right);
   }
   for (auto it = rectified_ahead_.begin(); it != rectified_ahead_.end();)
     it = it->first < i ? rectified_ahead_.erase(it) : std::next(it);
@@ -181,15 +333,42 @@ FrameData FrameReconstructor::Process(int i) {
     fd.left = left;
     fd.right = right;
   }
-  fd.disparity = DisparityOf(i, left, right);
-  DropMaskedDisparities(&fd.disparity);
+  const FrameMasks& masks = MasksOf(i, left, right);
+  fd.disparity = DisparityOf(i, left, right, masks);
+  DropMaskedDisparities(masks, &fd.disparity);
   seconds_.disparity += Since(t0);
   t0 = Clock::now();
   stage_ = FrameFailure::kTriangulation;
-  fd.cloud = TriangulateDisparity(fd.disparity, geo_.rect, left, geo_.inside, geo_.triangulation);
+  const cv::Mat keep = masks.left.empty() ? geo_.inside : (geo_.inside & masks.left);
+  fd.shares = masks.shares;
+  if (o_.write_masks) fd.sea_mask = JudgedMask(keep, masks);
+  fd.cloud = TriangulateDisparity(fd.disparity, geo_.rect, left, keep, geo_.triangulation);
   RemoveOutliers(&fd.cloud, geo_.triangulation.stride, o_.outliers);
   seconds_.triangulate += Since(t0);
   return fd;
+}
+
+// The automatic mask's off-sea cue on the frame's points (sea frame, in the cloud's order):
+// drops them from `pts`, draws the dropped blocks into fd->sea_mask (when kept) and gives
+// the shares with off_sea; returns the number of points dropped.
+size_t FrameReconstructor::DropOffSeaPoints(FrameData* fd, std::vector<Eigen::Vector3f>* pts,
+                                            SeaMaskShares* shares) const {
+  const OffSeaResult off = JudgeOffSea(*pts, fd->cloud.pixels);
+  size_t m = 0;
+  for (size_t k = 0; k < pts->size(); ++k)
+    if (off.keep[k]) (*pts)[m++] = (*pts)[k];
+  pts->resize(m);
+  if (!fd->sea_mask.empty())
+    for (const cv::Rect& b : off.dropped_blocks) {
+      cv::Mat block = fd->sea_mask(b & cv::Rect(0, 0, fd->sea_mask.cols, fd->sea_mask.rows));
+      block.setTo(0, block == 255);
+    }
+  *shares = fd->shares;
+  const cv::Rect& region = geo_.triangulation.region;
+  const double per_point = double(geo_.triangulation.stride) * geo_.triangulation.stride;
+  shares->off_sea = region.area() > 0 ? std::min(shares->kept, off.dropped * per_point / region.area()) : 0;
+  shares->kept -= shares->off_sea;
+  return off.dropped;
 }
 
 // The plane of the frame ("frame" mode; the mean plane when its own is too far from it), the
@@ -217,12 +396,18 @@ void FrameReconstructor::GridFrame(FrameData& fd, const ReconstructSetup& setup,
   std::vector<Eigen::Vector3f> pts;
   pts.reserve(fd.cloud.points.size());
   for (const auto& p : fd.cloud.points) pts.push_back((sea_from_cam0 * p.cast<double>()).cast<float>());
-  rep.off_plane_points = DropOffPlanePoints(&pts);
+  if (o_.auto_mask) {
+    rep.off_plane_points = DropOffSeaPoints(&fd, &pts, &rep.sea_mask);
+  } else {
+    rep.off_plane_points = DropOffPlanePoints(&pts);
+    rep.sea_mask = fd.shares;
+  }
   const GriddedSurface gs = GridPoints(pts, setup.grid, o_.gridding);
   rec->eta = gs.eta;
   seconds_.grid += Since(t0);
   outputs->gridded = true;
   outputs->disparity = fd.disparity, outputs->left = fd.left, outputs->right = fd.right;
+  outputs->sea_mask = fd.sea_mask;
   if (o_.write_ply) outputs->points = pts;
   long valid = 0;
   double s1 = 0, s2 = 0;

@@ -2,17 +2,24 @@
 // one frame record.
 //   Rectify      read the pair, check the size, undistort + rectify (left = reference),
 //                blur the sharper view to the other's focus
+//   Masks        the frame's sea mask before disparity (MasksOf): the user's masks, the range
+//                the stereo resolves about the frame's sea-plane disparity, the still pixels
+//                (against the frames motion_gap before and after, raw images) -> FrameMasks
+//                (geometry/sea_mask.h)
 //   Process      disparity (plane-prior residual search, full search, or a guided method with
-//                temporal fusion of t-1, t, t+1), masked pixels dropped, triangulation,
-//                outlier removal -> FrameData
-//   Reconstruct  the frame's plane ("frame" mode), sea frame, off-plane points, grid ->
+//                temporal fusion of t-1, t, t+1; a guided method with --mask-fill sees the
+//                frame's masks filled), masked pixels dropped, triangulation, outlier removal
+//                -> FrameData
+//   Reconstruct  the frame's plane ("frame" mode), sea frame, off-sea blocks and points, grid ->
 //                FrameRecord (a failure: a NaN frame with its FrameFailure code) and the
 //                frame's optional outputs (disparity, rectified pair, points)
 // Frames are processed in order: a guided method's raw disparities of t-1 and t+1 are
 // computed once (cached), and the pair of t+1 rectified for them is not rectified again.
 #pragma once
 
+#include <deque>
 #include <map>
+#include <optional>
 #include <memory>
 #include <mutex>
 #include <opencv2/core.hpp>
@@ -20,11 +27,13 @@
 #include <vector>
 
 #include "whvs/geometry/point_cloud.h"
+#include "whvs/geometry/sea_mask.h"
 #include "whvs/io/sequence.h"
 #include "whvs/pipeline/frame_store.h"
 #include "whvs/pipeline/reconstruct.h"
 #include "whvs/pipeline/reconstruct_setup.h"
 #include "whvs/stereo/disparity_estimator.h"
+#include "whvs/stereo/plane_prior.h"
 
 namespace whvs {
 
@@ -33,6 +42,18 @@ struct FrameData {
   PointCloud cloud;        // cam0 frame, after filters and outlier removal
   cv::Mat disparity;       // rectified left
   cv::Mat left, right;     // the rectified pair (kept only with write_rectified)
+  cv::Mat sea_mask;        // with write_masks: rectified left, 255 = sea, 0 = not sea, 128 = not
+                           // judged (outside the region, the view or the resolved range)
+  SeaMaskShares shares;    // what the pixel cues removed (off_sea: set by Reconstruct)
+};
+
+// A frame's sea mask before disparity, in rectified geometry (255 = may be sea; empty: none).
+struct FrameMasks {
+  cv::Mat left, right;
+  cv::Mat drop_left, drop_right;          // grown by --mask-drop-margin
+  std::optional<DisparityPlaneFit> plane; // the frame's sea-plane disparity (when fitted)
+  cv::Mat range_left;                     // the range cue alone (empty: none)
+  SeaMaskShares shares;                   // user, range, still; kept = the rest
 };
 
 // Seconds spent in each stage, summed over the frames processed.
@@ -45,6 +66,7 @@ struct StageSeconds {
 struct FrameOutputs {
   bool gridded = false;
   cv::Mat disparity, left, right;
+  cv::Mat sea_mask;                     // rectified left (write_masks)
   std::vector<Eigen::Vector3f> points;  // sea frame
 };
 
@@ -61,6 +83,11 @@ class FrameReconstructor {
   DisparityEstimator& estimator() { return *estimator_; }
 
   FrameData Process(int position);
+  // The frame's masks (cached for the frames around the current one); left, right: its
+  // rectified pair.
+  const FrameMasks& MasksOf(int position, const cv::Mat& left, const cv::Mat& right);
+  // The off-sea judgement of a frame's points (sea frame) with the run's options.
+  OffSeaResult JudgeOffSea(const std::vector<Eigen::Vector3f>& points_in_sea, const std::vector<cv::Point>& pixels) const;
   // The frame's record (position, report, eta, failure, stage times); `data`: the frame's
   // FrameData when the calibration pass kept it (moved from), else null.
   FrameRecord Reconstruct(int position, FrameData* data, const ReconstructSetup& setup, FrameOutputs* outputs);
@@ -71,10 +98,25 @@ class FrameReconstructor {
   double first_focus_sigma() const { return focus_sigmas_.empty() ? 0.0 : focus_sigmas_[0]; }
 
  private:
+  // Reads a frame's pair as 8-bit images of the calibration's size.
+  std::pair<cv::Mat, cv::Mat> ReadPair(const StereoFrame& frame);
+  void RectifyRaw(const std::pair<cv::Mat, cv::Mat>& raw, cv::Mat* left, cv::Mat* right);
+  // The raw 8-bit pair of a frame (cached for the frames around the current one).
+  const std::pair<cv::Mat, cv::Mat>& Raw(int position);
+  // The nearest frame at least motion_gap s before (step -1) or after (+1) frame j; -1: none.
+  int MotionNeighbour(int j, int step) const;
+  // Camera `cam`'s raw image of frame `position`, empty when out of the record or unreadable.
+  cv::Mat RawNeighbour(int position, int cam);
+  cv::Mat RectifiedMotion(int position, int cam, int window);
+  // The moving pixels of the rectified left (returned) and right views; empty when the frame
+  // has no neighbour in time.
+  cv::Mat MovingPixels(int position, cv::Mat* moving_right);
+  cv::Mat DisparityOf(int position, const cv::Mat& left, const cv::Mat& right, const FrameMasks& masks);
   cv::Mat RawDisparity(int position, const cv::Mat* left, const cv::Mat* right);
   cv::Mat Neighbour(int position);
-  cv::Mat DisparityOf(int position, const cv::Mat& left, const cv::Mat& right);
-  void DropMaskedDisparities(cv::Mat* disparity) const;
+  void DropMaskedDisparities(const FrameMasks& masks, cv::Mat* disparity) const;
+  cv::Mat JudgedMask(const cv::Mat& keep, const FrameMasks& masks) const;
+  size_t DropOffSeaPoints(FrameData* fd, std::vector<Eigen::Vector3f>* pts, SeaMaskShares* shares) const;
   void GridFrame(FrameData& fd, const ReconstructSetup& setup, FrameRecord* rec, Plane* plane,
                  FrameOutputs* outputs);
 
@@ -89,6 +131,9 @@ class FrameReconstructor {
   std::vector<double> focus_sigmas_;  // per rectified pair: > 0 right blurred, < 0 left blurred
   // Raw disparities of the frames around the current one (temporal fusion needs t-1, t+1).
   std::map<int, cv::Mat> raw_cache_;
+  std::map<int, std::pair<cv::Mat, cv::Mat>> raw_images_;  // 8-bit raw cam0, cam1
+  std::deque<int> raw_order_;                               // their positions, oldest first
+  std::map<int, FrameMasks> masks_;
   // The rectified pair of frame t+1, rectified for its raw disparity before frame t is done.
   std::map<int, std::pair<cv::Mat, cv::Mat>> rectified_ahead_;
 };

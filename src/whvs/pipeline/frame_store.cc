@@ -100,7 +100,7 @@ fs::path FrameRecordPath(const fs::path& partial, int position) {
 void WriteFrameRecord(const fs::path& path, const FrameRecord& r) {
   Writer w;
   w.buf.append(kMagic, sizeof(kMagic));
-  w.Put<uint32_t>(1);  // version
+  w.Put<uint32_t>(2);  // version
   w.Put<int32_t>(r.position);
   const FrameReport& f = r.report;
   w.Put<int32_t>(f.index);
@@ -116,6 +116,8 @@ void WriteFrameRecord(const fs::path& path, const FrameRecord& r) {
   w.Put<uint64_t>(f.off_plane_points);
   w.Put<double>(f.valid_grid_fraction);
   w.Put<double>(f.eta_std);
+  const SeaMaskShares& m = f.sea_mask;
+  for (double v : {m.user, m.range, m.still, m.off_sea, m.kept}) w.Put<double>(v);
   for (double t : {r.t_rectify, r.t_disparity, r.t_triangulate, r.t_plane, r.t_grid}) w.Put<double>(t);
   w.Put<uint64_t>(r.eta.size());
   w.buf.append(reinterpret_cast<const char*>(r.eta.data()), r.eta.size() * sizeof(float));
@@ -173,11 +175,13 @@ std::optional<FrameRecord> ReadFrameRecord(const fs::path& path, int expected_po
   FrameRecord r;
   FrameReport& f = r.report;
   uint64_t points = 0, off_plane = 0, n = 0;
-  bool good = rd.Get(&version) && version == 1 && rd.Get(&position) && rd.Get(&index) && rd.Get(&f.time) &&
+  bool good = rd.Get(&version) && version == 2 && rd.Get(&position) && rd.Get(&index) && rd.Get(&f.time) &&
               rd.Get(&ok) && rd.Get(&failure) && rd.GetString(&f.error) && rd.Get(&f.plane.n[0]) &&
               rd.Get(&f.plane.n[1]) && rd.Get(&f.plane.n[2]) && rd.Get(&f.plane.d) && rd.Get(&f.plane_rms) &&
               rd.Get(&f.inlier_fraction) && rd.Get(&points) && rd.Get(&off_plane) &&
-              rd.Get(&f.valid_grid_fraction) && rd.Get(&f.eta_std) && rd.Get(&r.t_rectify) &&
+              rd.Get(&f.valid_grid_fraction) && rd.Get(&f.eta_std) && rd.Get(&f.sea_mask.user) &&
+              rd.Get(&f.sea_mask.range) && rd.Get(&f.sea_mask.still) && rd.Get(&f.sea_mask.off_sea) &&
+              rd.Get(&f.sea_mask.kept) && rd.Get(&r.t_rectify) &&
               rd.Get(&r.t_disparity) && rd.Get(&r.t_triangulate) && rd.Get(&r.t_plane) && rd.Get(&r.t_grid) &&
               rd.Get(&n);
   if (!good) return fail("unreadable fields (version " + std::to_string(version) + ")");
@@ -194,6 +198,20 @@ std::optional<FrameRecord> ReadFrameRecord(const fs::path& path, int expected_po
   f.points = size_t(points);
   f.off_plane_points = size_t(off_plane);
   return r;
+}
+
+// The shares of the region that each sea-mask cue removed, averaged over the reconstructed frames.
+SeaMaskShares MeanSeaMask(const std::vector<FrameReport>& frames) {
+  SeaMaskShares m;
+  int n = 0;
+  for (const auto& f : frames) {
+    if (!f.ok) continue;
+    ++n;
+    m.user += f.sea_mask.user, m.range += f.sea_mask.range, m.still += f.sea_mask.still;
+    m.off_sea += f.sea_mask.off_sea, m.kept += f.sea_mask.kept;
+  }
+  if (n > 0) m.user /= n, m.range /= n, m.still /= n, m.off_sea /= n, m.kept /= n;
+  return m;
 }
 
 nlohmann::json ExactDouble(double v) {

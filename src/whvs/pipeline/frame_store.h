@@ -49,6 +49,17 @@ struct FrameBlock {
 };
 FrameBlock SplitFrames(int nframes, int rank, int ranks, int halo = 1);
 
+// The share of the reconstruction region's pixels that each cue of the sea mask removed (a
+// pixel counts for the first cue, in this order, that removes it), and the share kept as sea.
+// off_sea counts triangulated points (x stride^2) that stood off the sea plane.
+struct SeaMaskShares {
+  double user = 0;      // the user's masks (--mask0, --mask1) and pixels outside the raw image
+  double range = 0;     // beyond the resolved range (--max-height-error, the horizon)
+  double still = 0;     // still pixels (the automatic mask's motion cue)
+  double off_sea = 0;   // blocks / points off the sea plane
+  double kept = 0;      // the rest: pixels that may give points
+};
+
 // What a reconstructed (or failed) frame reports: summary.json's "frames", one line of
 // `whvs reconstruct`'s summary.
 struct FrameReport {
@@ -59,10 +70,14 @@ struct FrameReport {
   Plane plane;                          // fitted plane (cam0 frame)
   double plane_rms = 0, inlier_fraction = 0;
   size_t points = 0;                    // after filters and outlier removal
-  size_t off_plane_points = 0;          // dropped as not sea: |Z| > 8 robust sigma (ship, mismatches)
+  size_t off_plane_points = 0;          // dropped as not sea: off the sea plane (geometry/sea_mask.h KeepSeaPoints)
   double valid_grid_fraction = 0;       // finite cells / all cells
   double eta_std = 0;                   // over valid cells
+  SeaMaskShares sea_mask;
 };
+
+// The frames' shares averaged over those reconstructed (ok).
+SeaMaskShares MeanSeaMask(const std::vector<FrameReport>& frames);
 
 // Why a frame failed (FrameRecord::failure; eta.nc variable `failure`).
 enum class FrameFailure : uint8_t {

@@ -10,6 +10,8 @@
 #include <fstream>
 #include <sstream>
 
+#include <opencv2/imgproc.hpp>
+
 #include "whvs/camera/wass_calibration.h"
 #include "whvs/core/error.h"
 #include "whvs/core/fs.h"
@@ -48,9 +50,19 @@ void WritePly(const fs::path& path, const std::vector<Eigen::Vector3f>& points) 
   });
 }
 
-// The frame's optional outputs (disparity PFM, rectified pair, PLY points) in OUT.partial.
-void WriteFrameOutputs(const ReconstructOptions& o, const fs::path& partial, int i, const FrameOutputs& out) {
+// The sea mask in the reference camera's raw geometry (255 sea, 0 not sea, 128 not judged), PNG.
+void WriteSeaMask(const fs::path& path, const cv::Mat& rectified, const RectifiedGeometry& g) {
+  cv::Mat raw;
+  cv::remap(rectified, raw, g.raw_from_rect_x, g.raw_from_rect_y, cv::INTER_NEAREST, cv::BORDER_CONSTANT, 128);
+  WriteImage(path, raw);
+}
+
+// The frame's optional outputs (disparity PFM, rectified pair, PLY points, sea mask) in OUT.partial.
+void WriteFrameOutputs(const ReconstructOptions& o, const RectifiedGeometry& g, const fs::path& partial, int i,
+                       const FrameOutputs& out) {
   if (!out.gridded) return;
+  if (o.write_masks && !out.sea_mask.empty())
+    WriteSeaMask(partial / "masks" / ("cam" + std::to_string(g.left_camera)) / FrameName(i, "png"), out.sea_mask, g);
   if (o.write_disparity) WritePfm(partial / "disparity" / FrameName(i, "pfm"), out.disparity);
   if (o.write_rectified) {
     WriteImage(partial / "rectified" / "left" / FrameName(i, "png"), out.left);
@@ -59,7 +71,8 @@ void WriteFrameOutputs(const ReconstructOptions& o, const fs::path& partial, int
   if (o.write_ply) WritePly(partial / "points" / FrameName(i, "ply"), out.points);
 }
 
-void CreateOutputFolders(const ReconstructOptions& o, const fs::path& partial) {
+void CreateOutputFolders(const ReconstructOptions& o, const RectifiedGeometry& g, const fs::path& partial) {
+  if (o.write_masks) fs::create_directories(partial / "masks" / ("cam" + std::to_string(g.left_camera)));
   if (o.write_disparity) fs::create_directories(partial / "disparity");
   if (o.write_ply) fs::create_directories(partial / "points");
   if (o.write_rectified) {
@@ -117,6 +130,13 @@ void ReconstructOptions::Check() const {
   WHVS_CHECK(mask_paint_dn >= 0 && mask_paint_dn <= 255, "--mask-paint-dn: must be in [0, 255], got ", mask_paint_dn);
   WHVS_CHECK(mask_drop_margin >= 0, "--mask-drop-margin: must be >= 0, got ", mask_drop_margin);
   WHVS_CHECK(!mask_cross_fill || mask_fill, "--mask-cross-fill: needs --mask-fill");
+  WHVS_CHECK(std::isfinite(max_height_error) && max_height_error >= 0 && max_height_error < 1,
+             "--max-height-error: expected a fraction in [0, 1), got ", max_height_error);
+  WHVS_CHECK(motion_window >= 0, "motion_window: must be >= 0 px, got ", motion_window);
+  WHVS_CHECK(still_zncc > -1 && still_zncc <= 1, "still_zncc: must be in (-1, 1], got ", still_zncc);
+  WHVS_CHECK(std::isfinite(motion_gap) && motion_gap > 0, "motion_gap: must be > 0 s, got ", motion_gap);
+  WHVS_CHECK(off_sea.block >= 0 && off_sea.block_sigmas > 0 && off_sea.point_sigmas > 0,
+             "off_sea_block, off_sea_block_sigmas, off_sea_point_sigmas: must be >= 0, > 0, > 0");
   sequence.Check();
   triangulation.Check();
   gridding.Check();
@@ -143,6 +163,14 @@ std::string ReconstructSummary::Format() const {
                 baseline, ok, frames.size(), seconds, t_rectify, t_disparity, t_triangulate, t_plane, t_grid,
                 ok ? pts / ok : 0.0, ok ? 100 * valid / ok : 0.0);
   os << buf;
+  const SeaMaskShares m = MeanSeaMask(frames);
+  if (ok > 0) {
+    std::snprintf(buf, sizeof(buf),
+                  "sea mask (region)    kept %.1f%%; removed: mask/outside %.1f%%, beyond range %.1f%%, still %.1f%%, "
+                  "off the sea plane %.1f%%\n",
+                  100 * m.kept, 100 * m.user, 100 * m.range, 100 * m.still, 100 * m.off_sea);
+    os << buf;
+  }
   double s_min = 1e300, s_max = 0, s_sum = 0;
   for (const auto& f : frames)
     if (f.ok) s_min = std::min(s_min, f.eta_std), s_max = std::max(s_max, f.eta_std), s_sum += f.eta_std;
@@ -318,7 +346,7 @@ void ReconstructRun::Calibrate() {
 // the halo a temporal method reads around it): each finished frame is a record in
 // OUT.partial/frames; frames an earlier run recorded are skipped.
 void ReconstructRun::ReconstructBlock() {
-  if (rank_ == 0) CreateOutputFolders(o_, run_.partial);
+  if (rank_ == 0) CreateOutputFolders(o_, geometry_, run_.partial);
   group_.Barrier();
   const int nframes = in_.frames();
   const FrameBlock block = SplitFrames(nframes, rank_, ranks_, /*halo=*/1);
@@ -347,7 +375,7 @@ void ReconstructRun::ReconstructBlock() {
     FrameData* kept = !cache_.empty() && !cache_[size_t(i)].cloud.points.empty() ? &cache_[size_t(i)] : nullptr;
     FrameOutputs outputs;
     const FrameRecord rec = frames_->Reconstruct(i, kept, setup_, &outputs);
-    WriteFrameOutputs(o_, run_.partial, i, outputs);
+    WriteFrameOutputs(o_, geometry_, run_.partial, i, outputs);
     WriteFrameRecord(rec_path, rec);
     ++computed;
     progress.Advance();

@@ -49,6 +49,7 @@
 #include "whvs/geometry/gridding.h"
 #include "whvs/geometry/plane.h"
 #include "whvs/geometry/point_cloud.h"
+#include "whvs/geometry/sea_mask.h"
 #include "whvs/geometry/self_calibration.h"
 #include "whvs/io/sequence.h"
 #include "whvs/pipeline/frame_store.h"
@@ -99,6 +100,18 @@ struct ReconstructOptions {
   bool mask_cross_fill = false;         // with mask_fill: masked pixels whose sea-plane match the other
                                         // view keeps take that view's pixel first
                                         // (stereo/plane_prior.h CrossFillMaskedPixels)
+  // The automatic sea mask (geometry/sea_mask.h): still pixels (the sea moves) and blocks that
+  // stand off the sea plane are not sea; user masks are honoured as well.
+  bool auto_mask = true;
+  int motion_window = 0;                // px, window of the temporal correlation (0: image width / 80, odd)
+  double still_zncc = 0.8;              // pixels that correlate at least this with both neighbours are still
+  double motion_gap = 0.25;             // s: the neighbours are the nearest frames at least this far in time
+  OffSeaOptions off_sea;                // block 0: image width / 128
+  // The range the stereo resolves: pixels whose sea-plane disparity d_p < 1 / max_height_error
+  // (one pixel of disparity = a height error of more than this fraction of the cameras'
+  // height above the sea) give no points, so the grid stops there. 0 = no limit.
+  double max_height_error = 0.03;
+  bool write_masks = false;             // masks/camK/NNNNNN.png: the sea mask, reference camera's raw geometry
   bool write_disparity = false;
   bool write_ply = false;
   bool write_rectified = false;         // rectified/left, rectified/right PNGs (left = reference camera)

@@ -178,6 +178,10 @@ void WritePlanesText(const fs::path& path, const ReconstructSummary& summary) {
   WriteAtomically(path, [&](const fs::path& tmp) { std::ofstream(tmp) << text; });
 }
 
+nlohmann::json SeaMaskJson(const SeaMaskShares& m) {
+  return {{"user", m.user}, {"range", m.range}, {"still", m.still}, {"off_sea", m.off_sea}, {"kept", m.kept}};
+}
+
 nlohmann::json FramesJson(const ReconstructSummary& summary, const std::vector<FrameFailure>& failures) {
   nlohmann::json frames = nlohmann::json::array();
   for (size_t k = 0; k < summary.frames.size(); ++k) {
@@ -186,7 +190,7 @@ nlohmann::json FramesJson(const ReconstructSummary& summary, const std::vector<F
                          {"valid_grid_fraction", f.valid_grid_fraction}, {"eta_std", f.eta_std},
                          {"off_plane_points", f.off_plane_points},
                          {"plane", {f.plane.n.x(), f.plane.n.y(), f.plane.n.z(), f.plane.d}},
-                         {"plane_rms", f.plane_rms}};
+                         {"plane_rms", f.plane_rms}, {"sea_mask", SeaMaskJson(f.sea_mask)}};
     if (!f.ok) fj["error"] = f.error, fj["failure"] = FrameFailureName(failures[k]);
     frames.push_back(fj);
   }
@@ -211,6 +215,10 @@ void WriteSummaryJson(const AssemblyInputs& a, const ReconstructSummary& summary
   j["disparity_range"] = {d.min_disparity, d.min_disparity + d.num_disparities};
   j["region"] = {r.x, r.y, r.width, r.height};
   j["grid"] = {{"x0", grid.x0}, {"y0", grid.y0}, {"dx", grid.dx}, {"nx", grid.nx}, {"ny", grid.ny}};
+  if (a.setup.record.contains("info") && a.setup.record["info"].at("grid").contains("chosen"))
+    j["grid"]["chosen"] = a.setup.record["info"]["grid"]["chosen"];
+  // The shares of the region's pixels removed as not sea, by cue, and kept (frame means).
+  j["sea_mask"] = SeaMaskJson(MeanSeaMask(summary.frames));
   j["seconds_per_frame"] = {{"rectify", summary.t_rectify}, {"disparity", summary.t_disparity},
                             {"triangulate", summary.t_triangulate}, {"plane", summary.t_plane},
                             {"grid", summary.t_grid}};

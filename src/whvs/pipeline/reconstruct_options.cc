@@ -136,7 +136,34 @@ void AddMasks(Table& t) {
            WHVS_FIELD(mask_cross_fill))
       .Add(Info("mask_paint_dn", "--mask-paint-dn",
                 "with --mask-fill: the grey painted (WHVS-Net is trained with occluders of DN 160-255)"),
-           WHVS_FIELD(mask_paint_dn));
+           WHVS_FIELD(mask_paint_dn))
+      .Add(Info("auto_mask", "!--no-auto-mask",
+                "no automatic sea mask (still pixels and blocks standing off the sea plane are then kept; user "
+                "masks still apply)"),
+           WHVS_FIELD(auto_mask))
+      .Add(Info("motion_window", "", "automatic mask: px, window of the temporal correlation (0 = image width / 80)"),
+           WHVS_FIELD(motion_window))
+      .Add(Info("still_zncc", "",
+                "automatic mask: pixels whose local correlation with the frames motion_gap before and after is at least "
+                "this are still (not sea)"),
+           WHVS_FIELD(still_zncc))
+      .Add(Info("motion_gap", "",
+                "automatic mask: s, the motion cue compares a frame with the nearest frames this far before and after "
+                "(none that far: no motion cue)"),
+           WHVS_FIELD(motion_gap))
+      .Add(Info("off_sea_block", "", "automatic mask: px, blocks judged by their median elevation (0 = width / 128)"),
+           WHVS_FIELD(off_sea.block))
+      .Add(Info("off_sea_block_sigmas", "",
+                "automatic mask: a block whose median |Z| exceeds this many robust sigma of the sea is not sea"),
+           WHVS_FIELD(off_sea.block_sigmas))
+      .Add(Info("off_sea_point_sigmas", "", "a point whose |Z| exceeds this many robust sigma of the sea is dropped"),
+           WHVS_FIELD(off_sea.point_sigmas))
+      .Add(Info("off_sea_min_block_points", "", "automatic mask: blocks with fewer points are judged point by point"),
+           WHVS_FIELD(off_sea.min_block_points))
+      .Add(Info("max_height_error", "--max-height-error",
+                "pixels where one pixel of disparity is a height error above this fraction of the cameras' height "
+                "(sea-plane disparity < 1 / this) give no points and bound the grid (0 = no limit)"),
+           WHVS_FIELD(max_height_error));
 }
 
 // Disparities to points: the region, the filters, the outlier removal and the plane fit.
@@ -162,7 +189,9 @@ void AddPoints(Table& t) {
            WHVS_FIELD(triangulation.min_ray_angle_deg))
       .Add(Info("saturation_dn", "", "pixels whose left intensity is at least this are dropped (glare; >= 256: off)"),
            WHVS_FIELD(triangulation.saturation_dn))
-      .Add(Info("max_range", "", "points farther than this from cam0 are dropped (0 = no limit)"),
+      .Add(Info("max_range", "--max-range",
+                "points farther than this from cam0 are dropped, so the grid stops there (m or baseline units; 0 = "
+                "no limit)"),
            WHVS_FIELD(triangulation.max_range))
       .Add(Info("max_depth_gap", "", "outliers: neighbours whose depths differ by less than this fraction are joined"),
            WHVS_FIELD(outliers.max_depth_gap))
@@ -228,6 +257,10 @@ void AddOutputs(Table& t) {
       .Add(Info("write_ply", "--write-ply", "write per-frame PLY point clouds (sea frame)"), WHVS_FIELD(write_ply))
       .Add(Info("write_rectified", "--write-rectified", "write the per-frame rectified pair (PNG, left = reference)"),
            WHVS_FIELD(write_rectified))
+      .Add(Info("write_masks", "--write-masks",
+                "write the per-frame sea masks (masks/camK/NNNNNN.png, 255 = sea, the reference camera's raw "
+                "geometry)"),
+           WHVS_FIELD(write_masks))
       .Add(Info("wass_compat", "--wass-compat",
                 "eta.nc also follows WASS's gridded layout (X_grid, Y_grid, Z in mm, scale, meta group) for "
                 "wassncplot/wasspost"),

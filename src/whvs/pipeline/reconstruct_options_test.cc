@@ -90,6 +90,13 @@ const Fields kReconstruct = {
     {"mask_paint_dn", "mask_paint_dn"},
     {"mask_drop_margin", "mask_drop_margin"},
     {"mask_cross_fill", "mask_cross_fill"},
+    {"auto_mask", "auto_mask"},
+    {"motion_window", "motion_window"},
+    {"still_zncc", "still_zncc"},
+    {"motion_gap", "motion_gap"},
+    {"off_sea", kNested},
+    {"max_height_error", "max_height_error"},
+    {"write_masks", "write_masks"},
     {"write_disparity", "write_disparity"},
     {"write_ply", "write_ply"},
     {"write_rectified", "write_rectified"},
@@ -183,6 +190,13 @@ const Fields kGridding = {
     {"idw_power", "gridding_idw_power"},
 };
 
+const Fields kOffSea = {
+    {"block", "off_sea_block"},
+    {"block_sigmas", "off_sea_block_sigmas"},
+    {"point_sigmas", "off_sea_point_sigmas"},
+    {"min_block_points", "off_sea_min_block_points"},
+};
+
 bool HasWhvsNet() {
   const std::vector<std::string> m = DisparityMethodNames();
   return std::find(m.begin(), m.end(), "whvs") != m.end();
@@ -233,11 +247,12 @@ TEST(ReconstructOptionTable, EveryFieldHasAnEntry) {
   EXPECT_EQ(FieldCount<PlaneFitOptions>(), kPlaneFit.size());
   EXPECT_EQ(FieldCount<SelfCalibrationOptions>(), kSelfCalibration.size());
   EXPECT_EQ(FieldCount<GriddingOptions>(), kGridding.size());
+  EXPECT_EQ(FieldCount<OffSeaOptions>(), kOffSea.size());
 
   std::set<std::string> expected;
   std::vector<const Fields*> lists = {&kReconstruct, &kSequence, &kDisparity, &kBlock,    &kSgbm,
                                       &kBm,          &kTriangulation, &kOutliers, &kPlaneFit, &kSelfCalibration,
-                                      &kGridding};
+                                      &kGridding,    &kOffSea};
   if (HasWhvsNet()) lists.push_back(&kWhvs);
   for (const Fields* list : lists)
     for (const Field& f : *list)

@@ -395,6 +395,27 @@ Extrinsics ResolveExtrinsics(ProcessGroup& group, const ReconstructOptions& o, c
   return e;
 }
 
+namespace {
+
+// For each raw (distorted) pixel of `cam`, where it lies in the rectified image (rotation
+// rect_from_cam, intrinsics Kr): the maps that take a rectified image back to raw geometry.
+void RawFromRectifiedMaps(const Camera& cam, const Eigen::Matrix3d& rect_from_cam, const Eigen::Matrix3d& Kr,
+                          cv::Mat* mapx, cv::Mat* mapy) {
+  mapx->create(cam.height, cam.width, CV_32FC1);
+  mapy->create(cam.height, cam.width, CV_32FC1);
+  const Eigen::Matrix3d M = Kr * rect_from_cam;
+#pragma omp parallel for schedule(static)
+  for (int y = 0; y < cam.height; ++y)
+    for (int x = 0; x < cam.width; ++x) {
+      const Eigen::Vector3d p = M * cam.PixelToRay(Eigen::Vector2d(x, y));
+      const bool ok = p.z() > 1e-9;
+      mapx->at<float>(y, x) = ok ? float(p.x() / p.z()) : -1.f;
+      mapy->at<float>(y, x) = ok ? float(p.y() / p.z()) : -1.f;
+    }
+}
+
+}  // namespace
+
 RectifiedGeometry MakeRectifiedGeometry(const ReconstructOptions& o, const StereoRig& rig,
                                         const ReconstructInputs& in) {
   RectifiedGeometry g;
@@ -418,6 +439,7 @@ RectifiedGeometry MakeRectifiedGeometry(const ReconstructOptions& o, const Stere
   cv::remap(ones, g.inside, g.swap ? g.rect.map1x : g.rect.map0x, g.swap ? g.rect.map1y : g.rect.map0y,
             cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
   cv::erode(g.inside, g.inside, cv::Mat(), cv::Point(-1, -1), 2);
+  g.in_view = g.inside.clone();
   if (!g.mask_left.empty()) g.inside &= g.mask_left;
   g.triangulation = o.triangulation;
   cv::Rect& region = g.triangulation.region;
@@ -429,6 +451,9 @@ RectifiedGeometry MakeRectifiedGeometry(const ReconstructOptions& o, const Stere
   }
   region &= cv::Rect(0, 0, W, H);
   g.band = cv::Rect(0, region.y, W, region.height);
+  g.left_camera = g.swap ? 1 : 0;
+  if (o.write_masks) RawFromRectifiedMaps(g.swap ? rig.cam1 : rig.cam0, g.swap ? g.rect.rect1_from_cam1 : g.rect.rect0_from_cam0,
+                                          g.rect.Kr, &g.raw_from_rect_x, &g.raw_from_rect_y);
   return g;
 }
 

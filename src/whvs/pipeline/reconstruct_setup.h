@@ -84,9 +84,14 @@ struct RectifiedGeometry {
   cv::Size image_size;
   cv::Mat mask_left, mask_right;     // the user masks as left / right rectified views (empty: none)
   cv::Mat drop_left, drop_right;     // what drops disparities: grown by --mask-drop-margin
-  cv::Mat inside;                    // rectified left pixels that come from inside the raw image (and the mask)
+  cv::Mat in_view;                   // rectified left pixels that come from inside the raw image
+  cv::Mat inside;                    // in_view and the user's mask
   TriangulationOptions triangulation;  // with the region resolved
   cv::Rect band;                     // the region's rows, full width: the plane-prior fits
+  // With write_masks: for each raw pixel of the reference (left) camera, its rectified
+  // coordinates (cv::remap maps from the rectified left image to the raw one).
+  cv::Mat raw_from_rect_x, raw_from_rect_y;
+  int left_camera = 0;               // 0 or 1: the reference camera (swap)
 };
 RectifiedGeometry MakeRectifiedGeometry(const ReconstructOptions& o, const StereoRig& rig,
                                         const ReconstructInputs& in);
