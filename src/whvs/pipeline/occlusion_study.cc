@@ -813,7 +813,9 @@ fs::path OcclusionStudy::PaintedInput(const Condition& c, const CleanSequence& c
 }
 
 // `whvs reconstruct` of a condition's input by SV (sgbm, told the masks) or NN (whvs; told the
-// masks with nn_mask = "known"), on the truth's grid, into runs/NAME.METHOD.
+// masks with nn_mask = "known"), on the truth's grid, into runs/NAME.METHOD. The automatic sea
+// mask is off: the painted occluders stand still from frame to frame, so its motion cue would
+// find them, and the study is about what each method does when told the masks or not.
 ReconstructOptions OcclusionStudy::RunOptions(const Condition& c, const std::string& method, const fs::path& input,
                                               const CleanSequence& clean) const {
   ReconstructOptions ro;
@@ -824,6 +826,7 @@ ReconstructOptions OcclusionStudy::RunOptions(const Condition& c, const std::str
   ro.grid_like = clean.gt_eta;
   ro.triangulation.region = scene_.region;
   ro.threads = o_.threads;
+  ro.auto_mask = false;
   if (method == "SV") {
     ro.disparity.method = kSvMethod;
     if (c.pattern != "none") {

@@ -20,6 +20,7 @@
 #include "whvs/io/netcdf.h"
 #include "whvs/io/pfm.h"
 #include "whvs/pipeline/synth_options.h"
+#include "whvs/synth/objects.h"
 #include "whvs/synth/occlusion.h"
 #include "whvs/synth/renderer.h"
 #include "whvs/waves/eta_volume.h"
@@ -77,7 +78,8 @@ SeaGrid MakeSeaGrid(const Scene& scene, const SceneGeometry& geometry) {
     auto add = [&](double u, double v) {
       const Eigen::Vector3d d = sea_from_cam0.R * c.PixelToRay(Eigen::Vector2d(u, v));
       WHVS_CHECK(d.z() < -1e-3, "scene.region: pixel (", u, ", ", v,
-                 ") of cam0 looks at or above the horizon; the region must see only the sea");
+                 ") of cam0 looks at or above the horizon; the region must see only the sea (or give the grid's "
+                 "extents: scene.grid.x_min, x_max, y_min, y_max)");
       const Eigen::Vector3d p = sea_from_cam0.t + (-sea_from_cam0.t.z() / d.z()) * d;
       x0 = std::min(x0, p.x()), x1 = std::max(x1, p.x());
       y0 = std::min(y0, p.y()), y1 = std::max(y1, p.y());
@@ -98,12 +100,22 @@ SeaGrid MakeSeaGrid(const Scene& scene, const SceneGeometry& geometry) {
   for (int i = 0; i < nx; ++i) grid.x.push_back(x0 + i * g.dx);
   for (int j = 0; j < ny; ++j) grid.y.push_back(y0 + j * g.dx);
   grid.valid.assign(size_t(nx) * ny, 0);
+  const SceneObjects objects(scene.objects, -1e9);
+#pragma omp parallel for schedule(dynamic, 4)
   for (int j = 0; j < ny; ++j)
     for (int i = 0; i < nx; ++i) {
-      const Eigen::Vector3d pc = geometry.cam0_from_sea * Eigen::Vector3d(grid.x[i], grid.y[j], 0);
+      const Eigen::Vector3d p(grid.x[i], grid.y[j], 0);
+      const Eigen::Vector3d pc = geometry.cam0_from_sea * p;
       if (pc.z() <= 0) continue;
       const Eigen::Vector2d px = c.Project(pc);
-      grid.valid[size_t(j) * nx + i] = px.x() >= r.u0 && px.x() < r.u1 && px.y() >= r.v0 && px.y() < r.v1;
+      bool valid = px.x() >= r.u0 && px.x() < r.u1 && px.y() >= r.v0 && px.y() < r.v1;
+      if (valid && !objects.empty()) {
+        const Eigen::Vector3d to = p - geometry.cam0_centre;
+        const double dist = to.norm();
+        ObjectHit hit;
+        valid = !objects.Intersect(geometry.cam0_centre, to / dist, dist * (1 - 1e-9), &hit);
+      }
+      grid.valid[size_t(j) * nx + i] = valid;
     }
   return grid;
 }
@@ -122,6 +134,11 @@ std::string SynthSummary::Format() const {
   if (images && ground_truth && disparity_max >= disparity_min) {
     std::snprintf(buf, sizeof(buf), "GT disparity         %.1f .. %.1f px over the region, %.1f%% of region pixels valid\n",
                   disparity_min, disparity_max, 100 * valid_fraction);
+    os << buf;
+  }
+  if (images) {
+    std::snprintf(buf, sizeof(buf), "sea in region        %.1f%% of region pixels see the sea first (cam0)\n",
+                  100 * sea_fraction);
     os << buf;
   }
   std::snprintf(buf, sizeof(buf), "%s %d x %d points, X %.1f .. %.1f m, Y %.1f .. %.1f m\n",
@@ -156,14 +173,17 @@ struct GroundTruthFiles {
 
 GroundTruthFiles OpenGroundTruthFiles(const fs::path& gt_dir, bool velocity, const SeaGrid& grid,
                                       const std::vector<double>& depths, double fps, double baseline_m,
-                                      const nlohmann::json& scene_json) {
+                                      const nlohmann::json& scene_json, bool objects) {
   GroundTruthFiles f;
   f.eta = std::make_unique<NetcdfWriter>(gt_dir / "eta.nc");
   NetcdfWriter& e = *f.eta;
   AddGridCoordinates(e, grid, fps, baseline_m, scene_json);
   DefineEtaVariable(e, "m", "sea surface elevation above mean sea level", /*nan_fill=*/false);
   e.AddVariable("valid", NcType::kUByte, {"y", "x"});
-  e.SetAttribute("valid", "long_name", "1 where the point lies in the footprint of the reconstruction region");
+  e.SetAttribute("valid", "long_name",
+                 objects ? "1 where the point lies in the footprint of the reconstruction region and no object hides "
+                           "it (on Z = 0) from cam0"
+                         : "1 where the point lies in the footprint of the reconstruction region");
   e.SetAttribute("valid", "units", "1");
   e.SetAttribute("", "title", "WHVS synthetic sea: exact surface elevation");
   e.EndDefine();
@@ -198,6 +218,11 @@ GroundTruthFiles OpenGroundTruthFiles(const fs::path& gt_dir, bool velocity, con
 struct DisparityStats {
   double dmin = 1e300, dmax = -1e300;
   double valid_sum = 0;            // sum over the frames of the valid fraction of region pixels
+  double sea_sum = 0;              // sum over the frames of the fraction of region pixels that see the sea
+
+  void AddSea(const cv::Mat& sea_mask, const cv::Rect& region) {
+    sea_sum += double(cv::countNonZero(sea_mask(region))) / region.area();
+  }
 
   // disparity is empty without images (then the frame adds no valid pixel).
   void Add(const cv::Mat& disparity, const cv::Rect& region, bool images) {
@@ -218,16 +243,18 @@ struct DisparityStats {
 // The stereo pair of one frame: raw (occluded when the scene says so) and rectified.
 struct FramePair {
   cv::Mat raw[2], rectified[2];
+  cv::Mat sea[2];  // the sea masks of the raw images (255 = the first hit is the sea)
 };
 
 // run.json: what, besides scene.json, reproduces this run.
-void WriteRunJson(const fs::path& file, const SynthOptions& o, double exposure) {
+void WriteRunJson(const fs::path& file, const SynthOptions& o, double exposure, double sea_fraction) {
   nlohmann::json run;
   run["software"] = std::string("whvs ") + WHVS_VERSION;
   run["frames"] = o.frames;
   run["fps"] = o.fps;
   run["t0_s"] = o.t0;
   run["exposure"] = exposure;
+  if (o.images) run["region_sea_fraction"] = sea_fraction;  // of cam0's region pixels, mean over the frames
   run["reproduce"] = "whvs synth --scene scene.json --frames " + std::to_string(o.frames) + " --fps " +
                      std::to_string(o.fps) + " --t0 " + std::to_string(o.t0) + " --out OUT";
   run["settings"] = OptionsJson(SynthOptionTable(), o);
@@ -265,7 +292,7 @@ void RemoveUnusedFolders(const fs::path& partial, const SynthOptions& o, bool oc
     fs::remove_all(partial / "masks");
   }
   if (!o.images) {
-    for (const char* d : {"cam0", "cam1", "gt/disparity", "gt/valid"}) fs::remove_all(partial / d);
+    for (const char* d : {"cam0", "cam1", "gt/disparity", "gt/valid", "gt/sea"}) fs::remove_all(partial / d);
   }
   if (!o.rectified || !o.images) fs::remove_all(partial / "rectified");
   if (!o.preview) fs::remove_all(partial / "preview");
@@ -320,8 +347,9 @@ SynthSummary SynthRun::Run() {
   // Everything goes to <out>.partial, renamed to <out> when complete.
   const fs::path out = NormalizePath(o_.out);
   const fs::path partial = MakePartialFolder(out, "synth");
-  const char* dirs[] = {"config", "cam0", "cam1", "rectified/cam0", "rectified/cam1", "gt/disparity", "gt/valid",
-                        "masks/cam0", "masks/cam1", "preview"};
+  const char* dirs[] = {"config",       "cam0",     "cam1",        "rectified/cam0", "rectified/cam1",
+                        "gt/disparity", "gt/valid", "gt/sea/cam0", "gt/sea/cam1",    "masks/cam0",
+                        "masks/cam1",   "preview"};
   for (const char* d : dirs) fs::create_directories(partial / d);
 
   SynthSummary summary;
@@ -334,9 +362,10 @@ SynthSummary SynthRun::Run() {
     GroundTruthFiles gt;
     if (o_.ground_truth)
       gt = OpenGroundTruthFiles(partial / "gt", o_.velocity, grid_, scene_.velocity_depths, o_.fps,
-                                geometry_.rig.Baseline(), sj);
+                                geometry_.rig.Baseline(), sj, !scene_.objects.empty());
     const DisparityStats stats = RenderFrames(partial, gt, &pending);
-    WriteRunJson(partial / "run.json", o_, renderer_.exposure());
+    summary.sea_fraction = o_.images ? stats.sea_sum / o_.frames : 0;
+    WriteRunJson(partial / "run.json", o_, renderer_.exposure(), summary.sea_fraction);
     if (gt.eta) gt.eta->Close();
     if (gt.velocity) gt.velocity->Close();
     if (o_.ground_truth) summary.realized_hm0 = WriteSpectrumJson(partial / "gt" / "spectrum.json", scene_, sea_.get());
@@ -375,6 +404,7 @@ DisparityStats SynthRun::RenderFrames(const fs::path& partial, const GroundTruth
     const double t = o_.t0 + i / o_.fps;
     if (sea_) sea_->SetTime(t);
     const FramePair pair = RenderPair(partial, i, t, &jobs);
+    if (o_.images) stats.AddSea(pair.sea[0], region_);
     if (o_.ground_truth) WriteGroundTruthFrame(partial, i, t, gt, &field, &stats, &jobs);
     if (i == 0 && o_.preview && o_.images) WritePairPreviews(partial / "preview", pair);
     if (pending->valid()) pending->get();  // rethrows a failed write
@@ -392,6 +422,11 @@ FramePair SynthRun::RenderPair(const fs::path& partial, int i, double t, WriteJo
   FramePair p;
   for (int cam = 0; cam < 2 && o_.images; ++cam) {
     p.raw[cam] = renderer_.Render(sea_.get(), cam, i, t);
+    p.sea[cam] = renderer_.last_sea_mask(cam);
+    if (o_.ground_truth) {
+      const cv::Mat sea = p.sea[cam];
+      jobs->push_back([=] { WriteImage(partial / "gt/sea" / (cam ? "cam1" : "cam0") / FrameName(i, "png"), sea); });
+    }
     if (occlude_) {
       const cv::Mat mask = MakeOcclusionMask(p.raw[cam].size(), region_, scene_.occlusion.pattern,
                                              scene_.occlusion.ratio,
@@ -493,6 +528,14 @@ void SynthRun::WritePairPreviews(const fs::path& preview_dir, const FramePair& p
   cv::cvtColor(rp, rp, cv::COLOR_GRAY2BGR);
   for (int y = 0; y < rp.rows; y += rp.rows / 12) cv::line(rp, {0, y}, {rp.cols - 1, y}, {0, 200, 255}, 1);
   WriteImage(preview_dir / "rectified_000000.png", rp);
+  // cam0 with the pixels whose first hit is not the sea (objects, sky) tinted red.
+  cv::Mat grey = p.raw[0], bgr, tinted;
+  if (grey.depth() != CV_8U) grey.convertTo(grey, CV_8U, 1.0 / 256);
+  cv::cvtColor(grey, bgr, cv::COLOR_GRAY2BGR);
+  cv::addWeighted(bgr, 0.55, cv::Mat(bgr.size(), CV_8UC3, cv::Scalar(40, 40, 230)), 0.45, 0, tinted);
+  tinted.copyTo(bgr, p.sea[0] == 0);
+  cv::resize(bgr, bgr, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+  WriteImage(preview_dir / "sea_000000.png", bgr);
 }
 
 }  // namespace

@@ -7,12 +7,19 @@
 //   cam0/NNNNNN.png, cam1/...   raw (distorted) 8-bit images, frame N at t = N / fps
 //   rectified/cam0/, cam1/      the rectified pair (cv::remap of the raw images)
 //   gt/disparity/NNNNNN.pfm     exact disparity of the rectified left image, px (NaN invalid)
-//   gt/valid/NNNNNN.png         its validity mask (255 = valid)
-//   gt/eta.nc                   eta(time, y, x) on the sea-frame grid, m; valid(y, x)
+//   gt/valid/NNNNNN.png         its validity mask (255 = valid: cam0's first hit is the sea, in
+//                               the near field, and cam1 sees that point; renderer.h)
+//   gt/sea/cam0/NNNNNN.png      exact sea masks of the raw (distorted) images, 8-bit: 255 where
+//   gt/sea/cam1/NNNNNN.png      the pixel's first hit is the sea surface, 0 where it is an object
+//                               (scene.objects) or the sky; written for every frame of every
+//                               scene with images (all 255 when the sea fills the view)
+//   gt/eta.nc                   eta(time, y, x) on the sea-frame grid, m; valid(y, x) (with
+//                               objects, not where an object hides the point on Z = 0 from cam0)
 //   gt/velocity.nc              linear u, v, w (time, z, y, x), m s-1, at scene.velocity_depths
 //   gt/spectrum.json            the input spectrum S(f), Hs, Tp, direction, realized Hm0
 //   masks/cam0/, cam1/          occlusion masks (when scene.occlusion.pattern != none)
-//   preview/                    frame-0 previews (PNG) for a quick look
+//   preview/                    frame-0 previews (PNG) for a quick look (sea_000000.png: cam0
+//                               with the pixels that do not see the sea tinted red)
 #pragma once
 
 #include <filesystem>
@@ -48,6 +55,7 @@ struct SynthSummary {
   double realized_hm0 = 0;          // 4 sqrt(variance) of the synthesized surface, m (with ground truth)
   double disparity_min = 0, disparity_max = 0;  // over valid region pixels, px (images + ground truth)
   double valid_fraction = 0;        // valid ground-truth pixels in the region
+  double sea_fraction = 0;          // region pixels of cam0 whose first hit is the sea (images; mean over frames)
   int grid_nx = 0, grid_ny = 0;
   double grid_x_min = 0, grid_x_max = 0, grid_y_min = 0, grid_y_max = 0;
   std::string Format() const;       // multi-line human summary
@@ -57,7 +65,8 @@ SynthSummary RunSynth(const SynthOptions& options);
 
 // The regular sea-frame grid over the footprint of the reconstruction region on Z = 0
 // (or the explicit extents of scene.grid), with the mask of points that cam0 sees inside
-// the region.
+// the region (and, with scene.objects, not behind an object: the ray from cam0 to the point
+// on Z = 0 meets no object).
 struct SeaGrid {
   std::vector<double> x, y;         // m
   std::vector<uint8_t> valid;       // (y, x) row-major, 1 = inside the region footprint

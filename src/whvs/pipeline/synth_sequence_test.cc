@@ -9,6 +9,7 @@
 #include "whvs/camera/rectification.h"
 #include "whvs/camera/wass_calibration.h"
 #include "whvs/core/error.h"
+#include "whvs/core/fs.h"
 #include "whvs/io/image.h"
 #include "whvs/io/netcdf.h"
 #include "whvs/io/pfm.h"
@@ -126,6 +127,50 @@ TEST(SynthSequence, SurfaceOnlyRunWritesTheSameSurface) {
   s.ground_truth = false;
   s.out = TempDir("nothing");
   EXPECT_THROW(RunSynth(s), Error);
+  fs::remove_all(o.out.parent_path());
+}
+
+// Objects: exact sea masks of both raw views for every frame, the sea fraction in the summary
+// and run.json, the objects in scene.json, and eta.nc's valid points not behind them.
+TEST(SynthSequence, WritesSeaMasksOfScenesWithObjects) {
+  SynthOptions o;
+  o.scene = testing::ScaledScene("A1", 0.2);
+  o.scene.grid.dx = 0.25;
+  o.scene.objects = {MakeRock({16, 0, 0.3}, {1.5, 1.2, 1.3}, 0, 0.25, 0.25, 3),
+                     MakeBox({22, 4, 0.5}, {1, 1, 3}, 10, 0.4, 4)};
+  o.frames = 2;
+  o.fps = 4;
+  o.velocity = false;
+  o.out = TempDir("objects");
+  const SynthSummary s = RunSynth(o);
+  for (const char* f : {"gt/sea/cam0/000000.png", "gt/sea/cam0/000001.png", "gt/sea/cam1/000001.png",
+                        "preview/sea_000000.png"})
+    EXPECT_TRUE(fs::exists(o.out / f)) << f;
+  const auto& r = o.scene.region;
+  const cv::Rect region(r.u0, r.v0, r.u1 - r.u0, r.v1 - r.v0);
+  double sea = 0;
+  for (const char* f : {"gt/sea/cam0/000000.png", "gt/sea/cam0/000001.png"}) {
+    const cv::Mat m = ReadGrayImage(o.out / f);
+    EXPECT_EQ(cv::countNonZero((m != 0) & (m != 255)), 0);  // 0 or 255 only
+    sea += 0.5 * cv::countNonZero(m(region)) / double(region.area());
+  }
+  EXPECT_NEAR(s.sea_fraction, sea, 1e-9);
+  EXPECT_GT(s.sea_fraction, 0.8);
+  EXPECT_LT(s.sea_fraction, 0.99);
+  EXPECT_LT(s.valid_fraction, s.sea_fraction);  // and the sea hidden from cam1 is not valid either
+  const nlohmann::json run = nlohmann::json::parse(ReadTextFile(o.out / "run.json"));
+  EXPECT_NEAR(run.at("region_sea_fraction").get<double>(), s.sea_fraction, 1e-12);
+  EXPECT_EQ(ReadScene(o.out / "scene.json").objects.size(), 2u);
+  // eta.nc: the points that the rock and the box hide from cam0 are not valid.
+  NetcdfReader nc(o.out / "gt/eta.nc");
+  const auto valid = nc.ReadInt("valid");  // (ubyte read as int)
+  Scene open_sea = o.scene;
+  open_sea.objects.clear();
+  const SeaGrid grid = MakeSeaGrid(open_sea, BuildSceneGeometry(open_sea));
+  long with = 0, without = 0;
+  for (size_t k = 0; k < valid.size(); ++k) with += valid[k] != 0, without += grid.valid[k] != 0;
+  EXPECT_LT(with, without - 50);
+  EXPECT_GT(with, 0.8 * without);
   fs::remove_all(o.out.parent_path());
 }
 

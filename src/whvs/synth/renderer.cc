@@ -16,6 +16,11 @@ constexpr double kWaterIndex = 1.34;
 // Angular spacing of the robust-cast lattice of TraceGrid (6 px of the default 2460 px lens;
 // measured fastest among 4, 6, 8, 12 px on the default A1 scene).
 constexpr double kLatticeAngle = 6.0 / 2460.0;
+// Rays that meet the sea more grazing than this (|d_z|) see the far-field sea (renderer.h).
+constexpr double kFarIncidence = 0.03;
+// Rays that meet the sea more grazing than this are shaded from several points of their
+// footprint (Shade).
+constexpr double kGrazingShade = 0.08;
 
 inline double Smoothstep(double a, double b, double x) {
   const double t = std::clamp((x - a) / (b - a), 0.0, 1.0);
@@ -158,6 +163,60 @@ StereoRenderer::StereoRenderer(const Scene& scene, const SceneGeometry& geometry
   const double cp = std::sqrt(kGravity / kp);
   foam_speed_x_ = cp * std::cos(scene_.sea.spectrum.mean_direction);
   foam_speed_y_ = cp * std::sin(scene_.sea.spectrum.mean_direction);
+
+  // Objects: nothing below the lowest trough can be seen (the sea covers it).
+  if (!scene_.objects.empty()) {
+    objects_ = SceneObjects(scene_.objects, scene_.flat_sea ? -0.5 : -(3 * scene_.sea.spectrum.hs + 0.5));
+    object_ambient_ = sky_ == SkyModel::kOvercast ? 2.0 : sky_ == SkyModel::kUniform ? 1.0 : 0.75;
+    object_sun_ = sky_ == SkyModel::kClear && sun_.z() > 0 ? 1.5 : 0.0;
+  }
+}
+
+cv::Mat StereoRenderer::last_sea_mask(int cam) const {
+  const Camera& c = cam == 0 ? geometry_.rig.cam0 : geometry_.rig.cam1;
+  cv::Mat mask(c.height, c.width, CV_8UC1, cv::Scalar(0));
+  const std::vector<uint8_t>& m = seamap_[cam];
+  if (m.size() != size_t(c.width) * c.height) return mask;
+  for (int v = 0; v < c.height; ++v) {
+    uint8_t* row = mask.ptr<uint8_t>(v);
+    for (int u = 0; u < c.width; ++u) row[u] = m[size_t(v) * c.width + u] ? 255 : 0;
+  }
+  return mask;
+}
+
+double StereoRenderer::ShadeObject(const ObjectHit& h, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
+                                   double pixel_angle) const {
+  const Eigen::Vector3d p = o + h.t * d;
+  Eigen::Vector3d n = objects_.Normal(h.index, p);
+  if (n.dot(d) > 0) n = -n;  // seen from inside (numerics at edges): the face towards the camera
+  const double footprint = h.t * pixel_angle / std::max(0.2, -n.dot(d));
+  const double tex = objects_.Texture(h.index, p, footprint);
+  return objects_.object(h.index).albedo * tex *
+         (object_ambient_ * 0.5 * (1 + n.z()) + object_sun_ * std::max(0.0, n.dot(sun_)));
+}
+
+template <class RayFn>
+const StereoRenderer::ObjectView* StereoRenderer::TraceObjects(int view, const Eigen::Vector3d& o, int W, int H,
+                                                               const RayFn& ray, double pixel_angle) {
+  if (objects_.empty()) return nullptr;
+  ObjectView& ov = object_views_[view];
+  if (ov.ready && ov.t.size() == size_t(W) * H) return &ov;
+  ov.t.assign(size_t(W) * H, std::numeric_limits<float>::infinity());
+  ov.index.assign(size_t(W) * H, -1);
+  ov.radiance.assign(pixel_angle > 0 ? size_t(W) * H : 0, 0.f);
+#pragma omp parallel for schedule(dynamic, 4)
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) {
+      const Eigen::Vector3d d = ray(u, v);
+      ObjectHit h;
+      if (!objects_.Intersect(o, d, std::numeric_limits<double>::infinity(), &h)) continue;
+      const size_t i = size_t(v) * W + u;
+      ov.t[i] = float(h.t);
+      ov.index[i] = h.index;
+      if (pixel_angle > 0) ov.radiance[i] = float(ShadeObject(h, o, d, pixel_angle));
+    }
+  ov.ready = true;
+  return &ov;
 }
 
 float StereoRenderer::CloudTexture(double x, double y) const {
@@ -200,6 +259,15 @@ RayHit StereoRenderer::Cast(const SeaSurface* sea, const Eigen::Vector3d& o, con
   RayHit hit;
   if (d.z() >= -1e-9) return hit;  // above the horizon: sky
   const Surface s{sea};
+  if (d.z() > -kFarIncidence) {  // the far field: the mean plane, shaded with the sea's slopes there
+    hit.hit = hit.far = true;
+    hit.t = o.z() / -d.z();
+    hit.point = o + hit.t * d;
+    hit.point.z() = 0;
+    hit.sample = s.Full(hit.point.x(), hit.point.y());
+    hit.eta_coarse = s.Coarse(hit.point.x(), hit.point.y());
+    return hit;
+  }
   const double bound = s.Bound() + 1e-4, fine = s.FineBound() + 1e-5;
   const double t_in = std::max(0.0, (o.z() - bound) / -d.z());
   const double t_out = (o.z() + bound) / -d.z();
@@ -278,6 +346,20 @@ RayHit StereoRenderer::Cast(const SeaSurface* sea, const Eigen::Vector3d& o, con
   return hit;
 }
 
+RayHit StereoRenderer::CastFirst(const SeaSurface* sea, const Eigen::Vector3d& o, const Eigen::Vector3d& d) const {
+  RayHit hit = Cast(sea, o, d);
+  ObjectHit oh;
+  if (!objects_.empty() &&
+      objects_.Intersect(o, d, hit.hit ? hit.t : std::numeric_limits<double>::infinity(), &oh)) {
+    hit = RayHit();
+    hit.hit = true;
+    hit.t = oh.t;
+    hit.point = o + oh.t * d;
+    hit.object = oh.index;
+  }
+  return hit;
+}
+
 void StereoRenderer::FootprintWeights(double t, const Eigen::Vector3d& view_dir, double pixel_angle,
                                       float* w) const {
   const double F = t * pixel_angle / std::sqrt(std::max(0.05, -view_dir.z()));
@@ -287,6 +369,42 @@ void StereoRenderer::FootprintWeights(double t, const Eigen::Vector3d& view_dir,
 
 double StereoRenderer::Shade(const SeaSurface* sea, const RayHit& hit, const Eigen::Vector3d& view_dir,
                              double time, double pixel_angle) const {
+  if (sea && pixel_angle > 0 && -view_dir.z() < kGrazingShade) {
+    // Grazing views (never in the Table 1 presets, whose rays all meet the sea at |d_z| >
+    // 0.1) and the far field: the pixel's footprint is t / (f |d_z|) long along the view. The
+    // mean of kFarSamples points spread along it, each shaded with the slopes filtered to its
+    // share of the footprint (share_angle makes FootprintWeights' footprint that share) and
+    // weighted by its facet's area seen from the camera, max(0, n . v) / n_z, so that the
+    // sub-pixel waves neither alias into sparkle nor show facets turned away from the camera.
+    constexpr int kFarSamples = 8;
+    const double dz = std::max(-view_dir.z(), 1e-3);
+    const double along = hit.t * pixel_angle / dz;
+    const double share_angle = pixel_angle * std::sqrt(std::max(0.05, dz)) / (dz * kFarSamples);
+    const Eigen::Vector2d dir = Eigen::Vector2d(view_dir.x(), view_dir.y()).normalized();
+    float fw[8];
+    const bool filter = sea->CascadeCount() <= 8;
+    if (filter) FootprintWeights(hit.t, view_dir, share_angle, fw);
+    double sum = 0, plain = 0, weights = 0;
+    for (int j = 0; j < kFarSamples; ++j) {
+      RayHit h = hit;
+      h.far = false;
+      const double off = ((j + 0.5) / kFarSamples - 0.5) * along;
+      h.point.x() += off * dir.x();
+      h.point.y() += off * dir.y();
+      h.sample = filter ? sea->EvaluateFiltered(h.point.x(), h.point.y(), fw) : sea->Evaluate(h.point.x(), h.point.y());
+      h.filtered = filter;
+      const Eigen::Vector3d n = Eigen::Vector3d(-h.sample.eta_x, -h.sample.eta_y, 1).normalized();
+      const double w = std::max(0.0, -n.dot(view_dir)) / n.z();
+      const double L = ShadeAt(sea, h, view_dir, time, share_angle);
+      sum += w * L, plain += L, weights += w;
+    }
+    return weights > 0 ? sum / weights : plain / kFarSamples;
+  }
+  return ShadeAt(sea, hit, view_dir, time, pixel_angle);
+}
+
+double StereoRenderer::ShadeAt(const SeaSurface* sea, const RayHit& hit, const Eigen::Vector3d& view_dir,
+                               double time, double pixel_angle) const {
   const auto& l = scene_.light;
   const Eigen::Vector3d v = -view_dir;  // towards the camera
   // Pixel footprint filtering of the short waves: a pixel integrates over a patch of about
@@ -342,11 +460,24 @@ constexpr double kMinIncidence = 0.05;  // min |f'| = |d_z - grad(eta) . d_xy| (
 template <class RayFn, class GuessFn, class PixelFn>
 void StereoRenderer::TraceWithGuess(const SeaSurface* sea, const Eigen::Vector3d& o, int W, int H, const RayFn& ray,
                                     const GuessFn& guess, const PixelFn& on_pixel, std::vector<float>* tmap,
-                                    double tolerance, double pixel_angle) {
+                                    double tolerance, double pixel_angle, const ObjectView* objects,
+                                    std::vector<uint8_t>* sea_map) {
   const Surface surf{sea};
   const int ncasc = sea ? sea->CascadeCount() : 0;
   const bool need_coarse = scene_.light.foam_coverage > 0;  // eta_coarse only feeds the foam
   tmap->resize(size_t(W) * H);  // every pixel is written below
+  if (sea_map) sea_map->resize(size_t(W) * H);
+  const float* tobj = objects ? objects->t.data() : nullptr;
+  const double crest = surf.Bound() + 1e-4;  // no sea above this height
+  // The hit of an object at distance t (pixel i).
+  auto object_hit = [&](size_t i, double t, const Eigen::Vector3d& d) {
+    RayHit h;
+    h.hit = true;
+    h.t = t;
+    h.point = o + t * d;
+    h.object = objects->index[i];
+    return h;
+  };
   long refined = 0, robust = 0;
 #pragma omp parallel for schedule(dynamic, 8) reduction(+ : refined, robust)
   for (int v = 0; v < H; ++v) {
@@ -356,10 +487,21 @@ void StereoRenderer::TraceWithGuess(const SeaSurface* sea, const Eigen::Vector3d
     double prev_t = NAN, prev_guess = NAN;
     for (int u = 0; u < W; ++u) {
       const Eigen::Vector3d d = ray(u, v);
+      const size_t i = size_t(v) * W + u;
       RayHit hit;
+      if (tobj && tobj[i] < (d.z() < -1e-9 ? (o.z() - crest) / -d.z() : 1e300)) {
+        // The object comes before the ray can reach the highest crest: no sea to trace.
+        hit = object_hit(i, tobj[i], d);
+        (*tmap)[i] = float(hit.t);
+        if (sea_map) (*sea_map)[i] = 0;
+        on_pixel(u, v, hit, d);
+        prev_t = prev_guess = NAN;
+        continue;
+      }
       bool done = false;
       double t = 0, tmin = 0, tmax = 0;
-      const bool guessed = guess(u, v, &t, &tmin, &tmax);
+      // The far field takes the robust Cast (its plane) in all cases.
+      const bool guessed = d.z() < -kFarIncidence && guess(u, v, &t, &tmin, &tmax);
       const double raw_guess = t;
       if (guessed && std::isfinite(prev_t)) t = prev_t + (raw_guess - prev_guess);
       if (guessed) {
@@ -401,7 +543,9 @@ void StereoRenderer::TraceWithGuess(const SeaSurface* sea, const Eigen::Vector3d
         ++robust;
         prev_t = prev_guess = NAN;
       }
-      (*tmap)[size_t(v) * W + u] = hit.hit ? float(hit.t) : NAN;
+      if (tobj && tobj[i] < (hit.hit ? hit.t : 1e300)) hit = object_hit(i, tobj[i], d);
+      (*tmap)[i] = hit.hit ? float(hit.t) : NAN;
+      if (sea_map) (*sea_map)[i] = hit.hit && hit.object < 0;
       on_pixel(u, v, hit, d);
     }
   }
@@ -412,7 +556,7 @@ void StereoRenderer::TraceWithGuess(const SeaSurface* sea, const Eigen::Vector3d
 template <class RayFn, class PixelFn>
 void StereoRenderer::TraceGrid(const SeaSurface* sea, const Eigen::Vector3d& o, int W, int H, const RayFn& ray,
                                const PixelFn& on_pixel, std::vector<float>* tmap, double tolerance,
-                               double pixel_angle) {
+                               double pixel_angle, const ObjectView* objects, std::vector<uint8_t>* sea_map) {
   // Lattice spacing: a fixed angle (kLatticeAngle), so that the features it can resolve do
   // not depend on the image resolution.
   const int kLattice = std::max(1, int(std::lround(kLatticeAngle * geometry_.rig.cam0.K(0, 0))));
@@ -429,7 +573,7 @@ void StereoRenderer::TraceGrid(const SeaSurface* sea, const Eigen::Vector3d& o, 
       const size_t q = size_t(j) * LW + i;
       lt[q] = h.hit ? float(h.t) : NAN;
       lflat[q] = d.z() < -1e-6 ? float(o.z() / -d.z()) : NAN;  // distance to the plane Z = 0
-      lok[q] = h.hit && (d.z() - (h.sample.eta_x * d.x() + h.sample.eta_y * d.y())) < -kMinIncidence;
+      lok[q] = h.hit && !h.far && (d.z() - (h.sample.eta_x * d.x() + h.sample.eta_y * d.y())) < -kMinIncidence;
     }
   // Guess: bilinear interpolation of the lattice, where the four neighbours all hit with
   // comfortable incidence and their spread is at most kSmoothJump plus twice what the flat
@@ -456,7 +600,7 @@ void StereoRenderer::TraceGrid(const SeaSurface* sea, const Eigen::Vector3d& o, 
     *tmax *= 1 + allowed - kSmoothJump;
     return true;
   };
-  TraceWithGuess(sea, o, W, H, ray, guess, on_pixel, tmap, tolerance, pixel_angle);
+  TraceWithGuess(sea, o, W, H, ray, guess, on_pixel, tmap, tolerance, pixel_angle, objects, sea_map);
 }
 
 cv::Mat StereoRenderer::Render(const SeaSurface* sea, int cam, long frame_index, double time) {
@@ -475,14 +619,17 @@ cv::Mat StereoRenderer::Render(const SeaSurface* sea, int cam, long frame_index,
   // Without spray or blur, vignetting is applied at once; else after them (ApplyOptics).
   const auto& sn = scene_.sensor;
   const bool optics = scene_.light.spray_density > 0 || sn.defocus_px[cam] > 0 || sn.motion_blur_px > 0;
+  const ObjectView* objects = TraceObjects(cam, o, W, H, ray, pixel_angle);
   auto on_pixel = [&](int u, int v, const RayHit& hit, const Eigen::Vector3d& d) {
     const size_t i = size_t(v) * W + u;
-    const double L = hit.hit ? Shade(sea, hit, d, time, pixel_angle) : SkyRadiance(d);
+    const double L = !hit.hit           ? SkyRadiance(d)
+                     : hit.object >= 0 ? double(objects->radiance[i])
+                                       : Shade(sea, hit, d, time, pixel_angle);
     radiance_[i] = optics ? float(L) : float(L * vig[i]);
   };
   // Images: a residual of 5 mm before the last Newton step leaves the hit within ~0.1 mm of
   // the surface along the ray, far below a pixel footprint, with mostly one evaluation.
-  TraceGrid(sea, o, W, H, ray, on_pixel, &tmap_[cam], 5e-3, pixel_angle);
+  TraceGrid(sea, o, W, H, ray, on_pixel, &tmap_[cam], 5e-3, pixel_angle, objects, &seamap_[cam]);
   tmap_time_[cam] = sea ? sea->time() : 0.0;
   cv::Mat radiance(H, W, CV_32FC1, radiance_.data());
   if (optics) ApplyOptics(&radiance, cam, frame_index);
@@ -537,18 +684,21 @@ void StereoRenderer::GroundTruthDisparity(const SeaSurface* sea, cv::Mat* dispar
       const size_t i = size_t(v) * c1.width + u;
       return Eigen::Vector3d(rays[3 * i], rays[3 * i + 1], rays[3 * i + 2]);
     };
+    const ObjectView* objects1 = TraceObjects(1, o1, c1.width, c1.height, ray1, 1.0 / c1.K(0, 0));
     TraceGrid(sea, o1, c1.width, c1.height, ray1, [](int, int, const RayHit&, const Eigen::Vector3d&) {},
-              &tmap_[1], 5e-3, 0.0);
+              &tmap_[1], 5e-3, 0.0, objects1, &seamap_[1]);
     tmap_time_[1] = now;
   }
   const std::vector<float>& t1 = tmap_[1];
+  const bool has_objects = !objects_.empty();
+  const uint8_t* s1 = seamap_[1].data();
   const Eigen::Matrix3d sea_from_rect0 = geometry_.cam0_from_sea.R.transpose() * rect_.rect0_from_cam0.transpose();
   const Eigen::Matrix3d Kinv = rect_.Kr.inverse();
   const Eigen::Matrix3d rect1_from_sea = rect_.rect1_from_cam1 * geometry_.cam1_from_sea.R;
   const double f = rect_.Kr(0, 0), cx = rect_.Kr(0, 2);
   auto ray = [&](int u, int v) { return (sea_from_rect0 * (Kinv * Eigen::Vector3d(u, v, 1))).normalized(); };
   auto on_pixel = [&](int u, int v, const RayHit& hit, const Eigen::Vector3d&) {
-    if (!hit.hit) return;
+    if (!hit.hit || hit.object >= 0 || hit.far) return;
     // The rectified pixel must come from inside the raw cam0 image.
     const float mx = rect_.map0x.at<float>(v, u), my = rect_.map0y.at<float>(v, u);
     if (!(mx >= 0 && my >= 0 && mx <= W - 1 && my <= H - 1)) return;
@@ -566,7 +716,9 @@ void StereoRenderer::GroundTruthDisparity(const SeaSurface* sea, cv::Mat* dispar
     const size_t q = size_t(iv) * c1.width + iu;
     const double a = t1[q], b = t1[q + 1], c = t1[q + c1.width], e = t1[q + c1.width + 1];
     bool visible = false, decided = false;
-    if (std::isfinite(a) && std::isfinite(b) && std::isfinite(c) && std::isfinite(e)) {
+    // (With objects, the four must see the sea: an object edge between them is decided exactly.)
+    if (std::isfinite(a) && std::isfinite(b) && std::isfinite(c) && std::isfinite(e) &&
+        (!has_objects || (s1[q] && s1[q + 1] && s1[q + c1.width] && s1[q + c1.width + 1]))) {
       const double lo = std::min(std::min(a, b), std::min(c, e)), hi = std::max(std::max(a, b), std::max(c, e));
       const double ti = (a * (1 - ax) + b * ax) * (1 - ay) + (c * (1 - ax) + e * ax) * ay;
       if (hi - lo < 0.01 * lo && std::fabs(dist - ti) < 0.003 + 2e-4 * dist) visible = decided = true;
@@ -574,6 +726,8 @@ void StereoRenderer::GroundTruthDisparity(const SeaSurface* sea, cv::Mat* dispar
     if (!decided) {
       const RayHit h1 = Cast(sea, o1, to / dist);
       visible = h1.hit && std::fabs(h1.t - dist) < 1e-3;
+      ObjectHit oh;
+      if (visible && has_objects && objects_.Intersect(o1, to / dist, dist - 1e-3, &oh)) visible = false;
     }
     if (!visible) return;
     const Eigen::Vector3d p_rect1 = rect1_from_sea * (hit.point - o1);
@@ -581,10 +735,12 @@ void StereoRenderer::GroundTruthDisparity(const SeaSurface* sea, cv::Mat* dispar
     valid->at<uint8_t>(v, u) = 255;
   };
   std::vector<float>& tmap0 = tmap_gt_;  // reused between frames (no fresh pages to fault in)
+  const ObjectView* objects0 = TraceObjects(2, o0, W, H, ray, 0.0);
   if (tmap_time_[0] == now && tmap_[0].size() == size_t(W) * H) {
     // The rectified ray through (u, v) is cam0's ray through the raw pixel (map0x, map0y):
     // start Newton from cam0's hit distances there (where they are smooth).
     const std::vector<float>& t0 = tmap_[0];
+    const uint8_t* s0 = seamap_[0].data();
     auto guess = [&](int u, int v, double* t, double* tmin, double* tmax) {
       const float mx = rect_.map0x.at<float>(v, u), my = rect_.map0y.at<float>(v, u);
       if (!(mx >= 0 && my >= 0 && mx < W - 1 && my < H - 1)) return false;
@@ -593,6 +749,7 @@ void StereoRenderer::GroundTruthDisparity(const SeaSurface* sea, cv::Mat* dispar
       const size_t q = size_t(iv) * W + iu;
       const double a = t0[q], b = t0[q + 1], c = t0[q + W], e = t0[q + W + 1];
       if (!(std::isfinite(a) && std::isfinite(b) && std::isfinite(c) && std::isfinite(e))) return false;
+      if (has_objects && !(s0[q] && s0[q + 1] && s0[q + W] && s0[q + W + 1])) return false;  // start from the sea only
       *tmin = std::min(std::min(a, b), std::min(c, e));
       *tmax = std::max(std::max(a, b), std::max(c, e));
       if (*tmax - *tmin > kSmoothJump * *tmin) return false;
@@ -600,9 +757,9 @@ void StereoRenderer::GroundTruthDisparity(const SeaSurface* sea, cv::Mat* dispar
       return true;
     };
     // Ground truth: a residual below 0.1 mm before the last Newton step leaves ~1e-5 m.
-    TraceWithGuess(sea, o0, W, H, ray, guess, on_pixel, &tmap0, 1e-4, 0.0);
+    TraceWithGuess(sea, o0, W, H, ray, guess, on_pixel, &tmap0, 1e-4, 0.0, objects0, nullptr);
   } else {
-    TraceGrid(sea, o0, W, H, ray, on_pixel, &tmap0, 1e-4, 0.0);
+    TraceGrid(sea, o0, W, H, ray, on_pixel, &tmap0, 1e-4, 0.0, objects0, nullptr);
   }
 }
 

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <opencv2/imgproc.hpp>
 
 #include "whvs/synth/renderer.h"
 #include "whvs/synth/test_scenes.h"
@@ -161,6 +162,190 @@ TEST(Renderer, ImagesLookLikeALitSea) {
   EXPECT_EQ(cv::countNonZero(a != renderer.Render(&sea, 0, 0, 0.0)), 0);
   // The sensor noise differs between frames.
   EXPECT_GT(cv::countNonZero(a != renderer.Render(&sea, 0, 1, 0.0)), region.area() / 10);
+}
+
+// The test rig without lens distortion, so that the box's straight edges stay straight.
+Scene UndistortedScene(double scale) {
+  Scene s = testing::ScaledScene("A1", scale);
+  s.rig.distortion0 = s.rig.distortion1 = {0, 0, 0, 0, 0};
+  return s;
+}
+
+TEST(RendererObjects, BoxOnAFlatSeaCoversItsProjection) {
+  Scene s = UndistortedScene(0.25);
+  s.flat_sea = true;
+  // A 3 x 2 x 2.5 m box turned by 25 degrees, standing in the sea with 1.5 m above the water.
+  const Eigen::Vector3d centre(22, 1.5, 0.25), size(3, 2, 2.5);
+  const double yaw = 25;
+  s.objects = {MakeBox(centre, size, yaw, 0.4, 5)};
+  const SceneGeometry g = BuildSceneGeometry(s);
+  const Rectification r = ComputeRectification(g.rig);
+  StereoRenderer renderer(s, g, r);
+  renderer.Render(nullptr, 0, 0, 0.0);
+  const cv::Mat mask = renderer.last_sea_mask(0);
+  // The part above the water is the box from Z = 0 to its top, convex: its image is the
+  // convex hull of its 8 corners' projections.
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(yaw * M_PI / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  std::vector<cv::Point2f> corners, hull;
+  for (int k = 0; k < 8; ++k) {
+    Eigen::Vector3d p = centre + R * Eigen::Vector3d((k & 1 ? 0.5 : -0.5) * size.x(), (k & 2 ? 0.5 : -0.5) * size.y(), 0);
+    p.z() = k & 4 ? centre.z() + 0.5 * size.z() : 0.0;
+    const Eigen::Vector2d px = g.rig.cam0.Project(g.cam0_from_sea * p);
+    corners.emplace_back(float(px.x()), float(px.y()));
+  }
+  cv::convexHull(corners, hull);
+  const double area = cv::contourArea(hull);
+  long inside = 0, masked = 0, wrong = 0;
+  for (int v = 0; v < mask.rows; ++v)
+    for (int u = 0; u < mask.cols; ++u) {
+      const double dist = cv::pointPolygonTest(hull, cv::Point2f(float(u), float(v)), true);  // > 0 inside
+      const bool object = mask.at<uint8_t>(v, u) == 0;
+      inside += dist > 0;
+      masked += object;
+      if (std::fabs(dist) > 0.01 && object != (dist > 0)) ++wrong;  // off the outline: must agree
+    }
+  EXPECT_GT(area, 2000);  // px: the box is well resolved
+  EXPECT_NEAR(double(masked), area, 0.01 * area);
+  EXPECT_NEAR(double(masked), double(inside), 0.002 * area);
+  EXPECT_EQ(wrong, 0);
+
+  // Ground truth: NaN where the rectified ray meets the box, and where cam1's view of the sea
+  // point is blocked by it; valid elsewhere in both views.
+  renderer.Render(nullptr, 1, 0, 0.0);
+  cv::Mat d, valid;
+  renderer.GroundTruthDisparity(nullptr, &d, &valid);
+  const Eigen::Matrix3d sea_from_rect0 = g.cam0_from_sea.R.transpose() * r.rect0_from_cam0.transpose();
+  const Eigen::Matrix3d Kinv = r.Kr.inverse();
+  long on_box = 0, hidden = 0, errors = 0;
+  for (int v = s.region.v0; v < s.region.v1; ++v)
+    for (int u = s.region.u0; u < s.region.u1; ++u) {
+      const Eigen::Vector3d ray = (sea_from_rect0 * (Kinv * Eigen::Vector3d(u, v, 1))).normalized();
+      const RayHit h = renderer.CastFirst(nullptr, g.cam0_centre, ray);
+      ASSERT_TRUE(h.hit);
+      bool expect_valid = h.object < 0;
+      on_box += h.object >= 0;
+      if (expect_valid) {
+        const Eigen::Vector3d to = h.point - g.cam1_centre;
+        ObjectHit oh;
+        if (renderer.objects().Intersect(g.cam1_centre, to.normalized(), to.norm() - 1e-3, &oh)) {
+          expect_valid = false;
+          ++hidden;
+        }
+      }
+      errors += expect_valid != (valid.at<uint8_t>(v, u) != 0);
+      if (!valid.at<uint8_t>(v, u)) EXPECT_TRUE(std::isnan(d.at<float>(v, u)));
+    }
+  EXPECT_GT(on_box, 2000);
+  EXPECT_GT(hidden, 100);  // the 2 m baseline: cam1 sees behind the box differently
+  EXPECT_LT(errors, 0.002 * (on_box + hidden)) << errors;
+}
+
+TEST(RendererObjects, RockHidesTheWavesBehindIt) {
+  Scene s = testing::ScaledScene("A1", 0.25);
+  s.objects = {MakeRock({17, -1, 0.3}, {1.6, 1.3, 1.4}, 30, 0.3, 0.25, 8)};
+  const SceneGeometry g = BuildSceneGeometry(s);
+  const Rectification r = ComputeRectification(g.rig);
+  SeaSurface sea(s.sea);
+  sea.SetTime(1.0);
+  StereoRenderer renderer(s, g, r);
+  const cv::Mat img = renderer.Render(&sea, 0, 0, 1.0);
+  renderer.Render(&sea, 1, 0, 1.0);
+  const cv::Mat mask = renderer.last_sea_mask(0);
+  // The mask is the first hit of each raw pixel's ray.
+  long rock = 0, wrong = 0, n = 0;
+  for (int v = 0; v < mask.rows; v += 2)
+    for (int u = 0; u < mask.cols; u += 2) {
+      const Eigen::Vector3d ray = g.cam0_from_sea.R.transpose() * g.rig.cam0.PixelToRay(Eigen::Vector2d(u, v));
+      const RayHit h = renderer.CastFirst(&sea, g.cam0_centre, ray);
+      ++n;
+      rock += h.object >= 0;
+      wrong += (h.hit && h.object < 0) != (mask.at<uint8_t>(v, u) != 0);
+    }
+  EXPECT_GT(rock, 500);
+  EXPECT_LT(wrong, 0.01 * rock) << wrong;  // waterline pixels where the crossing differs
+  // The rock is textured: its pixels vary well beyond the sensor noise.
+  cv::Scalar mean, sd;
+  cv::meanStdDev(img, mean, sd, mask == 0);
+  EXPECT_GT(sd[0], 8);
+  EXPECT_GT(mean[0], 40);
+  EXPECT_LT(mean[0], 230);
+
+  // Ground truth: NaN on the rock and on the sea behind it as cam1 sees it.
+  cv::Mat d, valid;
+  renderer.GroundTruthDisparity(&sea, &d, &valid);
+  const Eigen::Matrix3d sea_from_rect0 = g.cam0_from_sea.R.transpose() * r.rect0_from_cam0.transpose();
+  const Eigen::Matrix3d Kinv = r.Kr.inverse();
+  long on_rock = 0, hidden = 0, errors = 0;
+  for (int v = s.region.v0; v < s.region.v1; v += 2)
+    for (int u = s.region.u0; u < s.region.u1; u += 2) {
+      const Eigen::Vector3d ray = (sea_from_rect0 * (Kinv * Eigen::Vector3d(u, v, 1))).normalized();
+      const RayHit h = renderer.CastFirst(&sea, g.cam0_centre, ray);
+      const bool is_valid = valid.at<uint8_t>(v, u) != 0;
+      if (h.object >= 0) {
+        ++on_rock;
+        errors += is_valid;
+        EXPECT_TRUE(std::isnan(d.at<float>(v, u)));
+        continue;
+      }
+      const Eigen::Vector3d to = h.point - g.cam1_centre;
+      ObjectHit oh;
+      if (renderer.objects().Intersect(g.cam1_centre, to.normalized(), to.norm() - 1e-3, &oh)) {
+        ++hidden;
+        errors += is_valid;
+      }
+    }
+  EXPECT_GT(on_rock, 300);
+  EXPECT_GT(hidden, 30);
+  EXPECT_LT(errors, 0.01 * (on_rock + hidden)) << errors;
+}
+
+// The presets with objects at a fifth of their resolution: the horizon and objects in view,
+// and most of the region seeing the sea within 60 m.
+TEST(RendererObjects, PresetsLeaveMostOfTheRegionToTheNearSea) {
+  for (const std::string name : {"shore", "ship", "pier"}) {
+    Scene s = ScenePreset(name);
+    const double k = 0.2;
+    s.rig.width = int(s.rig.width * k), s.rig.height = int(s.rig.height * k);
+    s.rig.focal_px *= k, s.rig.principal_offset_px *= k;
+    s.region = {int(s.region.u0 * k), int(s.region.u1 * k), int(s.region.v0 * k), int(s.region.v1 * k)};
+    const SceneGeometry g = BuildSceneGeometry(s);
+    SeaSurface sea(s.sea);
+    sea.SetTime(0.0);
+    StereoRenderer renderer(s, g, ComputeRectification(g.rig));
+    const cv::Mat img = renderer.Render(&sea, 0, 0, 0.0);
+    const cv::Mat mask = renderer.last_sea_mask(0);
+    const std::vector<float>& t = renderer.last_distances(0);
+    long region = 0, sea_px = 0, near_sea = 0, object = 0, sky = 0;
+    for (int v = 0; v < s.rig.height; ++v)
+      for (int u = 0; u < s.rig.width; ++u) {
+        const size_t i = size_t(v) * s.rig.width + u;
+        sky += !std::isfinite(t[i]);
+        if (u < s.region.u0 || u >= s.region.u1 || v < s.region.v0 || v >= s.region.v1) continue;
+        ++region;
+        if (!mask.at<uint8_t>(v, u)) {
+          object += std::isfinite(t[i]);
+          continue;
+        }
+        ++sea_px;
+        const Eigen::Vector3d ray = g.cam0_from_sea.R.transpose() * g.rig.cam0.PixelToRay(Eigen::Vector2d(u, v));
+        const Eigen::Vector3d p = g.cam0_centre + double(t[i]) * ray;
+        near_sea += std::hypot(p.x(), p.y()) < 60;
+      }
+    const double f_sea = double(sea_px) / region, f_near = double(near_sea) / region;
+    const double f_object = double(object) / region, f_sky = double(sky) / (s.rig.width * s.rig.height);
+    std::printf("%s: region sea %.3f, sea within 60 m %.3f, objects %.3f; image sky %.3f\n", name.c_str(), f_sea,
+                f_near, f_object, f_sky);
+    EXPECT_GE(f_near, 0.4) << name;
+    EXPECT_LE(f_sea, 0.95) << name;
+    EXPECT_GE(f_object, 0.04) << name;
+    EXPECT_GE(f_sky, 0.05) << name;  // the horizon is in view
+    // The objects are lit and textured, neither black nor saturated.
+    cv::Scalar mean, sd;
+    cv::meanStdDev(img, mean, sd, mask == 0 & img > 0);
+    EXPECT_GT(sd[0], 8) << name;
+    EXPECT_GT(mean[0], 40) << name;
+    EXPECT_LT(mean[0], 230) << name;
+  }
 }
 
 }  // namespace

@@ -99,7 +99,92 @@ void CheckSensorVariations(const SensorOptions& x) {
   }
 }
 
+void CheckVector(const std::vector<double>& v, size_t n, bool positive, const std::string& field) {
+  bool ok = v.size() == n;
+  for (double x : v) ok = ok && std::isfinite(x) && (!positive || x > 0) && std::fabs(x) <= 1e5;
+  WHVS_CHECK(ok, field, ": must be ", n, positive ? " values > 0 m" : " finite values (m)", ", got ",
+             nlohmann::json(v).dump());
+}
+
+// Land height without its noise, plus the noise amplitude: the highest the land can be at (x, y).
+double LandCeiling(const SceneObject& o, double x, double y) {
+  const double s = (x - o.shore_point[0]) * std::cos(o.azimuth) + (y - o.shore_point[1]) * std::sin(o.azimuth);
+  return std::min(o.slope * s, o.height_max) + o.roughness;
+}
+
+void CheckObject(const SceneObject& o, const std::string& f, const Eigen::Vector3d& cam0) {
+  CheckRange(o.albedo, 0, 1, f + ".albedo", "");
+  if (o.type == "box" || o.type == "rock") {
+    CheckVector(o.centre, 3, false, f + ".centre");
+    CheckRange(o.yaw / kDeg, -720, 720, f + ".yaw_deg", " degrees");
+    const Eigen::Matrix3d sea_from_object = Eigen::AngleAxisd(o.yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    const Eigen::Vector3d q = sea_from_object.transpose() * (cam0 - Eigen::Vector3d(o.centre[0], o.centre[1], o.centre[2]));
+    if (o.type == "box") {
+      CheckVector(o.size, 3, true, f + ".size");
+      const bool inside = std::fabs(q.x()) < 0.5 * o.size[0] && std::fabs(q.y()) < 0.5 * o.size[1] &&
+                          std::fabs(q.z()) < 0.5 * o.size[2];
+      WHVS_CHECK(!inside, f, ": cam0 (at 0, 0, ", cam0.z(), " m) is inside the box");
+    } else {
+      CheckVector(o.radii, 3, true, f + ".radii");
+      CheckRange(o.roughness, 0, 0.5, f + ".roughness", " (fraction of the radius)");
+      const Eigen::Vector3d n(q.x() / o.radii[0], q.y() / o.radii[1], q.z() / o.radii[2]);
+      WHVS_CHECK(n.norm() > 1 + o.roughness, f, ": cam0 (at 0, 0, ", cam0.z(),
+                 " m) is inside the rock (its bounding ellipsoid, radii x (1 + roughness))");
+    }
+  } else if (o.type == "land") {
+    CheckVector(o.shore_point, 2, false, f + ".shore_point");
+    CheckRange(o.azimuth / kDeg, -720, 720, f + ".azimuth_deg", " degrees");
+    CheckRange(o.slope, 1e-3, 10, f + ".slope", " (rise per metre)");
+    CheckRange(o.height_max, 0.01, 2000, f + ".height_max", " m");
+    CheckRange(o.roughness, 0, 100, f + ".roughness", " m");
+    WHVS_CHECK(LandCeiling(o, cam0.x(), cam0.y()) < cam0.z() - 0.1, f, ": the land may rise to ",
+               LandCeiling(o, cam0.x(), cam0.y()), " m under cam0 (at ", cam0.z(),
+               " m): cam0 must be above the land");
+  } else {
+    WHVS_THROW(f, ".type: expected box, rock or land, got '", o.type, "'");
+  }
+}
+
 }  // namespace
+
+SceneObject MakeBox(const Eigen::Vector3d& centre, const Eigen::Vector3d& size, double yaw_deg, double albedo,
+                    uint64_t seed) {
+  SceneObject o;
+  o.type = "box";
+  o.centre = {centre.x(), centre.y(), centre.z()};
+  o.size = {size.x(), size.y(), size.z()};
+  o.yaw = yaw_deg * kDeg;
+  o.albedo = albedo;
+  o.seed = seed;
+  return o;
+}
+
+SceneObject MakeRock(const Eigen::Vector3d& centre, const Eigen::Vector3d& radii, double yaw_deg, double roughness,
+                     double albedo, uint64_t seed) {
+  SceneObject o;
+  o.type = "rock";
+  o.centre = {centre.x(), centre.y(), centre.z()};
+  o.radii = {radii.x(), radii.y(), radii.z()};
+  o.yaw = yaw_deg * kDeg;
+  o.roughness = roughness;
+  o.albedo = albedo;
+  o.seed = seed;
+  return o;
+}
+
+SceneObject MakeLand(const Eigen::Vector2d& shore_point, double azimuth_deg, double slope, double height_max,
+                     double roughness, double albedo, uint64_t seed) {
+  SceneObject o;
+  o.type = "land";
+  o.shore_point = {shore_point.x(), shore_point.y()};
+  o.azimuth = azimuth_deg * kDeg;
+  o.slope = slope;
+  o.height_max = height_max;
+  o.roughness = roughness;
+  o.albedo = albedo;
+  o.seed = seed;
+  return o;
+}
 
 void Scene::Check() const {
   const std::string s = "scene.";
@@ -162,11 +247,118 @@ void Scene::Check() const {
   CheckRange(occlusion.ratio, 0, 0.9, s + "occlusion.ratio", "");
   CheckRange(occlusion.fill_dn, 0, 255, s + "occlusion.fill_dn", " DN");
   for (double z : velocity_depths) CheckRange(z, -1e4, 0, s + "velocity_depths", " m (<= 0)");
+  WHVS_CHECK(objects.size() <= 10000, s, "objects: at most 10000 objects, got ", objects.size());
+  for (size_t i = 0; i < objects.size(); ++i)
+    CheckObject(objects[i], s + "objects[" + std::to_string(i) + "]", Eigen::Vector3d(0, 0, r.height_above_sea));
 }
 
-std::vector<std::string> ScenePresetNames() { return {"default", "A1", "A2", "A3", "B1", "B2", "B3"}; }
+std::vector<std::string> ScenePresetNames() {
+  return {"default", "A1", "A2", "A3", "B1", "B2", "B3", "shore", "ship", "pier"};
+}
+
+namespace {
+
+// A post of octagonal section (two boxes, the second turned by 45 degrees) standing on the
+// sea bed (z_bottom) up to z_top.
+void AddPost(std::vector<SceneObject>* objects, double x, double y, double width, double z_bottom, double z_top,
+             double albedo, uint64_t seed) {
+  const Eigen::Vector3d c(x, y, 0.5 * (z_bottom + z_top)), size(width, width, z_top - z_bottom);
+  objects->push_back(MakeBox(c, size, 0, albedo, seed));
+  objects->push_back(MakeBox(c, size, 45, albedo, seed));
+}
+
+Scene ShorePreset() {
+  Scene s = ScenePreset("A1");
+  s.name = "shore";
+  s.sea.spectrum.hs = 0.7;
+  auto& r = s.rig;
+  r.width = 1920;
+  r.height = 1080;
+  r.focal_px = 1050;
+  r.principal_offset_px = 4;
+  r.distortion0 = {-0.045, 0.012, 1.0e-4, -0.8e-4, 0.0};
+  r.distortion1 = {-0.043, 0.011, -0.6e-4, 1.2e-4, 0.0};
+  r.focal1_ratio = 1.003;
+  r.baseline = 1.0;
+  r.height_above_sea = 5.2;
+  r.pitch_deg = 12;
+  r.roll_deg = 0.3;
+  r.relative_rotation_deg = {0.2, -0.8, 0.15};
+  r.cam1_offset = {0.0, 0.006, -0.01};
+  s.region = {16, 1904, 16, 1064};
+  s.grid.dx = 0.2;
+  s.grid.x_min = 6, s.grid.x_max = 60, s.grid.y_min = -45, s.grid.y_max = 45;
+  // The rock band in the foreground (1-3 m above the sea at 6-15 m range).
+  struct R { double x, y, z, a, b, c, yaw, rough; };
+  static const R kRocks[] = {{7.6, 3.4, 0.1, 1.3, 1.1, 1.1, 20, 0.25},   {8.6, -1.2, -0.1, 1.3, 1.0, 1.2, -35, 0.3},
+                             {10.8, 6.6, 0.4, 1.6, 1.3, 1.8, 60, 0.22},  {7.2, -4.6, 0.0, 1.0, 1.5, 1.0, 10, 0.3},
+                             {12.6, 1.6, -0.3, 1.0, 0.8, 1.3, 75, 0.28}, {9.2, 10.2, 0.2, 1.4, 1.8, 1.6, -20, 0.25},
+                             {6.4, 0.9, -0.2, 0.7, 0.6, 0.9, 5, 0.3},    {13.8, -3.8, -0.4, 1.2, 1.0, 1.5, 40, 0.25}};
+  uint64_t seed = 101;
+  for (const R& k : kRocks)
+    s.objects.push_back(MakeRock({k.x, k.y, k.z}, {k.a, k.b, k.c}, k.yaw, k.rough, 0.22, seed++));
+  // A beach on the right rising to a plateau 7 m above the sea.
+  s.objects.push_back(MakeLand({25, -17}, -100, 0.12, 7, 0.25, 0.35, 201));
+  return s;
+}
+
+Scene ShipPreset() {
+  Scene s = ScenePreset("B1");
+  s.name = "ship";
+  s.rig.baseline = 2.03;
+  s.rig.pitch_deg = 18;
+  s.grid.dx = 0.2;
+  s.grid.x_min = 16, s.grid.x_max = 100, s.grid.y_min = -36, s.grid.y_max = 40;
+  // The cameras stand on a bridge wing 2.5 m outboard of the hull side, looking 12 degrees to
+  // the right of the ship's heading: the hull side runs along the left of the view down into
+  // the water (main deck 2.5 m below cam0, keel 6 m below the sea).
+  const double heading = 12;
+  const Eigen::Vector3d along(std::cos(heading * kDeg), std::sin(heading * kDeg), 0);
+  const Eigen::Vector3d inboard(-along.y(), along.x(), 0);
+  const double deck = s.rig.height_above_sea - 2.5, keel = -6.0, width = 16.0;
+  s.objects.push_back(MakeBox(2.5 * inboard + 40 * along + 0.5 * width * inboard +
+                                  Eigen::Vector3d(0, 0, 0.5 * (deck + keel)),
+                              {120, width, deck - keel}, heading, 0.2, 301));
+  // The bridge wing's front railing, 2.6 m ahead across the heading: posts every 1.0 m and two
+  // bars, 1.2 and 1.7 m below cam0, in the lower left of the view.
+  const Eigen::Vector3d across = inboard, rail0(2.6, 0.9, 0);
+  const double top = s.rig.height_above_sea - 1.2, mid = s.rig.height_above_sea - 1.7;
+  for (int k = 0; k < 4; ++k)
+    s.objects.push_back(MakeBox(rail0 + (-0.5 + 1.0 * k) * across + Eigen::Vector3d(0, 0, top - 0.7),
+                                {0.06, 0.06, 1.4}, heading, 0.6, 310 + k));
+  for (double z : {top, mid})
+    s.objects.push_back(MakeBox(rail0 + 1.0 * across + Eigen::Vector3d(0, 0, z), {0.05, 3.2, 0.05}, heading, 0.6, 330));
+  return s;
+}
+
+Scene PierPreset() {
+  Scene s = ScenePreset("A3");
+  s.name = "pier";
+  s.rig.height_above_sea = 9;
+  s.rig.pitch_deg = 17;
+  s.grid.dx = 0.2;
+  s.grid.x_min = 15, s.grid.x_max = 100, s.grid.y_min = -35, s.grid.y_max = 35;
+  // A deck 3 m wide, 3 m above the sea at 30 m, from the left edge of the view to 4 m right
+  // of the axis, on pairs of posts every 4 m.
+  s.objects.push_back(MakeBox({30, 18, 2.8}, {3.0, 44, 0.4}, 0, 0.3, 401));
+  uint64_t seed = 410;
+  for (double y = -3.5; y < 40; y += 4)
+    for (double x : {28.8, 31.2}) AddPost(&s.objects, x, y, 0.35, -3, 2.6, 0.25, seed++);
+  // Mooring piles nearer, on the right.
+  AddPost(&s.objects, 17, -5.5, 0.45, -3, 2.2, 0.25, 450);
+  AddPost(&s.objects, 18.5, -2.8, 0.45, -3, 2.0, 0.25, 451);
+  AddPost(&s.objects, 20, -6.5, 0.45, -3, 2.4, 0.25, 452);
+  // A strip of land at the horizon, 900 m away.
+  s.objects.push_back(MakeLand({900, 0}, 0, 0.06, 30, 5, 0.3, 460));
+  return s;
+}
+
+}  // namespace
 
 Scene ScenePreset(const std::string& name) {
+  if (name == "shore") return ShorePreset();
+  if (name == "ship") return ShipPreset();
+  if (name == "pier") return PierPreset();
   // Table 1 of the paper: Hs (m), fp (Hz), baseline (m).
   struct Row { const char* id; double hs, fp, baseline; };
   static const Row kRows[] = {{"A1", 0.45, 0.35, 2.03},  {"A2", 0.36, 0.38, 2.03},
@@ -300,6 +492,38 @@ Scene SceneFromJson(const nlohmann::json& j, const Scene& base, const std::strin
     o.Get("seed", &s.occlusion.seed);
   }
   top.Get("velocity_depths", &s.velocity_depths);
+  if (top.Has("objects")) {
+    const nlohmann::json& list = top.Sub("objects");
+    const std::string path = top.Path("objects");
+    WHVS_CHECK(list.is_array(), path, ": expected a list of objects");
+    s.objects.clear();
+    for (size_t i = 0; i < list.size(); ++i) {
+      const std::string item = path + "[" + std::to_string(i) + "]";
+      WHVS_CHECK(list[i].is_object() && list[i].contains("type"), item,
+                 ": expected an object with a \"type\" (box, rock or land)");
+      SceneObject x;
+      ObjectReader o(list[i], item);
+      o.Get("type", &x.type);
+      WHVS_CHECK(x.type == "box" || x.type == "rock" || x.type == "land", item, ".type: expected box, rock or land, got '",
+                 x.type, "'");
+      if (x.type == "box" || x.type == "rock") {
+        o.Get("centre", &x.centre);
+        if (x.type == "box") o.Get("size", &x.size);
+        if (x.type == "rock") o.Get("radii", &x.radii);
+        o.GetDegrees("yaw_deg", &x.yaw);
+        if (x.type == "rock") o.Get("roughness", &x.roughness);
+      } else {
+        o.Get("shore_point", &x.shore_point);
+        o.GetDegrees("azimuth_deg", &x.azimuth);
+        o.Get("slope", &x.slope);
+        o.Get("height_max", &x.height_max);
+        o.Get("roughness", &x.roughness);
+      }
+      o.Get("albedo", &x.albedo);
+      o.Get("seed", &x.seed);
+      s.objects.push_back(x);
+    }
+  }
   try {
     s.Check();
   } catch (const Error& e) {
@@ -380,6 +604,30 @@ nlohmann::json SceneToJson(const Scene& s) {
                     {"fill_dn", s.occlusion.fill_dn},
                     {"seed", s.occlusion.seed}};
   j["velocity_depths"] = s.velocity_depths;
+  if (!s.objects.empty()) {  // omitted when empty: scenes without objects keep their scene.json
+    nlohmann::json list = nlohmann::json::array();
+    for (const SceneObject& o : s.objects) {
+      nlohmann::json x;
+      x["type"] = o.type;
+      if (o.type == "land") {
+        x["shore_point"] = o.shore_point;
+        x["azimuth_deg"] = o.azimuth / kDeg;
+        x["slope"] = o.slope;
+        x["height_max"] = o.height_max;
+        x["roughness"] = o.roughness;
+      } else {
+        x["centre"] = o.centre;
+        if (o.type == "box") x["size"] = o.size;
+        if (o.type == "rock") x["radii"] = o.radii;
+        x["yaw_deg"] = o.yaw / kDeg;
+        if (o.type == "rock") x["roughness"] = o.roughness;
+      }
+      x["albedo"] = o.albedo;
+      x["seed"] = o.seed;
+      list.push_back(x);
+    }
+    j["objects"] = list;
+  }
   return j;
 }
 

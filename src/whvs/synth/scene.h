@@ -112,6 +112,45 @@ struct OcclusionOptions {
   uint64_t seed = 3;
 };
 
+// A solid object in or beside the sea: rocks, boxes (pier posts and decks, a ship's hull side,
+// railing bars, buildings) and land beyond a shoreline. Objects are static and given in the
+// sea frame (Z up, mean sea level Z = 0, X along cam0's view, origin below cam0; m). JSON
+// (scene.objects[i]): "type" and the keys of that type only (the others are errors):
+//   box:  centre [x, y, z], size [sx, sy, sz] (edge lengths along the box's axes before the
+//         yaw), yaw_deg (rotation about Z), albedo, seed
+//   rock: centre, radii [a, b, c] (semi-axes), yaw_deg, roughness (radial bumps, a fraction
+//         of the radius, 0..0.5), albedo, seed
+//   land: shore_point [x, y], azimuth_deg (direction in which the land rises, from +X
+//         counter-clockwise), slope (rise per metre), height_max (plateau height, m),
+//         roughness (amplitude of the smooth height noise, m), albedo, seed. Height
+//         h(x, y) = min(slope s, height_max) + roughness (2 n(x, y) - 1), s the signed distance
+//         past the shoreline along the azimuth, n a smooth noise in [0, 1] (features of
+//         about 2-14 m, times roughness / 1 m above 1 m, so that the noise's slopes stay
+//         below about 0.75); the land is seen where it rises above the water.
+// albedo (0..1) scales a 3D value-noise texture fixed to the surface (features of a few cm
+// to a few dm; seed picks it), so both cameras see the same texture.
+struct SceneObject {
+  std::string type = "box";                // box | rock | land
+  std::vector<double> centre = {0, 0, 0};  // box, rock: m
+  std::vector<double> size = {1, 1, 1};    // box: edge lengths, m
+  std::vector<double> radii = {1, 1, 1};   // rock: semi-axes, m
+  double yaw = 0;                          // box, rock: rotation about Z, rad (JSON yaw_deg)
+  double roughness = 0;                    // rock: fraction of the radius; land: m
+  std::vector<double> shore_point = {0, 0};  // land: a point of the shoreline (X, Y), m
+  double azimuth = 0;                      // land: direction of the rise, rad (JSON azimuth_deg)
+  double slope = 0.1;                      // land: rise per metre past the shoreline
+  double height_max = 5;                   // land: plateau height above mean sea level, m
+  double albedo = 0.3;                     // diffuse reflectance, 0..1
+  uint64_t seed = 1;                       // texture (and the rock's and land's shape noise)
+};
+
+SceneObject MakeBox(const Eigen::Vector3d& centre, const Eigen::Vector3d& size, double yaw_deg, double albedo,
+                    uint64_t seed);
+SceneObject MakeRock(const Eigen::Vector3d& centre, const Eigen::Vector3d& radii, double yaw_deg, double roughness,
+                     double albedo, uint64_t seed);
+SceneObject MakeLand(const Eigen::Vector2d& shore_point, double azimuth_deg, double slope, double height_max,
+                     double roughness, double albedo, uint64_t seed);
+
 struct Scene {
   std::string name = "default";
   SeaOptions sea;
@@ -123,12 +162,25 @@ struct Scene {
   GridOptions grid;
   OcclusionOptions occlusion;
   std::vector<double> velocity_depths = {0.0, -0.5, -1.0, -2.0};  // m, <= 0
+  std::vector<SceneObject> objects;  // solid objects (none by default; scene.json omits an empty list)
   // Throws whvs::Error naming the field ("scene.sea.hs: must be > 0 m, got -1").
   void Check() const;
 };
 
 // The six test conditions of the paper's Table 1 (A1-A3: B = 2.03 m, B1-B3: B = 1.872 m)
-// and "default" (= A1). Throws for an unknown name, listing the known ones.
+// and "default" (= A1), and three scenes with the horizon and solid objects in view:
+//   shore: two synchronized action cameras on a shore (1920x1080, wide lens f = 1050 px,
+//          B = 1.0 m, 5.2 m above mean sea level, pitched down 12 degrees): a band of rocks
+//          in the foreground, a beach rising to a plateau on the right, A1's spectrum with
+//          Hs = 0.7 m; the region is the whole image but a 16 px margin.
+//   ship:  the default rig on a ship's bridge wing 12 m above the sea, pitched down 18
+//          degrees: the hull side along the left of the view going down into the water, the
+//          wing's railing close by in the lower left; B1's spectrum.
+//   pier:  the default rig 9 m above the sea pitched down 17 degrees: a pier deck on posts
+//          crossing the left half of the view at 30 m, mooring piles nearer, a land strip
+//          at the horizon 900 m away; A3's spectrum.
+// Their sea-frame grids are explicit (the horizon is in their regions). Throws for an
+// unknown name, listing the known ones.
 Scene ScenePreset(const std::string& name);
 std::vector<std::string> ScenePresetNames();
 

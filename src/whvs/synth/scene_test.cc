@@ -76,5 +76,75 @@ TEST(Scene, GeometryFollowsTheSeaFrameConvention) {
   EXPECT_LT(range, 30);
 }
 
+TEST(Scene, ObjectsRoundTripThroughJson) {
+  Scene s = ScenePreset("A1");
+  s.objects = {MakeBox({20, 2, 0.5}, {1, 2, 3}, 30, 0.4, 5), MakeRock({15, -3, 0.2}, {1.5, 1.2, 1.0}, -20, 0.3, 0.2, 6),
+               MakeLand({60, -20}, -90, 0.1, 8, 0.5, 0.35, 7)};
+  const nlohmann::json j = SceneToJson(s);
+  ASSERT_EQ(j.at("objects").size(), 3u);
+  EXPECT_NEAR(j.at("objects")[0].at("yaw_deg").get<double>(), 30.0, 1e-12);
+  EXPECT_FALSE(j.at("objects")[0].contains("radii"));  // only the keys of its type
+  EXPECT_FALSE(j.at("objects")[2].contains("centre"));
+  const Scene back = SceneFromJson(j);
+  ASSERT_EQ(back.objects.size(), 3u);
+  EXPECT_EQ(back.objects[1].type, "rock");
+  EXPECT_NEAR(back.objects[1].yaw, -20 * M_PI / 180, 1e-15);
+  EXPECT_DOUBLE_EQ(back.objects[2].height_max, 8);
+  EXPECT_EQ(SceneToJson(back).dump(), j.dump());
+  // Without objects scene.json has no "objects" key (its text is that of a sea-only scene).
+  EXPECT_FALSE(SceneToJson(ScenePreset("A1")).contains("objects"));
+  EXPECT_TRUE(ScenePreset("A1").objects.empty());
+}
+
+TEST(Scene, BadObjectsAreNamed) {
+  const nlohmann::json box = {{"type", "box"}, {"centre", {20, 0, 1}}, {"size", {1, 1, 1}}};
+  auto with = [](nlohmann::json o, const char* key, const nlohmann::json& value) {
+    o[key] = value;
+    return nlohmann::json{{"objects", {{{"type", "rock"}}, o}}};
+  };
+  EXPECT_EQ(ErrorOf({{"objects", {box}}}), "");
+  EXPECT_NE(ErrorOf(with(box, "type", "cone")).find("objects[1].type: expected box, rock or land, got 'cone'"),
+            std::string::npos)
+      << ErrorOf(with(box, "type", "cone"));
+  EXPECT_NE(ErrorOf(with(box, "size", {1, -2, 1})).find("scene.objects[1].size: must be 3 values > 0 m"),
+            std::string::npos)
+      << ErrorOf(with(box, "size", {1, -2, 1}));
+  EXPECT_NE(ErrorOf(with(box, "size", {1, 2})).find("objects[1].size"), std::string::npos);
+  EXPECT_NE(ErrorOf(with(box, "radius", 2)).find("objects[1]: unknown key 'radius'"), std::string::npos);
+  EXPECT_NE(ErrorOf(with(box, "roughness", 0.1)).find("objects[1]: unknown key 'roughness'"), std::string::npos);
+  EXPECT_NE(ErrorOf(with(box, "albedo", 1.5)).find("objects[1].albedo"), std::string::npos);
+  EXPECT_NE(ErrorOf(with(box, "centre", {0, 0, 12})).find("cam0 (at 0, 0, 12 m) is inside the box"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf({{"objects", {{{"type", "rock"}, {"roughness", 0.7}}}}}).find("objects[0].roughness"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf({{"objects", {{{"type", "land"}, {"slope", 0.0}}}}}).find("objects[0].slope"), std::string::npos);
+  EXPECT_NE(ErrorOf({{"objects", {{{"type", "land"}, {"shore_point", {-50, 0}}, {"slope", 1.0}, {"height_max", 20}}}}}).find("above the land"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf({{"objects", {{{"size", {1, 1, 1}}}}}}).find("objects[0]: expected an object with a \"type\""),
+            std::string::npos);
+  EXPECT_NE(ErrorOf({{"objects", box}}).find("objects: expected a list"), std::string::npos);
+  EXPECT_NE(ErrorOf({{"objects", {box}}, {"sea", {{"hs", -1.0}}}}).find("bad.json"), std::string::npos);
+}
+
+TEST(Scene, PresetsWithObjectsHaveTheHorizonInView) {
+  for (const char* name : {"shore", "ship", "pier"}) {
+    const Scene s = ScenePreset(name);
+    EXPECT_EQ(s.name, name);
+    EXPECT_FALSE(s.objects.empty()) << name;
+    EXPECT_NO_THROW(s.Check()) << name;
+    EXPECT_GT(s.grid.x_max, s.grid.x_min) << name;  // explicit grid (the region sees the horizon)
+    // The top row of the image looks above the horizon.
+    const SceneGeometry g = BuildSceneGeometry(s);
+    const Eigen::Vector3d top = g.cam0_from_sea.R.transpose() * g.rig.cam0.PixelToRay({0.5 * s.rig.width, 0});
+    EXPECT_GT(top.z(), 0) << name;
+    // JSON round trip of the whole preset.
+    EXPECT_EQ(SceneToJson(SceneFromJson(SceneToJson(s))).dump(), SceneToJson(s).dump()) << name;
+  }
+  const Scene shore = ScenePreset("shore");
+  EXPECT_EQ(shore.rig.width, 1920);
+  EXPECT_DOUBLE_EQ(shore.rig.baseline, 1.0);
+  EXPECT_DOUBLE_EQ(shore.rig.height_above_sea, 5.2);
+}
+
 }  // namespace
 }  // namespace whvs
