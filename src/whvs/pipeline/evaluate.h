@@ -1,7 +1,9 @@
 // `whvs eval`: compares a reconstruction (OUT of `whvs reconstruct`) with the exact ground
 // truth of a synthetic run (`whvs synth`): disparity metrics per frame (when the run wrote
 // --write-disparity) and eta metrics over the ground-truth footprint (the run must be
-// gridded like the truth: `whvs reconstruct --grid-like SYNTH/gt/eta.nc`).
+// gridded like the truth: `whvs reconstruct --grid-like SYNTH/gt/eta.nc`), and the sea masks
+// (when the run wrote --write-masks and the truth has gt/sea/: precision, recall, IoU of "sea"
+// over the pixels the run judged).
 // Writes RUN/eval.json and RUN/eval/ (colour error images of the first frame, MAE map).
 // Every input is read and checked before anything is written; RUN/eval/ is written into a
 // temporary folder that replaces it when complete, so a failing evaluation leaves RUN as it

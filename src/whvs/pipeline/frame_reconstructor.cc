@@ -88,17 +88,21 @@ const std::pair<cv::Mat, cv::Mat>& FrameReconstructor::Raw(int j) {
   if (auto it = raw_images_.find(j); it != raw_images_.end()) return it->second;
   auto pair = ReadPair(seq_.frames[size_t(j)]);
   // Keep the frames the motion cue of the frames around j reads (a few), not the record.
-  constexpr size_t kKeep = 6;
+  constexpr size_t kKeep = 8;
   raw_order_.push_back(j);
   while (raw_order_.size() > kKeep) raw_images_.erase(raw_order_.front()), raw_order_.pop_front();
   return raw_images_[j] = std::move(pair);
 }
 
 int FrameReconstructor::MotionNeighbour(int j, int step) const {
-  const double t = seq_.frames[size_t(j)].time;
-  for (int m = j + step; m >= 0 && m < int(seq_.frames.size()); m += step)
-    if (std::fabs(seq_.frames[size_t(m)].time - t) >= o_.motion_gap * (1 - 1e-9)) return m;
-  return -1;
+  const double t = seq_.frames[size_t(j)].time, gap = o_.motion_gap * (1 - 1e-9);
+  int farthest = -1;
+  for (int m = j + step; m >= 0 && m < int(seq_.frames.size()); m += step) {
+    if (std::fabs(seq_.frames[size_t(m)].time - t) >= gap) return m;
+    farthest = m;
+  }
+  // Near the ends of the record: the farthest frame on that side, if at least half the gap away.
+  return farthest >= 0 && std::fabs(seq_.frames[size_t(farthest)].time - t) >= 0.5 * gap ? farthest : -1;
 }
 
 cv::Mat FrameReconstructor::RawNeighbour(int j, int cam) {

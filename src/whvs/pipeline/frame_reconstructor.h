@@ -103,7 +103,8 @@ class FrameReconstructor {
   void RectifyRaw(const std::pair<cv::Mat, cv::Mat>& raw, cv::Mat* left, cv::Mat* right);
   // The raw 8-bit pair of a frame (cached for the frames around the current one).
   const std::pair<cv::Mat, cv::Mat>& Raw(int position);
-  // The nearest frame at least motion_gap s before (step -1) or after (+1) frame j; -1: none.
+  // The nearest frame at least motion_gap s before (step -1) or after (+1) frame j; else the
+  // farthest on that side if at least half of motion_gap away; -1: none.
   int MotionNeighbour(int j, int step) const;
   // Camera `cam`'s raw image of frame `position`, empty when out of the record or unreadable.
   cv::Mat RawNeighbour(int position, int cam);

@@ -105,7 +105,8 @@ struct ReconstructOptions {
   bool auto_mask = true;
   int motion_window = 0;                // px, window of the temporal correlation (0: image width / 80, odd)
   double still_zncc = 0.8;              // pixels that correlate at least this with both neighbours are still
-  double motion_gap = 0.25;             // s: the neighbours are the nearest frames at least this far in time
+  double motion_gap = 0.5;              // s: the neighbours are the nearest frames at least this far in time
+                                        // (near the record's ends: the farthest, if at least half as far)
   OffSeaOptions off_sea;                // block 0: image width / 128
   // The range the stereo resolves: pixels whose sea-plane disparity d_p < 1 / max_height_error
   // (one pixel of disparity = a height error of more than this fraction of the cameras'
