@@ -102,7 +102,8 @@ def scene_rows(whvs_bin, whvs_mod, out_dir, scene, seed, frames, fps):
     g = s["grid"]
     row["grid"] = {"x": [g["x0"], g["x0"] + (g["nx"] - 1) * g["dx"]], "y": [g["y0"], g["y0"] + (g["ny"] - 1) * g["dx"]],
                    "valid": float(np.mean([f["valid_grid_fraction"] for f in s["frames"]])), "chosen": g["chosen"],
-                   "eta_std": float(np.mean([f["eta_std"] for f in s["frames"]]))}
+                   "eta_std": float(np.mean([f["eta_std"] for f in s["frames"]])),
+                   "truth_hm0_over_4": json.load(open(synth / "gt" / "spectrum.json"))["realized_hm0_m"] / 4}
     return row
 
 
@@ -134,12 +135,12 @@ def main():
             print(f"| {r['scene']} {r['seed']} | WHVS-Net auto | | | {r['whvs auto']['iou']:.3f} | | {w:.4f} | "
                   f"{w / wt:.3f} (of WHVS-Net's true-mask {wt:.4f}) |")
     print()
-    print("| scene | default grid X (m) | Y (m) | valid cells | std(η) |")
-    print("|---|---|---|---|---|")
+    print("| scene | default grid X (m) | Y (m) | valid cells | std(η) | truth Hm0 / 4 |")
+    print("|---|---|---|---|---|---|")
     for r in rows:
         g = r["grid"]
         print(f"| {r['scene']} {r['seed']} | {g['x'][0]:.1f} .. {g['x'][1]:.1f} | {g['y'][0]:.1f} .. {g['y'][1]:.1f} | "
-              f"{100 * g['valid']:.0f}% | {g['eta_std']:.3f} |")
+              f"{100 * g['valid']:.0f}% | {g['eta_std']:.3f} | {g['truth_hm0_over_4']:.3f} |")
 
 
 if __name__ == "__main__":

@@ -91,3 +91,45 @@ def test_bad_input_exits_1_and_writes_nothing(whvs_bin, spectrum_run):
     r = subprocess.run([whvs_bin, "spectrum", str(d / "nothing.nc"), "--out", str(out)], capture_output=True,
                        text=True)
     assert r.returncode == 1 and "nothing.nc" in r.stderr
+
+
+def wavespectra_stats(ds):
+    """Hs, the mean direction and its spread as wavespectra's SpecArray computes them from
+    efth(freq, dir) (hs: 4 sqrt of the integral over freq and dir; dm, dspr: first circular
+    moments over all frequencies, dir in degrees, nautical)."""
+    efth, freq, d = ds["efth"].values, ds["freq"].values, np.radians(ds["dir"].values)
+    df, dd = np.gradient(freq), 360.0 / d.size
+    e = efth * df[:, None] * dd
+    a, b = (e * np.cos(d)).sum(), (e * np.sin(d)).sum()
+    m1 = np.hypot(a, b) / e.sum()
+    return 4 * np.sqrt(e.sum()), np.degrees(np.arctan2(b, a)) % 360, np.degrees(np.sqrt(2 * (1 - m1)))
+
+
+def test_spectrum_nc_follows_wavespectras_conventions(whvs_bin, spectrum_run):
+    """efth(freq, dir) in m2 Hz-1 deg-1, freq in Hz, dir nautical coming-from: the default sea
+    travels towards +X (0 deg going-to), so with +X pointing east (--x-bearing 90, the default)
+    it comes from the west, 270 deg; with +X pointing north-east (45) from the south-west, 225."""
+    d, _ = spectrum_run
+    ds = xr.open_dataset(d / "spec" / "spectrum.nc")
+    assert ds["efth"].dims == ("freq", "dir")
+    assert ds["efth"].attrs["units"] == "m2 s degree-1" and ds["freq"].attrs["units"] == "Hz"
+    assert ds["dir"].attrs["standard_name"] == "sea_surface_wave_from_direction"
+    dirs = ds["dir"].values
+    assert dirs.min() >= 0 and dirs.max() < 360
+    np.testing.assert_allclose(np.diff(dirs), 5.0, atol=1e-9)
+    np.testing.assert_allclose(ds["freq"].values, ds["f3d"].values)
+    # The same energy as S_theta_f (a rearrangement) and as S_f_shell.
+    np.testing.assert_allclose(ds["efth"].sum(), ds["S_theta_f"].sum(), rtol=1e-12)
+    s = json.load(open(d / "spec" / "spectrum.json"))["spectrum_3d"]
+    hs, dm, dspr = wavespectra_stats(ds)
+    df = ds["f3d"].values[1] - ds["f3d"].values[0]
+    assert hs == pytest.approx(4 * np.sqrt(ds["S_f_shell"].values.sum() * df), rel=1e-6)
+    theta_m = s["all_frequencies"]["mean_direction_deg"]
+    assert abs(((dm - (270 - theta_m)) + 180) % 360 - 180) < 0.5, (dm, theta_m)
+    assert dspr == pytest.approx(s["all_frequencies"]["spread_deg"], abs=1.0)
+    out = d / "spec_ne"
+    r = subprocess.run([whvs_bin, "spectrum", str(d / "sea" / "gt" / "eta.nc"), "--out", str(out), "--segment", "64",
+                        "--x-bearing", "45", "--no-figures"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    _, dm45, _ = wavespectra_stats(xr.open_dataset(out / "spectrum.nc"))
+    assert abs(((dm45 - (225 - theta_m)) + 180) % 360 - 180) < 0.5, dm45

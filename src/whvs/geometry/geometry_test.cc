@@ -777,6 +777,32 @@ TEST(Gridding, GridAroundCoversThePercentiles) {
   EXPECT_THROW(GridAround(pts, 0.0), Error);
 }
 
+// Points whose density falls with X as a camera's footprint does (1 / X^2 per m^2): the grid
+// ends where the cells get fewer than the asked points per frame, at the X the density gives.
+TEST(Gridding, GridAroundResolvedEndsWhereCellsGoSparse) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(0, 1);
+  // Density n(X) = 4000 / X^2 points per m^2 over X in [5, 60], Y in [-5, 5]: sampled by
+  // inverting the cumulative of 1 / X^2. Each sample stands for 2 points of a frame.
+  std::vector<Eigen::Vector3f> pts;
+  const double a = 5, b = 60, per_m2 = 4000, per_sample = 2;
+  const double n = per_m2 * (1 / a - 1 / b) * 10 / per_sample;
+  for (int k = 0; k < int(n); ++k) {
+    const double x = 1 / (1 / a - u(rng) * (1 / a - 1 / b));
+    pts.emplace_back(float(x), float(-5 + 10 * u(rng)), 0.f);
+  }
+  const double dx = 0.5, min_points = 2;
+  double cut = 0;
+  const GridSpec g = GridAroundResolved(pts, dx, per_sample, min_points, &cut);
+  // 4000 / X^2 * dx^2 = 2 at X = sqrt(4000 * 0.25 / 2) = 22.4 m.
+  EXPECT_NEAR(cut, 22.4, 1.5);
+  EXPECT_NEAR(g.x(g.nx - 1), cut - dx, 1e-9);
+  const GridSpec all = GridAroundResolved(pts, dx, per_sample, 0, &cut);
+  EXPECT_TRUE(std::isnan(cut));
+  EXPECT_GT(all.x(all.nx - 1), 55.0);  // the 99.5th percentile
+  EXPECT_THROW(GridAroundResolved(pts, dx, 0, min_points), Error);
+}
+
 TEST(Gridding, BadInputIsAnError) {
   const Wave w;
   const auto pts = Scatter(w, 0, 5, 0, 5, 100, 0, 5);

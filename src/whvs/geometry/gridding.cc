@@ -16,6 +16,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <unordered_map>
 #include <omp.h>
 
 #include "whvs/core/error.h"
@@ -259,6 +260,45 @@ GridSpec GridAround(const std::vector<Eigen::Vector3f>& points, double dx) {
   g.y0 = j0 * dx;
   g.nx = int(i1 - i0) + 1;
   g.ny = int(j1 - j0) + 1;
+  return g;
+}
+
+GridSpec GridAroundResolved(const std::vector<Eigen::Vector3f>& points, double dx, double points_per_sample,
+                            double min_points_per_cell, double* x_cut) {
+  GridSpec g = GridAround(points, dx);
+  if (x_cut) *x_cut = std::numeric_limits<double>::quiet_NaN();
+  if (min_points_per_cell <= 0) return g;
+  WHVS_CHECK(std::isfinite(points_per_sample) && points_per_sample > 0,
+             "GridAroundResolved: points_per_sample must be > 0, got ", points_per_sample);
+  // Points per cell, column by column (X index).
+  std::vector<std::unordered_map<int, double>> columns(size_t(g.nx));
+  for (const Eigen::Vector3f& p : points) {
+    if (!p.allFinite()) continue;
+    const long i = std::lround((p.x() - g.x0) / dx), j = std::lround((p.y() - g.y0) / dx);
+    if (i < 0 || i >= g.nx || j < 0 || j >= g.ny) continue;
+    columns[size_t(i)][int(j)] += points_per_sample;
+  }
+  // A column's density: its points over the cells between its first and last occupied cell.
+  std::vector<double> density(size_t(g.nx), 0), total(size_t(g.nx), 0);
+  for (size_t i = 0; i < columns.size(); ++i) {
+    int lo = g.ny, hi = -1;
+    for (const auto& [j, c] : columns[i]) total[i] += c, lo = std::min(lo, j), hi = std::max(hi, j);
+    density[i] = hi >= lo ? total[i] / double(hi - lo + 1) : 0;
+  }
+  // Smoothed over 5 columns, so that the sampling noise of one column does not cut the grid.
+  std::vector<double> smooth(density.size(), 0);
+  for (size_t i = 0; i < density.size(); ++i) {
+    const size_t a = i < 2 ? 0 : i - 2, b = std::min(density.size(), i + 3);
+    for (size_t k = a; k < b; ++k) smooth[i] += density[k] / double(b - a);
+  }
+  const size_t densest = size_t(std::max_element(total.begin(), total.end()) - total.begin());
+  for (size_t i = densest; i < smooth.size(); ++i) {
+    if (smooth[i] >= min_points_per_cell) continue;
+    if (i == densest) break;  // even the densest column is sparse: keep the whole extent
+    g.nx = int(i);            // columns 0 .. i-1
+    if (x_cut) *x_cut = g.x(int(i));
+    break;
+  }
   return g;
 }
 

@@ -54,4 +54,13 @@ GriddedSurface GridPoints(const std::vector<Eigen::Vector3f>& points, const Grid
 // of different frames line up. Throws for dx <= 0 or no finite point.
 GridSpec GridAround(const std::vector<Eigen::Vector3f>& points, double dx);
 
+// GridAround, its far end in X (the range direction of the sea frame) cut where the grid stops
+// being resolved: at the first column beyond the densest one whose cells (from its first to
+// its last occupied cell in Y; averaged over 5 columns) receive fewer than
+// min_points_per_cell points on average. Each of `points` stands for
+// points_per_sample points of one frame (a sample of every k-th point of n frames: k / n).
+// min_points_per_cell <= 0: GridAround. *x_cut (when given): the cut's X, or NaN when none.
+GridSpec GridAroundResolved(const std::vector<Eigen::Vector3f>& points, double dx, double points_per_sample,
+                            double min_points_per_cell, double* x_cut = nullptr);
+
 }  // namespace whvs

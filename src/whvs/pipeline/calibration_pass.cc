@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <string>
 
@@ -263,8 +264,10 @@ SeaPlane ChooseSeaPlane(const ReconstructOptions& o, const PassResults& pass) {
 }
 
 // The grid: a --grid-like file's, the given extents, or around the points of all calibration-
-// pass frames, each in its own sea frame (the footprint moves with a ship's roll and pitch).
-GridSpec ChooseGrid(const ReconstructOptions& o, const PassResults& pass, const SeaPlane& sea) {
+// pass frames, each in its own sea frame (the footprint moves with a ship's roll and pitch),
+// its far end where the cells get fewer than grid_min_points points per frame (*x_cut: there).
+GridSpec ChooseGrid(const ReconstructOptions& o, const PassResults& pass, const SeaPlane& sea, double* x_cut) {
+  *x_cut = std::numeric_limits<double>::quiet_NaN();
   GridSpec grid;
   if (!o.grid_like.empty()) {
     NetcdfReader g(o.grid_like);
@@ -283,13 +286,14 @@ GridSpec ChooseGrid(const ReconstructOptions& o, const PassResults& pass, const 
       const Rigid3 s = SeaFromCam0(sea.mode == "sequence" ? sea.mean : pass.planes[f]);
       for (const auto& p : pass.samples[f]) pts.push_back((s * p.cast<double>()).cast<float>());
     }
-    grid = GridAround(pts, o.grid_dx);
+    const double per_sample = 16.0 / std::max<size_t>(1, std::count(sea.good.begin(), sea.good.end(), 1));
+    grid = GridAroundResolved(pts, o.grid_dx, per_sample, o.grid_min_points, x_cut);
   }
   return grid;
 }
 
 // How the grid's extent was chosen, for the log and setup.json.
-std::string GridChoice(const ReconstructOptions& o) {
+std::string GridChoice(const ReconstructOptions& o, double x_cut) {
   if (!o.grid_like.empty()) return "from --grid-like " + o.grid_like.string();
   if (o.grid_x_max > o.grid_x_min && o.grid_y_max > o.grid_y_min) return "from --grid";
   std::ostringstream os;
@@ -298,6 +302,9 @@ std::string GridChoice(const ReconstructOptions& o) {
     os << " within the resolved range (sea-plane disparity >= " << 1 / o.max_height_error
        << " px: one pixel of disparity at most " << 100 * o.max_height_error << "% of the cameras' height)";
   if (o.triangulation.max_range > 0) os << ", at most " << o.triangulation.max_range << " from cam0 (--max-range)";
+  if (std::isfinite(x_cut))
+    os << ", up to X = " << x_cut << " where its cells get fewer than " << o.grid_min_points
+       << " points per frame (--grid-min-points)";
   if (o.max_height_error <= 0 && o.triangulation.max_range <= 0) os << " (no range limit)";
   return os.str();
 }
@@ -309,8 +316,9 @@ nlohmann::json ChooseSeaPlaneAndGrid(const ReconstructOptions& o, const RunFolde
                                      const DisparityOptions& d, bool cache_all) {
   const PassResults pass = ReadPass(run.partial, pass_frames);
   const SeaPlane sea = ChooseSeaPlane(o, pass);
-  const GridSpec grid = ChooseGrid(o, pass, sea);
-  const std::string choice = GridChoice(o);
+  double x_cut = 0;
+  const GridSpec grid = ChooseGrid(o, pass, sea, &x_cut);
+  const std::string choice = GridChoice(o, x_cut);
   WHVS_LOG_INFO("grid: x [", grid.x0, ", ", grid.x0 + (grid.nx - 1) * grid.dx, "], y [", grid.y0, ", ",
                 grid.y0 + (grid.ny - 1) * grid.dx, "], dx ", grid.dx, " (", grid.nx, " x ", grid.ny, " cells), ", choice);
   nlohmann::json s = extrinsics.record;

@@ -121,6 +121,8 @@ void ReconstructOptions::Check() const {
   WHVS_CHECK(plane_mode == "auto" || plane_mode == "frame" || plane_mode == "sequence",
              "--plane: expected auto, frame or sequence, got '", plane_mode, "'");
   WHVS_CHECK(std::isfinite(grid_dx) && grid_dx > 0, "--grid-dx: must be > 0, got ", grid_dx);
+  WHVS_CHECK(std::isfinite(grid_min_points) && grid_min_points >= 0, "--grid-min-points: must be >= 0, got ",
+             grid_min_points);
   WHVS_CHECK(grid_x_max >= grid_x_min && grid_y_max >= grid_y_min, "--grid: expected x_min <= x_max, y_min <= y_max");
   WHVS_CHECK(baseline >= 0 && std::isfinite(baseline), "--baseline: must be >= 0 m, got ", baseline);
   WHVS_CHECK(plane_agreement_deg > 0, "--plane-agreement: must be > 0 degrees");

@@ -82,6 +82,7 @@ struct ReconstructOptions {
   // Grid: spacing and extents in the sea frame; extents all zero = around the points of
   // the calibration-pass frames (each in its own sea frame). grid_like: take x, y (and spacing) from an existing eta.nc (e.g. ground truth).
   double grid_dx = 0.1;
+  double grid_min_points = 1.0;         // the grid ends where its cells get fewer points per frame (0: no cut)
   double grid_x_min = 0, grid_x_max = 0, grid_y_min = 0, grid_y_max = 0;
   std::filesystem::path grid_like;
   GriddingOptions gridding;

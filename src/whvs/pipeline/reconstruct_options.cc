@@ -91,6 +91,10 @@ void AddPlaneAndGrid(Table& t) {
             o.fixed_plane = p;
           })
       .Add(Info("grid_dx", "--grid-dx", "grid spacing (m or baseline units)"), WHVS_FIELD(grid_dx))
+      .Add(Info("grid_min_points", "--grid-min-points",
+                "the default grid ends in range (X) where its cells get fewer points per frame than this on "
+                "average (0 = no cut)"),
+           WHVS_FIELD(grid_min_points))
       .AddList(Info("grid", "--grid",
                     "grid extents X_MIN X_MAX Y_MIN Y_MAX (default: around the points of up to 12 frames)"),
                4,

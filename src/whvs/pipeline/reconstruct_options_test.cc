@@ -77,6 +77,7 @@ const Fields kReconstruct = {
     {"self_calibration", kNested},
     {"baseline", "baseline"},
     {"grid_dx", "grid_dx"},
+    {"grid_min_points", "grid_min_points"},
     {"grid_x_min", "grid"},
     {"grid_x_max", "grid"},
     {"grid_y_min", "grid"},

@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <fstream>
 #include <sstream>
+#include <utility>
+#include <vector>
 
 #include "whvs/core/error.h"
 #include "whvs/core/fs.h"
@@ -155,7 +157,9 @@ nlohmann::json AnalysisJson(const EtaVolume& v, const Analysis& a, const Spectru
                    "normalized so that the integral over kx, ky, f equals the variance of the data; "
                    "S(theta, f) = shell |k - k(f)| <= h(f) of the linear dispersion relation"},
         {"direction_convention", "cartesian going-to, degrees from +X counter-clockwise (a wave travelling "
-                                 "towards +X has 0, towards +Y 90); nautical coming-from = (270 - theta) mod 360"},
+                                 "towards +X has 0, towards +Y 90); nautical coming-from = (x_bearing + 180 - "
+                                 "theta) mod 360, as efth's dir in spectrum.nc"},
+        {"x_bearing_deg", o.x_bearing_deg},
         {"peak_band", DirJson(a.peak)},
         {"all_frequencies", DirJson(a.all)},
         {"peak_band_fp_multiples", {o.peak_band_lo, o.peak_band_hi}}};
@@ -182,8 +186,55 @@ void WriteCsv(const fs::path& path, const Analysis& a, const Analysis* ref) {
   });
 }
 
+// wavespectra's layout of S(theta, f): efth(freq, dir) in m2 Hz-1 deg-1, freq in Hz, dir the
+// nautical direction the waves come from (degrees clockwise from North), given the compass
+// bearing of +X: dir = bearing - theta + 180 (mod 360), theta going-to from +X counter-clockwise.
+// Returns the dir values ascending and, for each, its theta bin.
+std::vector<std::pair<double, size_t>> NauticalDirections(const std::vector<double>& theta_rad, double x_bearing_deg) {
+  std::vector<std::pair<double, size_t>> dirs;
+  for (size_t j = 0; j < theta_rad.size(); ++j) {
+    double d = std::fmod(x_bearing_deg - theta_rad[j] * kDeg + 180.0, 360.0);
+    if (d < 0) d += 360.0;
+    if (d >= 360.0 - 1e-9) d = 0;
+    dirs.emplace_back(d, j);
+  }
+  std::sort(dirs.begin(), dirs.end());
+  return dirs;
+}
+
+void DefineWavespectraLayout(NetcdfWriter& w, size_t nf, size_t ndir, double x_bearing_deg) {
+  w.AddDimension("freq", nf);
+  w.AddDimension("dir", ndir);
+  w.AddVariable("freq", NcType::kDouble, {"freq"});
+  w.SetAttribute("freq", "units", "Hz");
+  w.SetAttribute("freq", "standard_name", "sea_surface_wave_frequency");
+  w.SetAttribute("freq", "long_name", "frequency of the 3D spectrum (= f3d)");
+  w.AddVariable("dir", NcType::kDouble, {"dir"});
+  w.SetAttribute("dir", "units", "degree");
+  w.SetAttribute("dir", "standard_name", "sea_surface_wave_from_direction");
+  w.SetAttribute("dir", "long_name", "direction the waves come from, clockwise from North (nautical), bin centre");
+  w.SetAttribute("dir", "x_bearing_deg", std::to_string(x_bearing_deg));
+  w.AddVariable("efth", NcType::kDouble, {"freq", "dir"});
+  w.SetAttribute("efth", "units", "m2 s degree-1");  // = m2 Hz-1 degree-1, as wavespectra writes it
+  w.SetAttribute("efth", "standard_name", "sea_surface_wave_directional_variance_spectral_density");
+  w.SetAttribute("efth", "long_name", "S_theta_f in wavespectra's layout and direction convention");
+}
+
+void WriteWavespectraLayout(NetcdfWriter& w, const Spectrum3d& s, double x_bearing_deg) {
+  const auto dirs = NauticalDirections(s.theta, x_bearing_deg);
+  const size_t nf = s.f.size(), nd = dirs.size();
+  std::vector<double> dir(nd), efth(nf * nd);
+  for (size_t q = 0; q < nd; ++q) {
+    dir[q] = dirs[q].first;
+    for (size_t k = 0; k < nf; ++k) efth[k * nd + q] = s.S_theta_f[dirs[q].second * nf + k] / kDeg;
+  }
+  w.Write("freq", s.f);
+  w.Write("dir", dir);
+  w.Write("efth", efth);
+}
+
 void WriteNetcdf(const fs::path& path, const EtaVolume& v, const Analysis& a, const Analysis* ref,
-                 const nlohmann::json& summary) {
+                 const nlohmann::json& summary, double x_bearing_deg) {
   NetcdfWriter w(path);
   const size_t nf = a.psd.f.size();
   w.AddDimension("f", nf);
@@ -228,6 +279,7 @@ void WriteNetcdf(const fs::path& path, const EtaVolume& v, const Analysis& a, co
     }
     w.SetAttribute("S_f_3d", "long_name", "3D spectrum integrated over all wavenumbers");
     w.SetAttribute("S_f_shell", "long_name", "3D spectrum integrated over the dispersion shell");
+    DefineWavespectraLayout(w, s.f.size(), s.theta.size(), x_bearing_deg);
     if (kept) {
       w.AddDimension("ky", s.ky.size());
       w.AddDimension("kx", s.kx.size());
@@ -273,6 +325,7 @@ void WriteNetcdf(const fs::path& path, const EtaVolume& v, const Analysis& a, co
     }
     w.Write("S_f_3d", s.S_f);
     w.Write("S_f_shell", s.S_f_shell);
+    WriteWavespectraLayout(w, s, x_bearing_deg);
     if (kept) {
       w.Write("kx", s.kx);
       w.Write("ky", s.ky);
@@ -422,6 +475,8 @@ void SpectrumOptions::Check() const {
   WHVS_CHECK(confidence > 0 && confidence < 1, "confidence: must be in (0, 1), got ", confidence);
   WHVS_CHECK(peak_band_lo > 0 && peak_band_hi > peak_band_lo, "peak band: need 0 < lo < hi (multiples of fp)");
   WHVS_CHECK(!has_point || (std::isfinite(point_x) && std::isfinite(point_y)), "--point: must be finite (m)");
+  WHVS_CHECK(std::isfinite(x_bearing_deg) && x_bearing_deg >= -360 && x_bearing_deg <= 360,
+             "--x-bearing: expected degrees in [-360, 360], got ", x_bearing_deg);
   tail.Check();
 }
 
@@ -510,7 +565,7 @@ nlohmann::json RunSpectrum(const SpectrumOptions& o) {
   WriteFolderAtomically(o.out, "spectrum", [&](const fs::path& partial) {
     WriteJson(partial / "spectrum.json", result);
     WriteCsv(partial / "psd.csv", a, has_ref ? &ra : nullptr);
-    WriteNetcdf(partial / "spectrum.nc", v, a, has_ref ? &ra : nullptr, result);
+    WriteNetcdf(partial / "spectrum.nc", v, a, has_ref ? &ra : nullptr, result, o.x_bearing_deg);
     if (o.figures) WriteFigures(partial, v, a, has_ref ? &ra : nullptr, o.confidence);
   });
   return result;

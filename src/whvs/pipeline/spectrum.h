@@ -21,7 +21,9 @@
 //   spectrum.json   every number with its unit, the bands, the point, segment, dof, CI, and the
 //                   settings (the options, pipeline/spectrum_options.h)
 //   psd.csv         f, S, CI lo/hi (and the reference S)
-//   spectrum.nc     psd(f) and S(theta, f) (and the reference, residual; S(kx, ky, f) if small)
+//   spectrum.nc     psd(f) and S(theta, f) (and the reference, residual; S(kx, ky, f) if small),
+//                   and S(theta, f) as wavespectra reads it: efth(freq, dir) in m2 Hz-1 deg-1,
+//                   dir nautical "coming from" (clockwise from North, +X at --x-bearing)
 //   psd.png, directional.png (+ directional_reference.png, directional_residual.png), series.png
 #pragma once
 
@@ -49,6 +51,7 @@ struct SpectrumOptions {
   double peak_band_lo = 0.7, peak_band_hi = 1.5;  // directional "peak band", multiples of fp
   TailOptions tail;
   int theta_bins = 72;
+  double x_bearing_deg = 90;        // compass bearing +X points to (clockwise from North), for efth's dir
   size_t keep_kf_max_values = size_t(1) << 22;  // S(kx, ky, f) into spectrum.nc up to 16 MiB
   bool figures = true;
   bool overwrite = false;

@@ -26,6 +26,11 @@ OptionTable<SpectrumOptions> MakeSpectrumOptionTable() {
            WHVS_FIELD(neighbourhood))
       .Add({"segment", "--segment", "Welch segment length, samples (even)", ""}, WHVS_FIELD(segment))
       .Add({"depth", "--depth", "water depth for the dispersion shell, m (<= 0: deep water)", ""}, WHVS_FIELD(depth))
+      .Add({"x_bearing_deg", "--x-bearing",
+            "compass bearing that the grid's +X points to, degrees clockwise from North (efth's nautical dir; "
+            "default 90: X east)",
+            ""},
+           WHVS_FIELD(x_bearing_deg))
       .Add({"spectrum_3d", "!--no-3d", "skip the 3D wavenumber-frequency and directional spectra", ""},
            WHVS_FIELD(spectrum_3d))
       .Add({"figures", "!--no-figures", "do not write the PNG figures", ""}, WHVS_FIELD(figures))

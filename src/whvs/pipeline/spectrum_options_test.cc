@@ -16,7 +16,7 @@ TEST(SpectrumOptionTable, HasAnOptionForEveryField) {
              {"eta", "out", "reference", "point", "neighbourhood", "segment", "confidence", "spectrum_3d", "depth",
               "peak_band_lo", "peak_band_hi", "tail_equilibrium_lo", "tail_equilibrium_hi", "tail_saturation_lo",
               "tail_saturation_hi", "tail_max_fraction_nyquist", "tail_min_bins", "tail_min_band_ratio", "theta_bins",
-              "figures", "overwrite"});
+              "x_bearing_deg", "figures", "overwrite"});
   ExpectHelpAndDistinctFlags(SpectrumOptionTable());
 }
 
