@@ -254,9 +254,10 @@ cv::Mat FrameReconstructor::RawDisparity(int j, const cv::Mat* l, const cv::Mat*
     PrepareMaskedPair(&lf, &rf, masks.left, masks.right, mf, &*guess);
   }
   if (fill) l = &lf, r = &rf;
-  // The frame's masks, not only the user's: no attention keys on what is not sea.
-  if (masks.left.data != geo_.mask_left.data || masks.right.data != geo_.mask_right.data)
-    estimator_->SetMasks(masks.left, masks.right);
+  // The frame's masks, not only the user's: no attention keys on what is not sea. Set for every
+  // frame when they may differ from frame to frame (a frame without its own masks must not
+  // keep the previous frame's).
+  if (o_.auto_mask || o_.max_height_error > 0) estimator_->SetMasks(masks.left, masks.right);
   cv::Mat d = estimator_->Compute(*l, *r);
   for (auto it = raw_cache_.begin(); it != raw_cache_.end();) it = it->first < j - 2 ? raw_cache_.erase(it) : std::next(it);
   raw_cache_[j] = d;
