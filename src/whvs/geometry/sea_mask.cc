@@ -2,9 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <map>
 #include <opencv2/imgproc.hpp>
-#include <utility>
+#include <unordered_map>
 
 #include "whvs/core/error.h"
 
@@ -120,17 +119,20 @@ OffSeaResult KeepSeaPoints(const std::vector<Eigen::Vector3f>& points, const std
   for (size_t k = 0; k < points.size(); ++k) az[k] = std::fabs(points[k].z());
   r.sigma = TrimmedSigma(az);
   if (r.sigma <= 0) return r;
-  // The points of each block.
-  std::map<std::pair<int, int>, std::vector<size_t>> blocks;
-  for (size_t k = 0; k < points.size(); ++k) blocks[{pixels[k].y / o.block, pixels[k].x / o.block}].push_back(k);
-  for (const auto& [key, idx] : blocks) {
+  // The points of each block (row-major block index).
+  int columns = 1;
+  for (const cv::Point& p : pixels) columns = std::max(columns, p.x / o.block + 1);
+  std::unordered_map<long, std::vector<size_t>> blocks;
+  for (size_t k = 0; k < points.size(); ++k)
+    blocks[long(pixels[k].y / o.block) * columns + pixels[k].x / o.block].push_back(k);
+  for (const auto& [index, idx] : blocks) {
     if (int(idx.size()) < o.min_block_points) continue;
     std::vector<float> z;
     z.reserve(idx.size());
     for (size_t k : idx) z.push_back(points[k].z());
     if (std::fabs(MedianOf(z)) <= o.block_sigmas * r.sigma) continue;
     for (size_t k : idx) r.keep[k] = 0;
-    r.dropped_blocks.emplace_back(key.second * o.block, key.first * o.block, o.block, o.block);
+    r.dropped_blocks.emplace_back(int(index % columns) * o.block, int(index / columns) * o.block, o.block, o.block);
   }
   for (size_t k = 0; k < points.size(); ++k) {
     if (az[k] > o.point_sigmas * r.sigma) r.keep[k] = 0;

@@ -121,10 +121,8 @@ cv::Mat FrameReconstructor::RawNeighbour(int j, int cam) {
 // Camera `cam`'s temporal correlation of frame j with the frames motion_gap before and after
 // (raw images) in rectified geometry (outside the raw image: 1, still).
 cv::Mat FrameReconstructor::RectifiedMotion(int j, int cam, int window) {
-  const cv::Mat motion = TemporalZncc(Raw(j).*(cam == 0 ? &std::pair<cv::Mat, cv::Mat>::first
-                                                     : &std::pair<cv::Mat, cv::Mat>::second),
-                                   RawNeighbour(MotionNeighbour(j, -1), cam), RawNeighbour(MotionNeighbour(j, +1), cam),
-                                   window);
+  const cv::Mat motion = TemporalZncc(RawNeighbour(j, cam), RawNeighbour(MotionNeighbour(j, -1), cam),
+                                      RawNeighbour(MotionNeighbour(j, +1), cam), window);
   if (motion.empty()) return {};
   cv::Mat rect;
   cv::remap(motion, rect, cam == 0 ? geo_.rect.map0x : geo_.rect.map1x, cam == 0 ? geo_.rect.map0y : geo_.rect.map1y,

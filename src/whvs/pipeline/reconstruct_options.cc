@@ -262,8 +262,8 @@ void AddOutputs(Table& t) {
       .Add(Info("write_rectified", "--write-rectified", "write the per-frame rectified pair (PNG, left = reference)"),
            WHVS_FIELD(write_rectified))
       .Add(Info("write_masks", "--write-masks",
-                "write the per-frame sea masks (masks/camK/NNNNNN.png, 255 = sea, the reference camera's raw "
-                "geometry)"),
+                "write the per-frame sea masks (masks/camK/NNNNNN.png in the reference camera's raw geometry: 255 "
+                "sea, 0 not sea, 128 not judged)"),
            WHVS_FIELD(write_masks))
       .Add(Info("wass_compat", "--wass-compat",
                 "eta.nc also follows WASS's gridded layout (X_grid, Y_grid, Z in mm, scale, meta group) for "
