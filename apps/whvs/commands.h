@@ -15,6 +15,7 @@
 
 #include "whvs/pipeline/synth_sequence.h"
 #include "whvs/pipeline/evaluate.h"
+#include "whvs/pipeline/quality_report.h"
 #include "whvs/pipeline/reconstruct.h"
 #include "whvs/pipeline/velocity.h"
 #include "whvs/pipeline/spectrum.h"
@@ -95,6 +96,8 @@ int run_reconstruct(ReconstructCommand& cmd);
 // whvs eval
 struct EvalCommand {
   EvaluateOptions options;
+  QualityReportOptions quality;  // without --truth (its run: options.run)
+  GivenOptions given;            // options of the other mode are refused
 };
 void setup_eval(CLI::App& app, EvalCommand& cmd);
 int run_eval(const EvalCommand& cmd);

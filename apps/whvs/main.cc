@@ -52,7 +52,7 @@ int main(int argc, char** argv) {
       app.add_subcommand("reconstruct", "stereo images -> eta(X, Y, t) NetCDF (classical pipeline: SGBM, BM)");
   whvs::cli::setup_reconstruct(*reconstruct_app, reconstruct);
   whvs::cli::EvalCommand eval;
-  CLI::App* eval_app = app.add_subcommand("eval", "compare a reconstruction with synthetic ground truth");
+  CLI::App* eval_app = app.add_subcommand("eval", "judge a reconstruction: against synthetic ground truth (--truth), or without it (quality.json)");
   whvs::cli::setup_eval(*eval_app, eval);
   whvs::cli::VelocityCommand velocity;
   CLI::App* velocity_app =

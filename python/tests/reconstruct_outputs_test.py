@@ -98,3 +98,65 @@ def test_point_clouds_lie_on_the_sea(reconstruct_run):
         # Points are in the grid's footprint (sea frame: X 10-33 m ahead, |Y| < 12 m).
         assert np.percentile(p[:, 0], 1) > 8 and np.percentile(p[:, 0], 99) < 36, t
         assert np.abs(np.percentile(p[:, 1], [1, 99])).max() < 14, t
+
+
+def plane_removed_error(eta, gt, x, y):
+    """eta - gt with each frame's least-squares plane a + b x + c y removed (as `whvs eval`)."""
+    err = np.full(eta.shape, np.nan)
+    X, Y = np.meshgrid(x, y)
+    for t in range(eta.shape[0]):
+        e = eta[t] - gt[t]
+        ok = np.isfinite(e)
+        A = np.column_stack([np.ones(ok.sum()), X[ok], Y[ok]])
+        q, *_ = np.linalg.lstsq(A, e[ok], rcond=None)
+        err[t][ok] = e[ok] - A @ q
+    return err
+
+
+def test_eta_std_is_an_ancillary_variable_that_describes_the_error(reconstruct_run):
+    """eta_std (1 sigma, m) is given exactly where eta is, positive, CF-linked to eta, and on
+    this held-out rig (the small scene; the calibration used the full-resolution A1 record) the
+    error with the plane removed lies within 1 sigma in 0.45-0.85 of the cells and within 2
+    sigma in >= 0.75 (a calibrated Gaussian claim: 0.68 and 0.95; the open-sea records of
+    docs/methods.md read 0.67-0.75 and 0.91-0.96, the scenes with rocks and hulls 0.56-0.61)."""
+    run, out = reconstruct_run
+    with netCDF4.Dataset(out / "eta.nc") as nc:
+        assert nc["eta"].ancillary_variables == "eta_std"
+        assert nc["eta_std"].units == "m"
+        assert nc["eta_std"].dimensions == ("time", "y", "x")
+        assert "standard_error" in nc["eta_std"].standard_name
+    ds = xr.open_dataset(out / "eta.nc", decode_timedelta=False)
+    gt = xr.open_dataset(run / "gt" / "eta.nc", decode_timedelta=False)
+    eta, std = ds.eta.values, ds.eta_std.values
+    assert (np.isfinite(eta) == np.isfinite(std)).all()
+    assert (std[np.isfinite(std)] > 0).all()
+    err = plane_removed_error(eta, gt.eta.values[:eta.shape[0]], ds.x.values, ds.y.values)
+    ok = np.isfinite(err)
+    z = np.abs(err[ok]) / std[ok]
+    within1, within2 = (z <= 1).mean(), (z <= 2).mean()
+    assert 0.45 <= within1 <= 0.85, within1
+    assert within2 >= 0.75, within2
+
+
+def test_disparity_sigma_and_the_photometric_summary(reconstruct_run):
+    """--write-disparity also writes each map's 1-sigma uncertainty (px); summary.json has the
+    photometric check per frame: fine-texture ZNCC of the warped right view (the sea's texture
+    is partly view-dependent reflection, so well below 1: measured 0.5-0.6 on the renders), and
+    the median sigma_d (the model's noise floor times the calibration 6: 0.5-1 px here)."""
+    import json
+    _, out = reconstruct_run
+    d = read_pfm(out / "disparity" / "000000.pfm")
+    s = read_pfm(out / "disparity_sigma" / "000000.pfm")
+    assert s.shape == d.shape
+    # within the judged region (the box of the finite sigmas) nearly every disparity has one
+    rows, cols = np.nonzero(np.isfinite(s))
+    box = (slice(rows.min(), rows.max() + 1), slice(cols.min(), cols.max() + 1))
+    assert np.isfinite(s[box]).sum() >= 0.9 * np.isfinite(d[box]).sum()
+    assert not (np.isfinite(s) & ~np.isfinite(d)).any()
+    frames = json.loads((out / "summary.json").read_text())["frames"]
+    for f in frames:
+        p = f["photometric"]
+        assert p["pixels"] > 10000
+        assert 0.2 < p["zncc_median"] < 0.95, p
+        assert 0 <= p["zncc_low_fraction"] <= 1
+        assert 0.1 < p["sigma_d_median_px"] < 3.0, p

@@ -37,7 +37,7 @@ def test_report_figures_and_numbers(whvs_bin, evaluated_run, sea_spectrum, sea_v
     r = subprocess.run([whvs_bin, "report", str(rec), str(ref), str(alone), str(sea_velocity), "--out", str(out)],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    for name in ("fig3_elevation.png", "fig4_spectra.png", "fig6_velocity.png"):
+    for name in ("fig3_elevation.png", "fig_uncertainty.png", "fig4_spectra.png", "fig6_velocity.png"):
         p = out / name
         assert p.exists(), r.stdout
         with Image.open(p) as im:
@@ -62,6 +62,7 @@ def test_report_figures_and_numbers(whvs_bin, evaluated_run, sea_spectrum, sea_v
     assert f4["psd_agreement"]["r2"] == pytest.approx(1.0, abs=1e-12)
     assert f4["comparison"]["hs_error_pct"] == pytest.approx(0.0, abs=1e-9)
     assert numbers["fig6"]["metrics"]["levels"]["surface"]["w"]["all"] < 0.5
+    assert "Uncertainty of η (eta_std)" in html
 
 
 def test_report_skips_what_the_inputs_do_not_allow(sea_velocity, tmp_path):
@@ -100,7 +101,7 @@ def test_report_fig5_from_occluded_runs(whvs_bin, tmp_path):
     rep = whvs_report_module()
     res = rep.make_report(runs, out=tmp_path / "r", quiet=True)
     names = [p.name for p in res["figures"]]
-    assert names == ["fig3_elevation.png", "fig5_occlusion.png"]
+    assert names == ["fig_uncertainty.png", "fig3_elevation.png", "fig5_occlusion.png"]
     numbers = json.loads((tmp_path / "r" / "report.json").read_text())
     assert [round(f["r2"], 6) for f in numbers["fig3"]] == [
         round(json.loads((r / "eval.json").read_text())["eta"]["r2"], 6) for r in runs]

@@ -13,13 +13,19 @@ Each RUN is recognised by its files:
   f^-5 guide lines, PSD scatter, fp errors, S(theta, f) truth / prediction / residual); the
   "truth" is the ``--reference`` of that run, or, for a ground-truth record of ``whvs synth``,
   its input spectrum (gt/spectrum.json) for the 1-D panels;
+- a ``whvs reconstruct`` folder with ``quality.json`` (``whvs eval RUN`` without ``--truth``) -> a
+  table of the quality indicators of the record (footprint coverage, std(eta), flagged frames,
+  temporal noise, photometric agreement, eta_std, dispersion-shell share), with or without a truth;
+- a ``whvs reconstruct`` folder whose ``eta.nc`` has ``eta_std`` -> fig_uncertainty.png: its median
+  map over the record and, given the truth, the share of cells within k sigma of it against k
+  beside a Gaussian's (each frame's error plane removed);
 - a ``whvs study occlusion`` folder (``study.json``) -> its Fig. 5c/5d (copied) and its table;
 - a ``whvs velocity`` folder (``velocity.nc`` + ``summary.json``) -> Fig. 6 (U_z over eta
   snapshots, surface velocity field, a depth section, and the errors against the exact
   velocities when the run had ``--truth``).
 
 A figure whose inputs are missing is skipped with a note (in the output and in index.html).
-Writes OUT (default: the first RUN's folder + "/report"): fig3_elevation.png, fig4_spectra.png,
+Writes OUT (default: the first RUN's folder + "/report"): fig3_elevation.png, fig_uncertainty.png, fig4_spectra.png,
 fig5_occlusion.png, fig6_velocity.png (those that apply), report.json (the numbers shown) and
 index.html. Needs numpy, xarray (netCDF4) and matplotlib (Agg backend); not the C++ extension.
 
@@ -676,6 +682,88 @@ def figure4(specs, out):
     return path
 
 
+def plane_removed_error(pred, gt, x, y):
+    """pred - gt with each frame's least-squares plane a + b x + c y removed (as whvs eval's
+    rmse_plane_removed_m: the stereo error alone)."""
+    err = np.full(pred.shape, np.nan)
+    xx, yy = np.meshgrid(x - x[0], y - y[0])
+    for t in range(pred.shape[0]):
+        e = pred[t] - gt[t]
+        ok = np.isfinite(e)
+        if ok.sum() < 3:
+            continue
+        a = np.column_stack([np.ones(ok.sum()), xx[ok], yy[ok]])
+        q, *_ = np.linalg.lstsq(a, e[ok], rcond=None)
+        err[t][ok] = e[ok] - a @ q
+    return err
+
+
+def figure_uncertainty(unc, recs, out):
+    """eta_std: its median map over the record (first run) and, for the runs with a ground truth,
+    the share of cells within k sigma of the truth against k, beside a Gaussian's."""
+    plt = _plt()
+    fig, axs = plt.subplots(1, 2, figsize=(13, 5.4), constrained_layout=True)
+    fig.suptitle("Uncertainty of η (eta_std of eta.nc, 1 σ)", fontsize=13)
+    first = unc[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # cells without data in any frame stay NaN
+        med = np.nanmedian(first["std"], axis=0)
+    vmax = float(np.nanpercentile(med, 99)) if np.isfinite(med).any() else 1.0
+    _field(axs[0], fig, first["x"], first["y"], med, "viridis", "median eta_std (m)", vmin=0, vmax=vmax)
+    _label(axs[0], "a", f"median over {first['std'].shape[0]} frames: {first['run'].name}")
+    ax = axs[1]
+    k = np.linspace(0, 3, 61)
+    ax.plot(k, [math.erf(v / math.sqrt(2)) for v in k], "k--", label="Gaussian")
+    by_run = {u["run"]: u for u in unc}
+    shown = 0
+    for rc in recs:
+        u = by_run.get(rc["run"])
+        if u is None:
+            continue
+        nt = rc["pred"].shape[0]
+        err = plane_removed_error(rc["pred"], rc["gt"], rc["x"], rc["y"])
+        std = u["std"][:nt]
+        ok = np.isfinite(err) & np.isfinite(std) & (std > 0)
+        if not ok.any():
+            continue
+        z = np.abs(err[ok]) / std[ok]
+        ax.plot(k, [(z <= v).mean() for v in k], "-", label=f"{rc['name']} ({(z <= 1).mean():.2f} within 1 σ)")
+        shown += 1
+    ax.axvline(1, color="0.7", lw=0.8)
+    ax.axvline(2, color="0.7", lw=0.8)
+    ax.set_xlabel("k")
+    ax.set_ylabel("share of cells with |η − η_gt| ≤ k eta_std (plane removed)")
+    ax.set_ylim(0, 1.01)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="lower right")
+    _label(ax, "b", "calibration against the ground truth" if shown else "calibration: no ground truth given")
+    path = out / "fig_uncertainty.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def _load_uncertainty(run_dirs, kinds):
+    """eta_std(time, y, x) of the reconstruct runs whose eta.nc has it."""
+    out = []
+    for r in run_dirs:
+        if kinds[r] != "reconstruct":
+            continue
+        path = r / "eta.nc"
+        ds = _open(path, ETA_VARIABLES)
+        with _reading(path):
+            if "eta_std" not in ds.variables:
+                ds.close()
+                continue
+            if tuple(ds["eta_std"].dims) != ("time", "y", "x"):
+                dims = ", ".join(ds["eta_std"].dims)
+                ds.close()
+                raise ReportError(f"{path}: variable 'eta_std' has dimensions ({dims}), expected (time, y, x)")
+            out.append({"run": r, "std": ds.eta_std.values.astype(np.float64), "x": ds.x.values, "y": ds.y.values})
+        ds.close()
+    return out
+
+
 def figure5(runs, out):
     """Occlusion curves (metrics against the occluded fraction, one line per kind) and maps."""
     plt = _plt()
@@ -850,7 +938,8 @@ def _load_reconstructions(run_dirs, kinds, truth, notes):
             continue
         t = find_truth(r, truth)
         if t is None:
-            notes.append(f"Fig. 3 for {r}: no ground truth found (give --truth SYNTH, or run whvs eval first)")
+            notes.append(f"Fig. 3 for {r}: no ground truth found (give --truth SYNTH, or run whvs eval RUN --truth "
+                         "SYNTH first)")
             continue
         pred, gt, x, y, tt = load_reconstruction(r, t)
         try:
@@ -869,6 +958,55 @@ def _load_reconstructions(run_dirs, kinds, truth, notes):
                      "occlusion": occlusion_of(t), "eval": ev, "summary": summary,
                      "files": [r / "eta.nc", t / "gt" / "eta.nc"]})
     return recs
+
+
+# record.KEY of quality.json shown in the quality table: a number or null
+QUALITY_NUMBERS = ("record_s", "frame_spacing_s", "footprint_coverage_median", "std_median_m",
+                   "temporal_noise_median_m", "temporal_noise_wave_corrected_median_m", "omega_p_dt",
+                   "uncertainty_median_m")
+
+
+def _load_quality(run_dirs, kinds):
+    """quality.json of the reconstruct runs that have one (whvs eval without --truth), with the fields
+    of the quality table checked."""
+    out = []
+    for r in run_dirs:
+        path = r / "quality.json"
+        if kinds[r] != "reconstruct" or not path.exists():
+            continue
+        q = _read_json(path)
+        _get(q, path, "record", dict)
+        _get(q, path, "record.frames", int)
+        _get(q, path, "record.frames_reconstructed", int)
+        _get(q, path, "record.std_flagged_frames", list)
+        for key in QUALITY_NUMBERS:
+            _get(q, path, "record." + key, null=True)
+        if _get(q, path, "record.photometric", dict, null=True) is not None:
+            _get(q, path, "record.photometric.zncc_median", null=True)
+        if _get(q, path, "record.dispersion.computed", bool):
+            _get(q, path, "record.dispersion.shell_energy_fraction", null=True)
+        else:
+            _get(q, path, "record.dispersion.reason", str)
+        out.append({"run": r, "path": path, "record": q["record"]})
+    return out
+
+
+def quality_table(quality):
+    """The rows of the quality table (header first) of the loaded quality.json files."""
+    table = [["run", "frames", "record (s)", "footprint coverage", "std(η) (m)", "frames off [0.75, 1.33]×",
+              "temporal noise (m)", "wave-corrected (m)", "ω_p Δt", "ZNCC median", "median η_std (m)",
+              "dispersion-shell share"]]
+    for q in quality:
+        rec = q["record"]
+        d, ph = rec["dispersion"], rec.get("photometric") or {}
+        cov = rec["footprint_coverage_median"]
+        table.append([q["run"].name, f"{rec['frames_reconstructed']} / {rec['frames']}", _fmt(rec["record_s"], ".1f"),
+                      _fmt(None if cov is None else 100 * cov, ".1f") + "%", _fmt(rec["std_median_m"], ".4f"),
+                      len(rec["std_flagged_frames"]), _fmt(rec["temporal_noise_median_m"], ".4f"),
+                      _fmt(rec["temporal_noise_wave_corrected_median_m"], ".4f"), _fmt(rec["omega_p_dt"], ".3f"),
+                      _fmt(ph.get("zncc_median"), ".3f"), _fmt(rec["uncertainty_median_m"], ".4f"),
+                      _fmt(d["shell_energy_fraction"], ".3f") if d["computed"] else f"n/a: {d['reason']}"])
+    return table
 
 
 def _load_study(r):
@@ -1071,6 +1209,8 @@ def make_report(run_dirs, out=None, truth=None, quiet=False):
     out = pathlib.Path(out) if out else run_dirs[0] / "report"
     load_notes = []
     recs = _load_reconstructions(run_dirs, kinds, truth, load_notes)
+    quality = _load_quality(run_dirs, kinds)
+    unc = _load_uncertainty(run_dirs, kinds)
     studies = [(r, _load_study(r)) for r in run_dirs if kinds[r] == "study"]
     specs = [_load_spectrum(r) for r in run_dirs if kinds[r] == "spectrum"]
     vel_runs = [r for r in run_dirs if kinds[r] == "velocity"]
@@ -1081,7 +1221,8 @@ def make_report(run_dirs, out=None, truth=None, quiet=False):
     target = _check_out(out, inputs)
 
     figures, notes = _write_folder(
-        target, lambda partial: _draw(run_dirs, kinds, recs, studies, specs, vel, load_notes, vel_notes, partial))
+        target, lambda partial: _draw(run_dirs, kinds, recs, studies, specs, vel, load_notes, vel_notes, partial,
+                                      quality, unc))
     figures = [out / p.name for p in figures]
     if not quiet:
         for p in figures:
@@ -1092,10 +1233,26 @@ def make_report(run_dirs, out=None, truth=None, quiet=False):
     return {"figures": figures, "notes": notes, "out": out}
 
 
-def _draw(run_dirs, kinds, recs, studies, specs, vel, load_notes, vel_notes, out):
+def _draw(run_dirs, kinds, recs, studies, specs, vel, load_notes, vel_notes, out, quality=(), unc=()):
     """The figures, report.json and index.html into `out`; returns (figure paths, notes)."""
     notes, sections, figures = list(load_notes), [], []
     numbers = {"inputs": [str(r) for r in run_dirs]}
+
+    # the quality indicators without ground truth (quality.json of whvs eval)
+    if quality:
+        sections.append(("Quality without ground truth (whvs eval, quality.json)", quality_table(quality), None))
+        numbers["quality"] = [{"run": str(q["run"]), "record": q["record"]} for q in quality]
+    elif any(k == "reconstruct" for k in kinds.values()):
+        notes.append("Quality without ground truth: no quality.json in the reconstruct runs (whvs eval RUN writes it)")
+
+    # the uncertainty of eta (eta_std of eta.nc): its map, and its calibration where a truth is given
+    if unc:
+        pu = figure_uncertainty(unc, recs, out)
+        figures.append(pu)
+        tu = [["run", "frames", "median eta_std (m)"]] + \
+             [[u["run"].name, u["std"].shape[0], _fmt(float(np.nanmedian(u["std"])) if np.isfinite(u["std"]).any()
+                                                       else None, ".4f")] for u in unc]
+        sections.append(("Uncertainty of η (eta_std)", tu, pu))
 
     # Fig. 3 (and 5)
     if recs:

@@ -158,13 +158,13 @@ double TemporalSigma(const std::vector<cv::Mat>& d, const std::vector<cv::Mat>& 
 
 namespace {
 
-// The RMSE of eta - gt after removing from each frame its least-squares plane a + b x + c y
-// (metrics.h); NaN when a frame with samples has under 3 or they are collinear.
-double RmsePlaneRemoved(const std::vector<float>& eta, const std::vector<float>& eta_gt, int nt, int ny, int nx,
-                        const std::vector<double>& x, const std::vector<double>& y) {
+// eta - gt with each frame's least-squares plane a + b x + c y removed (metrics.h), NaN
+// where either is not finite; false when a frame with samples has under 3 or they are
+// collinear.
+bool ErrorPlaneRemoved(const std::vector<float>& eta, const std::vector<float>& eta_gt, int nt, int ny, int nx,
+                       const std::vector<double>& x, const std::vector<double>& y, std::vector<double>* error) {
   const size_t plane = static_cast<size_t>(ny) * nx;
-  double sum = 0;
-  long n = 0;
+  error->assign(static_cast<size_t>(nt) * plane, kNaN);
   for (int t = 0; t < nt; ++t) {
     const float* p = eta.data() + static_cast<size_t>(t) * plane;
     const float* g = eta_gt.data() + static_cast<size_t>(t) * plane;
@@ -183,17 +183,46 @@ double RmsePlaneRemoved(const std::vector<float>& eta, const std::vector<float>&
     if (k == 0) continue;
     cv::Vec3d q;
     if (k < 3 || !cv::solve(A, b, q, cv::DECOMP_LU) || std::abs(cv::determinant(A)) < 1e-12 * std::pow(cv::trace(A), 3))
-      return kNaN;
+      return false;
     for (int j = 0; j < ny; ++j)
       for (int i = 0; i < nx; ++i) {
         const size_t c = static_cast<size_t>(j) * nx + i;
         if (!std::isfinite(p[c]) || !std::isfinite(g[c])) continue;
-        const double e = double(p[c]) - g[c] - (q[0] + q[1] * (x[i] - x[0]) + q[2] * (y[j] - y[0]));
-        sum += e * e;
-        ++n;
+        (*error)[static_cast<size_t>(t) * plane + c] =
+            double(p[c]) - g[c] - (q[0] + q[1] * (x[i] - x[0]) + q[2] * (y[j] - y[0]));
       }
   }
+  return true;
+}
+
+double RmsePlaneRemoved(const std::vector<float>& eta, const std::vector<float>& eta_gt, int nt, int ny, int nx,
+                        const std::vector<double>& x, const std::vector<double>& y) {
+  std::vector<double> error;
+  if (!ErrorPlaneRemoved(eta, eta_gt, nt, ny, nx, x, y, &error)) return kNaN;
+  double sum = 0;
+  long n = 0;
+  for (double e : error)
+    if (std::isfinite(e)) sum += e * e, ++n;
   return n ? std::sqrt(sum / n) : kNaN;
+}
+
+struct CoverageSample {
+  double x, error, sigma;
+};
+
+// Within-1/2-sigma fractions, rms z, median sigma and rms error of samples [a, b).
+void Coverage(std::vector<CoverageSample>::iterator a, std::vector<CoverageSample>::iterator b, double* w1,
+              double* w2, double* rms_z, double* median_std, double* rmse) {
+  const double n = double(b - a);
+  double k1 = 0, k2 = 0, z2 = 0, e2 = 0;
+  std::vector<double> s;
+  for (auto it = a; it != b; ++it) {
+    const double z = std::fabs(it->error) / it->sigma;
+    k1 += z <= 1, k2 += z <= 2, z2 += z * z, e2 += it->error * it->error;
+    s.push_back(it->sigma);
+  }
+  std::nth_element(s.begin(), s.begin() + s.size() / 2, s.end());
+  *w1 = k1 / n, *w2 = k2 / n, *rms_z = std::sqrt(z2 / n), *median_std = s[s.size() / 2], *rmse = std::sqrt(e2 / n);
 }
 
 }  // namespace
@@ -292,6 +321,38 @@ EtaMetrics CompareEta(const std::vector<float>& eta, const std::vector<float>& e
     m.radial_r.push_back(acc.first / cnt);
     m.radial_mae.push_back(acc.second / cnt);
     m.radial_count.push_back(cnt);
+  }
+  return m;
+}
+
+UncertaintyMetrics CompareEtaStd(const std::vector<float>& eta, const std::vector<float>& eta_std,
+                                 const std::vector<float>& eta_gt, int nt, int ny, int nx, const std::vector<double>& x,
+                                 const std::vector<double>& y) {
+  const size_t n = static_cast<size_t>(nt) * ny * nx;
+  WHVS_CHECK(eta.size() == n && eta_std.size() == n && eta_gt.size() == n, "CompareEtaStd: eta, eta_std, gt have ",
+             eta.size(), ", ", eta_std.size(), ", ", eta_gt.size(), " values, expected ", n);
+  UncertaintyMetrics m;
+  std::vector<double> error;
+  if (!ErrorPlaneRemoved(eta, eta_gt, nt, ny, nx, x, y, &error)) {
+    m.within_1sigma = m.within_2sigma = m.rms_z = m.median_std = m.rmse = kNaN;
+    return m;
+  }
+  std::vector<CoverageSample> samples;
+  for (size_t k = 0; k < n; ++k)
+    if (std::isfinite(error[k]) && std::isfinite(eta_std[k]) && eta_std[k] > 0)
+      samples.push_back({x[k % size_t(nx)], error[k], double(eta_std[k])});
+  WHVS_CHECK(!samples.empty(), "CompareEtaStd: no cell has eta, eta_std and the truth");
+  m.samples = long(samples.size());
+  Coverage(samples.begin(), samples.end(), &m.within_1sigma, &m.within_2sigma, &m.rms_z, &m.median_std, &m.rmse);
+  std::sort(samples.begin(), samples.end(), [](const CoverageSample& a, const CoverageSample& b) { return a.x < b.x; });
+  for (int b = 0; b < 4 && samples.size() >= 4; ++b) {
+    const auto lo = samples.begin() + long(samples.size() * b / 4);
+    const auto hi = samples.begin() + long(samples.size() * (b + 1) / 4);
+    double w1, w2, z, s, e;
+    Coverage(lo, hi, &w1, &w2, &z, &s, &e);
+    m.bin_x_max.push_back((hi - 1)->x);
+    m.bin_within_1sigma.push_back(w1), m.bin_within_2sigma.push_back(w2);
+    m.bin_median_std.push_back(s), m.bin_rmse.push_back(e);
   }
   return m;
 }

@@ -80,6 +80,25 @@ EtaMetrics CompareEta(const std::vector<float>& eta, const std::vector<float>& e
                       int ny, int nx, const std::vector<double>& x, const std::vector<double>& y,
                       double centre_x, double centre_y, double ring_width);
 
+// How well a claimed 1-sigma uncertainty eta_std describes the error eta - gt, the error
+// taken with each frame's error plane removed (as rmse_plane_removed: the stereo error alone).
+// A sample is a (t, y, x) where eta, eta_std (> 0) and gt are finite. For a Gaussian error
+// with the claimed sigma, 68.3% of the samples lie within 1 sigma and 95.4% within 2.
+struct UncertaintyMetrics {
+  long samples = 0;
+  double within_1sigma = 0, within_2sigma = 0;  // fractions of the samples
+  double rms_z = 0;          // rms of (error / eta_std): 1 for a calibrated Gaussian claim
+  double median_std = 0;     // m, median eta_std over the samples
+  double rmse = 0;           // m, rms error (plane removed) over the same samples
+  // The same fractions in four bins of x (the range direction) with equal numbers of samples:
+  // the bins' upper x edges (m) and their fractions.
+  std::vector<double> bin_x_max, bin_within_1sigma, bin_within_2sigma, bin_median_std, bin_rmse;
+};
+// NaN fields when no frame can have its plane removed; no sample at all is an error.
+UncertaintyMetrics CompareEtaStd(const std::vector<float>& eta, const std::vector<float>& eta_std,
+                                 const std::vector<float>& eta_gt, int nt, int ny, int nx, const std::vector<double>& x,
+                                 const std::vector<double>& y);
+
 // Colour-mapped |error| for quick looks: CV_8UC3 (BGR), |error| / max_abs clipped to [0, 1]
 // through OpenCV's TURBO colour map (dark blue = 0, dark red >= max_abs); non-finite pixels
 // are black. error: single-channel CV_32F or CV_64F. max_abs <= 0: the largest finite |error|.

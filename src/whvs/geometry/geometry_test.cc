@@ -803,6 +803,65 @@ TEST(Gridding, GridAroundResolvedEndsWhereCellsGoSparse) {
   EXPECT_THROW(GridAroundResolved(pts, dx, 0, min_points), Error);
 }
 
+// Points on a flat sea whose height errors are known: independent per point, or one error
+// shared by the `group` points of each cell; eta_std must describe the cells' actual errors.
+TEST(Gridding, EtaStdDescribesTheCellErrors) {
+  const double dx = 0.5, sigma = 0.05;
+  GridSpec g;
+  g.dx = dx;
+  g.nx = 60;
+  g.ny = 40;
+  std::mt19937 gen(3);
+  std::uniform_real_distribution<double> u(-0.5, 0.5);
+  std::normal_distribution<double> n(0.0, sigma);
+  for (int shared : {0, 1}) {
+    std::vector<Eigen::Vector3f> pts;
+    PointErrors errors;
+    errors.points_per_error = shared ? 16 : 1;
+    for (int j = 0; j < g.ny; ++j)
+      for (int i = 0; i < g.nx; ++i) {
+        const double cell_error = n(gen);
+        for (int k = 0; k < 16; ++k) {
+          const double z = shared ? cell_error : n(gen);
+          pts.emplace_back(float(g.x(i) + u(gen) * dx * 0.99), float(g.y(j) + u(gen) * dx * 0.99), float(z));
+          errors.sigma.push_back(float(sigma));
+        }
+      }
+    const GriddedSurface s = GridPoints(pts, g, GriddingOptions(), &errors);
+    ASSERT_EQ(s.eta_std.size(), s.eta.size());
+    double se2 = 0, ss2 = 0;
+    for (size_t q = 0; q < s.eta.size(); ++q) se2 += double(s.eta[q]) * s.eta[q], ss2 += double(s.eta_std[q]) * s.eta_std[q];
+    const double actual = std::sqrt(se2 / s.eta.size()), claimed = std::sqrt(ss2 / s.eta.size());
+    // independent: sigma / 4 (16 points); shared: sigma. 2400 cells: the rms is known to ~3%.
+    EXPECT_NEAR(claimed, shared ? sigma : sigma / 4, 1e-6);
+    EXPECT_NEAR(actual / claimed, 1.0, 0.06) << (shared ? "shared" : "independent");
+  }
+}
+
+TEST(Gridding, EtaStdWithIdwAndFilledCells) {
+  GridSpec g;
+  g.dx = 1.0;
+  g.nx = 5;
+  g.ny = 1;
+  // Cells 0 and 4 hold one point each (sigma 0.1 and 0.3), 1-3 are empty.
+  std::vector<Eigen::Vector3f> pts = {{0, 0, 0}, {4, 0, 0}};
+  PointErrors errors{{0.1f, 0.3f}, 1};
+  GriddingOptions fill;
+  fill.max_fill = 3;
+  const GriddedSurface s = GridPoints(pts, g, fill, &errors);
+  EXPECT_NEAR(s.eta_std[0], 0.1, 1e-6);
+  EXPECT_NEAR(s.eta_std[2], 0.2, 1e-6);  // the same linear interpolation as the heights
+  EXPECT_NEAR(s.eta_std[3], 0.25, 1e-6);
+  // idw over both points with equal weights: N_eff = 2, mean sigma^2 = (0.01 + 0.09) / 2.
+  GriddingOptions idw;
+  idw.interpolator = "idw";
+  idw.radius = 2.5;
+  const GriddedSurface si = GridPoints(pts, g, idw, &errors);
+  EXPECT_NEAR(si.eta_std[2], std::sqrt(0.05 / 2), 1e-6);
+  errors.sigma.pop_back();
+  EXPECT_THROW(GridPoints(pts, g, fill, &errors), Error);  // one sigma per point
+}
+
 TEST(Gridding, BadInputIsAnError) {
   const Wave w;
   const auto pts = Scatter(w, 0, 5, 0, 5, 100, 0, 5);

@@ -34,12 +34,20 @@ inline long NearestIndex(double x, double x0, double dx, long n, long margin) {
   return long(f);
 }
 
+// The variance of a weighted mean of points whose errors are correlated in groups of
+// points_per_error (gridding.h PointErrors): mean sigma^2 / max(1, N_eff / points_per_error).
+float MeanSigma(double sum_w, double sum_w2, double sum_w_var, double points_per_error) {
+  if (!(sum_w > 0)) return kNaN;
+  const double n_eff = sum_w * sum_w / sum_w2;
+  return float(std::sqrt(sum_w_var / sum_w / std::max(1.0, n_eff / points_per_error)));
+}
+
 void MeanBinning(const std::vector<Eigen::Vector3f>& points, const GridSpec& g, int min_points,
-                 GriddedSurface* out) {
+                 const PointErrors* errors, GriddedSurface* out) {
   const size_t cells = size_t(g.nx) * g.ny;
   const int threads = omp_get_max_threads();
-  std::vector<std::vector<double>> sums(threads);
-  std::vector<std::vector<int>> counts(threads);
+  std::vector<std::vector<double>> sums(threads), var_sums(threads);
+  std::vector<std::vector<int>> counts(threads), var_counts(threads);
   const long n = long(points.size());
   int used = 1;
 #pragma omp parallel
@@ -51,6 +59,7 @@ void MeanBinning(const std::vector<Eigen::Vector3f>& points, const GridSpec& g, 
     std::vector<int>& c = counts[tid];
     s.assign(cells, 0.0);
     c.assign(cells, 0);
+    if (errors) var_sums[tid].assign(cells, 0.0), var_counts[tid].assign(cells, 0);
 #pragma omp for schedule(static)
     for (long k = 0; k < n; ++k) {
       const Eigen::Vector3f& p = points[k];
@@ -61,25 +70,32 @@ void MeanBinning(const std::vector<Eigen::Vector3f>& points, const GridSpec& g, 
       const size_t q = size_t(j) * g.nx + i;
       s[q] += p.z();
       c[q] += 1;
+      if (errors && std::isfinite(errors->sigma[size_t(k)]))
+        var_sums[tid][q] += double(errors->sigma[size_t(k)]) * errors->sigma[size_t(k)], var_counts[tid][q] += 1;
     }
   }
   out->eta.assign(cells, kNaN);
   out->count.assign(cells, 0);
+  if (errors) out->eta_std.assign(cells, kNaN);
 #pragma omp parallel for schedule(static)
   for (long q = 0; q < long(cells); ++q) {
-    double s = 0;
-    int c = 0;
+    double s = 0, sv = 0;
+    int c = 0, cv = 0;
     for (int t = 0; t < used; ++t) {
       s += sums[t][q];
       c += counts[t][q];
+      if (errors) sv += var_sums[t][q], cv += var_counts[t][q];
     }
     out->count[q] = c;
-    if (c >= min_points && c > 0) out->eta[q] = float(s / c);
+    if (c >= min_points && c > 0) {
+      out->eta[q] = float(s / c);
+      if (errors) out->eta_std[q] = MeanSigma(cv, cv, sv, errors->points_per_error);
+    }
   }
 }
 
 void InverseDistance(const std::vector<Eigen::Vector3f>& points, const GridSpec& g, double radius, double power,
-                     int min_points, GriddedSurface* out) {
+                     int min_points, const PointErrors* errors, GriddedSurface* out) {
   const long m = long(std::ceil(radius / g.dx));
   const long bw = g.nx + 2 * m, bh = g.ny + 2 * m;
   WHVS_CHECK(double(bw) * double(bh) < double(1L << 31), "gridding: the idw radius ", radius,
@@ -101,7 +117,7 @@ void InverseDistance(const std::vector<Eigen::Vector3f>& points, const GridSpec&
     if (b >= 0) ++start[b + 1];
   }
   for (size_t b = 0; b < buckets; ++b) start[b + 1] += start[b];
-  std::vector<float> sx(start[buckets]), sy(start[buckets]), sz(start[buckets]);
+  std::vector<float> sx(start[buckets]), sy(start[buckets]), sz(start[buckets]), ss(errors ? start[buckets] : 0);
   {
     std::vector<int> fill(start.begin(), start.end() - 1);
     for (size_t k = 0; k < points.size(); ++k) {
@@ -111,11 +127,13 @@ void InverseDistance(const std::vector<Eigen::Vector3f>& points, const GridSpec&
       sx[q] = points[k].x();
       sy[q] = points[k].y();
       sz[q] = points[k].z();
+      if (errors) ss[q] = errors->sigma[k];
     }
   }
   const size_t cells = size_t(g.nx) * g.ny;
   out->eta.assign(cells, kNaN);
   out->count.assign(cells, 0);
+  if (errors) out->eta_std.assign(cells, kNaN);
   const double r2 = radius * radius;
   const double eps = 1e-6 * g.dx;
   const bool square = power == 2.0;
@@ -124,7 +142,7 @@ void InverseDistance(const std::vector<Eigen::Vector3f>& points, const GridSpec&
     const double gy = g.y(int(j));
     for (long i = 0; i < g.nx; ++i) {
       const double gx = g.x(int(i));
-      double sw = 0, swz = 0;
+      double sw = 0, swz = 0, vw = 0, vw2 = 0, vwv = 0;
       int count = 0;
       // Grid point (i, j) is bucket (i + m, j + m); its neighbours within m buckets.
       for (long bj = j; bj <= j + 2 * m; ++bj) {
@@ -139,17 +157,23 @@ void InverseDistance(const std::vector<Eigen::Vector3f>& points, const GridSpec&
           sw += w;
           swz += w * sz[q];
           ++count;
+          if (errors && std::isfinite(ss[q])) vw += w, vw2 += w * w, vwv += w * double(ss[q]) * ss[q];
         }
       }
       const size_t c = size_t(j) * g.nx + i;
       out->count[c] = count;
-      if (count >= min_points && count > 0) out->eta[c] = float(swz / sw);
+      if (count >= min_points && count > 0) {
+        out->eta[c] = float(swz / sw);
+        if (errors) out->eta_std[c] = MeanSigma(vw, vw2, vwv, errors->points_per_error);
+      }
     }
   }
 }
 
-void FillHoles(const GridSpec& g, int max_fill, std::vector<float>* eta) {
-  const std::vector<float> src = *eta;
+// Fills the holes of `eta` (the cells found from the heights) in `field` (eta itself, or
+// another field valid where eta is: its sigmas).
+void FillHoles(const GridSpec& g, int max_fill, const std::vector<float>& eta, std::vector<float>* field) {
+  const std::vector<float> src = eta, values = *field;
   const int nx = g.nx, ny = g.ny;
   static const int kDir[4][2] = {{1, 0}, {0, 1}, {1, 1}, {1, -1}};
   static const double kLen[4] = {1.0, 1.0, std::sqrt(2.0), std::sqrt(2.0)};
@@ -170,7 +194,7 @@ void FillHoles(const GridSpec& g, int max_fill, std::vector<float>* eta) {
           const float v = at(i + s * di, j + s * dj);
           if (std::isfinite(v)) {
             a = s;
-            va = v;
+            va = values[size_t(j + s * dj) * nx + (i + s * di)];
             break;
           }
         }
@@ -179,7 +203,7 @@ void FillHoles(const GridSpec& g, int max_fill, std::vector<float>* eta) {
           const float v = at(i - s * di, j - s * dj);
           if (std::isfinite(v)) {
             b = s;
-            vb = v;
+            vb = values[size_t(j - s * dj) * nx + (i - s * di)];
             break;
           }
         }
@@ -189,7 +213,7 @@ void FillHoles(const GridSpec& g, int max_fill, std::vector<float>* eta) {
         sw += w;
         swz += w * z;
       }
-      if (sw > 0) (*eta)[size_t(j) * nx + i] = float(swz / sw);
+      if (sw > 0) (*field)[size_t(j) * nx + i] = float(swz / sw);
     }
 }
 
@@ -212,22 +236,69 @@ void GriddingOptions::Check() const {
 }
 
 GriddedSurface GridPoints(const std::vector<Eigen::Vector3f>& points, const GridSpec& grid,
-                          const GriddingOptions& options) {
+                          const GriddingOptions& options, const PointErrors* errors) {
   grid.Check();
   options.Check();
   WHVS_CHECK(!points.empty(), "gridding: no points given");
+  if (errors) {
+    WHVS_CHECK(errors->sigma.size() == points.size(), "gridding: ", errors->sigma.size(), " point errors for ",
+               points.size(), " points");
+    WHVS_CHECK(std::isfinite(errors->points_per_error) && errors->points_per_error >= 1,
+               "gridding: points_per_error must be >= 1, got ", errors->points_per_error);
+  }
   GriddedSurface out;
   int max_fill = options.max_fill;
   if (options.interpolator == "idw") {
     const double radius = options.radius > 0 ? options.radius : 1.5 * grid.dx;
-    InverseDistance(points, grid, radius, options.idw_power, options.min_points, &out);
+    InverseDistance(points, grid, radius, options.idw_power, options.min_points, errors, &out);
   } else {
-    MeanBinning(points, grid, options.min_points, &out);
+    MeanBinning(points, grid, options.min_points, errors, &out);
     if (options.interpolator == "linear" && max_fill == 0) max_fill = 2;
   }
-  if (max_fill > 0) FillHoles(grid, max_fill, &out.eta);
+  if (max_fill > 0) {
+    if (errors) FillHoles(grid, max_fill, out.eta, &out.eta_std);
+    FillHoles(grid, max_fill, out.eta, &out.eta);
+  }
   out.valid.resize(out.eta.size());
   for (size_t q = 0; q < out.eta.size(); ++q) out.valid[q] = std::isfinite(out.eta[q]) ? 1 : 0;
+  return out;
+}
+
+Eigen::Vector2d MeanSquareSlopes(const GriddedSurface& surface, const GridSpec& g, int lag) {
+  WHVS_CHECK(lag >= 1, "MeanSquareSlopes: lag must be >= 1 cell, got ", lag);
+  const bool with_std = surface.eta_std.size() == surface.eta.size();
+  float limit = std::numeric_limits<float>::infinity();
+  if (with_std) {
+    std::vector<float> s;
+    for (float v : surface.eta_std)
+      if (std::isfinite(v)) s.push_back(v);
+    if (!s.empty()) {
+      std::nth_element(s.begin(), s.begin() + s.size() / 2, s.end());
+      limit = s[s.size() / 2];
+    }
+  }
+  auto good = [&](size_t q) {
+    return std::isfinite(surface.eta[q]) && (!with_std || (std::isfinite(surface.eta_std[q]) && surface.eta_std[q] <= limit));
+  };
+  Eigen::Vector2d out(0, 0);
+  const int steps[2][2] = {{lag, 0}, {0, lag}};
+  for (int axis = 0; axis < 2; ++axis) {
+    double sum = 0;
+    long n = 0;
+    for (int j = 0; j + steps[axis][1] < g.ny; ++j)
+      for (int i = 0; i + steps[axis][0] < g.nx; ++i) {
+        const size_t a = size_t(j) * g.nx + i, b = size_t(j + steps[axis][1]) * g.nx + i + steps[axis][0];
+        if (!good(a) || !good(b)) continue;
+        const double d = double(surface.eta[b]) - surface.eta[a];
+        const double noise = with_std ? double(surface.eta_std[a]) * surface.eta_std[a] +
+                                            double(surface.eta_std[b]) * surface.eta_std[b]
+                                      : 0.0;
+        sum += d * d - noise;
+        ++n;
+      }
+    const double len = lag * g.dx;
+    out[axis] = n > 0 ? std::max(0.0, sum / double(n)) / (len * len) : 0.0;
+  }
   return out;
 }
 

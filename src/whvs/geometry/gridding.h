@@ -41,13 +41,32 @@ struct GriddedSurface {
   std::vector<float> eta;      // (ny, nx) row-major, m, NaN where invalid
   std::vector<uint8_t> valid;  // (ny, nx), 1 where eta is finite
   std::vector<int> count;      // points per cell (mean) / within radius (idw)
+  std::vector<float> eta_std;  // (ny, nx), m, 1 sigma of eta; only when PointErrors were given
+};
+
+// The height errors of the points: each point's 1-sigma error (m), and how many points share
+// one error (points closer than the errors' correlation length: a cell's mean of N points has
+// the variance mean(sigma^2) / max(1, N / points_per_error), N weighted as N_eff =
+// (sum w)^2 / sum w^2 for idw). Filled cells take the same linear interpolation of the sigmas
+// as of the heights.
+struct PointErrors {
+  std::vector<float> sigma;      // one per point, m (non-finite: left out of eta_std)
+  double points_per_error = 1;   // >= 1
 };
 
 // points: (X, Y, Z) in the sea frame. Non-finite points are ignored; an empty cloud, a bad
 // GridSpec or bad options are whvs::Error. count is filled before hole filling (filled cells
-// keep count 0).
+// keep count 0). errors (optional, one sigma per point): fills eta_std.
 GriddedSurface GridPoints(const std::vector<Eigen::Vector3f>& points, const GridSpec& grid,
-                          const GriddingOptions& options);
+                          const GriddingOptions& options, const PointErrors* errors = nullptr);
+
+// The mean square slopes of a gridded surface along X and Y (returned as (s_x^2, s_y^2)), from
+// the differences of cells `lag` apart with the noise their eta_std claims removed:
+// s^2 = mean((eta_b - eta_a)^2 - std_a^2 - std_b^2) / (lag dx)^2, clamped at 0, over the pairs
+// whose eta_std are both at most the median (the better half of the surface: the slope
+// statistics of a sea are the same everywhere, its noise is not). Without eta_std: the raw
+// differences. No pair: 0.
+Eigen::Vector2d MeanSquareSlopes(const GriddedSurface& surface, const GridSpec& grid, int lag);
 
 // A grid covering the points' XY extent (percentiles 0.5..99.5) at spacing dx.
 // Grid points lie on multiples of dx (x0 = floor(p0.5 / dx) dx, last >= p99.5), so grids

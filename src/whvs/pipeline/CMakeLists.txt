@@ -2,7 +2,7 @@ whvs_library(pipeline
   SOURCES synth_sequence.cc reconstruct.cc reconstruct_options.cc reconstruct_setup.cc calibration_pass.cc frame_reconstructor.cc
           reconstruct_assembly.cc frame_store.cc evaluate.cc wass_compat.cc spectrum.cc velocity.cc velocity_figure.cc
           occlusion_study.cc spectrum_options.cc velocity_options.cc
-          synth_options.cc occlusion_study_options.cc
+          synth_options.cc occlusion_study_options.cc quality_report.cc
   DEPS whvs_hydro whvs_waves whvs_synth whvs_stereo whvs_geometry whvs_eval whvs_io whvs_camera whvs_core
        OpenMP::OpenMP_CXX)
 if(WHVS_BUILD_MODEL)
@@ -23,3 +23,4 @@ whvs_test(velocity_options_test velocity_options_test.cc whvs_pipeline)
 whvs_test(occlusion_study_test occlusion_study_test.cc whvs_pipeline)
 whvs_test(occlusion_study_options_test occlusion_study_options_test.cc whvs_pipeline)
 whvs_test(evaluate_test evaluate_test.cc whvs_pipeline)
+whvs_test(quality_report_test quality_report_test.cc whvs_pipeline)

@@ -20,6 +20,8 @@ namespace fs = std::filesystem;
 void EvaluateOptions::Check() const {
   WHVS_CHECK(fs::is_directory(run), run.string(), ": reconstruction folder not found");
   WHVS_CHECK(fs::exists(run / "eta.nc"), run.string(), ": no eta.nc (run `whvs reconstruct` first)");
+  WHVS_CHECK(!truth.empty(), "--truth: give the synthetic run folder (without it, `whvs eval` writes the quality "
+             "report instead)");
   WHVS_CHECK(fs::exists(truth / "gt" / "eta.nc") && fs::exists(truth / "scene.json"), truth.string(),
              ": not a `whvs synth` folder (expected scene.json and gt/eta.nc)");
   WHVS_CHECK(ring_width > 0, "--ring-width: must be > 0 m");
@@ -114,6 +116,15 @@ nlohmann::json EvaluateSeaMasks(const fs::path& run, const fs::path& truth) {
           {"recall", tp / std::max(1.0, tp + fn)},
           {"iou", tp / std::max(1.0, tp + fp + fn)},
           {"per_frame", per_frame}};
+}
+
+// How well eta.nc's eta_std describes the error (eval/metrics.h CompareEtaStd).
+nlohmann::json UncertaintyJson(const UncertaintyMetrics& u) {
+  return {{"samples", u.samples},        {"within_1sigma", u.within_1sigma},     {"within_2sigma", u.within_2sigma},
+          {"rms_z", u.rms_z},            {"median_eta_std_m", u.median_std},     {"rmse_plane_removed_m", u.rmse},
+          {"bin_x_max_m", u.bin_x_max},  {"bin_within_1sigma", u.bin_within_1sigma},
+          {"bin_within_2sigma", u.bin_within_2sigma}, {"bin_median_eta_std_m", u.bin_median_std},
+          {"bin_rmse_m", u.bin_rmse}};
 }
 
 }  // namespace
@@ -211,6 +222,13 @@ nlohmann::json RunEvaluate(const EvaluateOptions& o) {
                    {"hs_pred_m", m.hs_pred}, {"hs_gt_m", m.hs_gt}, {"hs_error_pct", m.hs_error_pct},
                    {"coverage", footprint ? double(covered) / footprint : 0.0},
                    {"radial_r_m", m.radial_r}, {"radial_mae_m", m.radial_mae}};
+  if (pr.HasVariable("eta_std")) {
+    std::vector<float> ps = pr.ReadFloat("eta_std");
+    WHVS_CHECK(ps.size() >= nt * nx * ny, pred_file.string(), ": eta_std has ", ps.size(), " values, expected at least ",
+               nt * nx * ny);
+    ps.resize(nt * nx * ny);
+    result["eta"]["uncertainty"] = UncertaintyJson(CompareEtaStd(pe, ps, ge, int(nt), int(ny), int(nx), gx, gy));
+  }
   cv::Mat mae(int(ny), int(nx), CV_32FC1, const_cast<float*>(m.mae_map.data()));
   cv::Mat mae_img = ErrorImage(mae.clone(), 0.0);
   cv::flip(mae_img.t(), mae_img, -1);  // as the camera sees it: X up, +Y left

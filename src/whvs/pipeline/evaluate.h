@@ -17,7 +17,9 @@ namespace whvs {
 
 struct EvaluateOptions {
   std::filesystem::path run;     // reconstruction folder (eta.nc, disparity/)
-  std::filesystem::path truth;   // synthetic run folder (scene.json, gt/)
+  // Synthetic run folder (scene.json, gt/). Optional for `whvs eval`: without it the command
+  // writes the quality report of the run instead (pipeline/quality_report.h); RunEvaluate needs it.
+  std::filesystem::path truth;
   double ring_width = 2.0;       // m, radial MAE rings about the grid centre
   void Check() const;
 };

@@ -29,17 +29,18 @@ double AngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
 
 // Points far from the plane are not sea (ship structures, birds, mismatches): keeps
 // |Z| < 8 robust standard deviations (MAD) of the elevations; returns how many went.
-size_t DropOffPlanePoints(std::vector<Eigen::Vector3f>* pts) {
+size_t DropOffPlanePoints(std::vector<Eigen::Vector3f>* pts, std::vector<Eigen::Vector3f>* moves) {
   std::vector<float> z(pts->size());
   for (size_t k = 0; k < pts->size(); ++k) z[k] = std::fabs((*pts)[k].z());
   if (z.empty()) return 0;
   std::nth_element(z.begin(), z.begin() + z.size() / 2, z.end());
   const double limit = 8 * 1.4826 * z[z.size() / 2];
   size_t m = 0;
-  for (const auto& p : *pts)
-    if (std::fabs(p.z()) < limit) (*pts)[m++] = p;
+  for (size_t k = 0; k < pts->size(); ++k)
+    if (std::fabs((*pts)[k].z()) < limit) (*moves)[m] = (*moves)[k], (*pts)[m++] = (*pts)[k];
   const size_t dropped = pts->size() - m;
   pts->resize(m);
+  moves->resize(m);
   return dropped;
 }
 
@@ -47,7 +48,7 @@ size_t DropOffPlanePoints(std::vector<Eigen::Vector3f>* pts) {
 
 FrameReconstructor::FrameReconstructor(const ReconstructOptions& options, const StereoSequence& sequence,
                                        const RectifiedGeometry& geometry)
-    : o_(options), seq_(sequence), geo_(geometry) {}
+    : o_(options), seq_(sequence), geo_(geometry), check_(ResolvedCheckOptions(options)) {}
 
 void FrameReconstructor::SetEstimator(std::unique_ptr<DisparityEstimator> estimator, bool plane_prior, bool guided) {
   estimator_ = std::move(estimator);
@@ -342,6 +343,9 @@ FrameData FrameReconstructor::Process(int i) {
   seconds_.disparity += Since(t0);
   t0 = Clock::now();
   stage_ = FrameFailure::kTriangulation;
+  const DisparityCheck check = CheckDisparity(left, right, fd.disparity, geo_.triangulation.region, check_);
+  fd.sigma_d = check.sigma_d;
+  fd.check = SummarizeCheck(check);
   const cv::Mat keep = masks.left.empty() ? geo_.inside : (geo_.inside & masks.left);
   fd.shares = masks.shares;
   if (o_.write_masks) fd.sea_mask = JudgedMask(keep, masks);
@@ -355,12 +359,13 @@ FrameData FrameReconstructor::Process(int i) {
 // drops them from `pts`, draws the dropped blocks into fd->sea_mask (when kept) and gives
 // the shares with off_sea; returns the number of points dropped.
 size_t FrameReconstructor::DropOffSeaPoints(FrameData* fd, std::vector<Eigen::Vector3f>* pts,
-                                            SeaMaskShares* shares) const {
+                                            std::vector<Eigen::Vector3f>* moves, SeaMaskShares* shares) const {
   const OffSeaResult off = JudgeOffSea(*pts, fd->cloud.pixels);
   size_t m = 0;
   for (size_t k = 0; k < pts->size(); ++k)
-    if (off.keep[k]) (*pts)[m++] = (*pts)[k];
+    if (off.keep[k]) (*moves)[m] = (*moves)[k], (*pts)[m++] = (*pts)[k];
   pts->resize(m);
+  moves->resize(m);
   if (!fd->sea_mask.empty())
     for (const cv::Rect& b : off.dropped_blocks) {
       cv::Mat block = fd->sea_mask(b & cv::Rect(0, 0, fd->sea_mask.cols, fd->sea_mask.rows));
@@ -372,6 +377,44 @@ size_t FrameReconstructor::DropOffSeaPoints(FrameData* fd, std::vector<Eigen::Ve
   shares->off_sea = region.area() > 0 ? std::min(shares->kept, off.dropped * per_point / region.area()) : 0;
   shares->kept -= shares->off_sea;
   return off.dropped;
+}
+
+// A point moves along its ray when its disparity changes: from d to d + sigma_d (exact for any
+// rig, plane and reference camera).
+std::vector<Eigen::Vector3f> FrameReconstructor::PointMoves(const FrameData& fd, const Rigid3& sea_from_cam0) const {
+  const size_t n = fd.cloud.size();
+  std::vector<Eigen::Vector3f> moves(n, Eigen::Vector3f::Constant(std::numeric_limits<float>::quiet_NaN()));
+#pragma omp parallel for schedule(static)
+  for (long k = 0; k < long(n); ++k) {
+    const cv::Point& px = fd.cloud.pixels[size_t(k)];
+    const float d = fd.disparity.at<float>(px), s = fd.sigma_d.at<float>(px);
+    if (!std::isfinite(s) || !(d > 0)) continue;
+    const Eigen::Vector3d moved = geo_.rect.Triangulate(px.x, px.y, double(d) + s);
+    moves[size_t(k)] = (sea_from_cam0.R * (moved - fd.cloud.points[size_t(k)].cast<double>())).cast<float>();
+  }
+  return moves;
+}
+
+// The error of eta at a grid node when a point moves by (dX, dY, dZ): dZ - eta_x dX - eta_y dY,
+// whose variance over the sea's slopes is dZ^2 + s_x^2 dX^2 + s_y^2 dY^2 (at grazing views the
+// move is mostly horizontal, and a sloped sea turns it into a height error). The slopes are
+// the frame's own (MeanSquareSlopes over 1 m of the grid gridded with dZ alone: at shorter lags
+// the cells' correlated errors make the noise correction unreliable). Points closer than the
+// check's window share one disparity error.
+GriddedSurface FrameReconstructor::GridWithErrors(const std::vector<Eigen::Vector3f>& pts,
+                                                  const std::vector<Eigen::Vector3f>& moves,
+                                                  const GridSpec& grid) const {
+  const double stride = geo_.triangulation.stride;
+  PointErrors errors{std::vector<float>(moves.size()), std::max(1.0, check_.window * check_.window / (stride * stride))};
+  for (size_t k = 0; k < moves.size(); ++k) errors.sigma[k] = std::fabs(moves[k].z());
+  GriddedSurface gs = GridPoints(pts, grid, o_.gridding, &errors);
+  const Eigen::Vector2d slopes = MeanSquareSlopes(gs, grid, std::max(1, int(std::ceil(1.0 / grid.dx))));
+  for (size_t k = 0; k < moves.size(); ++k) {
+    const Eigen::Vector3f& m = moves[k];
+    errors.sigma[k] = float(std::sqrt(double(m.z()) * m.z() + slopes.x() * m.x() * m.x() + slopes.y() * m.y() * m.y()));
+  }
+  gs.eta_std = GridPoints(pts, grid, o_.gridding, &errors).eta_std;
+  return gs;
 }
 
 // The plane of the frame ("frame" mode; the mean plane when its own is too far from it), the
@@ -399,17 +442,21 @@ void FrameReconstructor::GridFrame(FrameData& fd, const ReconstructSetup& setup,
   std::vector<Eigen::Vector3f> pts;
   pts.reserve(fd.cloud.points.size());
   for (const auto& p : fd.cloud.points) pts.push_back((sea_from_cam0 * p.cast<double>()).cast<float>());
+  std::vector<Eigen::Vector3f> moves = PointMoves(fd, sea_from_cam0);
   if (o_.auto_mask) {
-    rep.off_plane_points = DropOffSeaPoints(&fd, &pts, &rep.sea_mask);
+    rep.off_plane_points = DropOffSeaPoints(&fd, &pts, &moves, &rep.sea_mask);
   } else {
-    rep.off_plane_points = DropOffPlanePoints(&pts);
+    rep.off_plane_points = DropOffPlanePoints(&pts, &moves);
     rep.sea_mask = fd.shares;
   }
-  const GriddedSurface gs = GridPoints(pts, setup.grid, o_.gridding);
+  const GriddedSurface gs = GridWithErrors(pts, moves, setup.grid);
   rec->eta = gs.eta;
+  rec->eta_std = gs.eta_std;
+  rep.check = fd.check;
   seconds_.grid += Since(t0);
   outputs->gridded = true;
   outputs->disparity = fd.disparity, outputs->left = fd.left, outputs->right = fd.right;
+  outputs->sigma_d = fd.sigma_d;
   outputs->sea_mask = fd.sea_mask;
   if (o_.write_ply) outputs->points = pts;
   long valid = 0;

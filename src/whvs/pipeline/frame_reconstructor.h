@@ -8,9 +8,11 @@
 //                (geometry/sea_mask.h)
 //   Process      disparity (plane-prior residual search, full search, or a guided method with
 //                temporal fusion of t-1, t, t+1; a guided method with --mask-fill sees the
-//                frame's masks filled), masked pixels dropped, triangulation, outlier removal
-//                -> FrameData
-//   Reconstruct  the frame's plane ("frame" mode), sea frame, off-sea blocks and points, grid ->
+//                frame's masks filled), masked pixels dropped, the photometric check of the
+//                map (its uncertainty, stereo/disparity_check.h), triangulation, outlier
+//                removal -> FrameData
+//   Reconstruct  the frame's plane ("frame" mode), sea frame, off-sea blocks and points, grid
+//                with each point's height uncertainty (the disparity's through the geometry) ->
 //                FrameRecord (a failure: a NaN frame with its FrameFailure code) and the
 //                frame's optional outputs (disparity, rectified pair, points)
 // Frames are processed in order: a guided method's raw disparities of t-1 and t+1 are
@@ -32,6 +34,7 @@
 #include "whvs/pipeline/frame_store.h"
 #include "whvs/pipeline/reconstruct.h"
 #include "whvs/pipeline/reconstruct_setup.h"
+#include "whvs/stereo/disparity_check.h"
 #include "whvs/stereo/disparity_estimator.h"
 #include "whvs/stereo/plane_prior.h"
 
@@ -41,6 +44,8 @@ namespace whvs {
 struct FrameData {
   PointCloud cloud;        // cam0 frame, after filters and outlier removal
   cv::Mat disparity;       // rectified left
+  cv::Mat sigma_d;         // its 1-sigma uncertainty, px (stereo/disparity_check.h)
+  DisparityCheckSummary check;  // the photometric check's frame summary
   cv::Mat left, right;     // the rectified pair (kept only with write_rectified)
   cv::Mat sea_mask;        // with write_masks: rectified left, 255 = sea, 0 = not sea, 128 = not
                            // judged (outside the region, the view or the resolved range)
@@ -66,6 +71,7 @@ struct StageSeconds {
 struct FrameOutputs {
   bool gridded = false;
   cv::Mat disparity, left, right;
+  cv::Mat sigma_d;                      // the disparity's 1-sigma uncertainty, px
   cv::Mat sea_mask;                     // rectified left (write_masks)
   std::vector<Eigen::Vector3f> points;  // sea frame
 };
@@ -117,13 +123,21 @@ class FrameReconstructor {
   cv::Mat Neighbour(int position);
   void DropMaskedDisparities(const FrameMasks& masks, cv::Mat* disparity) const;
   cv::Mat JudgedMask(const cv::Mat& keep, const FrameMasks& masks) const;
-  size_t DropOffSeaPoints(FrameData* fd, std::vector<Eigen::Vector3f>* pts, SeaMaskShares* shares) const;
+  size_t DropOffSeaPoints(FrameData* fd, std::vector<Eigen::Vector3f>* pts, std::vector<Eigen::Vector3f>* moves,
+                          SeaMaskShares* shares) const;
+  // Each point's move in the sea frame (m) when its disparity changes by its 1 sigma, in the
+  // cloud's order (NaN: no sigma).
+  std::vector<Eigen::Vector3f> PointMoves(const FrameData& fd, const Rigid3& sea_from_cam0) const;
+  // eta and its eta_std on the grid from the points and their moves.
+  GriddedSurface GridWithErrors(const std::vector<Eigen::Vector3f>& pts, const std::vector<Eigen::Vector3f>& moves,
+                                const GridSpec& grid) const;
   void GridFrame(FrameData& fd, const ReconstructSetup& setup, FrameRecord* rec, Plane* plane,
                  FrameOutputs* outputs);
 
   const ReconstructOptions& o_;
   const StereoSequence& seq_;
   const RectifiedGeometry& geo_;
+  const DisparityCheckOptions check_;   // ResolvedCheckOptions
   std::unique_ptr<DisparityEstimator> estimator_;
   bool plane_prior_ = false, guided_ = false;
   FrameFailure stage_ = FrameFailure::kOther;

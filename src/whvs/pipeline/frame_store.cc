@@ -100,7 +100,7 @@ fs::path FrameRecordPath(const fs::path& partial, int position) {
 void WriteFrameRecord(const fs::path& path, const FrameRecord& r) {
   Writer w;
   w.buf.append(kMagic, sizeof(kMagic));
-  w.Put<uint32_t>(2);  // version
+  w.Put<uint32_t>(3);  // version
   w.Put<int32_t>(r.position);
   const FrameReport& f = r.report;
   w.Put<int32_t>(f.index);
@@ -118,9 +118,16 @@ void WriteFrameRecord(const fs::path& path, const FrameRecord& r) {
   w.Put<double>(f.eta_std);
   const SeaMaskShares& m = f.sea_mask;
   for (double v : {m.user, m.range, m.still, m.off_sea, m.kept}) w.Put<double>(v);
+  const DisparityCheckSummary& c = f.check;
+  w.Put<int64_t>(c.pixels);
+  for (double v : {c.zncc_median, c.zncc_low_fraction, c.sigma_d_median}) w.Put<double>(v);
   for (double t : {r.t_rectify, r.t_disparity, r.t_triangulate, r.t_plane, r.t_grid}) w.Put<double>(t);
+  WHVS_CHECK(r.eta_std.empty() || r.eta_std.size() == r.eta.size(), "frame record: ", r.eta_std.size(),
+             " eta_std cells for ", r.eta.size(), " eta cells");
   w.Put<uint64_t>(r.eta.size());
   w.buf.append(reinterpret_cast<const char*>(r.eta.data()), r.eta.size() * sizeof(float));
+  w.Put<uint64_t>(r.eta_std.size());
+  w.buf.append(reinterpret_cast<const char*>(r.eta_std.data()), r.eta_std.size() * sizeof(float));
   w.Put<uint64_t>(w.buf.size() + 2 * sizeof(uint64_t));  // total length, checksum included
   w.Put<uint64_t>(Fnv1a64(w.buf.data(), w.buf.size()));
   WriteAtomically(path, [&](const fs::path& tmp) {
@@ -175,22 +182,34 @@ std::optional<FrameRecord> ReadFrameRecord(const fs::path& path, int expected_po
   FrameRecord r;
   FrameReport& f = r.report;
   uint64_t points = 0, off_plane = 0, n = 0;
-  bool good = rd.Get(&version) && version == 2 && rd.Get(&position) && rd.Get(&index) && rd.Get(&f.time) &&
+  int64_t check_pixels = 0;
+  DisparityCheckSummary& c = f.check;
+  bool good = rd.Get(&version) && version == 3 && rd.Get(&position) && rd.Get(&index) && rd.Get(&f.time) &&
               rd.Get(&ok) && rd.Get(&failure) && rd.GetString(&f.error) && rd.Get(&f.plane.n[0]) &&
               rd.Get(&f.plane.n[1]) && rd.Get(&f.plane.n[2]) && rd.Get(&f.plane.d) && rd.Get(&f.plane_rms) &&
               rd.Get(&f.inlier_fraction) && rd.Get(&points) && rd.Get(&off_plane) &&
               rd.Get(&f.valid_grid_fraction) && rd.Get(&f.eta_std) && rd.Get(&f.sea_mask.user) &&
               rd.Get(&f.sea_mask.range) && rd.Get(&f.sea_mask.still) && rd.Get(&f.sea_mask.off_sea) &&
-              rd.Get(&f.sea_mask.kept) && rd.Get(&r.t_rectify) &&
+              rd.Get(&f.sea_mask.kept) && rd.Get(&check_pixels) && rd.Get(&c.zncc_median) &&
+              rd.Get(&c.zncc_low_fraction) && rd.Get(&c.sigma_d_median) && rd.Get(&r.t_rectify) &&
               rd.Get(&r.t_disparity) && rd.Get(&r.t_triangulate) && rd.Get(&r.t_plane) && rd.Get(&r.t_grid) &&
               rd.Get(&n);
   if (!good) return fail("unreadable fields (version " + std::to_string(version) + ")");
   if (position != expected_position)
     return fail("holds frame " + std::to_string(position) + ", expected " + std::to_string(expected_position));
-  if ((expected_cells != kAnyCellCount && n != expected_cells) || rd.pos() + n * sizeof(float) != buf.size() - tail)
+  if (n > buf.size()) return fail("holds " + std::to_string(n) + " grid cells in " + std::to_string(buf.size()) + " bytes");
+  const size_t eta_end = rd.pos() + n * sizeof(float);
+  if ((expected_cells != kAnyCellCount && n != expected_cells) || eta_end + sizeof(uint64_t) > buf.size() - tail)
     return fail("holds " + std::to_string(n) + " grid cells, expected " + std::to_string(expected_cells));
   r.eta.resize(size_t(n));
   std::memcpy(r.eta.data(), buf.data() + rd.pos(), size_t(n) * sizeof(float));
+  uint64_t n_std = 0;
+  std::memcpy(&n_std, buf.data() + eta_end, sizeof(uint64_t));
+  if ((n_std != 0 && n_std != n) || n_std > buf.size() || eta_end + sizeof(uint64_t) + n_std * sizeof(float) != buf.size() - tail)
+    return fail("holds " + std::to_string(n_std) + " eta_std cells for " + std::to_string(n) + " grid cells");
+  r.eta_std.resize(size_t(n_std));
+  std::memcpy(r.eta_std.data(), buf.data() + eta_end + sizeof(uint64_t), size_t(n_std) * sizeof(float));
+  c.pixels = long(check_pixels);
   r.position = position;
   f.index = index;
   f.ok = ok != 0;

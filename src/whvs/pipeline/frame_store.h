@@ -33,6 +33,7 @@
 
 #include "whvs/core/hash.h"  // Fnv1a64, HashFile
 #include "whvs/geometry/plane.h"
+#include "whvs/stereo/disparity_check.h"
 
 namespace whvs {
 
@@ -74,6 +75,7 @@ struct FrameReport {
   double valid_grid_fraction = 0;       // finite cells / all cells
   double eta_std = 0;                   // over valid cells
   SeaMaskShares sea_mask;
+  DisparityCheckSummary check;          // the photometric check of the frame's disparity map
 };
 
 // The frames' shares averaged over those reconstructed (ok).
@@ -102,6 +104,7 @@ struct FrameRecord {
   FrameFailure failure = FrameFailure::kNone;
   double t_rectify = 0, t_disparity = 0, t_triangulate = 0, t_plane = 0, t_grid = 0;  // s
   std::vector<float> eta;    // ny * nx, row-major, NaN = no value
+  std::vector<float> eta_std;  // ny * nx, 1-sigma uncertainty of eta (m), or empty (a failed frame)
 };
 
 // Writes the record atomically (temporary name, fsync, rename).

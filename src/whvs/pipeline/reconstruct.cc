@@ -63,7 +63,10 @@ void WriteFrameOutputs(const ReconstructOptions& o, const RectifiedGeometry& g, 
   if (!out.gridded) return;
   if (o.write_masks && !out.sea_mask.empty())
     WriteSeaMask(partial / "masks" / ("cam" + std::to_string(g.left_camera)) / FrameName(i, "png"), out.sea_mask, g);
-  if (o.write_disparity) WritePfm(partial / "disparity" / FrameName(i, "pfm"), out.disparity);
+  if (o.write_disparity) {
+    WritePfm(partial / "disparity" / FrameName(i, "pfm"), out.disparity);
+    WritePfm(partial / "disparity_sigma" / FrameName(i, "pfm"), out.sigma_d);
+  }
   if (o.write_rectified) {
     WriteImage(partial / "rectified" / "left" / FrameName(i, "png"), out.left);
     WriteImage(partial / "rectified" / "right" / FrameName(i, "png"), out.right);
@@ -73,7 +76,7 @@ void WriteFrameOutputs(const ReconstructOptions& o, const RectifiedGeometry& g, 
 
 void CreateOutputFolders(const ReconstructOptions& o, const RectifiedGeometry& g, const fs::path& partial) {
   if (o.write_masks) fs::create_directories(partial / "masks" / ("cam" + std::to_string(g.left_camera)));
-  if (o.write_disparity) fs::create_directories(partial / "disparity");
+  if (o.write_disparity) fs::create_directories(partial / "disparity"), fs::create_directories(partial / "disparity_sigma");
   if (o.write_ply) fs::create_directories(partial / "points");
   if (o.write_rectified) {
     fs::create_directories(partial / "rectified" / "left");
@@ -142,6 +145,16 @@ void ReconstructOptions::Check() const {
   sequence.Check();
   triangulation.Check();
   gridding.Check();
+  WHVS_CHECK(std::isfinite(uncertainty_scale) && uncertainty_scale >= 0,
+             "--uncertainty-scale (uncertainty_scale): must be >= 0 (0 = the method's calibrated value), got ",
+             uncertainty_scale);
+  check.Check();
+}
+
+DisparityCheckOptions ResolvedCheckOptions(const ReconstructOptions& o) {
+  DisparityCheckOptions c = o.check;
+  c.scale = o.uncertainty_scale > 0 ? o.uncertainty_scale : FindDisparityMethod(o.disparity.method).uncertainty_scale;
+  return c;
 }
 
 std::string ReconstructSummary::Format() const {

@@ -35,6 +35,7 @@
 //   planes.txt      per-frame plane n . x + d = 0 in cam0 coordinates, and the one used
 //   config/         the calibration used (self-calibrated extrinsics included)
 //   disparity/      per-frame PFM disparities of the rectified left image (--write-disparity)
+//   disparity_sigma/  with --write-disparity: their 1-sigma uncertainty, px (stereo/disparity_check.h)
 //   points/         per-frame PLY point clouds in the sea frame (--write-ply)
 //   rectified/      per-frame rectified pair, left/ and right/ (--write-rectified); left is
 //                   the reference image of the disparities (cam1 when cam1 is on the left)
@@ -53,6 +54,7 @@
 #include "whvs/geometry/self_calibration.h"
 #include "whvs/io/sequence.h"
 #include "whvs/pipeline/frame_store.h"
+#include "whvs/stereo/disparity_check.h"
 #include "whvs/stereo/disparity_estimator.h"
 
 namespace whvs {
@@ -86,6 +88,10 @@ struct ReconstructOptions {
   double grid_x_min = 0, grid_x_max = 0, grid_y_min = 0, grid_y_max = 0;
   std::filesystem::path grid_like;
   GriddingOptions gridding;
+  // The photometric check of each disparity map and its uncertainty (stereo/disparity_check.h):
+  // eta.nc's eta_std, summary.json's "photometric".
+  DisparityCheckOptions check;         // check.scale: set from uncertainty_scale
+  double uncertainty_scale = 0;         // the calibration of eta_std; 0 = the method's (disparity_method.h)
   std::filesystem::path mask;           // optional cam0 mask image (0 = not sea), raw geometry
   std::filesystem::path mask1;          // optional cam1 mask image, raw geometry: a left pixel whose
                                         // match lands there is dropped (and no features there)
@@ -123,6 +129,9 @@ struct ReconstructOptions {
   int threads = 0;
   void Check() const;
 };
+
+// The run's photometric check: check with the scale of uncertainty_scale or, when 0, the method's.
+DisparityCheckOptions ResolvedCheckOptions(const ReconstructOptions& options);
 
 struct ReconstructSummary {
   std::string method, plane_mode;

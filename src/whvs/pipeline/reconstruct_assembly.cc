@@ -1,5 +1,7 @@
 #include "whvs/pipeline/reconstruct_assembly.h"
 
+#include <cmath>
+#include <limits>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -30,6 +32,20 @@ long ResumedFrames(const fs::path& partial, int ranks) {
       resumed += ReadJson(partial / "progress" / name).value("resumed", 0L);
   }
   return resumed;
+}
+
+// eta's 1-sigma uncertainty (CF ancillary variable of eta).
+void DefineEtaStd(NetcdfWriter& nc, const std::string& unit, const ReconstructOptions& options) {
+  nc.AddVariable("eta_std", NcType::kFloat, {"time", "y", "x"});
+  nc.SetFillValue("eta_std", std::numeric_limits<float>::quiet_NaN());
+  nc.SetAttribute("eta_std", "units", unit);
+  nc.SetAttribute("eta_std", "long_name", "1-sigma uncertainty of eta from the stereo matching");
+  nc.SetAttribute("eta_std", "standard_name", "sea_surface_height_above_mean_sea_level standard_error");
+  nc.SetAttribute("eta_std", "comment",
+                  "each disparity's uncertainty (photometric check of the map) through the rig's geometry, averaged "
+                  "over the cell's points with their correlation; the error of the sea plane itself is not included");
+  nc.SetAttribute("eta_std", "calibration_scale", ResolvedCheckOptions(options).scale);
+  nc.SetAttribute("eta", "ancillary_variables", "eta_std");
 }
 
 void DefineFrameVariables(NetcdfWriter& nc, const std::string& length_unit) {
@@ -82,6 +98,7 @@ void StartEtaFile(NetcdfWriter& nc, const AssemblyInputs& a, const ReconstructSu
   nc.AddDimension("plane_coefficient", 4);
   DefineEtaCoordinates(nc, unit);
   DefineEtaVariable(nc, unit, "sea surface elevation above the mean sea plane", /*nan_fill=*/true);
+  DefineEtaStd(nc, unit, a.options);
   DefineFrameVariables(nc, summary.length_unit);
   DefineGlobalAttributes(nc, a, summary);
   nc.EndDefine();
@@ -110,6 +127,8 @@ RecordTotals WriteFrames(NetcdfWriter& nc, const AssemblyInputs& a, ReconstructS
                "); rerun the same command to compute it");
     const FrameReport& rep = r->report;
     WriteEtaFrame(nc, size_t(i), rep.time, size_t(grid.ny), size_t(grid.nx), r->eta.data());
+    const std::vector<float> eta_std = r->eta_std.empty() ? std::vector<float>(ncells, NAN) : r->eta_std;
+    nc.WriteSlab("eta_std", {size_t(i), 0, 0}, {1, size_t(grid.ny), size_t(grid.nx)}, eta_std.data());
     const std::vector<float> vf{float(rep.valid_grid_fraction)};
     nc.WriteSlab("valid_fraction", {size_t(i)}, {1}, vf.data());
     const std::vector<double> pc{rep.plane.n.x(), rep.plane.n.y(), rep.plane.n.z(), rep.plane.d};
@@ -182,6 +201,13 @@ nlohmann::json SeaMaskJson(const SeaMaskShares& m) {
   return {{"user", m.user}, {"range", m.range}, {"still", m.still}, {"off_sea", m.off_sea}, {"kept", m.kept}};
 }
 
+// The frame's photometric check (stereo/disparity_check.h); NaN (no pixel) as null.
+nlohmann::json PhotometricJson(const DisparityCheckSummary& c) {
+  auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+  return {{"pixels", c.pixels}, {"zncc_median", num(c.zncc_median)}, {"zncc_low_fraction", num(c.zncc_low_fraction)},
+          {"sigma_d_median_px", num(c.sigma_d_median)}};
+}
+
 nlohmann::json FramesJson(const ReconstructSummary& summary, const std::vector<FrameFailure>& failures) {
   nlohmann::json frames = nlohmann::json::array();
   for (size_t k = 0; k < summary.frames.size(); ++k) {
@@ -190,7 +216,8 @@ nlohmann::json FramesJson(const ReconstructSummary& summary, const std::vector<F
                          {"valid_grid_fraction", f.valid_grid_fraction}, {"eta_std", f.eta_std},
                          {"off_plane_points", f.off_plane_points},
                          {"plane", {f.plane.n.x(), f.plane.n.y(), f.plane.n.z(), f.plane.d}},
-                         {"plane_rms", f.plane_rms}, {"sea_mask", SeaMaskJson(f.sea_mask)}};
+                         {"plane_rms", f.plane_rms}, {"sea_mask", SeaMaskJson(f.sea_mask)},
+                         {"photometric", PhotometricJson(f.check)}};
     if (!f.ok) fj["error"] = f.error, fj["failure"] = FrameFailureName(failures[k]);
     frames.push_back(fj);
   }

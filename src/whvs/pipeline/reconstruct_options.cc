@@ -211,7 +211,23 @@ void AddPoints(Table& t) {
            WHVS_FIELD(plane_fit.max_points))
       .Add(Info("plane_fit_seed", "", "plane fit: the seed of RANSAC's samples"), WHVS_FIELD(plane_fit.seed))
       .Add(Info("plane_fit_refine_iterations", "", "plane fit: reweighted least-squares (Tukey) rounds after RANSAC"),
-           WHVS_FIELD(plane_fit.refine_iterations));
+           WHVS_FIELD(plane_fit.refine_iterations))
+      .Add(Info("uncertainty_scale", "--uncertainty-scale",
+                "eta_std: the calibration factor of the disparity uncertainty model (0 = the method's calibrated "
+                "value; docs/methods.md, Uncertainty of eta)"),
+           WHVS_FIELD(uncertainty_scale))
+      .Add(Info("uncertainty_window", "",
+                "eta_std: px (odd), the window of the disparity error model and the errors' correlation length"),
+           WHVS_FIELD(check.window))
+      .Add(Info("uncertainty_map_noise_weight", "",
+                "eta_std: the weight of the disparity map's own noise in its uncertainty (0: the texture test alone)"),
+           WHVS_FIELD(check.map_noise_weight))
+      .Add(Info("uncertainty_map_noise_lag", "", "eta_std: px, the lag of the second differences of the map's noise"),
+           WHVS_FIELD(check.map_noise_lag))
+      .Add(Info("texture_sigma", "", "photometric check: px, the blur removed to keep the views' fine texture"),
+           WHVS_FIELD(check.texture_sigma))
+      .Add(Info("zncc_window", "", "photometric check: px (odd), the window of the fine-texture ZNCC"),
+           WHVS_FIELD(check.zncc_window));
 }
 
 // The self-calibration of the extrinsics (geometry/self_calibration.h); its baseline is --baseline.

@@ -84,6 +84,8 @@ const Fields kReconstruct = {
     {"grid_y_max", "grid"},
     {"grid_like", "grid_like"},
     {"gridding", kNested},
+    {"check", kNested},
+    {"uncertainty_scale", "uncertainty_scale"},
     {"mask", "mask0"},
     {"mask1", "mask1"},
     {"mask_fill", "mask_fill"},
@@ -191,6 +193,15 @@ const Fields kGridding = {
     {"idw_power", "gridding_idw_power"},
 };
 
+const Fields kCheck = {
+    {"window", "uncertainty_window"},
+    {"texture_sigma", "texture_sigma"},
+    {"zncc_window", "zncc_window"},
+    {"scale", kPipeline},
+    {"map_noise_weight", "uncertainty_map_noise_weight"},
+    {"map_noise_lag", "uncertainty_map_noise_lag"},
+};
+
 const Fields kOffSea = {
     {"block", "off_sea_block"},
     {"block_sigmas", "off_sea_block_sigmas"},
@@ -249,11 +260,12 @@ TEST(ReconstructOptionTable, EveryFieldHasAnEntry) {
   EXPECT_EQ(FieldCount<SelfCalibrationOptions>(), kSelfCalibration.size());
   EXPECT_EQ(FieldCount<GriddingOptions>(), kGridding.size());
   EXPECT_EQ(FieldCount<OffSeaOptions>(), kOffSea.size());
+  EXPECT_EQ(FieldCount<DisparityCheckOptions>(), kCheck.size());
 
   std::set<std::string> expected;
   std::vector<const Fields*> lists = {&kReconstruct, &kSequence, &kDisparity, &kBlock,    &kSgbm,
                                       &kBm,          &kTriangulation, &kOutliers, &kPlaneFit, &kSelfCalibration,
-                                      &kGridding,    &kOffSea};
+                                      &kGridding,    &kOffSea,       &kCheck};
   if (HasWhvsNet()) lists.push_back(&kWhvs);
   for (const Fields* list : lists)
     for (const Field& f : *list)

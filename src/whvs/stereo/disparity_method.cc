@@ -54,6 +54,7 @@ DisparityMethod SgbmMethod() {
   m.title = "SGBM";
   m.help = "semi-global block matching (OpenCV StereoSGBM, WASS's defaults)";
   m.search = DisparitySearch::kDense;
+  m.uncertainty_scale = 4.2;
   m.create = [](const DisparityOptions& o) -> std::unique_ptr<DisparityEstimator> {
     return std::make_unique<SgbmEstimator>(o);
   };
@@ -78,6 +79,7 @@ DisparityMethod BmMethod() {
   m.title = "BM";
   m.help = "block matching (OpenCV StereoBM; noisier than SGBM on sea images)";
   m.search = DisparitySearch::kDense;
+  m.uncertainty_scale = 4.2;  // not calibrated for BM: SGBM's
   m.create = [](const DisparityOptions& o) -> std::unique_ptr<DisparityEstimator> {
     return std::make_unique<BmEstimator>(o);
   };
@@ -105,6 +107,7 @@ DisparityMethod WhvsNetMethod() {
   m.title = "WHVS-Net";
   m.help = "WHVS-Net (the network of src/whvs/model)";
   m.search = DisparitySearch::kGuided;
+  m.uncertainty_scale = 3.7;  // the shipped model's; another model needs its own (--uncertainty-scale)
   m.create = [](const DisparityOptions& o) -> std::unique_ptr<DisparityEstimator> {
     return std::make_unique<WhvsEstimator>(o);
   };

@@ -32,6 +32,10 @@ struct DisparityMethod {
   std::string title;           // display name ("SGBM", "WHVS-Net"): --help groups, messages
   std::string help;            // one line: what the method is
   DisparitySearch search = DisparitySearch::kDense;
+  // The factor that calibrates the photometric uncertainty model (stereo/disparity_check.h)
+  // for this method's errors: the rms of (error / eta_std) is 1 over the calibration records
+  // (docs/methods.md, "Uncertainty of eta").
+  double uncertainty_scale = 4.2;
   // The estimator (DisparityEstimator::Create checks the options first).
   std::function<std::unique_ptr<DisparityEstimator>(const DisparityOptions&)> create;
   // Checks the method's own options (DisparityOptions::Check calls it for the chosen method).
