@@ -14,8 +14,8 @@ mkdir -p "$work"
 records=("A1 A1 9001 3" "shore-9002 shore 9002 6" "A3 A3 9101 3" "B2 B2 9101 3" "shore-9001 shore 9001 6"
          "ship ship 9001 6" "pier pier 9001 6")
 methods=${METHODS:-"sgbm whvs"}
-echo "| record | role | method | cells | within 1 sigma | within 2 sigma | rms(error / sigma) | median eta_std (m) | RMSE, plane removed (m) |"
-echo "|---|---|---|---|---|---|---|---|---|"
+echo "| record | role | method | cells | within 1 sigma | within 2 sigma | rms(error / sigma) | median eta_std (m) | RMSE, plane removed (m) | plane: claimed sigma / error at the grid centre (m) |"
+echo "|---|---|---|---|---|---|---|---|---|---|"
 for r in "${records[@]}"; do
   read -r name preset seed frames <<<"$r"
   synth="$work/synth_$name"
@@ -26,11 +26,16 @@ for r in "${records[@]}"; do
     out="$work/${name}_$m"
     "$whvs" reconstruct "$synth" --out "$out" --overwrite --grid-like "$synth/gt/eta.nc" --method "$m" --quiet >/dev/null
     "$whvs" eval "$out" --truth "$synth" >/dev/null
-    /usr/bin/python3 - "$out/eval.json" "$name" "$role" "$m" <<'EOF'
-import json, sys
-u = json.load(open(sys.argv[1]))["eta"]["uncertainty"]
+    /usr/bin/python3 - "$out" "$name" "$role" "$m" <<'EOF'
+import json, pathlib, sys
+run = pathlib.Path(sys.argv[1])
+eta = json.load(open(run / "eval.json"))["eta"]
+u, plane = eta["uncertainty"], eta["error_plane"]
+claimed = (json.load(open(run / "summary.json")).get("plane_uncertainty") or {}).get("height_at_grid_centre")
+claimed = "n/a" if claimed is None else f"{claimed:.4f}"
 print(f"| {sys.argv[2]} | {sys.argv[3]} | {sys.argv[4]} | {u['samples']} | {u['within_1sigma']:.3f} | "
-      f"{u['within_2sigma']:.3f} | {u['rms_z']:.2f} | {u['median_eta_std_m']:.4f} | {u['rmse_plane_removed_m']:.4f} |")
+      f"{u['within_2sigma']:.3f} | {u['rms_z']:.2f} | {u['median_eta_std_m']:.4f} | {u['rmse_plane_removed_m']:.4f} | "
+      f"{claimed} / {plane['height_at_grid_centre_mean_m']:+.4f} |")
 EOF
   done
 done

@@ -153,7 +153,15 @@ def test_disparity_sigma_and_the_photometric_summary(reconstruct_run):
     box = (slice(rows.min(), rows.max() + 1), slice(cols.min(), cols.max() + 1))
     assert np.isfinite(s[box]).sum() >= 0.9 * np.isfinite(d[box]).sum()
     assert not (np.isfinite(s) & ~np.isfinite(d)).any()
-    frames = json.loads((out / "summary.json").read_text())["frames"]
+    summary = json.loads((out / "summary.json").read_text())
+    # the sea plane's own uncertainty, apart from eta_std: the standard error of the mean of the
+    # calibration pass's 12 planes, whose heights move by a few cm with the long waves over a
+    # 22 m footprint (so about 0.01 m; between 0 and 0.05 m required)
+    pu = summary["plane_uncertainty"]
+    assert pu["planes"] == NFRAMES
+    assert 0 < pu["height_at_grid_centre"] < 0.05, pu
+    assert 0 <= pu["tilt_deg"] < 0.2, pu
+    frames = summary["frames"]
     for f in frames:
         p = f["photometric"]
         assert p["pixels"] > 10000

@@ -161,10 +161,13 @@ namespace {
 // eta - gt with each frame's least-squares plane a + b x + c y removed (metrics.h), NaN
 // where either is not finite; false when a frame with samples has under 3 or they are
 // collinear.
+// planes (when given): each frame's a, b, c (about x[0], y[0]; NaN for a frame without samples).
 bool ErrorPlaneRemoved(const std::vector<float>& eta, const std::vector<float>& eta_gt, int nt, int ny, int nx,
-                       const std::vector<double>& x, const std::vector<double>& y, std::vector<double>* error) {
+                       const std::vector<double>& x, const std::vector<double>& y, std::vector<double>* error,
+                       std::vector<cv::Vec3d>* planes = nullptr) {
   const size_t plane = static_cast<size_t>(ny) * nx;
   error->assign(static_cast<size_t>(nt) * plane, kNaN);
+  if (planes) planes->assign(size_t(nt), cv::Vec3d(kNaN, kNaN, kNaN));
   for (int t = 0; t < nt; ++t) {
     const float* p = eta.data() + static_cast<size_t>(t) * plane;
     const float* g = eta_gt.data() + static_cast<size_t>(t) * plane;
@@ -184,6 +187,7 @@ bool ErrorPlaneRemoved(const std::vector<float>& eta, const std::vector<float>& 
     cv::Vec3d q;
     if (k < 3 || !cv::solve(A, b, q, cv::DECOMP_LU) || std::abs(cv::determinant(A)) < 1e-12 * std::pow(cv::trace(A), 3))
       return false;
+    if (planes) (*planes)[size_t(t)] = q;
     for (int j = 0; j < ny; ++j)
       for (int i = 0; i < nx; ++i) {
         const size_t c = static_cast<size_t>(j) * nx + i;
@@ -195,15 +199,30 @@ bool ErrorPlaneRemoved(const std::vector<float>& eta, const std::vector<float>& 
   return true;
 }
 
-double RmsePlaneRemoved(const std::vector<float>& eta, const std::vector<float>& eta_gt, int nt, int ny, int nx,
-                        const std::vector<double>& x, const std::vector<double>& y) {
+// The RMSE with the error planes removed, and the planes' height at (cx, cy) (mean and rms over
+// the frames with samples) and their rms tilt, into m.
+void PlaneRemovedMetrics(const std::vector<float>& eta, const std::vector<float>& eta_gt, int nt, int ny, int nx,
+                         const std::vector<double>& x, const std::vector<double>& y, double cx, double cy,
+                         EtaMetrics* m) {
   std::vector<double> error;
-  if (!ErrorPlaneRemoved(eta, eta_gt, nt, ny, nx, x, y, &error)) return kNaN;
+  std::vector<cv::Vec3d> planes;
+  m->rmse_plane_removed = m->plane_height_mean = m->plane_height_rms = m->plane_tilt_rms_deg = kNaN;
+  if (!ErrorPlaneRemoved(eta, eta_gt, nt, ny, nx, x, y, &error, &planes)) return;
   double sum = 0;
   long n = 0;
   for (double e : error)
     if (std::isfinite(e)) sum += e * e, ++n;
-  return n ? std::sqrt(sum / n) : kNaN;
+  m->rmse_plane_removed = n ? std::sqrt(sum / n) : kNaN;
+  double h1 = 0, h2 = 0, t2 = 0;
+  long k = 0;
+  for (const cv::Vec3d& q : planes) {
+    if (!std::isfinite(q[0])) continue;
+    const double h = q[0] + q[1] * (cx - x[0]) + q[2] * (cy - y[0]);
+    const double tilt = std::atan(std::hypot(q[1], q[2])) * 180 / M_PI;
+    h1 += h, h2 += h * h, t2 += tilt * tilt, ++k;
+  }
+  if (k == 0) return;
+  m->plane_height_mean = h1 / k, m->plane_height_rms = std::sqrt(h2 / k), m->plane_tilt_rms_deg = std::sqrt(t2 / k);
 }
 
 struct CoverageSample {
@@ -291,7 +310,7 @@ EtaMetrics CompareEta(const std::vector<float>& eta, const std::vector<float>& e
   m.bias = sum_e / n;
   m.mae = sum_ae / n;
   m.rmse = std::sqrt(sum_e2 / n);
-  m.rmse_plane_removed = RmsePlaneRemoved(eta, eta_gt, nt, ny, nx, x, y);
+  PlaneRemovedMetrics(eta, eta_gt, nt, ny, nx, x, y, centre_x, centre_y, &m);
   m.r2 = ss_g > 0 ? 1.0 - sum_e2 / ss_g : kNaN;
   m.nrmse = gmax > gmin ? m.rmse / (gmax - gmin) : kNaN;
   m.hs_pred = 4.0 * std::sqrt(ss_p / n);

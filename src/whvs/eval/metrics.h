@@ -61,6 +61,9 @@ struct EtaMetrics {
   // to its error eta - gt: the stereo error alone, without the sea-plane (calibration) error,
   // which tilts or lifts a whole frame; NaN where a frame has under 3 samples.
   double rmse_plane_removed = 0;
+  // Those error planes (the sea plane's own error): their height at (centre_x, centre_y), mean
+  // and rms over the frames (m), and their rms tilt (deg); NaN as rmse_plane_removed.
+  double plane_height_mean = 0, plane_height_rms = 0, plane_tilt_rms_deg = 0;
   std::vector<float> mae_map;  // (ny, nx), m, mean over t of |eta - gt|; NaN where no sample
   std::vector<double> radial_r;    // m, mean distance from the centre of the ring's samples
   std::vector<double> radial_mae;  // m, MAE over the ring's samples (all t)

@@ -394,3 +394,47 @@ TEST(ErrorImage, ColourMapsAbsErrorAndPaintsNaNBlack) {
 
 }  // namespace
 }  // namespace whvs
+
+namespace whvs {
+namespace {
+
+// eta = gt + a tilted error plane + Gaussian noise of a known sigma, claimed exactly: the
+// shares within 1 and 2 sigma are a Gaussian's, the error plane is found at the grid centre.
+TEST(CompareEtaStd, AnExactClaimIsCalibratedAndThePlaneIsFound) {
+  const Grid g = MakeGrid(4, 40, 64, 0.25);
+  const std::vector<float> gt = PeriodicGt(g, 0.5);
+  std::vector<float> eta(gt.size()), claim(gt.size());
+  cv::RNG rng(3);
+  const double sigma = 0.04;
+  size_t k = 0;
+  for (int t = 0; t < g.nt; ++t)
+    for (int j = 0; j < g.ny; ++j)
+      for (int i = 0; i < g.nx; ++i, ++k) {
+        const double plane = 0.1 + 0.01 * (g.x[i] - g.x[0]) - 0.02 * (g.y[j] - g.y[0]);
+        const double s = sigma * (1 + (i % 3));  // claims that differ from cell to cell
+        eta[k] = float(gt[k] + plane + rng.gaussian(s));
+        claim[k] = float(s);
+      }
+  const UncertaintyMetrics u = CompareEtaStd(eta, claim, gt, g.nt, g.ny, g.nx, g.x, g.y);
+  EXPECT_EQ(u.samples, long(gt.size()));
+  // 10240 samples: the shares are known to +-0.005 (1 sigma); 0.02 allows 4 of it.
+  EXPECT_NEAR(u.within_1sigma, 0.683, 0.02);
+  EXPECT_NEAR(u.within_2sigma, 0.954, 0.01);
+  EXPECT_NEAR(u.rms_z, 1.0, 0.03);
+  ASSERT_EQ(u.bin_within_1sigma.size(), 4u);
+  for (double w : u.bin_within_1sigma) EXPECT_NEAR(w, 0.683, 0.04);
+  // The removed plane at the grid centre (x = 0, y = 10 + 0.25 * 39 / 2).
+  const double cx = 0.5 * (g.x.front() + g.x.back()), cy = 0.5 * (g.y.front() + g.y.back());
+  const EtaMetrics m = CompareEta(eta, gt, g.nt, g.ny, g.nx, g.x, g.y, cx, cy, 1.0);
+  const double expected = 0.1 + 0.01 * (cx - g.x[0]) - 0.02 * (cy - g.y[0]);
+  EXPECT_NEAR(m.plane_height_mean, expected, 0.003);  // the noise's mean over 2560 cells: < 0.002
+  EXPECT_NEAR(m.plane_tilt_rms_deg, std::atan(std::hypot(0.01, 0.02)) * 180 / M_PI, 0.02);
+  // A claim twice too large: rms z 0.5.
+  for (float& s : claim) s *= 2;
+  EXPECT_NEAR(CompareEtaStd(eta, claim, gt, g.nt, g.ny, g.nx, g.x, g.y).rms_z, 0.5, 0.02);
+  claim.pop_back();
+  EXPECT_THROW(CompareEtaStd(eta, claim, gt, g.nt, g.ny, g.nx, g.x, g.y), Error);
+}
+
+}  // namespace
+}  // namespace whvs

@@ -525,6 +525,35 @@ TEST(AveragePlanes, SymmetricPerturbationsAverageToTheMiddle) {
 // ---------------------------------------------------------------------------------------
 // Sea frame
 
+TEST(MeanPlaneUncertainty, StandardErrorsOfHeightAndTilt) {
+  // Parallel planes z = -d at heights 0.1 m apart: the sample std of the heights over sqrt(n).
+  Plane mean;
+  mean.n = Eigen::Vector3d(0, 0, 1);
+  mean.d = 10;
+  std::vector<Plane> planes;
+  const std::vector<double> offsets = {-0.1, 0.0, 0.1, 0.2};
+  for (double h : offsets) planes.push_back({Eigen::Vector3d(0, 0, 1), 10 - h});
+  const Eigen::Vector3d point(3, -2, -10);  // on the mean plane
+  PlaneUncertainty u = MeanPlaneUncertainty(planes, mean, point);
+  double m = 0.05, var = 0;
+  for (double h : offsets) var += (h - m) * (h - m) / 3;
+  EXPECT_NEAR(u.height, std::sqrt(var / 4), 1e-12);
+  EXPECT_NEAR(u.tilt_deg, 0, 1e-9);
+  EXPECT_EQ(u.planes, 4);
+  // Two planes tilted +-0.5 deg about X through the point, given with the other orientation:
+  // heights 0 there, tilt rms 0.5 deg over sqrt(2).
+  planes.clear();
+  for (double deg : {0.5, -0.5}) {
+    const double a = deg * M_PI / 180;
+    const Eigen::Vector3d n(0, -std::sin(a), std::cos(a));
+    planes.push_back({-n, n.dot(point)});
+  }
+  u = MeanPlaneUncertainty(planes, mean, point);
+  EXPECT_NEAR(u.height, 0, 1e-12);
+  EXPECT_NEAR(u.tilt_deg, 0.5 / std::sqrt(2.0), 1e-9);
+  EXPECT_TRUE(std::isnan(MeanPlaneUncertainty({mean}, mean, point).height));  // one plane: unknown
+}
+
 TEST(SeaFromCam0, MatchesTheSyntheticSceneForAnyRollAndPitch) {
   for (double pitch : {35.0, 20.0, 70.0}) {
     for (double roll : {0.0, 0.4, -7.0, 30.0}) {

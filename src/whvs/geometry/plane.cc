@@ -24,6 +24,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <limits>
 #include <random>
 
 #include "whvs/core/error.h"
@@ -248,6 +249,39 @@ PlaneFit FitPlane(const std::vector<Eigen::Vector3f>& points, const PlaneFitOpti
   fit.inliers = inliers;
   fit.threshold = threshold;
   return fit;
+}
+
+PlaneUncertainty MeanPlaneUncertainty(const std::vector<Plane>& planes, const Plane& mean,
+                                      const Eigen::Vector3d& point) {
+  PlaneUncertainty u;
+  u.planes = int(planes.size());
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  if (planes.size() < 2) {
+    u.height = u.tilt_deg = nan;
+    return u;
+  }
+  const Eigen::Vector3d nm = mean.n.normalized();
+  std::vector<double> h;
+  double tilt2 = 0;
+  for (const Plane& p : planes) {
+    const double len = p.n.norm();
+    WHVS_CHECK(len > 0 && std::isfinite(len) && std::isfinite(p.d), "MeanPlaneUncertainty: invalid plane");
+    Eigen::Vector3d n = p.n / len;
+    double d = p.d / len;
+    if (n.dot(nm) < 0) n = -n, d = -d;  // the orientation of the mean
+    // The plane's point on the line point + t nm: n . (point + t nm) + d = 0.
+    h.push_back(-(n.dot(point) + d) / n.dot(nm));
+    const double angle = std::acos(std::clamp(n.dot(nm), -1.0, 1.0)) * 180 / M_PI;
+    tilt2 += angle * angle;
+  }
+  double mh = 0;
+  for (double v : h) mh += v / double(h.size());
+  double var = 0;
+  for (double v : h) var += (v - mh) * (v - mh) / double(h.size() - 1);
+  const double n = double(planes.size());
+  u.height = std::sqrt(var / n);
+  u.tilt_deg = std::sqrt(tilt2 / n) / std::sqrt(n);
+  return u;
 }
 
 Plane AveragePlanes(const std::vector<Plane>& planes) {

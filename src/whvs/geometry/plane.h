@@ -51,6 +51,18 @@ PlaneFit FitPlane(const std::vector<Eigen::Vector3f>& points, const PlaneFitOpti
 // the result has d >= 0. Throws whvs::Error for an empty list or an invalid plane.
 Plane AveragePlanes(const std::vector<Plane>& planes);
 
+// How well the mean of several planes (the per-frame planes of a record) places the sea plane:
+// the standard errors of the mean's height at `point` (cam0 frame, on `mean`; the unit of the
+// planes) and of its tilt (deg), i.e. the planes' sample standard deviation of the height
+// along mean's normal at the point, and their rms angle to mean, over sqrt(n). Fewer than 2
+// planes: NaN.
+struct PlaneUncertainty {
+  double height = 0, tilt_deg = 0;
+  int planes = 0;
+};
+PlaneUncertainty MeanPlaneUncertainty(const std::vector<Plane>& planes, const Plane& mean,
+                                      const Eigen::Vector3d& point);
+
 // sea_from_cam0 for a plane in cam0's frame (DESIGN.md): Z along the plane normal (towards
 // the cameras), Z = 0 on the plane, origin at the orthogonal projection of cam0's centre,
 // X along the projection of cam0's optical axis (+z_cam0) onto the plane, Y = Z x X.

@@ -309,6 +309,25 @@ std::string GridChoice(const ReconstructOptions& o, double x_cut) {
   return os.str();
 }
 
+// The mean plane's own uncertainty at the grid's centre (geometry/plane.h MeanPlaneUncertainty
+// over the trusted planes of the pass), for a record with one fitted plane; null for per-frame
+// planes and for a given plane (its uncertainty is the user's).
+nlohmann::json PlaneUncertaintyJson(const ReconstructOptions& o, const PassResults& pass, const SeaPlane& sea,
+                                    const GridSpec& grid) {
+  if (sea.mode != "sequence" || o.fixed_plane) return nullptr;
+  std::vector<Plane> good;
+  for (size_t k = 0; k < pass.planes.size(); ++k)
+    if (sea.good[k]) good.push_back(pass.planes[k]);
+  const Eigen::Vector3d centre_in_sea(grid.x(0) + 0.5 * (grid.nx - 1) * grid.dx, grid.y(0) + 0.5 * (grid.ny - 1) * grid.dx,
+                                      0.0);
+  const PlaneUncertainty u = MeanPlaneUncertainty(good, sea.mean, SeaFromCam0(sea.mean).Inverse() * centre_in_sea);
+  auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+  return {{"height_at_grid_centre", num(u.height)}, {"tilt_deg", num(u.tilt_deg)}, {"planes", u.planes},
+          {"from", "the standard error of the mean of the calibration pass's planes: it assumes independent pass "
+                   "frames; the mean level of waves as long as the footprint, common to frames close in time, is "
+                   "not in it"}};
+}
+
 }  // namespace
 
 nlohmann::json ChooseSeaPlaneAndGrid(const ReconstructOptions& o, const RunFolder& run, const nlohmann::json& range,
@@ -335,7 +354,8 @@ nlohmann::json ChooseSeaPlaneAndGrid(const ReconstructOptions& o, const RunFolde
   s["pass_seconds"] = {pass.seconds[0], pass.seconds[1], pass.seconds[2], pass.seconds[3]};
   s["cache_all"] = cache_all;
   const Plane& m = sea.mean;
-  s["info"] = {{"mean_plane", {m.n.x(), m.n.y(), m.n.z(), m.d}},
+  s["info"] = {{"plane_uncertainty", PlaneUncertaintyJson(o, pass, sea, grid)},
+               {"mean_plane", {m.n.x(), m.n.y(), m.n.z(), m.d}},
                {"disparity_range", {d.min_disparity, d.min_disparity + d.num_disparities}},
                {"grid", {{"x0", grid.x0}, {"y0", grid.y0}, {"dx", grid.dx}, {"nx", grid.nx}, {"ny", grid.ny},
                          {"chosen", choice}}}};

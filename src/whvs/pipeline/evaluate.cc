@@ -218,6 +218,9 @@ nlohmann::json RunEvaluate(const EvaluateOptions& o) {
   const EtaMetrics m = CompareEta(pe, ge, int(nt), int(ny), int(nx), gx, gy, cx, cy, o.ring_width);
   result["eta"] = {{"frames", nt},         {"r2", m.r2},       {"rmse_m", m.rmse},
                    {"rmse_plane_removed_m", m.rmse_plane_removed},
+                   {"error_plane", {{"height_at_grid_centre_mean_m", m.plane_height_mean},
+                                    {"height_at_grid_centre_rms_m", m.plane_height_rms},
+                                    {"tilt_rms_deg", m.plane_tilt_rms_deg}}},
                    {"nrmse", m.nrmse},     {"mae_m", m.mae},   {"bias_m", m.bias},
                    {"hs_pred_m", m.hs_pred}, {"hs_gt_m", m.hs_gt}, {"hs_error_pct", m.hs_error_pct},
                    {"coverage", footprint ? double(covered) / footprint : 0.0},

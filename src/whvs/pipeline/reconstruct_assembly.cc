@@ -244,6 +244,9 @@ void WriteSummaryJson(const AssemblyInputs& a, const ReconstructSummary& summary
   j["grid"] = {{"x0", grid.x0}, {"y0", grid.y0}, {"dx", grid.dx}, {"nx", grid.nx}, {"ny", grid.ny}};
   if (a.setup.record.contains("info") && a.setup.record["info"].at("grid").contains("chosen"))
     j["grid"]["chosen"] = a.setup.record["info"]["grid"]["chosen"];
+  // The sea plane's own uncertainty (not in eta_std): one plane for the record only.
+  if (a.setup.record.contains("info") && a.setup.record["info"].contains("plane_uncertainty"))
+    j["plane_uncertainty"] = a.setup.record["info"]["plane_uncertainty"];
   // The shares of the region's pixels removed as not sea, by cue, and kept (frame means).
   j["sea_mask"] = SeaMaskJson(MeanSeaMask(summary.frames));
   j["seconds_per_frame"] = {{"rectify", summary.t_rectify}, {"disparity", summary.t_disparity},
