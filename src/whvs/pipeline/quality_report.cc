@@ -216,17 +216,13 @@ nlohmann::json Dispersion(const QualityInput& in, const QualityReportOptions& o,
     j["reason"] = e.what();
     return j;
   }
-  // As `whvs spectrum` reports spectrum_3d.shell_energy_fraction.
-  double shell = 0;
   size_t peak = 1;
-  for (size_t k = 0; k < s.S_f_shell.size(); ++k) {
-    shell += s.S_f_shell[k] * s.df;
-    if (k > 0 && s.S_f_shell[k] > s.S_f_shell[peak]) peak = k;
-  }
+  for (size_t k = 1; k < s.S_f_shell.size(); ++k)
+    if (s.S_f_shell[k] > s.S_f_shell[peak]) peak = k;
   const double fp = peak < s.f.size() && s.S_f_shell[peak] > 0 ? s.f[peak] : NAN;
   j["computed"] = true;
   j.erase("needs");
-  j["shell_energy_fraction"] = Num(s.total > 0 ? shell / s.total : NAN);
+  j["shell_energy_fraction"] = Num(ShellEnergyFraction(s));  // as `whvs spectrum` reports it
   j["fp_shell_hz"] = Num(fp);
   j["omega_p_dt"] = Num(2 * kPi * fp * dt);
   j["box"] = {{"x_m", {in.x[s.box.ix0], in.x[s.box.ix1 - 1]}}, {"y_m", {in.y[s.box.iy0], in.y[s.box.iy1 - 1]}},

@@ -143,15 +143,13 @@ nlohmann::json AnalysisJson(const EtaVolume& v, const Analysis& a, const Spectru
                                {"upper_clip_fraction_of_nyquist", o.tail.max_fraction_nyquist}}}};
   if (a.has3d) {
     const Spectrum3d& s = a.s3;
-    double shell = 0;
-    for (double e : s.S_f_shell) shell += e * s.df;
     j["spectrum_3d"] = {
         {"box", {{"ix", {s.box.ix0, s.box.ix1}}, {"iy", {s.box.iy0, s.box.iy1}},
                  {"x_m", {v.x[s.box.ix0], v.x[s.box.ix1 - 1]}}, {"y_m", {v.y[s.box.iy0], v.y[s.box.iy1 - 1]}},
                  {"nx", s.nx}, {"ny", s.ny}}},
         {"frames", s.nt}, {"df_hz", s.df}, {"dkx_rad_m", s.dkx}, {"dky_rad_m", s.dky},
         {"dtheta_deg", s.dtheta * kDeg}, {"mean_removed_m", s.mean}, {"variance_m2", s.variance},
-        {"integral_m2", s.total}, {"shell_energy_fraction", s.total > 0 ? shell / s.total : NAN},
+        {"integral_m2", s.total}, {"shell_energy_fraction", ShellEnergyFraction(s)},
         {"gap_fraction", s.gap_fraction}, {"taper_energy", s.taper_energy}, {"depth_m", o.depth},
         {"method", "3D FFT of the mean-removed record, gaps set to 0, separable 3D Hann taper, "
                    "normalized so that the integral over kx, ky, f equals the variance of the data; "

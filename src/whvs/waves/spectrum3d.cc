@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <mutex>
 
@@ -100,6 +101,12 @@ GridBox LargestValidBox(const EtaVolume& v, double min_valid_fraction) {
     }
   }
   return best;
+}
+
+double ShellEnergyFraction(const Spectrum3d& s) {
+  double shell = 0;
+  for (double e : s.S_f_shell) shell += e * s.df;
+  return s.total > 0 ? shell / s.total : std::numeric_limits<double>::quiet_NaN();
 }
 
 Spectrum3d WavenumberFrequencySpectrum(const EtaVolume& v, const Spectrum3dOptions& o) {

@@ -90,6 +90,10 @@ struct Spectrum3d {
 
 Spectrum3d WavenumberFrequencySpectrum(const EtaVolume& volume, const Spectrum3dOptions& options = {});
 
+// The share of the spectrum's energy on the dispersion shell: sum S_f_shell df / total (NaN
+// when total is 0). Noise spreads over all (k, f); a linear sea lies on the shell.
+double ShellEnergyFraction(const Spectrum3d& s);
+
 struct DirectionalStats {
   double f_lo = 0, f_hi = 0;      // band, Hz
   double energy = 0;              // shell energy in the band, m^2
