@@ -12,13 +12,15 @@
 
 namespace {
 
-// What Ctrl-C (or SIGTERM) says for a command writing the output folder `out`.
-void SayWhatAnInterruptLeaves(const std::filesystem::path& out, bool resumable) {
+// What Ctrl-C (or SIGTERM) says for a command writing the output folder `out`; a resumable
+// command keeps its finished frames (`afresh`: how to discard them instead).
+void SayWhatAnInterruptLeaves(const std::filesystem::path& out, bool resumable,
+                              const char* afresh = "--restart discards them") {
   if (out.empty()) return;
   const std::string partial = whvs::PartialFolderFor(out).string();
   if (resumable) {
     whvs::ExitOnInterrupt(partial + " keeps the frames finished so far: run the same command again to continue "
-                          "(--restart discards them)");
+                          "(" + afresh + ")");
   } else {
     whvs::ExitOnInterrupt("nothing was written to " + whvs::NormalizePath(out).string() + " (an earlier output there is "
                           "unchanged; the incomplete " + partial + " is removed by the next run)");
@@ -83,7 +85,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   try {
-    if (*synth_app) SayWhatAnInterruptLeaves(synth.options.out, false);
+    if (*synth_app) SayWhatAnInterruptLeaves(synth.options.out, true, "remove it to start afresh");
     if (*reconstruct_app) SayWhatAnInterruptLeaves(reconstruct.options.out, true);
     if (*velocity_app) SayWhatAnInterruptLeaves(velocity.options.out, false);
     if (*spectrum_app) SayWhatAnInterruptLeaves(spectrum.options.out, false);

@@ -349,7 +349,8 @@ def test_an_interrupted_synth_leaves_the_earlier_output_whole(whvs_bin, tmp_path
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
     assert p.returncode == 130, err
-    assert "nothing was written to" in err, err
+    # The frames finished so far stay in OUT.partial for a rerun; OUT is untouched.
+    assert "keeps the frames finished so far" in err, err
     assert tree_digest(out) == before
 
 

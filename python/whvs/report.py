@@ -866,13 +866,15 @@ def figure6(vel, out):
             vals = [100 * met["levels"][n][comp]["interior"] for n in names]
             ax.bar(xs + (c - 1) * 0.27, vals, 0.27, color=col, label=f"{comp} (interior cells)")
         ax.set_xticks(xs)
-        ax.set_xticklabels(["z = η (truth at 0)" if n == "surface" else n.replace("z=", "z = ") + " m" for n in names],
-                           fontsize=8)
+        at_eta = "z=0" in names  # a truth with velocities at z = eta (whvs synth's u_s, v_s, w_s)
+        surface = "z = η" if at_eta else "z = η (truth at 0)"
+        ax.set_xticklabels([surface if n == "surface" else n.replace("z=", "z = ") + " m" for n in names], fontsize=8)
         ax.set_ylabel("relative RMSE (%)")
         ax.set_xlabel("level")
         ax.legend(fontsize=8)
         ax.grid(axis="y", alpha=0.3)
-        _label(ax, "e", "errors against the exact (linear) velocities")
+        theory = met.get("theory", "linear")
+        _label(ax, "e", f"errors against the exact ({theory}) velocities")
     else:
         rms = [float(np.sqrt(np.nanmean(ds.w_s.values ** 2)))] + \
               [float(np.sqrt(np.nanmean(ds.w.values[:, k] ** 2))) for k in range(len(z))]

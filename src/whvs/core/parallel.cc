@@ -114,4 +114,23 @@ void ProcessGroup::Finalize() {
 #endif
 }
 
+std::string OnRootThenBroadcast(ProcessGroup& group, const std::function<std::string()>& fn) {
+  std::string msg;
+  std::exception_ptr root_error;
+  if (group.rank() == 0) {
+    try {
+      msg = "ok\n" + fn();
+    } catch (const Error& e) {
+      root_error = std::current_exception();
+      msg = std::string("error\n") + e.what();
+    }
+  }
+  msg = group.Broadcast(msg);
+  if (root_error) std::rethrow_exception(root_error);
+  const size_t nl = msg.find('\n');
+  const std::string head = msg.substr(0, nl), body = nl == std::string::npos ? "" : msg.substr(nl + 1);
+  if (head != "ok") throw Error(body);
+  return body;
+}
+
 }  // namespace whvs

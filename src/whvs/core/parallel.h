@@ -11,6 +11,7 @@
 // runs therefore pay nothing for MPI.
 #pragma once
 
+#include <functional>
 #include <string>
 
 namespace whvs {
@@ -44,6 +45,10 @@ class ProcessGroup {
   int rank_ = 0, size_ = 1, local_size_ = 1;
   bool mpi_ = false, finalized_ = false;
 };
+
+// Runs `fn` on rank 0 and gives its result (or its error) to every rank: all ranks return the
+// same string or all throw the same whvs::Error.
+std::string OnRootThenBroadcast(ProcessGroup& group, const std::function<std::string()>& fn);
 
 // True when this binary was built with MPI support.
 bool HaveMpi();

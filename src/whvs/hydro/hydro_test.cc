@@ -375,6 +375,207 @@ TEST(HydroDenoise, RemovesWhiteNoiseKeepsWaves) {
   testing::ExpectError([&] { GridRecord one(1, 4, 4, 1, 1, 1); DenoiseEta(&one); }, {"--denoise", "2 frames"});
 }
 
+// A standing wave that is one DCT-II coefficient of a record: a cos(omega_q (t + dt/2))
+// cos(k_j (y + dy/2)) cos(k_i (x + dx/2)), omega_q = pi q / (nt dt), k_j = pi j / (ny dy),
+// k_i = pi i / (nx dx) (t, y, x from the first frame and cell).
+struct DctMode {
+  double a;
+  int q, j, i;
+};
+
+// `shape` (its values an offset) plus the modes.
+GridRecord StandingModes(const GridRecord& shape, const std::vector<DctMode>& modes) {
+  GridRecord r = shape;
+  for (int t = 0; t < r.nt; ++t)
+    for (int j = 0; j < r.ny; ++j)
+      for (int i = 0; i < r.nx; ++i)
+        for (const DctMode& m : modes)
+          r.at(t, j, i) += float(m.a * std::cos(M_PI * m.q * (t + 0.5) / r.nt) * std::cos(M_PI * m.j * (j + 0.5) / r.ny) *
+                                 std::cos(M_PI * m.i * (i + 0.5) / r.nx));
+  return r;
+}
+
+// a cos(kx x + ky y - omega t + phase), omega free (not only the dispersion relation's).
+struct TravellingWave {
+  double a, kx, ky, omega, phase;
+};
+
+GridRecord TravellingSea(const GridRecord& shape, const std::vector<TravellingWave>& waves) {
+  GridRecord r = shape;
+  for (int t = 0; t < r.nt; ++t)
+    for (int j = 0; j < r.ny; ++j)
+      for (int i = 0; i < r.nx; ++i)
+        for (const TravellingWave& w : waves)
+          r.at(t, j, i) += float(w.a * std::cos(w.kx * i * r.dx + w.ky * j * r.dy - w.omega * t * r.dt + w.phase));
+  return r;
+}
+
+// Relative RMSE of f against want over the cells >= margin m from the grid edges and the
+// frames >= margin s from the record ends (NaN cells of f left out).
+double InteriorError(const GridRecord& f, const GridRecord& want, double margin) {
+  const int mt = int(std::lround(margin / f.dt)), mx = int(std::lround(margin / f.dx)),
+            my = int(std::lround(margin / f.dy));
+  double e2 = 0, r2 = 0;
+  for (int t = mt; t < f.nt - mt; ++t)
+    for (int j = my; j < f.ny - my; ++j)
+      for (int i = mx; i < f.nx - mx; ++i)
+        if (std::isfinite(f.at(t, j, i)))
+          e2 += std::pow(f.at(t, j, i) - want.at(t, j, i), 2), r2 += std::pow(want.at(t, j, i), 2);
+  return std::sqrt(e2 / r2);
+}
+
+// A record of standing waves on the DCT grid (hydro/denoise.h BandLimitEta): each is one DCT
+// coefficient, so the band limit keeps the in-band wave and removes the one with |k| > k_max
+// and the one with omega > omega_max exactly (to float storage, 1e-6 m on 2 cm waves), and the
+// variance removed is theirs: the three are orthogonal, with mean squares a^2 / 8 (three cosine
+// factors) or a^2 / 4 (a factor cos(0) = 1).
+TEST(HydroBandLimit, StandingWavesOnTheDctGridAreKeptOrRemovedExactly) {
+  const int nt = 32, ny = 16, nx = 24;
+  const double dt = 0.25, dx = 0.5;
+  const DctMode in_band{0.02, 4, 2, 3};    // omega 1.57 rad/s, |k| = hypot(0.785, 0.785) = 1.11 rad/m
+  const DctMode k_out{0.015, 4, 0, 9};     // |k| = 2.36 rad/m > k_max
+  const DctMode omega_out{0.01, 12, 2, 3};  // omega = 4.71 rad/s > omega_max
+  const double k_max = 2.0, omega_max = 4.0, offset = 0.1;
+  const GridRecord shape(nt, ny, nx, dt, dx, dx, float(offset));
+  GridRecord all = StandingModes(shape, {in_band, k_out, omega_out});
+  const GridRecord want = StandingModes(shape, {in_band});
+  const BandLimitReport r = BandLimitEta(&all, k_max, omega_max);
+  EXPECT_TRUE(r.applied);
+  double max_err = 0;
+  for (size_t q = 0; q < all.data.size(); ++q) max_err = std::max(max_err, double(std::abs(all.data[q] - want.data[q])));
+  EXPECT_LT(max_err, 1e-6);
+  const double ms_in = in_band.a * in_band.a / 8, ms_k = k_out.a * k_out.a / 4, ms_w = omega_out.a * omega_out.a / 8;
+  EXPECT_NEAR(r.variance_removed, (ms_k + ms_w) / (ms_in + ms_k + ms_w), 1e-5);
+  // q <= 10 of 32 kept (omega_q <= 4.0), and |k| <= 2 of the 16 x 24 wavenumbers
+  int k_in = 0;
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) k_in += std::hypot(M_PI * i / (nx * dx), M_PI * j / (ny * dx)) <= k_max;
+  EXPECT_NEAR(r.coefficients_removed, 1 - (11.0 / nt) * k_in / (ny * nx), 1e-12);
+  // A band that holds every coefficient leaves the record as it is; bad bands are errors.
+  GridRecord same = want;
+  const BandLimitReport none = BandLimitEta(&same, 100, 100);
+  EXPECT_FALSE(none.applied);
+  EXPECT_EQ(same.data, want.data);
+  testing::ExpectError([&] { BandLimitEta(&same, 0, 1); }, {"k_max", "> 0"});
+  testing::ExpectError([&] { BandLimitEta(&same, 1, NAN); }, {"omega_max", "> 0"});
+  testing::ExpectError([&] { GridRecord one(1, 4, 4, 1, 1, 1); BandLimitEta(&one, 1, 1); }, {"--anti-alias", "2 frames"});
+}
+
+// Travelling waves at wavenumbers off the DCT grid: an in-band wave (|k| = 1.7 rad/m, omega =
+// 4.08 rad/s), one beyond k_max = 5 rad/m (|k| = 10.8) and one beyond omega_max = 7 rad/s
+// (omega = 14). The cut leaves a ringing that decays away from the record ends and grid edges
+// (hydro/denoise.h): at >= 3 m and >= 3 s from them, 1 / (pi |k - k_max| d) = 1.8% of the
+// k-out wave, 1 / (pi |omega - omega_max| t) = 1.5% of the omega-out one, and (2 / pi) k /
+// (k_max^2 d) = 1.4% (space) + (2 / pi) omega / (omega_max^2 t) = 1.8% (time) of the in-band
+// wave: 1.4 + 1.8 + 0.9 + 0.8 = 4.9% of the in-band wave's amplitude (the out-of-band waves
+// have half of it) on the border of the interior, falling as 1 / d inwards, so as an RMS over
+// the interior the filtered record differs from the in-band wave by < 4% (relative RMSE),
+// while without the filter the out-of-band waves are 71% of it. Over the whole record the
+// variance removed is theirs, (0.01^2 + 0.01^2) / (0.02^2 + 0.01^2 + 0.01^2) = 1/3, to within
+// the energy that leaks across the band edge: about 1 / (pi^2 n) of a wave n bins from it
+// (tails of 1 / (pi n)), the in-band wave being 12-13 bins (pi / 12.8 rad/m, rad/s) inside in
+// k and in omega: 0.8% + 0.8% of its two thirds, so 0.01.
+TEST(HydroBandLimit, TravellingWavesOutsideTheBandAreRemoved) {
+  const int nt = 128, ny = 48, nx = 64;
+  const double dt = 0.1, dx = 0.2, k_max = 5.0, omega_max = 7.0;
+  const TravellingWave in_band{0.02, 1.5, 0.8, std::sqrt(kG * std::hypot(1.5, 0.8)), 0.3};
+  const std::vector<TravellingWave> out = {{0.01, 10.0, 4.0, 3.0, 1.1}, {0.01, 1.0, -1.2, 14.0, 2.0}};
+  const GridRecord shape(nt, ny, nx, dt, dx, dx);
+  GridRecord all = TravellingSea(shape, {in_band, out[0], out[1]});
+  const GridRecord want = TravellingSea(shape, {in_band});
+  all.at(60, 20, 30) = NAN;
+  const GridRecord unfiltered = all;
+  const BandLimitReport r = BandLimitEta(&all, k_max, omega_max);
+  EXPECT_TRUE(std::isnan(all.at(60, 20, 30)));
+  const double before = InteriorError(unfiltered, want, 3), after = InteriorError(all, want, 3);
+  std::printf("band limit: interior error %.4f -> %.4f, variance removed %.4f, coefficients removed %.3f\n", before,
+              after, r.variance_removed, r.coefficients_removed);
+  EXPECT_NEAR(before, std::sqrt(2 * 0.01 * 0.01 / (0.02 * 0.02)), 0.02);
+  EXPECT_LT(after, 0.04);
+  EXPECT_NEAR(r.variance_removed, 1.0 / 3, 0.01);
+}
+
+// The Wiener filter after the band limit (the order of `whvs velocity`): the coefficients
+// outside the band are 0, so a floor measured over all of them would be ~0 and the filter a
+// no-op; told the band, it measures the floor inside it, where the white noise is what it was
+// (the DCT is orthonormal up to scale: zeroing some coefficients leaves the others), and finds
+// the same 3 mm within 25%, as on the whole record (RemovesWhiteNoiseKeepsWaves).
+TEST(HydroDenoise, MeasuresTheNoiseInsideTheBandAfterTheBandLimit) {
+  GridRecord noisy = MakeSea(kPlane, 64, 48, 48, 0.25, 0.25);
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0, 0.003);
+  for (float& e : noisy.data) e += float(noise(rng));
+  const double k_max = 0.8 * M_PI / 0.25, omega_max = 0.8 * M_PI / 0.25;
+  BandLimitEta(&noisy, k_max, omega_max);
+  GridRecord blind = noisy;
+  DenoiseOptions told;
+  told.k_max = k_max, told.omega_max = omega_max;
+  const DenoiseReport r = DenoiseEta(&noisy, told), rb = DenoiseEta(&blind);
+  std::printf("denoise after the band limit: sigma %.4f (told the band), %.2e (not told)\n", r.noise_sigma_m,
+              rb.noise_sigma_m);
+  EXPECT_TRUE(r.applied);
+  EXPECT_NEAR(r.noise_sigma_m, 0.003, 0.00075);
+  EXPECT_LT(rb.noise_sigma_m, 0.0005);
+  told.k_max = -1;
+  testing::ExpectError([&] { DenoiseEta(&noisy, told); }, {"k_max", ">= 0"});
+}
+
+// The dispersion-shell filter: a wave on the shell plus white noise (3 mm) keeps the wave and
+// loses more noise than the Wiener gain alone; a wave off the shell (omega = 2 sqrt(g k)) is
+// removed when the window resolves k well enough to tell it from the shell.
+TEST(HydroDenoise, DispersionShellKeepsFreeWavesOnly) {
+  const GridRecord clean = MakeSea(kPlane, 256, 48, 48, 0.25, 0.25);
+  GridRecord noisy = clean;
+  std::mt19937 rng(7);
+  std::normal_distribution<double> noise(0, 0.003);
+  for (float& e : noisy.data) e += float(noise(rng));
+  for (int t = 40; t < 60; ++t)
+    for (int j = 20; j < 26; ++j)
+      for (int i = 20; i < 26; ++i) noisy.at(t, j, i) = NAN;
+  auto rel = [&](const GridRecord& a, const GridRecord& b, bool gaps_only) {
+    double e2 = 0, r2 = 0;
+    for (size_t q = 0; q < a.data.size(); ++q) {
+      if (gaps_only != std::isnan(noisy.data[q])) continue;
+      e2 += std::pow(a.data[q] - b.data[q], 2), r2 += double(b.data[q]) * b.data[q];
+    }
+    return std::sqrt(e2 / r2);
+  };
+  DenoiseOptions wiener, shell;
+  wiener.min_relative_noise = shell.min_relative_noise = 0;
+  shell.shell_filter = true;
+  shell.current_max = 0;
+  GridRecord fw = noisy, fs = noisy;
+  DenoiseEta(&fw, wiener);
+  const DenoiseReport rs = DenoiseEta(&fs, shell);
+  EXPECT_TRUE(std::isnan(fs.at(50, 22, 22)));
+  // The gaps' values before they are NaN again: filter a copy whose gaps are tracked apart.
+  const double e_noisy = rel(noisy, clean, false), e_wiener = rel(fw, clean, false), e_shell = rel(fs, clean, false);
+  std::printf("dispersion shell: eta error %.3f (noisy) -> %.3f (Wiener) -> %.3f (shell), %.3f of the coefficients kept\n",
+              e_noisy, e_wiener, e_shell, rs.shell_fraction_kept);
+  // Width 8 resolution cells (the default): a travelling wave's DCT leaks along k and omega as
+  // 1 / (distance in cells), so a narrower shell cuts the wave itself near the record ends;
+  // this one keeps a fifth of the coefficients and loses less than the Wiener gain alone.
+  EXPECT_LT(e_shell, 0.8 * e_wiener);
+  EXPECT_LT(rs.shell_fraction_kept, 0.25);
+  // Off the shell: removed (its DCT leakage onto the shell aside) on a 48 m window, where the
+  // shell's half width at k = 0.49 rad/m is sqrt((8 d_omega)^2 + (c_g 8 d_k)^2) = 1.2 rad/s
+  // and the wave sits 2.2 rad/s above it (on the 12 m window above the width is 4.7 rad/s).
+  GridRecord bound = MakeSea(kPlane, 256, 64, 64, 0.25, 0.75);
+  const double w_off = 2.0 * kPlane[0].omega();
+  for (int t = 0; t < bound.nt; ++t)
+    for (int j = 0; j < bound.ny; ++j)
+      for (int i = 0; i < bound.nx; ++i)
+        bound.at(t, j, i) = float(0.01 * std::cos(0.45 * i * 0.75 + 0.2 * j * 0.75 - w_off * t * 0.25));
+  GridRecord fb = bound;
+  DenoiseEta(&fb, shell);
+  double e2 = 0, r2 = 0;
+  for (size_t q = 0; q < fb.data.size(); ++q) e2 += double(fb.data[q]) * fb.data[q], r2 += double(bound.data[q]) * bound.data[q];
+  std::printf("dispersion shell: a wave at 2 omega(k) keeps %.3f of its rms\n", std::sqrt(e2 / r2));
+  EXPECT_LT(std::sqrt(e2 / r2), 0.3);
+  shell.current_max = -1;
+  testing::ExpectError([&] { DenoiseEta(&fb, shell); }, {"--current-max"});
+}
+
 TEST(HydroDerivatives, HighPassGain) {
   EXPECT_EQ(HighPassGain(0, 0.1, 4), 0.0);
   EXPECT_NEAR(HighPassGain(0.1, 0.1, 4), 0.5, 1e-12);

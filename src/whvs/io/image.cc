@@ -46,6 +46,15 @@ std::filesystem::path TemporaryImagePath(const std::filesystem::path& path) {
 
 }  // namespace
 
+bool IsTemporaryImagePath(const std::filesystem::path& path) {
+  const std::string stem = path.stem().string();
+  const size_t at = stem.rfind(".tmp");
+  if (at == std::string::npos || at + 4 >= stem.size() || path.extension().empty()) return false;
+  for (size_t k = at + 4; k < stem.size(); ++k)
+    if (!std::isdigit(static_cast<unsigned char>(stem[k]))) return false;
+  return true;
+}
+
 void WriteImage(const std::filesystem::path& path, const cv::Mat& image) {
   const std::string file = path.string();
   WHVS_CHECK(!image.empty(), file, ": cannot write an empty image");

@@ -17,6 +17,10 @@ namespace whvs {
 // whvs::Error naming the file on failure.
 void WriteImage(const std::filesystem::path& path, const cv::Mat& image);
 
+// True for the temporary names WriteImage uses ("NAME.tmpDIGITS.EXT"), which a killed
+// process may leave behind.
+bool IsTemporaryImagePath(const std::filesystem::path& path);
+
 // Reads an 8- or 16-bit image (cv::IMREAD_UNCHANGED) and returns it single-channel
 // (CV_8UC1 or CV_16UC1): 3-channel BGR and 4-channel BGRA images are converted to gray.
 // Throws "<file>: cannot read image (expected PNG/TIFF/JPEG)" when OpenCV cannot decode it.

@@ -10,6 +10,7 @@
 
 #include "whvs/core/error.h"
 #include "whvs/core/fs.h"
+#include "whvs/io/image.h"
 
 namespace whvs {
 namespace fs = std::filesystem;
@@ -17,44 +18,6 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr char kMagic[8] = {'W', 'H', 'V', 'S', 'F', 'R', 'M', '1'};
-
-class Writer {
- public:
-  template <class T>
-  void Put(const T& v) {
-    const char* p = reinterpret_cast<const char*>(&v);
-    buf.append(p, sizeof(T));
-  }
-  void PutString(const std::string& s) {
-    Put<uint64_t>(s.size());
-    buf.append(s);
-  }
-  std::string buf;
-};
-
-class Reader {
- public:
-  Reader(const std::string& b, size_t end) : buf_(b), end_(end) {}
-  template <class T>
-  bool Get(T* v) {
-    if (pos_ + sizeof(T) > end_) return false;
-    std::memcpy(v, buf_.data() + pos_, sizeof(T));
-    pos_ += sizeof(T);
-    return true;
-  }
-  bool GetString(std::string* s) {
-    uint64_t n = 0;
-    if (!Get(&n) || n > end_ - pos_) return false;
-    s->assign(buf_.data() + pos_, size_t(n));
-    pos_ += size_t(n);
-    return true;
-  }
-  size_t pos() const { return pos_; }
-
- private:
-  const std::string& buf_;
-  size_t end_, pos_ = 0;
-};
 
 }  // namespace
 
@@ -98,8 +61,7 @@ fs::path FrameRecordPath(const fs::path& partial, int position) {
 }
 
 void WriteFrameRecord(const fs::path& path, const FrameRecord& r) {
-  Writer w;
-  w.buf.append(kMagic, sizeof(kMagic));
+  RecordWriter w(kMagic);
   w.Put<uint32_t>(3);  // version
   w.Put<int32_t>(r.position);
   const FrameReport& f = r.report;
@@ -124,18 +86,24 @@ void WriteFrameRecord(const fs::path& path, const FrameRecord& r) {
   for (double t : {r.t_rectify, r.t_disparity, r.t_triangulate, r.t_plane, r.t_grid}) w.Put<double>(t);
   WHVS_CHECK(r.eta_std.empty() || r.eta_std.size() == r.eta.size(), "frame record: ", r.eta_std.size(),
              " eta_std cells for ", r.eta.size(), " eta cells");
-  w.Put<uint64_t>(r.eta.size());
-  w.buf.append(reinterpret_cast<const char*>(r.eta.data()), r.eta.size() * sizeof(float));
-  w.Put<uint64_t>(r.eta_std.size());
-  w.buf.append(reinterpret_cast<const char*>(r.eta_std.data()), r.eta_std.size() * sizeof(float));
-  w.Put<uint64_t>(w.buf.size() + 2 * sizeof(uint64_t));  // total length, checksum included
-  w.Put<uint64_t>(Fnv1a64(w.buf.data(), w.buf.size()));
+  w.PutFloats(r.eta);
+  w.PutFloats(r.eta_std);
+  WriteFileDurably(path, w.Seal());
+}
+
+const std::string& RecordWriter::Seal() {
+  Put<uint64_t>(buf_.size() + kSealSize);  // total length, checksum included
+  Put<uint64_t>(Fnv1a64(buf_.data(), buf_.size()));
+  return buf_;
+}
+
+void WriteFileDurably(const fs::path& path, const std::string& bytes) {
   WriteAtomically(path, [&](const fs::path& tmp) {
     const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    WHVS_CHECK(fd >= 0, tmp.string(), ": cannot create frame record (", std::strerror(errno), ")");
+    WHVS_CHECK(fd >= 0, tmp.string(), ": cannot create record file (", std::strerror(errno), ")");
     size_t off = 0;
-    while (off < w.buf.size()) {
-      const ssize_t k = ::write(fd, w.buf.data() + off, w.buf.size() - off);
+    while (off < bytes.size()) {
+      const ssize_t k = ::write(fd, bytes.data() + off, bytes.size() - off);
       if (k <= 0) {
         const int err = errno;
         ::close(fd);
@@ -155,25 +123,15 @@ std::optional<FrameRecord> ReadFrameRecord(const fs::path& path, int expected_po
     if (why) *why = path.string() + ": " + reason;
     return std::nullopt;
   };
-  std::error_code ec;
-  if (!fs::is_regular_file(path, ec)) return fail("no record");
-  std::string buf;
-  {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) return fail("cannot open");
-    buf.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  std::string open_why;
+  const std::optional<std::string> bytes = OpenSealedRecord(path, kMagic, &open_why);
+  if (!bytes) {
+    if (why) *why = open_why;
+    return std::nullopt;
   }
-  const size_t tail = 2 * sizeof(uint64_t);
-  if (buf.size() < sizeof(kMagic) + tail || std::memcmp(buf.data(), kMagic, sizeof(kMagic)) != 0)
-    return fail("not a frame record (bad magic or truncated)");
-  uint64_t length = 0, checksum = 0;
-  std::memcpy(&length, buf.data() + buf.size() - tail, sizeof(uint64_t));
-  std::memcpy(&checksum, buf.data() + buf.size() - sizeof(uint64_t), sizeof(uint64_t));
-  if (length != buf.size())
-    return fail("truncated or damaged (" + std::to_string(buf.size()) + " bytes; its trailer does not record that "
-                "length)");
-  if (Fnv1a64(buf.data(), buf.size() - sizeof(uint64_t)) != checksum) return fail("checksum mismatch (damaged)");
-  Reader rd(buf, buf.size() - tail);
+  const std::string& buf = *bytes;
+  const size_t tail = kSealSize;
+  RecordReader rd(buf, buf.size() - tail);
   char magic[8];
   for (char& c : magic) rd.Get(&c);
   uint32_t version = 0;
@@ -217,6 +175,106 @@ std::optional<FrameRecord> ReadFrameRecord(const fs::path& path, int expected_po
   f.points = size_t(points);
   f.off_plane_points = size_t(off_plane);
   return r;
+}
+
+std::optional<std::string> OpenSealedRecord(const fs::path& path, const char (&magic)[8], std::string* why) {
+  auto fail = [&](const std::string& reason) -> std::optional<std::string> {
+    if (why) *why = path.string() + ": " + reason;
+    return std::nullopt;
+  };
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) return fail("no record");
+  std::string buf;
+  {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) return fail("cannot open");
+    buf.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  if (buf.size() < sizeof(magic) + kSealSize || std::memcmp(buf.data(), magic, sizeof(magic)) != 0)
+    return fail("not a record of this kind (expected the magic " + std::string(magic, sizeof(magic)) +
+                ") or truncated");
+  uint64_t length = 0, checksum = 0;
+  std::memcpy(&length, buf.data() + buf.size() - kSealSize, sizeof(uint64_t));
+  std::memcpy(&checksum, buf.data() + buf.size() - sizeof(uint64_t), sizeof(uint64_t));
+  if (length != buf.size())
+    return fail("truncated or damaged (" + std::to_string(buf.size()) + " bytes; its trailer does not record that "
+                "length)");
+  if (Fnv1a64(buf.data(), buf.size() - sizeof(uint64_t)) != checksum) return fail("checksum mismatch (damaged)");
+  return buf;
+}
+
+bool RecordReader::GetString(std::string* s) {
+  uint64_t n = 0;
+  if (!Get(&n) || n > end_ - pos_) return false;
+  s->assign(buf_.data() + pos_, size_t(n));
+  pos_ += size_t(n);
+  return true;
+}
+
+bool RecordReader::GetFloats(std::vector<float>* v, size_t expected) {
+  uint64_t n = 0;
+  const size_t start = pos_;
+  if (!Get(&n) || n != expected || n > (end_ - pos_) / sizeof(float)) {
+    pos_ = start;
+    return false;
+  }
+  v->resize(size_t(n));
+  std::memcpy(v->data(), buf_.data() + pos_, size_t(n) * sizeof(float));
+  pos_ += size_t(n) * sizeof(float);
+  return true;
+}
+
+bool RecordReader::Skip(size_t n) {
+  if (n > end_ - pos_) return false;
+  pos_ += n;
+  return true;
+}
+
+size_t CountRecords(const fs::path& partial) {
+  std::error_code ec;
+  size_t n = 0;
+  if (fs::is_directory(partial / "frames", ec))
+    for (const auto& e : fs::directory_iterator(partial / "frames", ec))
+      if (e.path().extension() == ".rec") ++n;
+  return n;
+}
+
+void RemoveTemporaryFiles(const fs::path& folder) {
+  std::error_code ec;
+  std::vector<fs::path> stale;
+  for (auto it = fs::recursive_directory_iterator(folder, ec); !ec && it != fs::recursive_directory_iterator();
+       it.increment(ec))
+    if (IsTemporaryPath(it->path()) || IsTemporaryImagePath(it->path())) stale.push_back(it->path());
+  for (const auto& p : stale) fs::remove_all(p, ec);
+}
+
+std::string ManifestDifference(const fs::path& partial, const nlohmann::json& manifest) {
+  std::error_code ec;
+  if (!fs::is_regular_file(partial / "manifest.json", ec)) return "no manifest.json";
+  try {
+    return FirstDifference(ReadJson(partial / "manifest.json"), manifest);
+  } catch (const std::exception&) {
+    return "a damaged manifest.json";
+  }
+}
+
+fs::path ProgressFile::PathFor(const fs::path& partial, int rank) {
+  char name[32];
+  std::snprintf(name, sizeof(name), "rank_%04d.json", rank);
+  return partial / "progress" / name;
+}
+
+ProgressFile::ProgressFile(const fs::path& partial, int rank, int ranks, const FrameBlock& block,
+                           const Progress& progress)
+    : rank_(rank), ranks_(ranks), block_(block), progress_(progress), path_(PathFor(partial, rank)) {}
+
+void ProgressFile::Write(long computed, long resumed, bool finished) const {
+  const double rate = progress_.Rate();
+  WriteJson(path_, {{"rank", rank_}, {"ranks", ranks_}, {"frames", {block_.begin, block_.end}},
+                    {"done", progress_.done()}, {"total", block_.size()}, {"resumed", resumed},
+                    {"computed", computed}, {"seconds", progress_.ElapsedSeconds()},
+                    {"frames_per_hour", 3600 * rate}, {"eta_seconds", progress_.EtaSeconds()},
+                    {"finished", finished}});
 }
 
 // The shares of the region that each sea-mask cue removed, averaged over the reconstructed frames.

@@ -1,5 +1,7 @@
-// The on-disk state of a resumable `whvs reconstruct` run (OUT.partial/), and the split of
-// a record's frames across the processes of an MPI run.
+// The on-disk state of a resumable `whvs reconstruct` run (OUT.partial/), the split of a
+// record's frames across the processes of an MPI run, and the pieces that `whvs synth`'s
+// resumable runs share with it (pipeline/synth_store.h): sealed records, progress files,
+// the manifest comparison, the clean-up of a killed run's temporary files.
 //
 // OUT.partial/
 //   manifest.json    what the run is: software version, every option that changes the
@@ -24,6 +26,7 @@
 #pragma once
 
 #include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -32,6 +35,7 @@
 #include <nlohmann/json.hpp>
 
 #include "whvs/core/hash.h"  // Fnv1a64, HashFile
+#include "whvs/core/progress.h"
 #include "whvs/geometry/plane.h"
 #include "whvs/stereo/disparity_check.h"
 
@@ -115,6 +119,90 @@ constexpr size_t kAnyCellCount = ~size_t(0);
 std::optional<FrameRecord> ReadFrameRecord(const std::filesystem::path& path, int expected_position,
                                            size_t expected_cells, std::string* why = nullptr);
 std::filesystem::path FrameRecordPath(const std::filesystem::path& partial, int position);
+
+// ---- sealed records -------------------------------------------------------------------------
+// A record file: an 8-byte magic, the fields (RecordWriter::Put, native byte order), then the
+// total length and the FNV-1a 64 checksum of everything before it (Seal). A record is written
+// whole or not at all (WriteFileDurably) and read back only when its length and checksum match
+// (OpenSealedRecord), so a truncated or damaged record is detected, never half-used.
+class RecordWriter {
+ public:
+  explicit RecordWriter(const char (&magic)[8]) { buf_.append(magic, sizeof(magic)); }
+  template <class T>
+  void Put(const T& v) {
+    buf_.append(reinterpret_cast<const char*>(&v), sizeof(T));
+  }
+  void PutString(const std::string& s) {
+    Put<uint64_t>(s.size());
+    buf_.append(s);
+  }
+  void PutFloats(const std::vector<float>& v) {  // the count, then the values
+    Put<uint64_t>(v.size());
+    buf_.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float));
+  }
+  // Appends the trailer (length, checksum) and returns the record's bytes.
+  const std::string& Seal();
+
+ private:
+  std::string buf_;
+};
+
+// Reads the fields of a record's bytes in [0, end) in the order RecordWriter put them; every
+// Get returns false (and reads nothing) past the end.
+class RecordReader {
+ public:
+  RecordReader(const std::string& bytes, size_t end) : buf_(bytes), end_(end) {}
+  template <class T>
+  bool Get(T* v) {
+    if (pos_ + sizeof(T) > end_) return false;
+    std::memcpy(v, buf_.data() + pos_, sizeof(T));
+    pos_ += sizeof(T);
+    return true;
+  }
+  bool GetString(std::string* s);
+  // The count and the values; false when the count is not `expected` or runs past the end.
+  bool GetFloats(std::vector<float>* v, size_t expected);
+  bool Skip(size_t n);
+  size_t pos() const { return pos_; }
+
+ private:
+  const std::string& buf_;
+  size_t end_, pos_ = 0;
+};
+
+// Writes `bytes` to `path` atomically: a temporary name, fsync, rename.
+void WriteFileDurably(const std::filesystem::path& path, const std::string& bytes);
+// The bytes of a sealed record of `magic`; nullopt (and *why, naming the file) when it is
+// missing, of another kind, truncated or damaged. The trailer's 16 bytes stay at the end.
+std::optional<std::string> OpenSealedRecord(const std::filesystem::path& path, const char (&magic)[8],
+                                            std::string* why = nullptr);
+constexpr size_t kSealSize = 2 * sizeof(uint64_t);  // the trailer: length, checksum
+
+// ---- the run folder ------------------------------------------------------------------------
+// Records OUT.partial/frames/*.rec present (whole or not).
+size_t CountRecords(const std::filesystem::path& partial);
+// Removes the temporary files a killed run left anywhere under `folder`: "NAME.tmp.PID"
+// (core/fs.h) and the image writer's "NAME.tmpPID.png" (io/image.h).
+void RemoveTemporaryFiles(const std::filesystem::path& folder);
+// How the manifest.json in `partial` differs from `manifest` ("" = the same; "no
+// manifest.json", "a damaged manifest.json", or the first differing key, FirstDifference).
+std::string ManifestDifference(const std::filesystem::path& partial, const nlohmann::json& manifest);
+
+// One rank's progress/rank_NNNN.json in OUT.partial: its block, done, resumed, computed, rate,
+// ETA (Write after every frame).
+class ProgressFile {
+ public:
+  ProgressFile(const std::filesystem::path& partial, int rank, int ranks, const FrameBlock& block,
+               const Progress& progress);
+  void Write(long computed, long resumed, bool finished) const;
+  static std::filesystem::path PathFor(const std::filesystem::path& partial, int rank);
+
+ private:
+  int rank_, ranks_;
+  FrameBlock block_;
+  const Progress& progress_;
+  std::filesystem::path path_;
+};
 
 // Exact doubles in JSON: the bit pattern as 16 hex digits.
 nlohmann::json ExactDouble(double v);

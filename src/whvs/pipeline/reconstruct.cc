@@ -84,31 +84,6 @@ void CreateOutputFolders(const ReconstructOptions& o, const RectifiedGeometry& g
   }
 }
 
-// This rank's progress/rank_NNNN.json: its block, done, rate, ETA (updated every frame).
-class ProgressFile {
- public:
-  ProgressFile(const fs::path& partial, int rank, int ranks, const FrameBlock& block, Progress& progress)
-      : rank_(rank), ranks_(ranks), block_(block), progress_(progress) {
-    char name[32];
-    std::snprintf(name, sizeof(name), "rank_%04d.json", rank);
-    path_ = partial / "progress" / name;
-  }
-  void Write(long computed, long skipped, bool finished) const {
-    const double rate = progress_.Rate();
-    WriteJson(path_, {{"rank", rank_}, {"ranks", ranks_}, {"frames", {block_.begin, block_.end}},
-                      {"done", progress_.done()}, {"total", block_.size()}, {"resumed", skipped},
-                      {"computed", computed}, {"seconds", progress_.ElapsedSeconds()},
-                      {"frames_per_hour", 3600 * rate}, {"eta_seconds", progress_.EtaSeconds()},
-                      {"finished", finished}});
-  }
-
- private:
-  int rank_, ranks_;
-  FrameBlock block_;
-  Progress& progress_;
-  fs::path path_;
-};
-
 // A guided method searches rows itself (the sea-plane disparity only guides it); a dense one
 // is searched about the sea plane (plane prior) or over a full range.
 bool GuidedSearch(const DisparityOptions& d) {

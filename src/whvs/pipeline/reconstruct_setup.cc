@@ -23,27 +23,6 @@
 namespace whvs {
 namespace fs = std::filesystem;
 
-// Runs `fn` on rank 0 and gives its result (or its error) to every rank: all ranks return the
-// same string or all throw the same whvs::Error.
-std::string OnRootThenBroadcast(ProcessGroup& group, const std::function<std::string()>& fn) {
-  std::string msg;
-  std::exception_ptr root_error;
-  if (group.rank() == 0) {
-    try {
-      msg = "ok\n" + fn();
-    } catch (const Error& e) {
-      root_error = std::current_exception();
-      msg = std::string("error\n") + e.what();
-    }
-  }
-  msg = group.Broadcast(msg);
-  if (root_error) std::rethrow_exception(root_error);
-  const size_t nl = msg.find('\n');
-  const std::string head = msg.substr(0, nl), body = nl == std::string::npos ? "" : msg.substr(nl + 1);
-  if (head != "ok") throw Error(body);
-  return body;
-}
-
 nlohmann::json PlaneJson(const Plane& p) {
   return {ExactDouble(p.n.x()), ExactDouble(p.n.y()), ExactDouble(p.n.z()), ExactDouble(p.d)};
 }
@@ -149,18 +128,6 @@ size_t FirstUsableFrame(const StereoSequence& seq, cv::Size size, const fs::path
   WHVS_THROW(input.string(), ": no frame has readable images of both cameras at ", size.width, "x", size.height);
 }
 
-
-// The manifest of an interrupted run and how it differs from `manifest` ("" = the same).
-std::string PartialDifference(const fs::path& partial, const nlohmann::json& manifest) {
-  std::error_code ec;
-  if (!fs::is_regular_file(partial / "manifest.json", ec)) return "no manifest.json";
-  try {
-    return FirstDifference(ReadJson(partial / "manifest.json"), manifest);
-  } catch (const std::exception&) {
-    return "a damaged manifest.json";
-  }
-}
-
 }  // namespace
 
 // setup.json carries the checksum of its own content: a damaged or edited file is refused
@@ -190,25 +157,6 @@ nlohmann::json ReadSetupRecord(const fs::path& path) {
   WHVS_CHECK(HashHex(Fnv1a64(body.data(), body.size())) == recorded, path.string(),
              ": checksum mismatch (the file was damaged or edited after the run wrote it)", how);
   return s;
-}
-
-size_t CountRecords(const fs::path& partial) {
-  std::error_code ec;
-  size_t n = 0;
-  if (fs::is_directory(partial / "frames", ec))
-    for (const auto& e : fs::directory_iterator(partial / "frames", ec))
-      if (e.path().extension() == ".rec") ++n;
-  return n;
-}
-
-// Removes the temporary files ("NAME.tmp.PID") a killed run left anywhere under `folder`.
-void RemoveTemporaryFiles(const fs::path& folder) {
-  std::error_code ec;
-  std::vector<fs::path> stale;
-  for (auto it = fs::recursive_directory_iterator(folder, ec); !ec && it != fs::recursive_directory_iterator();
-       it.increment(ec))
-    if (IsTemporaryPath(it->path())) stale.push_back(it->path());
-  for (const auto& p : stale) fs::remove_all(p, ec);
 }
 
 ReconstructInputs OpenReconstructInputs(const ReconstructOptions& o) {
@@ -260,7 +208,7 @@ std::string OpenOrResumePartial(const ReconstructOptions& o, const ReconstructIn
     const bool has_manifest = fs::is_regular_file(partial / "manifest.json", ec);
     WHVS_CHECK(has_manifest || IsWhvsOutputFolder(partial), partial.string(), ": exists and was not written by "
                "WHVS (no ", kOutputMarker, " marker, no manifest.json); remove it yourself or choose another --out");
-    const std::string diff = PartialDifference(partial, run->manifest);
+    const std::string diff = ManifestDifference(partial, run->manifest);
     if (diff.empty() && !o.restart) {
       WHVS_LOG_INFO("resuming ", partial.string(), ": ", records, " of ", in.sequence.frames.size(),
                     " frames recorded by an earlier run");

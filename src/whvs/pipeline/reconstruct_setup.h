@@ -29,10 +29,6 @@
 
 namespace whvs {
 
-// Runs `fn` on rank 0 and gives its result (or its error) to every rank: all ranks return the
-// same string or all throw the same whvs::Error.
-std::string OnRootThenBroadcast(ProcessGroup& group, const std::function<std::string()>& fn);
-
 nlohmann::json PlaneJson(const Plane& p);        // exact (bit patterns)
 Plane PlaneFromJson(const nlohmann::json& j);
 
@@ -117,10 +113,6 @@ ReconstructSetup SetupFromRecord(const nlohmann::json& record, const DisparityOp
 // Writes / reads setup.json with the checksum of its content (a damaged or edited file is refused).
 void WriteSetupRecord(const std::filesystem::path& path, nlohmann::json s);
 nlohmann::json ReadSetupRecord(const std::filesystem::path& path);
-
-size_t CountRecords(const std::filesystem::path& partial);
-// Removes the temporary files ("NAME.tmp.PID") a killed run left anywhere under `folder`.
-void RemoveTemporaryFiles(const std::filesystem::path& folder);
 
 // ---- the stages that reconstruct frames (pipeline/frame_reconstructor.h) -------------------
 class FrameReconstructor;

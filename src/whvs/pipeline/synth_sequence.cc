@@ -2,10 +2,14 @@
 
 #include <omp.h>
 
+#include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <functional>
 #include <future>
+#include <memory>
+#include <optional>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
@@ -14,16 +18,20 @@
 #include "whvs/core/fs.h"
 #include "whvs/core/error.h"
 #include "whvs/core/logging.h"
+#include "whvs/core/parallel.h"
 #include "whvs/core/progress.h"
 #include "whvs/core/version.h"
 #include "whvs/io/image.h"
 #include "whvs/io/netcdf.h"
 #include "whvs/io/pfm.h"
+#include "whvs/pipeline/frame_store.h"
 #include "whvs/pipeline/synth_options.h"
+#include "whvs/pipeline/synth_store.h"
 #include "whvs/synth/objects.h"
 #include "whvs/synth/occlusion.h"
 #include "whvs/synth/renderer.h"
 #include "whvs/waves/eta_volume.h"
+#include "whvs/waves/resolved_band.h"
 
 namespace whvs {
 namespace fs = std::filesystem;
@@ -60,6 +68,9 @@ void SynthOptions::Check() const {
   WHVS_CHECK(std::isfinite(t0), "--t0: must be finite");
   WHVS_CHECK(!out.empty(), "--out: an output folder is required");
   WHVS_CHECK(threads >= 0, "--threads: must be >= 0, got ", threads);
+  WHVS_CHECK(stop_after_frames >= 0, "--stop-after-frames: must be >= 0, got ", stop_after_frames);
+  WHVS_CHECK(truth_band == "resolved" || truth_band == "full", "--truth-band: must be resolved or full, got '",
+             truth_band, "'");
   WHVS_CHECK(images || ground_truth, "--no-images together with --no-ground-truth leaves nothing to write");
   CheckOutputFolder(out, {}, overwrite);
   scene.Check();
@@ -123,10 +134,15 @@ SeaGrid MakeSeaGrid(const Scene& scene, const SceneGeometry& geometry) {
 std::string SynthSummary::Format() const {
   std::ostringstream os;
   char buf[512];
-  std::snprintf(buf, sizeof(buf), "frames %-13s %d %s in %.1f s (%.2f s per frame, %.2f frames/s)\n",
-                images ? "rendered" : "(surface)", frames, images ? "stereo pairs" : "surface frames", seconds,
-                seconds_per_pair, seconds_per_pair > 0 ? 1.0 / seconds_per_pair : 0.0);
+  std::snprintf(buf, sizeof(buf), "frames %-13s %d %s in %.1f s (%.2f s per frame, %.2f frames/s)%s\n",
+                images ? "rendered" : "(surface)", frames - frames_resumed, images ? "stereo pairs" : "surface frames",
+                seconds, seconds_per_pair, seconds_per_pair > 0 ? 1.0 / seconds_per_pair : 0.0,
+                ranks > 1 ? (" by " + std::to_string(ranks) + " MPI ranks").c_str() : "");
   os << buf;
+  if (frames_resumed > 0) {
+    std::snprintf(buf, sizeof(buf), "frames resumed       %d of %d (done by an earlier run)\n", frames_resumed, frames);
+    os << buf;
+  }
   if (ground_truth) {
     std::snprintf(buf, sizeof(buf), "realized Hm0         %.3f m\n", realized_hm0);
     os << buf;
@@ -171,7 +187,73 @@ struct GroundTruthFiles {
   std::unique_ptr<NetcdfWriter> eta, velocity;
 };
 
-GroundTruthFiles OpenGroundTruthFiles(const fs::path& gt_dir, bool velocity, const SeaGrid& grid,
+// What the velocity truth holds: its band and the share of the full sea outside it.
+struct TruthBandInfo {
+  std::string band = "full";        // "resolved" or "full"
+  ResolvedBand limits;              // zeros for "full"
+  double unresolved_eta = 0;        // fraction of the free waves' eta variance outside the band
+  double unresolved_velocity = 0;   // same for the surface velocity variance
+  bool second_order = false;
+  double bound_retained = 0;        // second order: the interacting waves' share of the truth's coarse variance
+};
+
+// The sea of the velocity truth: the scene's sea limited to the resolved band of the grid and
+// frame rate (same phases, sea_surface.h), or the scene's sea itself for "full".
+SeaOptions TruthSeaOptions(const SeaOptions& sea, const SeaGrid& grid, double fps, const std::string& band) {
+  SeaOptions o = sea;
+  if (band != "resolved") return o;
+  const double dx = grid.x.size() > 1 ? grid.x[1] - grid.x[0] : 1.0, dy = grid.y.size() > 1 ? grid.y[1] - grid.y[0] : dx;
+  const ResolvedBand b = ResolvedBandOf(dx, dy, 1.0 / fps, sea.depth);
+  o.band_k_max = o.band_k_max > 0 ? std::min(o.band_k_max, b.k_max) : b.k_max;
+  o.band_omega_max = o.band_omega_max > 0 ? std::min(o.band_omega_max, b.omega_max) : b.omega_max;
+  return o;
+}
+
+TruthBandInfo MakeTruthBandInfo(const std::string& band, const SeaSurface* sea, const SeaSurface* truth) {
+  TruthBandInfo info;
+  info.band = band;
+  if (!sea || !truth) return info;
+  info.second_order = sea->options().second_order;
+  info.bound_retained = truth->BoundWaveRetainedFraction();
+  if (band == "resolved") {
+    info.limits.k_max = truth->options().band_k_max;
+    info.limits.omega_max = truth->options().band_omega_max;
+    info.limits.fraction = kResolvedBandFraction;
+  }
+  if (sea->DiscreteVariance() > 0) info.unresolved_eta = 1 - truth->DiscreteVariance() / sea->DiscreteVariance();
+  if (sea->SurfaceVelocityVariance() > 0)
+    info.unresolved_velocity = 1 - truth->SurfaceVelocityVariance() / sea->SurfaceVelocityVariance();
+  return info;
+}
+
+// The band attributes and the surface variables of gt/velocity.nc (define mode).
+void DefineVelocityTruthBand(NetcdfWriter& v, const TruthBandInfo& info) {
+  v.SetAttribute("", "truth_band", info.band);
+  v.SetAttribute("", "band_k_max_rad_m", info.limits.k_max);
+  v.SetAttribute("", "band_f_max_hz", info.limits.f_max_hz());
+  v.SetAttribute("", "band_fraction", info.limits.fraction);
+  v.SetAttribute("", "unresolved_eta_variance_fraction", info.unresolved_eta);
+  v.SetAttribute("", "unresolved_velocity_variance_fraction", info.unresolved_velocity);
+  v.SetAttribute("", "theory", info.second_order ? "second order" : "linear");
+  if (info.second_order) v.SetAttribute("", "second_order_retained_variance_fraction", info.bound_retained);
+  v.SetAttribute("", "band",
+                 info.band == "resolved"
+                     ? "free waves with |k| <= band_k_max_rad_m and f <= band_f_max_hz (what the grid and frame rate "
+                       "resolve) and the bound waves within the same limits"
+                     : "every synthesized wave");
+  v.AddVariable("eta", NcType::kFloat, {"time", "y", "x"});
+  v.SetAttribute("eta", "units", "m");
+  v.SetAttribute("eta", "long_name", "sea surface elevation of the waves in the truth band");
+  const char* names[] = {"u_s", "v_s", "w_s"};
+  const char* longs[] = {"velocity along X", "velocity along Y", "vertical velocity (up)"};
+  for (int k = 0; k < 3; ++k) {
+    v.AddVariable(names[k], NcType::kFloat, {"time", "y", "x"});
+    v.SetAttribute(names[k], "units", "m s-1");
+    v.SetAttribute(names[k], "long_name", std::string(longs[k]) + " at the free surface z = eta (second order in steepness)");
+  }
+}
+
+GroundTruthFiles OpenGroundTruthFiles(const fs::path& gt_dir, const TruthBandInfo* velocity, const SeaGrid& grid,
                                       const std::vector<double>& depths, double fps, double baseline_m,
                                       const nlohmann::json& scene_json, bool objects) {
   GroundTruthFiles f;
@@ -197,16 +279,19 @@ GroundTruthFiles OpenGroundTruthFiles(const fs::path& gt_dir, bool velocity, con
   v.AddVariable("z", NcType::kDouble, {"z"});
   v.SetAttribute("z", "units", "m");
   v.SetAttribute("z", "positive", "up");
-  v.SetAttribute("z", "long_name", "depth level (0 = mean sea level, linear theory)");
+  v.SetAttribute("z", "long_name", "depth level (0 = mean sea level)");
   v.SetAttribute("z", "axis", "Z");
   const char* names[] = {"u", "v", "w"};
   const char* longs[] = {"velocity along X", "velocity along Y", "vertical velocity (up)"};
   for (int k = 0; k < 3; ++k) {
     v.AddVariable(names[k], NcType::kFloat, {"time", "z", "y", "x"});
     v.SetAttribute(names[k], "units", "m s-1");
-    v.SetAttribute(names[k], "long_name", std::string("linear-theory ") + longs[k]);
+    v.SetAttribute(names[k], "long_name", longs[k]);
   }
-  v.SetAttribute("", "title", "WHVS synthetic sea: exact linear-theory velocity field");
+  DefineVelocityTruthBand(v, *velocity);
+  v.SetAttribute("", "title",
+                 std::string("WHVS synthetic sea: exact ") + (velocity->second_order ? "second-order" : "linear-theory") +
+                     " velocity field");
   v.EndDefine();
   v.Write("x", grid.x);
   v.Write("y", grid.y);
@@ -214,31 +299,59 @@ GroundTruthFiles OpenGroundTruthFiles(const fs::path& gt_dir, bool velocity, con
   return f;
 }
 
-// Range and coverage of the ground-truth disparity over the region, summed over the frames.
-struct DisparityStats {
+// The share of the region's pixels whose first hit is the sea (a sea mask, 255 = sea).
+double RegionSeaFraction(const cv::Mat& sea_mask, const cv::Rect& region) {
+  return double(cv::countNonZero(sea_mask(region))) / region.area();
+}
+
+// The range and the valid share of the ground-truth disparity over the region, into *record.
+void MeasureDisparity(const cv::Mat& disparity, const cv::Rect& region, SynthFrameRecord* record) {
+  long nvalid = 0;
+  for (int v = region.y; v < region.y + region.height; ++v)
+    for (int u = region.x; u < region.x + region.width; ++u) {
+      const float d = disparity.at<float>(v, u);
+      if (std::isfinite(d)) {
+        ++nvalid;
+        record->disparity_min = std::min(record->disparity_min, double(d));
+        record->disparity_max = std::max(record->disparity_max, double(d));
+      }
+    }
+  record->valid_fraction = double(nvalid) / region.area();
+}
+
+// The region statistics summed over the frames' records, in frame order (so the same sums for
+// any split of the frames among ranks and any resumed run).
+struct RecordTotals {
   double dmin = 1e300, dmax = -1e300;
   double valid_sum = 0;            // sum over the frames of the valid fraction of region pixels
   double sea_sum = 0;              // sum over the frames of the fraction of region pixels that see the sea
 
-  void AddSea(const cv::Mat& sea_mask, const cv::Rect& region) {
-    sea_sum += double(cv::countNonZero(sea_mask(region))) / region.area();
-  }
-
-  // disparity is empty without images (then the frame adds no valid pixel).
-  void Add(const cv::Mat& disparity, const cv::Rect& region, bool images) {
-    long nvalid = 0;
-    for (int v = region.y; v < region.y + region.height && images; ++v)
-      for (int u = region.x; u < region.x + region.width; ++u) {
-        const float d = disparity.at<float>(v, u);
-        if (std::isfinite(d)) {
-          ++nvalid;
-          dmin = std::min(dmin, double(d));
-          dmax = std::max(dmax, double(d));
-        }
-      }
-    valid_sum += double(nvalid) / region.area();
+  void Add(const SynthFrameRecord& r) {
+    dmin = std::min(dmin, r.disparity_min);
+    dmax = std::max(dmax, r.disparity_max);
+    valid_sum += r.valid_fraction;
+    sea_sum += r.sea_fraction;
   }
 };
+
+// One frame's record into gt/eta.nc and (with velocity) gt/velocity.nc.
+void WriteGroundTruthRecord(const SynthFrameRecord& r, const SeaGrid& grid, size_t levels, const GroundTruthFiles& gt) {
+  const size_t ny = grid.y.size(), nx = grid.x.size(), i = size_t(r.position);
+  WriteEtaFrame(*gt.eta, i, r.time, ny, nx, r.eta.data());
+  if (!gt.velocity) return;
+  NetcdfWriter& nc = *gt.velocity;
+  nc.WriteSlab("time", {i}, {1}, &r.time);
+  const std::vector<size_t> start{i, 0, 0}, count{1, ny, nx};
+  nc.WriteSlab("eta", start, count, r.eta_truth.data());
+  nc.WriteSlab("u_s", start, count, r.u_s.data());
+  nc.WriteSlab("v_s", start, count, r.v_s.data());
+  nc.WriteSlab("w_s", start, count, r.w_s.data());
+  if (levels == 0) return;
+  const std::vector<size_t> start4{i, 0, 0, 0}, count4{1, levels, ny, nx};
+  nc.WriteSlab("u", start4, count4, r.u.data());
+  nc.WriteSlab("v", start4, count4, r.v.data());
+  nc.WriteSlab("w", start4, count4, r.w.data());
+}
 
 // The stereo pair of one frame: raw (occluded when the scene says so) and rectified.
 struct FramePair {
@@ -247,14 +360,16 @@ struct FramePair {
 };
 
 // run.json: what, besides scene.json, reproduces this run.
-void WriteRunJson(const fs::path& file, const SynthOptions& o, double exposure, double sea_fraction) {
+void WriteRunJson(const fs::path& file, const SynthOptions& o, double exposure, const SynthSummary& summary) {
   nlohmann::json run;
   run["software"] = std::string("whvs ") + WHVS_VERSION;
   run["frames"] = o.frames;
+  run["frames_resumed"] = summary.frames_resumed;  // rendered by an earlier, interrupted run
+  run["ranks"] = summary.ranks;                    // processes (MPI ranks) of this run
   run["fps"] = o.fps;
   run["t0_s"] = o.t0;
   run["exposure"] = exposure;
-  if (o.images) run["region_sea_fraction"] = sea_fraction;  // of cam0's region pixels, mean over the frames
+  if (o.images) run["region_sea_fraction"] = summary.sea_fraction;  // of cam0's region pixels, mean over the frames
   run["reproduce"] = "whvs synth --scene scene.json --frames " + std::to_string(o.frames) + " --fps " +
                      std::to_string(o.fps) + " --t0 " + std::to_string(o.t0) + " --out OUT";
   run["settings"] = OptionsJson(SynthOptionTable(), o);
@@ -276,6 +391,10 @@ double WriteSpectrumJson(const fs::path& file, const Scene& scene, const SeaSurf
   spec["flat_sea"] = scene.flat_sea;
   spec["realized_hm0_m"] = sea ? 4 * std::sqrt(sea->DiscreteVariance()) : 0.0;
   spec["peak_wavenumber_rad_per_m"] = sea ? sea->PeakWavenumber() : 0.0;
+  if (sea && scene.sea.second_order)
+    spec["second_order"] = {{"waves", scene.sea.second_order_waves},
+                            {"pairs", sea->BoundPairCount()},
+                            {"retained_variance_fraction", sea->BoundWaveRetainedFraction()}};
   Jonswap js(sp);
   std::vector<double> f, s;
   for (double x = 0.01; x <= 3.0 + 1e-9; x += 0.005) f.push_back(x), s.push_back(js.S(x));
@@ -299,34 +418,69 @@ void RemoveUnusedFolders(const fs::path& partial, const SynthOptions& o, bool oc
   if (!o.ground_truth) fs::remove_all(partial / "gt");
 }
 
-// One run of `whvs synth`: the scene's geometry, grid, sea and renderer, and the stages that
-// write <out>.partial frame by frame.
+// Runs a frame's queued file writes in order (the frame's record last).
+void RunWriteJobs(WriteJobs jobs) {
+  for (const auto& job : jobs) job();
+}
+
+// One run of `whvs synth` (one rank of it under MPI): the scene's geometry, grid, sea and
+// renderer, and the stages that fill <out>.partial (pipeline/synth_store.h): the folder fresh
+// or resumed, the exposure, this rank's frames as records, and on rank 0 the assembly of the
+// NetCDF and JSON files from every frame's record.
 class SynthRun {
  public:
-  explicit SynthRun(const SynthOptions& o)
+  SynthRun(const SynthOptions& o, ProcessGroup& group)
       : o_(o),
         scene_(o.scene),
+        group_(group),
+        rank_(group.rank()),
+        ranks_(group.size()),
+        out_(NormalizePath(o.out)),
+        partial_(PartialFolderFor(out_)),
         geometry_(BuildSceneGeometry(scene_)),
         rect_(ComputeRectification(geometry_.rig, 0.0)),
         grid_(MakeSeaGrid(scene_, geometry_)),  // also validates the region
         sea_(scene_.flat_sea ? nullptr : std::make_unique<SeaSurface>(scene_.sea)),
-        renderer_(scene_, geometry_, rect_),
+        truth_sea_(scene_.flat_sea || !o.velocity || !o.ground_truth || o.truth_band != "resolved"
+                       ? nullptr
+                       : std::make_unique<SeaSurface>(TruthSeaOptions(scene_.sea, grid_, o.fps, o.truth_band))),
         region_(scene_.region.u0, scene_.region.v0, scene_.region.u1 - scene_.region.u0,
                 scene_.region.v1 - scene_.region.v0),
-        occlude_(scene_.occlusion.pattern != "none" && scene_.occlusion.ratio > 0) {}
+        occlude_(scene_.occlusion.pattern != "none" && scene_.occlusion.ratio > 0) {
+    shape_.cells = grid_.x.size() * grid_.y.size();
+    shape_.levels = scene_.velocity_depths.size();
+    shape_.eta = o.ground_truth;
+    shape_.velocity = o.ground_truth && o.velocity;
+  }
 
   SynthSummary Run();
 
  private:
-  // All frames; the image files of each frame are written by *pending in the background.
-  DisparityStats RenderFrames(const fs::path& partial, const GroundTruthFiles& gt, std::future<void>* pending);
+  // The stages of Run, in order.
+  void PrepareFolder();      // <out>.partial fresh or resumed (rank 0 decides, every rank learns)
+  void FixExposure();        // the renderer, with the exposure every frame is rendered with
+  void RenderBlock();        // this rank's frames, each finished frame a record
+  void AssembleOutputs();    // rank 0: gt/eta.nc, gt/velocity.nc, spectrum.json, run.json
+  void Publish();            // rank 0: <out>.partial -> <out>, the records removed
+  void FillSummary();
+  void KeepOrRemovePartial() const;  // after an error
+
+  // Rank 0's parts of PrepareFolder and FixExposure (their results go to every rank).
+  std::string OpenOrResumePartial();
+  std::string ExposureOnRoot();
+  void CreateFolders() const;
+  int ResumedFramesOfAllRanks() const;
+
+  // One frame: its images, disparity and masks queued as jobs, then its record.
+  bool HasWholeRecord(int i) const;
+  WriteJobs RenderFrame(int i);
+  void CompletePendingFrame(Progress& progress, const ProgressFile& progress_file);
   // Renders (and occludes) the pair of frame i at time t and rectifies it.
-  FramePair RenderPair(const fs::path& partial, int i, double t, WriteJobs* jobs);
-  // Disparity, eta and velocities of frame i; the frame-0 ground-truth previews.
-  void WriteGroundTruthFrame(const fs::path& partial, int i, double t, const GroundTruthFiles& gt,
-                             std::vector<float>* field, DisparityStats* stats, WriteJobs* jobs);
-  // Linear velocities of the current time at the depth levels, as frame i (time tv) of gt/velocity.nc.
-  void WriteVelocityFrame(int i, const std::vector<double>& tv, NetcdfWriter& nc, size_t cells);
+  FramePair RenderPair(int i, double t, WriteJobs* jobs);
+  // Disparity, eta and velocities of frame i into *record; the frame-0 ground-truth previews.
+  void GroundTruthFrame(int i, SynthFrameRecord* record, WriteJobs* jobs);
+  // The velocity truth of the current time at the depth levels and at z = eta.
+  void VelocityFrame(SynthFrameRecord* record);
   // preview/eta_000000.png from eta on the grid.
   void WriteEtaPreview(const fs::path& file, const std::vector<float>& field) const;
   // preview/pair_000000.png and preview/rectified_000000.png.
@@ -334,95 +488,215 @@ class SynthRun {
 
   const SynthOptions& o_;
   const Scene& scene_;
+  ProcessGroup& group_;
+  const int rank_, ranks_;
+  const fs::path out_, partial_;
   const SceneGeometry geometry_;
   const Rectification rect_;
   const SeaGrid grid_;
   const std::unique_ptr<SeaSurface> sea_;  // null for the flat sea
-  StereoRenderer renderer_;
+  const std::unique_ptr<SeaSurface> truth_sea_;  // the resolved band's sea, or null (then the truth is sea_)
+  SeaSurface* TruthSea() const { return truth_sea_ ? truth_sea_.get() : sea_.get(); }
+  std::unique_ptr<StereoRenderer> renderer_;  // FixExposure
   const cv::Rect region_;
   const bool occlude_;
+  SynthRecordShape shape_;
+  bool fresh_ = false;                 // rank 0: this run created <out>.partial
+  bool exposure_from_frame0_ = false;  // rank 0: frame 0's cam0 image fixes the exposure (setup.json)
+  std::future<void> pending_;          // the background writes of the last rendered frame
+  long computed_ = 0, resumed_ = 0;    // this rank's frames rendered / found done
+  std::chrono::steady_clock::time_point t_start_ = std::chrono::steady_clock::now();
+  SynthSummary summary_;
 };
 
 SynthSummary SynthRun::Run() {
-  // Everything goes to <out>.partial, renamed to <out> when complete.
-  const fs::path out = NormalizePath(o_.out);
-  const fs::path partial = MakePartialFolder(out, "synth");
-  const char* dirs[] = {"config",       "cam0",     "cam1",        "rectified/cam0", "rectified/cam1",
-                        "gt/disparity", "gt/valid", "gt/sea/cam0", "gt/sea/cam1",    "masks/cam0",
-                        "masks/cam1",   "preview"};
-  for (const char* d : dirs) fs::create_directories(partial / d);
-
-  SynthSummary summary;
-  std::future<void> pending;  // background writes of the previous frame
-  const auto t_start = std::chrono::steady_clock::now();
+  PrepareFolder();
   try {
-    WriteWassCalibration(geometry_.rig, partial / "config");
-    const nlohmann::json sj = SceneToJson(scene_);
-    WriteJson(partial / "scene.json", sj);
-    GroundTruthFiles gt;
-    if (o_.ground_truth)
-      gt = OpenGroundTruthFiles(partial / "gt", o_.velocity, grid_, scene_.velocity_depths, o_.fps,
-                                geometry_.rig.Baseline(), sj, !scene_.objects.empty());
-    const DisparityStats stats = RenderFrames(partial, gt, &pending);
-    summary.sea_fraction = o_.images ? stats.sea_sum / o_.frames : 0;
-    WriteRunJson(partial / "run.json", o_, renderer_.exposure(), summary.sea_fraction);
-    if (gt.eta) gt.eta->Close();
-    if (gt.velocity) gt.velocity->Close();
-    if (o_.ground_truth) summary.realized_hm0 = WriteSpectrumJson(partial / "gt" / "spectrum.json", scene_, sea_.get());
-    summary.disparity_min = stats.dmin;
-    summary.disparity_max = stats.dmax;
-    summary.valid_fraction = o_.ground_truth ? stats.valid_sum / o_.frames : 0;
+    FixExposure();
+    RenderBlock();
+    if (rank_ == 0) {
+      summary_.frames_resumed = ResumedFramesOfAllRanks();
+      AssembleOutputs();
+      Publish();
+    }
   } catch (...) {
-    if (pending.valid()) pending.wait();  // let the background writes finish before cleaning up
-    std::error_code ec;
-    fs::remove_all(partial, ec);
+    if (pending_.valid()) pending_.wait();  // let the background writes finish first
+    KeepOrRemovePartial();
     throw;
   }
-  RemoveUnusedFolders(partial, o_, occlude_);
-  ReplaceFolder(partial, out);
-  summary.frames = o_.frames;
-  summary.images = o_.images;
-  summary.ground_truth = o_.ground_truth;
-  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-  summary.seconds_per_pair = summary.seconds / o_.frames;
-  summary.grid_nx = int(grid_.x.size());
-  summary.grid_ny = int(grid_.y.size());
-  summary.grid_x_min = grid_.x.front(), summary.grid_x_max = grid_.x.back();
-  summary.grid_y_min = grid_.y.front(), summary.grid_y_max = grid_.y.back();
-  return summary;
+  FillSummary();
+  return summary_;
 }
 
-DisparityStats SynthRun::RenderFrames(const fs::path& partial, const GroundTruthFiles& gt,
-                                      std::future<void>* pending) {
-  DisparityStats stats;
-  Progress progress("synth", o_.frames, "pairs");
-  std::vector<float> field(grid_.x.size() * grid_.y.size());
-  for (int i = 0; i < o_.frames; ++i) {
-    // The image files of frame i are encoded and written in the background while frame
-    // i + 1 renders (one frame in flight; NetCDF stays on this thread).
-    WriteJobs jobs;
-    const double t = o_.t0 + i / o_.fps;
-    if (sea_) sea_->SetTime(t);
-    const FramePair pair = RenderPair(partial, i, t, &jobs);
-    if (o_.images) stats.AddSea(pair.sea[0], region_);
-    if (o_.ground_truth) WriteGroundTruthFrame(partial, i, t, gt, &field, &stats, &jobs);
-    if (i == 0 && o_.preview && o_.images) WritePairPreviews(partial / "preview", pair);
-    if (pending->valid()) pending->get();  // rethrows a failed write
-    *pending = std::async(std::launch::async, [jobs = std::move(jobs)] {
-      for (const auto& job : jobs) job();
-    });
-    progress.Advance();
+void SynthRun::PrepareFolder() {
+  OnRootThenBroadcast(group_, [this] { return OpenOrResumePartial(); });
+}
+
+// Rank 0: resumes <out>.partial when its manifest equals this run's, else discards it (a stale
+// folder without manifest or frames, or --overwrite) or refuses; then the run's inputs.
+std::string SynthRun::OpenOrResumePartial() {
+  const nlohmann::json manifest = SynthManifest(o_);
+  std::error_code ec;
+  bool resume = false;
+  if (fs::exists(partial_, ec)) {
+    const size_t records = CountRecords(partial_);
+    const bool has_manifest = fs::is_regular_file(partial_ / "manifest.json", ec);
+    WHVS_CHECK(has_manifest || IsWhvsOutputFolder(partial_), partial_.string(), ": exists and was not written by "
+               "WHVS (no ", kOutputMarker, " marker, no manifest.json); remove it yourself or choose another --out");
+    const std::string diff = ManifestDifference(partial_, manifest);
+    resume = diff.empty();
+    if (resume) {
+      WHVS_LOG_INFO("resuming: ", records, " of ", o_.frames, " frames done (", partial_.string(),
+                    ", written by an earlier run)");
+      RemoveTemporaryFiles(partial_);
+      fs::remove_all(partial_ / "progress", ec);  // the earlier run's ranks
+      if (!IsWhvsOutputFolder(partial_)) WriteOutputMarker(partial_, "synth");
+    } else if (!has_manifest && records == 0) {
+      WHVS_LOG_INFO(partial_.string(), ": removing a stale partial folder (no manifest, no frames)");
+    } else if (o_.overwrite) {
+      WHVS_LOG_WARN(partial_.string(), ": discarding an interrupted run (", records, " frames done; --overwrite; it "
+                    "differs in ", diff, ")");
+    } else {
+      WHVS_THROW(partial_.string(), ": holds an interrupted run (", records, " frames done) of other options or "
+                 "another scene (", diff, "); rerun with the same options to continue it, or pass --overwrite to "
+                 "discard it and start afresh");
+    }
+    if (!resume) fs::remove_all(partial_);
   }
-  if (pending->valid()) pending->get();
-  progress.Finish();
-  return stats;
+  if (!resume) {
+    fs::create_directories(partial_);
+    WriteOutputMarker(partial_, "synth");
+    WriteJson(partial_ / "manifest.json", manifest);
+    fresh_ = true;
+  }
+  CreateFolders();
+  WriteWassCalibration(geometry_.rig, partial_ / "config");
+  WriteJson(partial_ / "scene.json", SceneToJson(scene_));
+  return "";
 }
 
-FramePair SynthRun::RenderPair(const fs::path& partial, int i, double t, WriteJobs* jobs) {
+void SynthRun::CreateFolders() const {
+  const char* dirs[] = {"config",         "cam0",           "cam1",         "rectified/cam0", "rectified/cam1",
+                        "gt/disparity",   "gt/valid",       "gt/sea/cam0",  "gt/sea/cam1",    "masks/cam0",
+                        "masks/cam1",     "preview",        "frames",       "progress"};
+  for (const char* d : dirs) fs::create_directories(partial_ / d);
+}
+
+// Auto exposure is fixed by the first image a renderer draws; every frame of a run is rendered
+// with the exposure of frame 0's cam0 image (setup.json), whichever frames a rank or a resumed
+// run starts with.
+void SynthRun::FixExposure() {
+  if (!o_.images || !scene_.sensor.auto_exposure) {
+    renderer_ = std::make_unique<StereoRenderer>(scene_, geometry_, rect_);
+    return;
+  }
+  const std::string exposure = OnRootThenBroadcast(group_, [this] { return ExposureOnRoot(); });
+  if (renderer_) return;  // rank 0 with auto exposure, fixed already or by frame 0
+  Scene fixed = scene_;
+  fixed.sensor.auto_exposure = false;
+  fixed.sensor.exposure = FromExactDouble(nlohmann::json(exposure));
+  renderer_ = std::make_unique<StereoRenderer>(fixed, geometry_, rect_);
+}
+
+// Rank 0: the exposure of setup.json (ExactDouble text) when an earlier run fixed it. Else a
+// serial run without records renders frame 0 first, which fixes it (RenderFrame writes
+// setup.json); an MPI run renders frame 0's cam0 image once here.
+std::string SynthRun::ExposureOnRoot() {
+  if (const std::optional<double> e = ReadSynthExposure(partial_)) return ExactDouble(*e).get<std::string>();
+  renderer_ = std::make_unique<StereoRenderer>(scene_, geometry_, rect_);
+  if (ranks_ == 1 && CountRecords(partial_) == 0) {
+    exposure_from_frame0_ = true;
+    return "";
+  }
+  if (sea_) sea_->SetTime(o_.t0);
+  renderer_->Render(sea_.get(), 0, 0, o_.t0);
+  WriteSynthSetup(partial_, renderer_->exposure());
+  return ExactDouble(renderer_->exposure()).get<std::string>();
+}
+
+// This rank's block of frames (contiguous, SplitFrames): frames with a whole record are done;
+// the others are rendered, their files written in the background while the next frame renders,
+// and their record written last.
+void SynthRun::RenderBlock() {
+  const FrameBlock block = SplitFrames(o_.frames, rank_, ranks_, /*halo=*/0);
+  char label[64];
+  if (ranks_ > 1)
+    std::snprintf(label, sizeof(label), "synth rank %d/%d [%d, %d)", rank_, ranks_, block.begin, block.end);
+  else
+    std::snprintf(label, sizeof(label), "synth");
+  Progress progress(label, block.size(), "pairs");
+  const ProgressFile progress_file(partial_, rank_, ranks_, block, progress);
+  for (int i = block.begin; i < block.end; ++i) {
+    if (HasWholeRecord(i)) {
+      progress.Skip(1);
+      ++resumed_;
+      continue;
+    }
+    WriteJobs jobs = RenderFrame(i);
+    CompletePendingFrame(progress, progress_file);  // the previous frame's files and record
+    pending_ = std::async(std::launch::async, RunWriteJobs, std::move(jobs));
+  }
+  CompletePendingFrame(progress, progress_file);
+  progress.Finish();
+  progress_file.Write(computed_, resumed_, true);
+  if (ranks_ > 1)
+    WHVS_LOG_INFO("rank ", rank_, ": ", computed_, " frames rendered, ", resumed_, " resumed; waiting for the other ranks");
+  group_.Barrier();
+}
+
+bool SynthRun::HasWholeRecord(int i) const {
+  const fs::path path = FrameRecordPath(partial_, i);
+  std::error_code ec;
+  if (!fs::exists(path, ec)) return false;
+  std::string why;
+  if (ReadSynthFrameRecord(path, i, shape_, &why)) return true;
+  WHVS_LOG_WARN("frame ", i, ": ", why, "; rendering it again");
+  return false;
+}
+
+// Waits for the frame in flight: its files and then its record are on disk.
+void SynthRun::CompletePendingFrame(Progress& progress, const ProgressFile& progress_file) {
+  if (!pending_.valid()) return;
+  pending_.get();  // rethrows a failed write
+  ++computed_;
+  progress.Advance();
+  progress_file.Write(computed_, resumed_, false);
+  if (o_.stop_after_frames > 0 && computed_ >= o_.stop_after_frames) {
+    // Test hook (hidden option --stop-after-frames): die as a killed job does, now.
+    std::fflush(nullptr);
+    std::raise(SIGKILL);
+  }
+}
+
+// Frame i: rendered, its ground truth computed, its files and record queued (in that order).
+WriteJobs SynthRun::RenderFrame(int i) {
+  WriteJobs jobs;
+  const double t = o_.t0 + i / o_.fps;
+  if (sea_) sea_->SetTime(t);
+  if (truth_sea_ && shape_.velocity) truth_sea_->SetTime(t);
+  auto record = std::make_shared<SynthFrameRecord>();
+  record->position = i;
+  record->time = t - o_.t0;
+  const FramePair pair = RenderPair(i, t, &jobs);
+  if (exposure_from_frame0_ && i == 0) {
+    WriteSynthSetup(partial_, renderer_->exposure());  // before any record exists
+    exposure_from_frame0_ = false;
+  }
+  if (o_.images) record->sea_fraction = RegionSeaFraction(pair.sea[0], region_);
+  if (o_.ground_truth) GroundTruthFrame(i, record.get(), &jobs);
+  if (i == 0 && o_.preview && o_.images) WritePairPreviews(partial_ / "preview", pair);
+  jobs.push_back([path = FrameRecordPath(partial_, i), record, shape = shape_] {
+    WriteSynthFrameRecord(path, *record, shape);
+  });
+  return jobs;
+}
+
+FramePair SynthRun::RenderPair(int i, double t, WriteJobs* jobs) {
   FramePair p;
   for (int cam = 0; cam < 2 && o_.images; ++cam) {
-    p.raw[cam] = renderer_.Render(sea_.get(), cam, i, t);
-    p.sea[cam] = renderer_.last_sea_mask(cam);
+    p.raw[cam] = renderer_->Render(sea_.get(), cam, i, t);
+    p.sea[cam] = renderer_->last_sea_mask(cam);
+    const fs::path& partial = partial_;
     if (o_.ground_truth) {
       const cv::Mat sea = p.sea[cam];
       jobs->push_back([=] { WriteImage(partial / "gt/sea" / (cam ? "cam1" : "cam0") / FrameName(i, "png"), sea); });
@@ -443,61 +717,141 @@ FramePair SynthRun::RenderPair(const fs::path& partial, int i, double t, WriteJo
   }
   if (o_.images && o_.rectified) {
     const cv::Mat r0 = p.rectified[0], r1 = p.rectified[1];
+    const fs::path& partial = partial_;
     jobs->push_back([=] { WriteImage(partial / "rectified/cam0" / FrameName(i, "png"), r0); });
     jobs->push_back([=] { WriteImage(partial / "rectified/cam1" / FrameName(i, "png"), r1); });
   }
   return p;
 }
 
-void SynthRun::WriteGroundTruthFrame(const fs::path& partial, int i, double t, const GroundTruthFiles& gt,
-                                     std::vector<float>* field, DisparityStats* stats, WriteJobs* jobs) {
+void SynthRun::GroundTruthFrame(int i, SynthFrameRecord* record, WriteJobs* jobs) {
   const int nx = int(grid_.x.size()), ny = int(grid_.y.size());
   cv::Mat disparity, valid;
   if (o_.images) {
-    renderer_.GroundTruthDisparity(sea_.get(), &disparity, &valid);
+    renderer_->GroundTruthDisparity(sea_.get(), &disparity, &valid);
+    const fs::path& partial = partial_;
     jobs->push_back([=] { WritePfm(partial / "gt/disparity" / FrameName(i, "pfm"), disparity); });
     jobs->push_back([=] { WriteImage(partial / "gt/valid" / FrameName(i, "png"), valid); });
+    MeasureDisparity(disparity, region_, record);
   }
-  stats->Add(disparity, region_, o_.images);
   // eta on the grid
-  float* eta = field->data();
+  record->eta.resize(shape_.cells);
+  float* eta = record->eta.data();
 #pragma omp parallel for schedule(static)
   for (int j = 0; j < ny; ++j)
     for (int k = 0; k < nx; ++k) eta[size_t(j) * nx + k] = sea_ ? float(sea_->Height(grid_.x[k], grid_.y[j])) : 0.f;
-  const std::vector<double> tv{t - o_.t0};
-  WriteEtaFrame(*gt.eta, size_t(i), tv[0], size_t(ny), size_t(nx), field->data());
-  if (gt.velocity) WriteVelocityFrame(i, tv, *gt.velocity, field->size());
+  if (shape_.velocity) VelocityFrame(record);
   if (i == 0 && o_.preview) {
     if (o_.images) {
       double lo = 0, hi = 0;
       cv::minMaxLoc(disparity, &lo, &hi, nullptr, nullptr, valid);
       cv::Mat small;
       cv::resize(ColourMap(disparity, lo, hi), small, cv::Size(), 0.25, 0.25, cv::INTER_AREA);
-      WriteImage(partial / "preview/disparity_000000.png", small);
+      WriteImage(partial_ / "preview/disparity_000000.png", small);
     }
-    WriteEtaPreview(partial / "preview/eta_000000.png", *field);
+    WriteEtaPreview(partial_ / "preview/eta_000000.png", record->eta);
   }
 }
 
-void SynthRun::WriteVelocityFrame(int i, const std::vector<double>& tv, NetcdfWriter& nc, size_t cells) {
+void SynthRun::VelocityFrame(SynthFrameRecord* r) {
   const int nx = int(grid_.x.size()), ny = int(grid_.y.size());
+  const size_t cells = shape_.cells;
   const std::vector<double>& depths = scene_.velocity_depths;
-  if (sea_) sea_->PrepareVelocities(depths);
-  nc.WriteSlab("time", {size_t(i)}, {1}, tv.data());
-  std::vector<float> uu(cells), vv(cells), ww(cells);
-  for (int z = 0; z < int(depths.size()); ++z) {
+  SeaSurface* sea = TruthSea();
+  if (sea) {
+    sea->PrepareVelocities(depths);
+    sea->PrepareSurfaceVelocities();
+  }
+  for (std::vector<float>* level : {&r->u, &r->v, &r->w}) level->assign(depths.size() * cells, 0.f);
+  for (std::vector<float>* surface : {&r->eta_truth, &r->u_s, &r->v_s, &r->w_s}) surface->assign(cells, 0.f);
+  for (int z = -1; z < int(depths.size()); ++z) {  // -1: the free surface z = eta
+    const size_t at = z < 0 ? 0 : size_t(z) * cells;
+    float* uu = (z < 0 ? r->u_s : r->u).data() + at;
+    float* vv = (z < 0 ? r->v_s : r->v).data() + at;
+    float* ww = (z < 0 ? r->w_s : r->w).data() + at;
+    float* ee = r->eta_truth.data();
 #pragma omp parallel for schedule(static)
     for (int j = 0; j < ny; ++j)
       for (int k = 0; k < nx; ++k) {
-        const Velocity vel = sea_ ? sea_->EvaluateVelocity(grid_.x[k], grid_.y[j], depths[z]) : Velocity{};
+        const double x = grid_.x[k], y = grid_.y[j];
+        const Velocity vel = !sea ? Velocity{} : z < 0 ? sea->EvaluateSurfaceVelocity(x, y) : sea->EvaluateVelocity(x, y, depths[z]);
         const size_t q = size_t(j) * nx + k;
         uu[q] = float(vel.u), vv[q] = float(vel.v), ww[q] = float(vel.w);
+        if (z < 0) ee[q] = sea ? float(sea->Height(x, y)) : 0.f;
       }
-    const std::vector<size_t> start{size_t(i), size_t(z), 0, 0}, count{1, 1, size_t(ny), size_t(nx)};
-    nc.WriteSlab("u", start, count, uu.data());
-    nc.WriteSlab("v", start, count, vv.data());
-    nc.WriteSlab("w", start, count, ww.data());
   }
+}
+
+// The frames each rank found done (their progress files; rank 0's own count for one process).
+int SynthRun::ResumedFramesOfAllRanks() const {
+  if (ranks_ == 1) return int(resumed_);
+  int total = 0;
+  for (int r = 0; r < ranks_; ++r) total += ReadJson(ProgressFile::PathFor(partial_, r)).at("resumed").get<int>();
+  return total;
+}
+
+// Rank 0, every frame recorded: the NetCDF files (OpenGroundTruthFiles; the frames from the
+// records in order), spectrum.json and run.json.
+void SynthRun::AssembleOutputs() {
+  GroundTruthFiles gt;
+  const TruthBandInfo band = MakeTruthBandInfo(o_.truth_band, sea_.get(), TruthSea());
+  if (o_.ground_truth)
+    gt = OpenGroundTruthFiles(partial_ / "gt", o_.velocity ? &band : nullptr, grid_, scene_.velocity_depths, o_.fps,
+                              geometry_.rig.Baseline(), SceneToJson(scene_), !scene_.objects.empty());
+  RecordTotals totals;
+  for (int i = 0; i < o_.frames; ++i) {
+    std::string why;
+    const std::optional<SynthFrameRecord> record = ReadSynthFrameRecord(FrameRecordPath(partial_, i), i, shape_, &why);
+    WHVS_CHECK(record, why, " (every frame's record is needed to assemble ", out_.string(),
+               "; rerun the same command to render the frame again)");
+    totals.Add(*record);
+    if (gt.eta) WriteGroundTruthRecord(*record, grid_, shape_.levels, gt);
+  }
+  if (gt.eta) gt.eta->Close();
+  if (gt.velocity) gt.velocity->Close();
+  summary_.sea_fraction = o_.images ? totals.sea_sum / o_.frames : 0;
+  summary_.valid_fraction = o_.ground_truth ? totals.valid_sum / o_.frames : 0;
+  summary_.disparity_min = totals.dmin;
+  summary_.disparity_max = totals.dmax;
+  summary_.ranks = ranks_;
+  WriteRunJson(partial_ / "run.json", o_, renderer_->exposure(), summary_);
+  if (o_.ground_truth) summary_.realized_hm0 = WriteSpectrumJson(partial_ / "gt" / "spectrum.json", scene_, sea_.get());
+}
+
+// <out>.partial becomes <out> (an earlier <out> replaced only once it is whole); the records and
+// the resume bookkeeping go.
+void SynthRun::Publish() {
+  RemoveTemporaryFiles(partial_);
+  RemoveUnusedFolders(partial_, o_, occlude_);
+  ReplaceFolder(partial_, out_);
+  std::error_code ec;
+  for (const char* name : {"frames", "progress", "manifest.json", "setup.json"}) fs::remove_all(out_ / name, ec);
+}
+
+void SynthRun::FillSummary() {
+  summary_.frames = o_.frames;
+  summary_.ranks = ranks_;
+  summary_.images = o_.images;
+  summary_.ground_truth = o_.ground_truth;
+  summary_.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start_).count();
+  summary_.seconds_per_pair = summary_.seconds / std::max(1, o_.frames - summary_.frames_resumed);
+  summary_.grid_nx = int(grid_.x.size());
+  summary_.grid_ny = int(grid_.y.size());
+  summary_.grid_x_min = grid_.x.front(), summary_.grid_x_max = grid_.x.back();
+  summary_.grid_y_min = grid_.y.front(), summary_.grid_y_max = grid_.y.back();
+}
+
+// After an error on rank 0: <out>.partial goes when this run made it and no frame is recorded
+// in it (nothing to lose), else it stays for a rerun.
+void SynthRun::KeepOrRemovePartial() const {
+  if (rank_ != 0) return;
+  std::error_code ec;
+  const size_t records = CountRecords(partial_);
+  if (records == 0 && fresh_)
+    fs::remove_all(partial_, ec);
+  else if (fs::exists(partial_, ec))
+    WHVS_LOG_WARN(partial_.string(), " kept: ", records, " of ", o_.frames,
+                  " frames done; rerun the same command to continue");
 }
 
 void SynthRun::WriteEtaPreview(const fs::path& file, const std::vector<float>& field) const {
@@ -542,8 +896,13 @@ void SynthRun::WritePairPreviews(const fs::path& preview_dir, const FramePair& p
 
 SynthSummary RunSynth(const SynthOptions& o) {
   o.Check();
-  if (o.threads > 0) omp_set_num_threads(o.threads);
-  SynthRun run(o);
+  // Threads per rank: --threads, else the node's cores shared among its ranks (0 = all).
+  ProcessGroup& group = ProcessGroup::World();
+  const int threads = o.threads > 0            ? o.threads
+                      : group.local_size() > 1 ? std::max(1, omp_get_num_procs() / group.local_size())
+                                               : 0;
+  if (threads > 0) omp_set_num_threads(threads);
+  SynthRun run(o, group);
   return run.Run();
 }
 

@@ -1,6 +1,8 @@
 // `whvs synth`: renders a synthetic stereo sequence of the sea with exact ground truth.
 //
-// Output folder (written as <out>.partial and renamed when complete):
+// Output folder (written as <out>.partial and renamed when complete; a killed run resumes from
+// the frames it finished, and an MPI launch splits the frames among its ranks: the layout of
+// <out>.partial in pipeline/synth_store.h):
 //   scene.json                  the scene (reproduces the run with --scene)
 //   config/                     WASS calibration: intrinsics_0{0,1}.xml, distortion_0{0,1}.xml,
 //                               ext_R.xml, ext_T.xml (T in metres)
@@ -15,7 +17,10 @@
 //                               scene with images (all 255 when the sea fills the view)
 //   gt/eta.nc                   eta(time, y, x) on the sea-frame grid, m; valid(y, x) (with
 //                               objects, not where an object hides the point on Z = 0 from cam0)
-//   gt/velocity.nc              linear u, v, w (time, z, y, x), m s-1, at scene.velocity_depths
+//   gt/velocity.nc              exact u, v, w (time, z, y, x), m s-1, at scene.velocity_depths,
+//                               u_s, v_s, w_s (time, y, x) at z = eta and the truth's eta, of the
+//                               waves in truth_band (attributes: the band, the unresolved shares,
+//                               the theory: linear or second order)
 //   gt/spectrum.json            the input spectrum S(f), Hs, Tp, direction, realized Hm0
 //   masks/cam0/, cam1/          occlusion masks (when scene.occlusion.pattern != none)
 //   preview/                    frame-0 previews (PNG) for a quick look (sea_000000.png: cam0
@@ -42,15 +47,21 @@ struct SynthOptions {
   bool rectified = true;            // write the rectified pair
   bool ground_truth = true;         // write disparity, eta.nc, velocity.nc, spectrum.json
   bool velocity = true;             // write velocity.nc (needs ground_truth)
+  // The waves of the velocity truth (gt/velocity.nc): "resolved" = the band the output grid
+  // and frame rate resolve (waves/resolved_band.h), "full" = the whole synthesized sea.
+  std::string truth_band = "resolved";
   bool preview = true;              // write preview PNGs
-  int threads = 0;                  // OpenMP threads; 0 = all cores
+  int threads = 0;                  // OpenMP threads; 0 = all cores (shared among the ranks of a node)
+  int stop_after_frames = 0;        // test hook: SIGKILL this process after rendering N frames (0: off)
   void Check() const;
 };
 
 struct SynthSummary {
   int frames = 0;
+  int frames_resumed = 0;           // frames an earlier, interrupted run had finished
+  int ranks = 1;                    // processes (MPI ranks) that rendered the frames
   double seconds = 0;               // wall time of the whole run
-  double seconds_per_pair = 0;      // rendering + ground truth per stereo pair
+  double seconds_per_pair = 0;      // wall time per frame rendered by this run (rendering + ground truth)
   bool images = false, ground_truth = false;  // what the run wrote
   double realized_hm0 = 0;          // 4 sqrt(variance) of the synthesized surface, m (with ground truth)
   double disparity_min = 0, disparity_max = 0;  // over valid region pixels, px (images + ground truth)

@@ -216,6 +216,13 @@ TEST(SynthSummaryFormat, SaysWhatWasWritten) {
   EXPECT_EQ(t.find("GT disparity"), std::string::npos) << t;
   s.images = true;
   EXPECT_NE(s.Format().find("GT disparity         100.0 .. 300.0 px"), std::string::npos);
+  EXPECT_EQ(s.Format().find("resumed"), std::string::npos);
+  // A resumed run counts the frames it rendered itself and those it found done.
+  s.frames_resumed = 3, s.ranks = 2;
+  t = s.Format();
+  EXPECT_NE(t.find("rendered      1 stereo pairs in 8.0 s (2.00 s per frame, 0.50 frames/s) by 2 MPI ranks"),
+            std::string::npos) << t;
+  EXPECT_NE(t.find("frames resumed       3 of 4 (done by an earlier run)"), std::string::npos) << t;
 }
 
 }  // namespace

@@ -13,6 +13,7 @@
 
 #include "whvs/core/error.h"
 #include "whvs/core/fs.h"
+#include "whvs/core/logging.h"
 #include "whvs/core/progress.h"
 #include "whvs/core/version.h"
 #include "whvs/io/image.h"
@@ -21,6 +22,7 @@
 #include "whvs/pipeline/velocity_figure.h"
 #include "whvs/pipeline/velocity_options.h"
 #include "whvs/waves/eta_volume.h"
+#include "whvs/waves/resolved_band.h"
 #ifdef WHVS_HAVE_NETWORK_SOLVER
 #include "whvs/hydro/network_solver.h"
 #endif
@@ -72,9 +74,23 @@ struct Truth {
   fs::path file;
   std::vector<double> z;
   int surface_level = -1;              // index of z = 0
-  std::vector<int> depth_level;        // per requested depth, index or -1
+  bool has_surface = false;            // u_s, v_s, w_s (time, y, x): the velocity at z = eta
+  bool has_eta = false;                // eta (time, y, x): the elevation the truth holds
   std::vector<uint8_t> valid;          // (y, x), 1 if no mask file
+  nlohmann::json band = nlohmann::json::object();  // its band attributes and band_mismatch
 };
+
+// Whether the truth has `name` (time, ny, nx) with at least frame_end frames (throws naming the
+// file and the variable when it has it in another shape).
+bool HasTruthField(const NetcdfReader& nc, const fs::path& file, const std::string& name, int ny, int nx,
+                   int frame_end) {
+  if (!nc.HasVariable(name)) return false;
+  const std::vector<size_t> shape = nc.Shape(name);
+  WHVS_CHECK(shape.size() == 3 && shape[1] == size_t(ny) && shape[2] == size_t(nx) && shape[0] >= size_t(frame_end),
+             file.string(), ": truth ", name, " must be (time >= ", frame_end, ", ", ny, ", ", nx,
+             ") like the input grid, got ", shape.size(), " dimensions");
+  return true;
+}
 
 Truth OpenTruth(const fs::path& path, int ny, int nx, int frame_end) {
   Truth t;
@@ -91,6 +107,12 @@ Truth OpenTruth(const fs::path& path, int ny, int nx, int frame_end) {
   WHVS_CHECK(shape[0] >= size_t(frame_end), t.file.string(), ": truth has ", shape[0], " frames, the input needs ",
              frame_end);
   t.z = t.nc->ReadDouble("z");
+  int surface_fields = 0;
+  for (const char* v : {"u_s", "v_s", "w_s"}) surface_fields += HasTruthField(*t.nc, t.file, v, ny, nx, frame_end);
+  WHVS_CHECK(surface_fields == 0 || surface_fields == 3, t.file.string(),
+             ": truth has only some of u_s, v_s, w_s (the velocity at z = eta needs all three)");
+  t.has_surface = surface_fields == 3;
+  t.has_eta = HasTruthField(*t.nc, t.file, "eta", ny, nx, frame_end);
   t.valid.assign(size_t(ny) * nx, 1);
   const fs::path eta_nc = t.file.parent_path() / "eta.nc";
   if (fs::exists(eta_nc)) {
@@ -103,6 +125,41 @@ Truth OpenTruth(const fs::path& path, int ny, int nx, int frame_end) {
   for (size_t k = 0; k < t.z.size(); ++k)
     if (std::abs(t.z[k]) < 1e-9) t.surface_level = int(k);
   return t;
+}
+
+// Relative difference |a - b| / b.
+double RelativeDifference(double a, double b) { return std::abs(a - b) / std::abs(b); }
+
+// Why the truth's band is not the band of this run (processing band `band`, anti-alias filter
+// on or off), or "" when it is (or the truth is not band-limited: no truth_band, or "full").
+std::string BandMismatch(const nlohmann::json& truth_band, const ResolvedBand& band, bool anti_alias) {
+  if (!truth_band.contains("truth_band") || truth_band["truth_band"] == "full") return "";
+  if (!anti_alias) return "this run has --anti-alias off, so its velocities hold every wave of the record";
+  if (!truth_band.contains("band_k_max_rad_m") || !truth_band.contains("band_f_max_hz"))
+    return "the truth does not record its band (global attributes band_k_max_rad_m, band_f_max_hz)";
+  const double k = truth_band["band_k_max_rad_m"].get<double>(), f = truth_band["band_f_max_hz"].get<double>();
+  if (RelativeDifference(k, band.k_max) <= 0.01 && RelativeDifference(f, band.f_max_hz()) <= 0.01) return "";
+  char b[256];
+  std::snprintf(b, sizeof b, "its band |k| <= %.4g rad/m, f <= %.4g Hz differs from this run's |k| <= %.4g rad/m, "
+                "f <= %.4g Hz by more than 1%%", k, f, band.k_max, band.f_max_hz());
+  return b;
+}
+
+// The truth's band attributes (those it has: the band its velocities were limited to and the
+// variance outside it) and band_mismatch (BandMismatch, logged as a warning when true).
+nlohmann::json TruthBandJson(const NetcdfReader& nc, const fs::path& file, const ResolvedBand& band, bool anti_alias) {
+  nlohmann::json j = nlohmann::json::object();
+  for (const char* a : {"truth_band", "theory"})
+    if (nc.HasAttribute("", a)) j[a] = nc.AttributeString("", a);
+  for (const char* a : {"band_k_max_rad_m", "band_f_max_hz", "band_fraction", "unresolved_eta_variance_fraction",
+                        "unresolved_velocity_variance_fraction"})
+    if (nc.HasAttribute("", a)) j[a] = nc.AttributeDouble("", a);
+  const std::string why = BandMismatch(j, band, anti_alias);
+  j["band_mismatch"] = !why.empty();
+  if (!why.empty())
+    WHVS_LOG_WARN(file.string(), ": the truth is band-limited (truth_band = ", j["truth_band"].get<std::string>(),
+                  ") but ", why, ": the metrics compare different sets of waves");
+  return j;
 }
 
 struct Metric {
@@ -133,8 +190,11 @@ void VelocityOptions::Check() const {
   if (!time_derivative.empty()) ParseTimeDerivative(time_derivative, "--time-derivative");
   if (!space_derivative.empty()) ParseSpaceDerivative(space_derivative, "--space-derivative");
   WHVS_CHECK(cutoff_hz >= 0, "--cutoff-hz: must be >= 0 (0 = automatic), got ", cutoff_hz);
-  WHVS_CHECK(denoise == "off" || denoise == "auto" || denoise == "on", "--denoise: expected auto, on or off, got '",
-             denoise, "'");
+  WHVS_CHECK(denoise == "off" || denoise == "auto" || denoise == "on" || denoise == "dispersion",
+             "--denoise: expected auto, on, off or dispersion, got '", denoise, "'");
+  WHVS_CHECK(std::isfinite(current_max) && current_max >= 0, "--current-max: must be >= 0 m/s, got ", current_max);
+  WHVS_CHECK(std::isfinite(eta_std_gap) && (eta_std_gap == 0 || eta_std_gap >= 1),
+             "--eta-std-gap: must be 0 (off) or >= 1 (a multiple of the median eta_std), got ", eta_std_gap);
   solver.Check();
   WHVS_CHECK(truth.empty() || fs::exists(truth), truth.string(), ": --truth not found");
   WHVS_CHECK(vtk_every >= 1, "--vtk-every: must be >= 1, got ", vtk_every);
@@ -153,7 +213,30 @@ struct EtaInput {
   double dt = 0, dx = 0, dy = 0;
   GridRecord eta;                  // NaN where missing (or a netCDF fill value)
   size_t missing = 0;              // NaN cells of eta
+  size_t std_gaps = 0;             // of those, cells made gaps by eta_std_gap
 };
+
+// --eta-std-gap: the cells of `r` whose eta_std is above eta_std_gap times the record's median
+// made NaN; returns how many.
+size_t MarkUncertainCells(const NetcdfReader& in, const VelocityOptions& o, EtaInput* r);
+
+size_t MarkUncertainCells(const NetcdfReader& in, const VelocityOptions& o, EtaInput* r) {
+  WHVS_CHECK(in.HasVariable("eta_std"), o.eta_file.string(),
+             ": --eta-std-gap needs the variable eta_std (eta.nc of whvs reconstruct), which this file has not");
+  const std::vector<float> sd = in.ReadSlabFloat("eta_std", {size_t(r->f0), 0, 0},
+                                                 {size_t(r->nt), size_t(r->ny), size_t(r->nx)});
+  std::vector<float> finite;
+  for (size_t q = 0; q < sd.size(); ++q)
+    if (std::isfinite(sd[q]) && std::isfinite(r->eta.data[q])) finite.push_back(sd[q]);
+  if (finite.empty()) return 0;
+  std::nth_element(finite.begin(), finite.begin() + finite.size() / 2, finite.end());
+  const double limit = o.eta_std_gap * finite[finite.size() / 2];
+  size_t n = 0;
+  for (size_t q = 0; q < sd.size(); ++q)
+    if (std::isfinite(r->eta.data[q]) && std::isfinite(sd[q]) && sd[q] > limit) r->eta.data[q] = NAN, ++n;
+  r->missing += n;
+  return n;
+}
 
 EtaInput ReadEta(const VelocityOptions& o) {
   NetcdfReader in(o.eta_file);
@@ -179,31 +262,44 @@ EtaInput ReadEta(const VelocityOptions& o) {
     if (!std::isfinite(e) || std::abs(e) > 1e3) e = NAN;  // NaN, or a netCDF fill value
     r.missing += std::isnan(e);
   }
+  if (o.eta_std_gap > 0) r.std_gaps = MarkUncertainCells(in, o, &r);
   WHVS_CHECK(r.missing < r.eta.data.size(), o.eta_file.string(), ": eta has no finite value in frames [", r.f0, ", ",
              r.f1, ")");
   return r;
 }
 
-// The free-surface velocities, after the optional denoising of eta.
+// The free-surface velocities, after the anti-alias filter and the optional denoising of eta.
 struct SurfaceStage {
   SurfaceVelocityOptions options;
+  ResolvedBand band;               // the band of the record (recorded with anti_alias off too)
+  BandLimitReport band_limit;      // the anti-alias filter (applied = false when off)
+  double band_limit_s = 0;         // time of the anti-alias filter
   DenoiseReport denoise;
   double denoise_s = 0;            // time of the denoising
   SurfaceVelocity velocity;
 };
 
-SurfaceStage ComputeSurface(const VelocityOptions& o, GridRecord* eta) {
+SurfaceStage ComputeSurface(const VelocityOptions& o, const ResolvedBand& band, GridRecord* eta) {
   SurfaceStage r;
+  r.band = band;
   r.options.SetScheme(o.scheme);
   if (!o.time_derivative.empty()) r.options.time_derivative = ParseTimeDerivative(o.time_derivative, "--time-derivative");
   if (!o.space_derivative.empty())
     r.options.space_derivative = ParseSpaceDerivative(o.space_derivative, "--space-derivative");
   r.options.cutoff_hz = o.cutoff_hz;
   r.options.nonlinear = !o.linear;
+  if (o.anti_alias) {
+    const auto tb = std::chrono::steady_clock::now();
+    r.band_limit = BandLimitEta(eta, band.k_max, band.omega_max);
+    r.band_limit_s = Seconds(tb);
+  }
   if (o.denoise != "off") {
     const auto td = std::chrono::steady_clock::now();
     DenoiseOptions dn;
-    if (o.denoise == "on") dn.min_relative_noise = 0;
+    if (o.denoise == "on" || o.denoise == "dispersion") dn.min_relative_noise = 0;
+    dn.shell_filter = o.denoise == "dispersion";
+    dn.current_max = o.current_max;
+    if (o.anti_alias) dn.k_max = band.k_max, dn.omega_max = band.omega_max;  // the floors from inside the band
     r.denoise = DenoiseEta(eta, dn);
     r.denoise_s = Seconds(td);
   }
@@ -216,6 +312,23 @@ struct Timings {
   double read = 0, surface = 0, fit = 0;
   double subsurface = 0, vtk = 0, figures = 0;  // the output stage: evaluation + velocity.nc, vtk/, figures/
 };
+
+// Which waves the velocities represent (velocity.nc's global attribute `band`).
+std::string BandText(const SurfaceStage& surface, bool anti_alias) {
+  const ResolvedBand& b = surface.band;
+  char t[512];
+  if (anti_alias)
+    std::snprintf(t, sizeof t,
+                  "waves with |k| <= %.6g rad/m and f <= %.6g Hz: eta was low-passed to this band (the anti-alias "
+                  "filter, %.3g of the grid's and the frame rate's Nyquist limits, deep water) before the velocities",
+                  b.k_max, b.f_max_hz(), b.fraction);
+  else
+    std::snprintf(t, sizeof t,
+                  "every wave of the record (anti-alias filter off), including any beyond the resolved band |k| <= "
+                  "%.6g rad/m, f <= %.6g Hz, which alias",
+                  b.k_max, b.f_max_hz());
+  return t;
+}
 
 // velocity.nc with its dimensions, coordinates, attributes and the surface velocities written;
 // u, v, w follow frame by frame.
@@ -259,6 +372,11 @@ void StartVelocityNc(NetcdfWriter& nc, const VelocityOptions& o, const EtaInput&
   nc.SetAttribute("", "lambda", solver.lambda());
   nc.SetAttribute("", "fit_level", o.solver.fit_level);
   nc.SetAttribute("", "sea_frame", "Z up, mean sea level Z = 0 (as the input)");
+  nc.SetAttribute("", "band_k_max_rad_m", surface.band.k_max);
+  nc.SetAttribute("", "band_f_max_hz", surface.band.f_max_hz());
+  nc.SetAttribute("", "band_fraction", surface.band.fraction);
+  nc.SetAttribute("", "anti_alias", o.anti_alias ? "on" : "off");
+  nc.SetAttribute("", "band", BandText(surface, o.anti_alias));
   nc.EndDefine();
   nc.Write("x", in.x);
   nc.Write("y", in.y);
@@ -277,25 +395,40 @@ struct FrameVelocity {
   const std::vector<float>* level[3] = {nullptr, nullptr, nullptr};  // u, v, w
 };
 
-// Relative RMSE against the truth per level (0 = surface, k + 1 = depths[k]) and component,
+// One level of the comparison: which estimate against which truth.
+struct MetricLevel {
+  std::string name;
+  int estimate = -1;             // -1: the surface velocities, k: depth level depths[k]
+  bool truth_surface = false;    // against the truth's u_s, v_s, w_s (z = eta)
+  int truth_level = -1;          // else against this index of the truth's z
+};
+
+// The levels compared (velocity.h): surface, z=0 when the truth has u_s and no depth 0 is asked
+// for, and each depth level the truth has.
+std::vector<MetricLevel> PlanMetricLevels(const Truth& truth, const std::vector<double>& depths) {
+  std::vector<MetricLevel> levels;
+  if (truth.has_surface) levels.push_back({"surface", -1, true, -1});
+  else if (truth.surface_level >= 0) levels.push_back({"surface", -1, false, truth.surface_level});
+  bool depth_zero = false;
+  for (int k = 0; k < int(depths.size()); ++k) {
+    depth_zero |= std::abs(depths[k]) < 1e-9;
+    char b[32];
+    std::snprintf(b, sizeof b, "z=%g", depths[k]);
+    for (size_t l = 0; l < truth.z.size(); ++l)
+      if (std::abs(truth.z[l] - depths[k]) < 1e-6) levels.push_back({b, k, false, int(l)});
+  }
+  if (truth.has_surface && truth.surface_level >= 0 && !depth_zero)
+    levels.push_back({"z=0", -1, false, truth.surface_level});
+  return levels;
+}
+
+// Relative RMSE against the truth per level and component (and of eta when the truth has it),
 // summed frame by frame.
 class TruthMetrics {
  public:
   TruthMetrics(const Truth& truth, const VelocityOptions& o, const EtaInput& in)
-      : truth_(truth), o_(o), in_(in), cells_(size_t(in.nx) * in.ny) {
-    const int nz = int(o.depths.size());
-    level_names_ = {"surface"};
-    for (double z : o.depths) {
-      char b[32];
-      std::snprintf(b, sizeof b, "z=%g", z);
-      level_names_.push_back(b);
-    }
-    m_.resize(nz + 1);
-    truth_level_.assign(nz + 1, -1);
-    truth_level_[0] = truth.surface_level;
-    for (int k = 0; k < nz; ++k)
-      for (size_t l = 0; l < truth.z.size(); ++l)
-        if (std::abs(truth.z[l] - o.depths[k]) < 1e-6) truth_level_[k + 1] = int(l);
+      : truth_(truth), o_(o), in_(in), cells_(size_t(in.nx) * in.ny), levels_(PlanMetricLevels(truth, o.depths)),
+        m_(levels_.size()) {
     interior_.assign(cells_, 0);
     for (int j = 0; j < in.ny; ++j)
       for (int i = 0; i < in.nx; ++i) {
@@ -307,40 +440,56 @@ class TruthMetrics {
   // Reads the truth of frame f.t and adds its errors.
   void AddFrame(const FrameVelocity& f) {
     const char* vol[3] = {"u", "v", "w"};
+    const char* surf[3] = {"u_s", "v_s", "w_s"};
     const GridRecord* sf[3] = {&f.surface->ux, &f.surface->uy, &f.surface->uz};
-    for (int level = 0; level < int(truth_level_.size()); ++level) {
-      if (truth_level_[level] < 0) continue;
+    const size_t t = size_t(in_.f0 + f.t), ny = size_t(in_.ny), nx = size_t(in_.nx);
+    for (size_t level = 0; level < levels_.size(); ++level) {
+      const MetricLevel& l = levels_[level];
       for (int c = 0; c < 3; ++c) {
-        const std::vector<float> want = truth_.nc->ReadSlabFloat(
-            vol[c], {size_t(in_.f0 + f.t), size_t(truth_level_[level]), 0, 0}, {1, 1, size_t(in_.ny), size_t(in_.nx)});
-        const float* got = level == 0 ? sf[c]->frame(f.t) : f.level[c]->data() + size_t(level - 1) * cells_;
+        const std::vector<float> want =
+            l.truth_surface ? truth_.nc->ReadSlabFloat(surf[c], {t, 0, 0}, {1, ny, nx})
+                            : truth_.nc->ReadSlabFloat(vol[c], {t, size_t(l.truth_level), 0, 0}, {1, 1, ny, nx});
+        const float* got = l.estimate < 0 ? sf[c]->frame(f.t) : f.level[c]->data() + size_t(l.estimate) * cells_;
         Accumulate(&m_[level][c], got, want);
       }
+    }
+    if (truth_.has_eta) {
+      // the eta the surface stage used: gap-filled, NaN again where the input was missing
+      std::vector<float> got(f.surface->eta_filled.frame(f.t), f.surface->eta_filled.frame(f.t) + cells_);
+      const uint8_t* missing = f.surface->missing.data() + size_t(f.t) * cells_;
+      for (size_t q = 0; q < cells_; ++q)
+        if (missing[q]) got[q] = NAN;
+      Accumulate(&eta_, got.data(), truth_.nc->ReadSlabFloat("eta", {t, 0, 0}, {1, ny, nx}));
     }
   }
 
   nlohmann::json ToJson() const {
-    nlohmann::json metrics;
+    nlohmann::json metrics = truth_.band;
     metrics["truth"] = fs::absolute(truth_.file).string();
-    metrics["definition"] =
+    metrics["definition"] = std::string(
         "relative RMSE sqrt(sum (a - a_true)^2 / sum a_true^2) over the selected frames; 'all': every cell in the truth "
-        "footprint; 'interior': cells >= metrics_margin_m from the grid edges; surface against the truth's z = 0";
+        "footprint; 'interior': cells >= metrics_margin_m from the grid edges; ") +
+        (truth_.has_surface ? "surface against the truth at z = eta (u_s, v_s, w_s), z=0 against its z = 0 level"
+                            : "surface against the truth's z = 0") +
+        (truth_.has_eta ? "; eta: the eta the velocities were computed from (after the anti-alias filter and the "
+                          "denoising) against the truth's eta"
+                        : "");
     metrics["metrics_margin_m"] = o_.metrics_margin;
-    for (int level = 0; level < int(truth_level_.size()); ++level) {
-      if (truth_level_[level] < 0) continue;
+    const char* cn[3] = {"u", "v", "w"};
+    for (size_t level = 0; level < levels_.size(); ++level) {
       nlohmann::json l;
-      const char* cn[3] = {"u", "v", "w"};
-      for (int c = 0; c < 3; ++c) {
-        const Metric& mm = m_[level][c];
-        l[cn[c]] = {{"all", mm.Rel()}, {"interior", mm.RelInterior()},
-                    {"rms_truth", mm.n ? std::sqrt(mm.r2 / mm.n) : 0.0}};
-      }
-      metrics["levels"][level_names_[level]] = l;
+      for (int c = 0; c < 3; ++c) l[cn[c]] = MetricJson(m_[level][c]);
+      metrics["levels"][levels_[level].name] = l;
     }
+    if (truth_.has_eta) metrics["eta"] = MetricJson(eta_);
     return metrics;
   }
 
  private:
+  static nlohmann::json MetricJson(const Metric& mm) {
+    return {{"all", mm.Rel()}, {"interior", mm.RelInterior()}, {"rms_truth", mm.n ? std::sqrt(mm.r2 / mm.n) : 0.0}};
+  }
+
   void Accumulate(Metric* mm, const float* got, const std::vector<float>& want) const {
     for (size_t q = 0; q < cells_; ++q) {
       if (!truth_.valid[q] || !std::isfinite(got[q]) || !std::isfinite(want[q])) continue;
@@ -354,10 +503,10 @@ class TruthMetrics {
   const VelocityOptions& o_;
   const EtaInput& in_;
   const size_t cells_;
-  std::vector<std::string> level_names_;
-  std::vector<int> truth_level_;        // per level, index in the truth's z or -1
+  const std::vector<MetricLevel> levels_;
   std::vector<uint8_t> interior_;       // (y, x), 1 if >= metrics_margin from the edges
-  std::vector<std::array<Metric, 3>> m_;
+  std::vector<std::array<Metric, 3>> m_;  // per level, u, v, w
+  Metric eta_;
 };
 
 // The frames of the figures (instants spread over the record) and their scales.
@@ -499,7 +648,8 @@ nlohmann::json MakeSummary(const VelocityOptions& o, const EtaInput& in, const S
   s["input"] = fs::absolute(o.eta_file).string();
   s["frames"] = {{"first", in.f0}, {"end", in.f1}, {"count", in.nt}, {"dt_s", in.dt}};
   s["grid"] = {{"nx", in.nx}, {"ny", in.ny}, {"dx_m", in.dx}, {"dy_m", in.dy},
-               {"missing_fraction", double(in.missing) / in.eta.data.size()}};
+               {"missing_fraction", double(in.missing) / in.eta.data.size()},
+               {"eta_std_gap_fraction", double(in.std_gaps) / in.eta.data.size()}};
   s["surface"] = {{"theory", o.linear ? "linear" : "nonlinear"},
                   {"time_derivative", ToString(surface.options.time_derivative)},
                   {"space_derivative", ToString(surface.options.space_derivative)},
@@ -507,6 +657,15 @@ nlohmann::json MakeSummary(const VelocityOptions& o, const EtaInput& in, const S
                   {"peak_frequency_hz", surface.velocity.peak_hz},
                   {"cutoff_rule", o.cutoff_hz > 0 ? "given (--cutoff-hz)" : "max(2 / T_record, 0.1 f_p)"},
                   {"filter", "H(f) = r^8 / (1 + r^8), r = f / f_c"}};
+  const ResolvedBand& band = surface.band;
+  s["band"] = {{"k_max_rad_m", band.k_max},
+               {"f_max_hz", band.f_max_hz()},
+               {"fraction", band.fraction},
+               {"applied", o.anti_alias},
+               {"variance_removed", surface.band_limit.variance_removed},
+               {"rule", "k_max = min(fraction pi / max(dx, dy), k(omega_max)), omega_max = fraction pi / dt (deep "
+                        "water); anti-alias filter: 3D DCT coefficients beyond |k| > k_max or omega > omega_max set to 0"},
+               {"seconds", surface.band_limit_s}};
   s["denoise"] = {{"method", o.denoise}};
   const DenoiseReport& dn = surface.denoise;
   if (o.denoise != "off")
@@ -516,6 +675,7 @@ nlohmann::json MakeSummary(const VelocityOptions& o, const EtaInput& in, const S
                          {"noise_sigma_m", dn.noise_sigma_m},
                          {"variance_removed", dn.variance_removed},
                          {"k_half_gain_rad_m", dn.k_half_gain_rad_m},
+                         {"shell_fraction_kept", dn.shell_fraction_kept},
                          {"rule", "3D DCT, gain max(0, 1 - N/S) per (|k|, omega) bin; N(|k|) from the cells off the "
                                   "dispersion shell (lower quartile / 0.1015), else the |k| >= 0.75 k_Nyquist plateau"},
                          {"seconds", surface.denoise_s}});
@@ -545,11 +705,15 @@ nlohmann::json RunVelocity(const VelocityOptions& o) {
   EtaInput in = ReadEta(o);
   tm.read = Seconds(t_start);
 
+  const ResolvedBand band = ResolvedBandOf(in.dx, in.dy, in.dt);
   Truth truth;
-  if (!o.truth.empty()) truth = OpenTruth(o.truth, in.ny, in.nx, in.f1);
+  if (!o.truth.empty()) {
+    truth = OpenTruth(o.truth, in.ny, in.nx, in.f1);
+    truth.band = TruthBandJson(*truth.nc, truth.file, band, o.anti_alias);
+  }
 
   auto t0 = std::chrono::steady_clock::now();
-  const SurfaceStage surface = ComputeSurface(o, &in.eta);
+  const SurfaceStage surface = ComputeSurface(o, band, &in.eta);
   tm.surface = Seconds(t0);
 
   t0 = std::chrono::steady_clock::now();
@@ -573,6 +737,63 @@ nlohmann::json RunVelocity(const VelocityOptions& o) {
   return s;
 }
 
+namespace {
+
+// The band line of FormatVelocitySummary ("" for a summary without `band`).
+std::string FormatBand(const nlohmann::json& s) {
+  if (!s.contains("band")) return "";
+  const nlohmann::json& b = s["band"];
+  char t[512];
+  if (b["applied"].get<bool>())
+    std::snprintf(t, sizeof t, "  band: |k| <= %.4g rad/m, f <= %.4g Hz (anti-alias filter on: %.3g%% of eta's variance "
+                  "removed)\n", b["k_max_rad_m"].get<double>(), b["f_max_hz"].get<double>(),
+                  100 * b["variance_removed"].get<double>());
+  else
+    std::snprintf(t, sizeof t, "  band: |k| <= %.4g rad/m, f <= %.4g Hz resolved; anti-alias filter off (every wave of "
+                  "the record kept)\n", b["k_max_rad_m"].get<double>(), b["f_max_hz"].get<double>());
+  return t;
+}
+
+// The metrics table of FormatVelocitySummary: the truth's band, one line per level, eta.
+std::string FormatMetrics(const nlohmann::json& m) {
+  char b[512];
+  std::string out;
+  if (m.contains("truth_band")) {
+    const bool full = m["truth_band"] == "full";
+    if (full || !m.contains("band_k_max_rad_m") || !m.contains("band_f_max_hz"))
+      std::snprintf(b, sizeof b, "  truth: %s band", m["truth_band"].get<std::string>().c_str());
+    else
+      std::snprintf(b, sizeof b, "  truth: %s band, |k| <= %.4g rad/m, f <= %.4g Hz",
+                    m["truth_band"].get<std::string>().c_str(), m["band_k_max_rad_m"].get<double>(),
+                    m["band_f_max_hz"].get<double>());
+    out += b;
+    if (m.contains("unresolved_velocity_variance_fraction")) {
+      std::snprintf(b, sizeof b, " (%.3g%% of the sea's surface-velocity variance outside it)",
+                    100 * m["unresolved_velocity_variance_fraction"].get<double>());
+      out += b;
+    }
+    out += m.value("band_mismatch", false) ? " -- not the band of this run (band_mismatch, see the warning)\n" : "\n";
+  }
+  std::snprintf(b, sizeof b, "  relative RMSE vs truth (all cells / >= %g m from the edges):\n",
+                m["metrics_margin_m"].get<double>());
+  out += b;
+  if (m.contains("levels"))
+    for (const auto& [name, l] : m["levels"].items()) {
+      std::snprintf(b, sizeof b, "    %-9s U_x %.3f / %.3f   U_y %.3f / %.3f   U_z %.3f / %.3f\n", name.c_str(),
+                    l["u"]["all"].get<double>(), l["u"]["interior"].get<double>(), l["v"]["all"].get<double>(),
+                    l["v"]["interior"].get<double>(), l["w"]["all"].get<double>(), l["w"]["interior"].get<double>());
+      out += b;
+    }
+  if (m.contains("eta")) {
+    std::snprintf(b, sizeof b, "    %-9s eta %.3f / %.3f\n", "eta", m["eta"]["all"].get<double>(),
+                  m["eta"]["interior"].get<double>());
+    out += b;
+  }
+  return out;
+}
+
+}  // namespace
+
 std::string FormatVelocitySummary(const nlohmann::json& s) {
   char b[512];
   std::string out;
@@ -580,6 +801,7 @@ std::string FormatVelocitySummary(const nlohmann::json& s) {
                 s["frames"]["dt_s"].get<double>(), s["grid"]["nx"].get<int>(), s["grid"]["ny"].get<int>(),
                 s["grid"]["dx_m"].get<double>());
   out += b;
+  out += FormatBand(s);
   std::snprintf(b, sizeof b, "  surface: %s, d/dt %s, grad %s, time-integral cut-off %.4g Hz (f_p %.3g Hz)\n",
                 s["surface"]["theory"].get<std::string>().c_str(), s["surface"]["time_derivative"].get<std::string>().c_str(),
                 s["surface"]["space_derivative"].get<std::string>().c_str(),
@@ -594,17 +816,7 @@ std::string FormatVelocitySummary(const nlohmann::json& s) {
                 s["timings_s"]["total"].get<double>(), s["timings_s"]["surface"].get<double>(),
                 s["timings_s"]["fit"].get<double>(), s["timings_s"]["subsurface_and_write"].get<double>());
   out += b;
-  if (s.contains("metrics")) {
-    std::snprintf(b, sizeof b, "  relative RMSE vs truth (all cells / >= %g m from the edges):\n",
-                  s["metrics"]["metrics_margin_m"].get<double>());
-    out += b;
-    for (const auto& [name, l] : s["metrics"]["levels"].items()) {
-      std::snprintf(b, sizeof b, "    %-9s U_x %.3f / %.3f   U_y %.3f / %.3f   U_z %.3f / %.3f\n", name.c_str(),
-                    l["u"]["all"].get<double>(), l["u"]["interior"].get<double>(), l["v"]["all"].get<double>(),
-                    l["v"]["interior"].get<double>(), l["w"]["all"].get<double>(), l["w"]["interior"].get<double>());
-      out += b;
-    }
-  }
+  if (s.contains("metrics")) out += FormatMetrics(s["metrics"]);
   return out;
 }
 

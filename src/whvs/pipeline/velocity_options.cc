@@ -56,10 +56,23 @@ OptionTable<VelocityOptions> MakeVelocityOptionTable() {
            WHVS_FIELD(linear))
       .Add({"cutoff_hz", "--cutoff-hz", "time-integral high-pass cut-off, Hz (0 = max(2/T_record, 0.1 f_p))", ""},
            WHVS_FIELD(cutoff_hz))
+      .Add({"anti_alias", "--anti-alias,!--no-anti-alias",
+            "low-pass eta to the band the grid and frame rate resolve (|k| <= 0.8 pi / max(dx, dy) and k(0.8 f_Nyquist), "
+            "f <= 0.8 f_Nyquist) before everything else: on (default; --anti-alias=off or --no-anti-alias turns it off)",
+            ""},
+           WHVS_FIELD(anti_alias))
       .Add({"denoise", "--denoise",
             "eta low-pass before the derivatives (Wiener gain in (k, omega), noise floor measured off the dispersion "
-            "shell): auto (applied if the noise is >= 5% of std(eta)), on, off", ""},
+            "shell): auto (applied if the noise is >= 5% of std(eta)), on, off, or dispersion (the Wiener gain, then "
+            "only the dispersion shell)", ""},
            WHVS_FIELD(denoise))
+      .Add({"current_max", "--current-max",
+            "--denoise dispersion: largest current speed whose Doppler shift the shell must keep, m/s", ""},
+           WHVS_FIELD(current_max))
+      .Add({"eta_std_gap", "--eta-std-gap",
+            "treat cells whose eta_std is above this multiple of the record's median as gaps (0 = off; needs eta_std "
+            "in the eta.nc)", ""},
+           WHVS_FIELD(eta_std_gap))
       .Add({"solver", "--solver", SolverHelp(), ""}, WHVS_FIELD(solver.solver))
       .Include(MakeNetworkTable(), WHVS_FIELD(solver.network), "net_")
       .Add({"lambda_", "--lambda", "Tikhonov weight of Eq. (5) (< 0: chosen by GCV)", ""}, WHVS_FIELD(solver.lambda))

@@ -13,7 +13,8 @@ TEST(VelocityOptionTable, HasAnOptionForEveryField) {
   // The fields of VelocityOptions in their order; solver: PotentialSolverOptions (lambda is the
   // Python keyword lambda_), then its NetworkSolverOptions (net_*).
   ExpectKeys(VelocityOptionTable(),
-             {"eta", "out", "depths", "scheme", "time_derivative", "space_derivative", "linear", "cutoff_hz", "denoise",
+             {"eta", "out", "depths", "scheme", "time_derivative", "space_derivative", "linear", "cutoff_hz", "anti_alias", "denoise",
+              "current_max", "eta_std_gap",
               // solver
               "solver", "lambda_", "fit_level", "eta_iterations", "gcv_frames", "horizontal_weight", "edge_mode",
               "edge_band",
@@ -23,6 +24,22 @@ TEST(VelocityOptionTable, HasAnOptionForEveryField) {
               // the rest
               "truth", "metrics_margin", "vtk", "vtk_every", "figures", "frames", "overwrite"});
   ExpectHelpAndDistinctFlags(VelocityOptionTable());
+}
+
+// The anti-alias filter is on by default, recorded in the settings, and has both flags: a
+// bool flag set by --anti-alias (or --anti-alias=off) and cleared by --no-anti-alias.
+TEST(VelocityOptionTable, AntiAliasIsOnByDefaultWithAFlagEachWay) {
+  VelocityOptions o;
+  EXPECT_TRUE(o.anti_alias);
+  EXPECT_EQ(OptionsJson(VelocityOptionTable(), o).at("anti_alias"), true);
+  const Option<VelocityOptions>* a = VelocityOptionTable().Find("anti_alias");
+  ASSERT_NE(a, nullptr);
+  EXPECT_EQ(OptionFlagName(a->info), "--anti-alias");
+  EXPECT_NE(a->info.flag.find("!--no-anti-alias"), std::string::npos);
+  EXPECT_TRUE(a->info.recorded);
+  *std::get<bool*>(a->ref(o)) = false;
+  EXPECT_FALSE(o.anti_alias);
+  EXPECT_EQ(OptionsJson(VelocityOptionTable(), o).at("anti_alias"), false);
 }
 
 TEST(VelocityOptionTable, DepthsAreAList) {

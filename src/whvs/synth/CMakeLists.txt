@@ -1,9 +1,10 @@
 # The synthetic sea: spectra, FFT cascades, scene and its solid objects, stereo renderer, occlusion masks.
 whvs_library(synth
-  SOURCES spectrum.cc sea_surface.cc scene.cc objects.cc renderer.cc sensor_effects.cc occlusion.cc
+  SOURCES spectrum.cc bound_waves.cc sea_surface.cc scene.cc objects.cc renderer.cc sensor_effects.cc occlusion.cc
   DEPS whvs_core whvs_camera whvs_waves PkgConfig::FFTW3F OpenMP::OpenMP_CXX Eigen3::Eigen ${OpenCV_LIBS})
 
 whvs_test(spectrum_test spectrum_test.cc whvs_synth)
+whvs_test(bound_waves_test bound_waves_test.cc whvs_synth)
 whvs_test(sea_surface_test sea_surface_test.cc whvs_synth whvs_waves)
 whvs_test(renderer_test renderer_test.cc whvs_synth)
 whvs_test(occlusion_test occlusion_test.cc whvs_synth)

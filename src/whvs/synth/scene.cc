@@ -409,6 +409,7 @@ Scene SceneFromJson(const nlohmann::json& j, const Scene& base, const std::strin
     o.Get("roughness_b", &s.sea.roughness_b);
     o.Get("k_cutoff", &s.sea.k_cutoff);
     o.Get("second_order", &s.sea.second_order);
+    o.Get("second_order_waves", &s.sea.second_order_waves);
   }
   if (top.Has("rig")) {
     ObjectReader o(top.Sub("rig"), top.Path("rig"));
@@ -558,7 +559,8 @@ nlohmann::json SceneToJson(const Scene& s) {
               {"tail_start_kp", s.sea.tail_start_kp},
               {"roughness_b", s.sea.roughness_b},
               {"k_cutoff", s.sea.k_cutoff},
-              {"second_order", s.sea.second_order}};
+              {"second_order", s.sea.second_order},
+              {"second_order_waves", s.sea.second_order_waves}};
   const auto& r = s.rig;
   j["rig"] = {{"width", r.width},
               {"height", r.height},

@@ -27,29 +27,31 @@
 // (cos-2s with s = 1): short waves are spread much more broadly than the peak (half-power
 // at +-90 degrees). Everything above k_cutoff is zero.
 //
-// SECOND ORDER (second_order = true), coarse cascade only, using the deep-water COLLINEAR
-// kernels of Longuet-Higgins (1963): with a_i, psi_i the amplitudes and phases of the linear
-// components,
-//   eta2 = sum_ij a_i a_j [ (k_i + k_j) / 4 cos(psi_i + psi_j) - |k_i - k_j| / 4 cos(psi_i - psi_j) ].
-// The sum-frequency part is evaluated exactly by FFT as eta2+ = 1/2 Re[Z_k Z] with the
-// one-sided (non-Hermitian) fields Z = IFFT(A e^{-iwt}) (Re Z = eta) and
-// Z_k = IFFT(|k| A e^{-iwt}); for one wave it is Stokes' 1/2 k a^2 cos 2 psi. The
-// difference-frequency part (set-down under groups) splits the components into M = 8 |k|
-// bands of equal energy with fields Z_b and band-centre (energy-weighted) wavenumbers kb:
-//   eta2- = -1/4 sum_b sum_b' |kb - kb'| Re[Z_b conj(Z_b')]   (pairs within a band: 0).
-// The mean of eta2 over the grid is removed (the mean level stays Z = 0), and the slopes of
-// eta2 are 4th-order central differences on the periodic grid (error (k dx)^4 / 30), rotated
-// into the sea frame. Products of two band-limited fields stay inside the grid's band
-// because k_max <= Nyquist / 2 (no aliasing). The kernels are exact for unidirectional deep
-// water; they are inaccurate in finite depth (kh < ~1, where the true kernels grow and the
-// set-down changes sign behaviour) and for broad directional spreading (crossing waves have
-// smaller sum-kernels and the collinear ones overestimate them; opposing pairs are wrong),
-// and the band-centre approximation smears the difference term when a band is wide. Only
-// eta and its slopes get the bound waves; velocities and d eta / dt stay linear.
+// SECOND ORDER (second_order = true), coarse cascade only: the bound waves of the
+// `second_order_waves` most energetic coarse components (bound_waves.h: the full second-order
+// solution for any spreading and depth, eta2, d eta2 / dt and the potential phi2), added to
+// the coarse cascade's spectra at their lattice cells K = k_m +- k_n before the inverse FFTs,
+// so eta, its slopes, d eta / dt and the velocities all include them, with exact spectral
+// derivatives. Bound waves beyond the coarse grid's Nyquist are dropped (none while the coarse
+// band ends at <= half of it, as the default's does).
 //
-// VELOCITIES (linear): u_h = Re sum A w k^ cosh(k(z+h))/sinh(kh) e^{i psi},
-// w = Re sum (-i) A w sinh(k(z+h))/sinh(kh) e^{i psi} (deep: e^{kz}), computed on the cascade
-// grids per prepared depth with the same packing trick.
+// BAND LIMIT (band_k_max, band_omega_max > 0): free components with |k| > band_k_max or
+// w > band_omega_max are not synthesized, and bound waves with |K| or |Omega| beyond them are
+// dropped; the phases of the rest are those of the unlimited sea (drawn per grid cell), so a
+// band-limited sea is exactly the resolved part of the unlimited one (the ground truth that
+// `whvs synth` writes for gridded records, waves/resolved_band.h).
+//
+// VELOCITIES: u_h = Re sum A w k^ cosh(k(z+h))/sinh(kh) e^{i psi},
+// w = Re sum (-i) A w sinh(k(z+h))/sinh(kh) e^{i psi} (deep: e^{kz}), plus grad phi2 of the
+// bound waves, computed on the cascade grids per prepared depth with the same packing trick.
+// At the free surface: u(eta) = u(0) + eta du1/dz(0), second order in steepness (du1/dz(0) =
+// Re sum A w k k^ e^{i psi} horizontally, Re sum (-i) A w k / tanh(kh) e^{i psi} vertically;
+// the z-derivative of the bound waves' velocity would be third order). With bound waves the
+// Taylor term eta1 du1/dz is that of the interacting waves only, like the bound waves
+// themselves: the second-order velocity of a pair of waves (its Taylor term plus its bound
+// waves' velocity, of the same size for a short wave riding a long one) is kept whole or left
+// out whole, so the truth is the second-order solution of the interacting waves with the
+// others added linearly.
 //
 // EVALUATION: Catmull-Rom bicubic on cascade 0, bilinear on the others; positions are mapped
 // with one rotation, a multiply, an integer floor and power-of-two masks (no fmod), and the
@@ -72,12 +74,12 @@
 
 #include "whvs/core/error.h"
 #include "whvs/core/fftw_planner.h"
+#include "whvs/synth/bound_waves.h"
 
 namespace whvs {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr int kSecondOrderBands = 8;
 
 using cfloat = std::complex<float>;
 
@@ -373,6 +375,7 @@ struct Cascade {
 
 struct VelocityLevel {
   double z = 0;
+  bool dz = false;                        // the z-derivative of the linear velocities (at z = 0)
   std::vector<std::vector<float>> grids;  // per cascade: 4 n^2 (u, v, w, 0); empty = skipped
 };
 
@@ -405,6 +408,12 @@ void SeaOptions::Check() const {
   WHVS_CHECK(std::isfinite(roughness_b) && roughness_b >= 0 && roughness_b <= 0.1,
              "sea.roughness_b: must be in [0, 0.1], got ", roughness_b);
   WHVS_CHECK(std::isfinite(k_cutoff) && k_cutoff > 0, "sea.k_cutoff: must be > 0 rad/m, got ", k_cutoff);
+  WHVS_CHECK(second_order_waves >= 1 && second_order_waves <= 65535,
+             "sea.second_order_waves: must be in [1, 65535], got ", second_order_waves);
+  WHVS_CHECK(std::isfinite(band_k_max) && band_k_max >= 0, "sea band_k_max: must be >= 0 rad/m (0 = no limit), got ",
+             band_k_max);
+  WHVS_CHECK(std::isfinite(band_omega_max) && band_omega_max >= 0,
+             "sea band_omega_max: must be >= 0 rad/s (0 = no limit), got ", band_omega_max);
   const std::vector<CascadeOptions> cs = EffectiveCascades();
   WHVS_CHECK(!cs.empty() && cs.size() <= 8, "sea.cascades: must hold 1 to 8 cascades, got ", cs.size(),
              cascades.empty() ? " (default set with sea.k_cutoff = " : "",
@@ -443,6 +452,16 @@ void SeaOptions::Check() const {
 }
 
 // ---- implementation -----------------------------------------------------------------------
+namespace {
+
+// Whether a free wave of wavenumber k lies in the sea's band (band_k_max, band_omega_max).
+bool InBand(const SeaOptions& o, double k) {
+  if (o.band_k_max > 0 && k > o.band_k_max) return false;
+  return !(o.band_omega_max > 0) || DispersionOmega(k, o.depth) <= o.band_omega_max;
+}
+
+}  // namespace
+
 struct SeaSurface::Impl {
   SeaOptions options;
   SeaSpectrumModel model;
@@ -454,12 +473,14 @@ struct SeaSurface::Impl {
   bool coarse_active = false;
   double fine_bound = 0, max_abs = 0, max_slope = 0;
   std::vector<VelocityLevel> velocities;
-  // Second order (cascade 0).
-  std::vector<int> band_of;        // per component of cascade 0
-  std::vector<double> band_k;      // energy-weighted |k| per band
-  std::vector<int> bands_used;
-  std::vector<FftBuffer> so_buf;   // one per used band, then Z_k
-  std::vector<float> eta2;
+  // Second order (cascade 0): the bound waves, their FFT cells (of K and -K) and their
+  // one-sided spectra at the current time.
+  std::unique_ptr<BoundWaves> bound;
+  std::vector<std::pair<double, int32_t>> coarse_all;  // amplitude and cell of every coarse wave, band or not
+  double bound_retained = 0;
+  std::vector<int32_t> bound_idx, bound_midx;
+  std::vector<uint8_t> strong;     // per component of cascade 0: 1 if it is one of the interacting waves
+  BoundSpectra bound_now;
 
   // Whether the per-cascade jobs run in parallel: only when there is enough work (at least
   // two 512^2 grids); otherwise the OpenMP fork/join costs more than it saves, and much more
@@ -470,15 +491,18 @@ struct SeaSurface::Impl {
   ~Impl() {
     for (Cascade& c : cascades)
       for (FftBuffer& b : c.buf) b.Free();
-    for (FftBuffer& b : so_buf) b.Free();
   }
 
   void Build();
   void BuildCascade(int c);
   void RunJob(int c, int b);
-  void SecondOrder();
+  void BuildBoundWaves();
+  void AddBoundWaves(int b, cfloat* P) const;
+  void AddBoundVelocities(const VelocityLevel& level, int b, cfloat* P) const;
   void Bounds();
   void PrepareLevel(VelocityLevel* level);
+  Velocity EvaluateLevel(const VelocityLevel& level, double x, double y) const;
+  void EvaluateLevel4(const VelocityLevel& level, double x, double y, float* out) const;  // u, v, w, 4th slot
 };
 
 void SeaSurface::Impl::BuildCascade(int ci) {
@@ -499,6 +523,8 @@ void SeaSurface::Impl::BuildCascade(int ci) {
       const double f = model.F(kx, ky);
       if (!(f > 0)) continue;
       const double amp = std::sqrt(2 * f) * cs.dk;
+      if (ci == 0 && options.second_order) coarse_all.push_back({amp, jx * n + jy});
+      if (!InBand(options, k)) continue;
       const double phase = static_cast<double>(bits >> 11) * 0x1.0p-53 * 2 * kPi;
       Component comp;
       comp.idx = jx * n + jy;
@@ -547,6 +573,8 @@ void SeaSurface::Impl::Build() {
     Cascade& cs = cascades[c];
     const int64_t mask = cs.n - 1;
     const int32_t idx = static_cast<int32_t>((ix & mask) * cs.n + (iy & mask));
+    if (c == 0 && options.second_order) coarse_all.push_back({std::abs(w.amplitude), idx});
+    if (!InBand(options, std::hypot(w.kx, w.ky))) continue;
     const std::complex<double> a(w.amplitude * std::cos(w.phase), w.amplitude * std::sin(w.phase));
     auto it = std::find_if(cs.comps.begin(), cs.comps.end(), [&](const Component& x) { return x.idx == idx; });
     if (it != cs.comps.end()) {
@@ -581,42 +609,7 @@ void SeaSurface::Impl::Build() {
   for (int c : active) cells += static_cast<double>(cascades[c].n) * cascades[c].n;
   parallel = cells >= 2.0 * 512 * 512;
 
-  if (options.second_order && coarse_active) {
-    // Equal-energy |k| bands over the coarse components (ties broken by cell index).
-    const std::vector<Component>& comps = cascades[0].comps;
-    std::vector<int> order(comps.size());
-    std::iota(order.begin(), order.end(), 0);
-    std::sort(order.begin(), order.end(), [&](int a, int b) {
-      return comps[a].k != comps[b].k ? comps[a].k < comps[b].k : comps[a].idx < comps[b].idx;
-    });
-    double total = 0;
-    for (const Component& c : comps) total += std::norm(c.a);
-    band_of.assign(comps.size(), 0);
-    std::vector<double> e(kSecondOrderBands, 0.0), ek(kSecondOrderBands, 0.0);
-    double cum = 0;
-    for (int i : order) {
-      const int b = std::min(kSecondOrderBands - 1, static_cast<int>(kSecondOrderBands * cum / total));
-      band_of[i] = b;
-      cum += std::norm(comps[i].a);
-      e[b] += std::norm(comps[i].a);
-      ek[b] += std::norm(comps[i].a) * comps[i].k;
-    }
-    band_k.assign(kSecondOrderBands, 0.0);
-    std::vector<int> slot(kSecondOrderBands, -1);
-    for (int b = 0; b < kSecondOrderBands; ++b) {
-      if (!(e[b] > 0)) continue;
-      band_k[b] = ek[b] / e[b];
-      slot[b] = static_cast<int>(bands_used.size());
-      bands_used.push_back(b);
-    }
-    for (int& b : band_of) b = slot[b];  // now the index into bands_used / so_buf
-    std::vector<double> used_k;
-    for (int b : bands_used) used_k.push_back(band_k[b]);
-    band_k = used_k;
-    so_buf.resize(bands_used.size() + 1);
-    for (FftBuffer& b : so_buf) b.Allocate(cascades[0].n);
-    eta2.assign(static_cast<size_t>(cascades[0].n) * cascades[0].n, 0.0f);
-  }
+  if (options.second_order && coarse_active) BuildBoundWaves();
 }
 
 void SeaSurface::Impl::RunJob(int ci, int b) {
@@ -641,6 +634,7 @@ void SeaSurface::Impl::RunJob(int ci, int b) {
       P[c.midx] -= Mul(std::conj(g), f);
     }
   }
+  if (ci == 0 && bound) AddBoundWaves(b, P);
   cs.buf[b].Execute();
   float* G = cs.grid.data() + 2 * b;
   for (size_t p = 0; p < nn; ++p) {
@@ -649,63 +643,94 @@ void SeaSurface::Impl::RunJob(int ci, int b) {
   }
 }
 
-void SeaSurface::Impl::SecondOrder() {
-  Cascade& cs = cascades[0];
+void SeaSurface::Impl::BuildBoundWaves() {
+  const Cascade& cs = cascades[0];
   const int n = cs.n;
-  const size_t nn = static_cast<size_t>(n) * n;
-  const int nb = static_cast<int>(bands_used.size());
-#pragma omp parallel for schedule(dynamic, 1) if (n >= 512)
-  for (int j = 0; j <= nb; ++j) {
-    cfloat* P = so_buf[j].c();
-    std::memset(static_cast<void*>(P), 0, nn * sizeof(cfloat));
-    for (size_t i = 0; i < cs.comps.size(); ++i) {
-      if (j < nb && band_of[i] != j) continue;
-      const cfloat a = 2.0f * cs.half[i];  // A e^{-i w t}
-      P[cs.comps[i].idx] += j < nb ? a : cs.comps[i].k * a;
-    }
-    so_buf[j].Execute();
+  // The interacting waves: the strongest of the unlimited sea (ties by cell), so that a
+  // band-limited sea binds the same waves as the unlimited one within its band.
+  std::sort(coarse_all.begin(), coarse_all.end(),
+            [](const auto& a, const auto& b) { return a.first != b.first ? a.first > b.first : a.second < b.second; });
+  std::vector<int32_t> strongest;
+  for (size_t i = 0; i < coarse_all.size() && i < static_cast<size_t>(options.second_order_waves); ++i)
+    strongest.push_back(coarse_all[i].second);
+  std::sort(strongest.begin(), strongest.end());
+  std::vector<FreeWave> waves;
+  double kept = 0, all = 0;
+  strong.assign(cs.comps.size(), 0);
+  for (size_t i = 0; i < cs.comps.size(); ++i) {
+    const Component& c = cs.comps[i];
+    all += std::norm(c.a);
+    if (!std::binary_search(strongest.begin(), strongest.end(), c.idx)) continue;
+    strong[i] = 1;
+    kept += std::norm(c.a);
+    const int jx = c.idx / n, jy = c.idx % n;  // the buffer is transposed: idx = jx n + jy
+    FreeWave w;
+    w.ix = jx < n / 2 ? jx : jx - n;
+    w.iy = jy < n / 2 ? jy : jy - n;
+    w.kx = c.kx, w.ky = c.ky, w.omega = c.omega, w.a = c.a;
+    waves.push_back(w);
   }
-  std::vector<const cfloat*> Z(nb);
-  for (int j = 0; j < nb; ++j) Z[j] = so_buf[j].c();
-  const cfloat* Zk = so_buf[nb].c();
-  double sum = 0;
-#pragma omp parallel for reduction(+ : sum) schedule(static) if (n >= 512)
-  for (int64_t p = 0; p < static_cast<int64_t>(nn); ++p) {
-    cfloat z(0, 0);
-    for (int j = 0; j < nb; ++j) z += Z[j][p];
-    double e2 = 0.5 * (static_cast<double>(Zk[p].real()) * z.real() - static_cast<double>(Zk[p].imag()) * z.imag());
-    for (int j = 0; j < nb; ++j) {
-      const cfloat zj = Z[j][p];
-      for (int l = j + 1; l < nb; ++l) {
-        const cfloat zl = Z[l][p];
-        e2 -= 0.5 * std::abs(band_k[j] - band_k[l]) *
-              (static_cast<double>(zj.real()) * zl.real() + static_cast<double>(zj.imag()) * zl.imag());
-      }
-    }
-    eta2[p] = static_cast<float>(e2);
-    sum += e2;
-  }
-  const float mean = static_cast<float>(sum / nn);
+  BoundWaveOptions bo;
+  bo.max_waves = options.second_order_waves;
+  bo.depth = options.depth;
+  bo.g = kGravity;
+  if (options.band_k_max > 0) bo.k_max = options.band_k_max;
+  if (options.band_omega_max > 0) bo.omega_max = options.band_omega_max;
+  bound = std::make_unique<BoundWaves>(waves, n / 2, bo);
+  bound_retained = all > 0 ? kept / all : 0.0;
+  coarse_all.clear();
+  coarse_all.shrink_to_fit();
   const int64_t mask = n - 1;
-  const float inv12dx = static_cast<float>(1.0 / (12 * cs.dx));
-  const float cr = static_cast<float>(cs.cr), sr = static_cast<float>(cs.sr);
-  float* G = cs.grid.data();
-  const float* E = eta2.data();
-#pragma omp parallel for schedule(static) if (n >= 512)
-  for (int jy = 0; jy < n; ++jy) {
-    const float* rm2 = E + ((jy - 2) & mask) * n;
-    const float* rm1 = E + ((jy - 1) & mask) * n;
-    const float* r0 = E + jy * static_cast<int64_t>(n);
-    const float* rp1 = E + ((jy + 1) & mask) * n;
-    const float* rp2 = E + ((jy + 2) & mask) * n;
-    for (int jx = 0; jx < n; ++jx) {
-      const float gx = (-r0[(jx + 2) & mask] + 8 * r0[(jx + 1) & mask] - 8 * r0[(jx - 1) & mask] +
-                        r0[(jx - 2) & mask]) * inv12dx;
-      const float gy = (-rp2[jx] + 8 * rp1[jx] - 8 * rm1[jx] + rm2[jx]) * inv12dx;
-      float* cell = G + 4 * (static_cast<int64_t>(jy) * n + jx);
-      cell[0] += r0[jx] - mean;
-      cell[1] += cr * gx - sr * gy;
-      cell[2] += sr * gx + cr * gy;
+  for (const BoundCell& c : bound->cells()) {
+    bound_idx.push_back(static_cast<int32_t>((c.ix & mask) * n + (c.iy & mask)));
+    bound_midx.push_back(static_cast<int32_t>(((-c.ix) & mask) * n + ((-c.iy) & mask)));
+  }
+}
+
+// The bound waves into the packed spectrum P of job b (as RunJob's linear part: b = 0 holds
+// eta + i eta_X, b = 1 eta_Y + i deta_dt). A real field Re sum f e^{iK.x} has the half
+// coefficient f / 2 at K and its conjugate at -K.
+void SeaSurface::Impl::AddBoundWaves(int b, cfloat* P) const {
+  const std::vector<BoundCell>& cells = bound->cells();
+  for (size_t c = 0; c < cells.size(); ++c) {
+    const cfloat h = 0.5f * bound_now.eta[c];
+    const float kx = static_cast<float>(cells[c].kx), ky = static_cast<float>(cells[c].ky);
+    if (b == 0) {
+      P[bound_idx[c]] += Mul(h, cfloat(1.0f - kx, 0.0f));
+      P[bound_midx[c]] += Mul(std::conj(h), cfloat(1.0f + kx, 0.0f));
+    } else {
+      const cfloat ht = 0.5f * bound_now.eta_t[c];
+      P[bound_idx[c]] += Mul(h, cfloat(0.0f, ky)) + Mul(ht, cfloat(0.0f, 1.0f));
+      P[bound_midx[c]] += Mul(std::conj(h), cfloat(0.0f, -ky)) + Mul(std::conj(ht), cfloat(0.0f, 1.0f));
+    }
+  }
+}
+
+// grad phi2 at level z into the packed spectrum P (b = 0: u + i v, b = 1: w), with the
+// profiles cosh(|K|(z+h))/cosh(|K|h) (horizontal) and sinh(|K|(z+h))/cosh(|K|h) (vertical).
+void SeaSurface::Impl::AddBoundVelocities(const VelocityLevel& level, int b, cfloat* P) const {
+  const bool deep = !(options.depth > 0) || !std::isfinite(options.depth);
+  const double h = options.depth, z = level.z;
+  const std::vector<BoundCell>& cells = bound->cells();
+  for (size_t c = 0; c < cells.size(); ++c) {
+    const double K = std::hypot(cells[c].kx, cells[c].ky);
+    double fc, fs;
+    if (deep) {
+      fc = fs = std::exp(K * z);
+    } else {
+      const double e1 = std::exp(K * z), e2 = std::exp(-K * (z + 2 * h)), d = 1 + std::exp(-2 * K * h);
+      fc = (e1 + e2) / d;
+      fs = (e1 - e2) / d;
+    }
+    const cfloat hp = 0.5f * bound_now.phi[c];
+    if (b == 0) {  // u + i v = (i K_x + i (i K_y)) f_c phi
+      const float ux = static_cast<float>(cells[c].kx * fc), uy = static_cast<float>(cells[c].ky * fc);
+      P[bound_idx[c]] += Mul(hp, cfloat(-uy, ux));
+      P[bound_midx[c]] += Mul(std::conj(hp), cfloat(uy, -ux));
+    } else {  // w = |K| f_s phi
+      const float fw = static_cast<float>(K * fs);
+      P[bound_idx[c]] += fw * hp;
+      P[bound_midx[c]] += fw * std::conj(hp);
     }
   }
 }
@@ -768,6 +793,7 @@ void SeaSurface::Impl::PrepareLevel(VelocityLevel* level) {
   for (int b = 0; b < 2; ++b)
     for (int c : active) {
       if (z < 0 && std::exp(cascades[c].opt.k_min * z) < 1e-6) continue;
+      if (level->dz && bound && c != 0) continue;  // the Taylor term of the interacting waves only (see .h)
       jobs.push_back({c, b});
       if (b == 0) level->grids[c].assign(static_cast<size_t>(cascades[c].n) * cascades[c].n * 4, 0.0f);
     }
@@ -778,7 +804,9 @@ void SeaSurface::Impl::PrepareLevel(VelocityLevel* level) {
     const size_t nn = static_cast<size_t>(cs.n) * cs.n;
     cfloat* P = cs.buf[b].c();
     std::memset(static_cast<void*>(P), 0, nn * sizeof(cfloat));
+    const bool strong_only = level->dz && bound && ci == 0;
     for (size_t i = 0; i < cs.comps.size(); ++i) {
+      if (strong_only && !strong[i]) continue;
       const Component& c = cs.comps[i];
       const double k = c.k;
       double ch, sh;  // cosh(k(z+h))/sinh(kh), sinh(k(z+h))/sinh(kh), overflow-free
@@ -788,6 +816,11 @@ void SeaSurface::Impl::PrepareLevel(VelocityLevel* level) {
         const double e1 = std::exp(k * z), e2 = std::exp(-k * (z + 2 * h)), d = 1 - std::exp(-2 * k * h);
         ch = (e1 + e2) / d;
         sh = (e1 - e2) / d;
+      }
+      if (level->dz) {  // d/dz of the profiles: k sinh(.)/sinh(kh) and k cosh(.)/sinh(kh)
+        std::swap(ch, sh);
+        ch *= k;
+        sh *= k;
       }
       const cfloat g = cs.half[i];
       if (b == 0) {  // u + i v
@@ -799,8 +832,13 @@ void SeaSurface::Impl::PrepareLevel(VelocityLevel* level) {
         const float fw = static_cast<float>(c.omega * sh);
         P[c.idx] += cfloat(g.imag() * fw, -g.real() * fw);   // -i fw g
         P[c.midx] += cfloat(g.imag() * fw, g.real() * fw);   // i fw conj(g)
+        if (strong_only) {  // the interacting waves' eta in the free imaginary part: i eta
+          P[c.idx] += cfloat(-g.imag(), g.real());
+          P[c.midx] += cfloat(g.imag(), g.real());
+        }
       }
     }
+    if (ci == 0 && bound && !level->dz) AddBoundVelocities(*level, b, P);
     cs.buf[b].Execute();
     float* G = level->grids[ci].data() + 2 * b;
     for (size_t p = 0; p < nn; ++p) {
@@ -837,13 +875,13 @@ void SeaSurface::SetTime(double t) {
                           static_cast<float>(0.5 * (a.imag() * co - a.real() * s)));
     }
   }
+  if (m.bound) m.bound->Evaluate(t, &m.bound_now);
   // Jobs ordered so that the two halves of one cascade's grid are not written concurrently.
   std::vector<std::pair<int, int>> jobs;
   for (int b = 0; b < 2; ++b)
     for (int c : m.active) jobs.push_back({c, b});
 #pragma omp parallel for schedule(dynamic, 1) if (m.parallel)
   for (int j = 0; j < static_cast<int>(jobs.size()); ++j) m.RunJob(jobs[j].first, jobs[j].second);
-  if (!m.so_buf.empty()) m.SecondOrder();
   m.Bounds();
 }
 
@@ -946,7 +984,7 @@ void SeaSurface::PrepareVelocities(const std::vector<double>& depths) {
   }
   for (double z : depths) {
     bool have = false;
-    for (const VelocityLevel& l : m.velocities) have = have || l.z == z;
+    for (const VelocityLevel& l : m.velocities) have = have || (l.z == z && !l.dz);
     if (have) continue;
     VelocityLevel level;
     level.z = z;
@@ -959,19 +997,57 @@ Velocity SeaSurface::EvaluateVelocity(double x, double y, double z) const {
   const Impl& m = *impl_;
   const VelocityLevel* level = nullptr;
   for (const VelocityLevel& l : m.velocities)
-    if (std::abs(l.z - z) <= 1e-9 * (1 + std::abs(z))) level = &l;
+    if (!l.dz && std::abs(l.z - z) <= 1e-9 * (1 + std::abs(z))) level = &l;
   WHVS_CHECK(level != nullptr, "SeaSurface::EvaluateVelocity: z = ", z,
              " m was not prepared at t = ", m.t, " s (call PrepareVelocities after SetTime)");
+  return m.EvaluateLevel(*level, x, y);
+}
+
+void SeaSurface::PrepareSurfaceVelocities() {
+  Impl& m = *impl_;
+  PrepareVelocities({0.0});
+  for (const VelocityLevel& l : m.velocities)
+    if (l.dz) return;
+  VelocityLevel level;
+  level.z = 0;
+  level.dz = true;
+  m.PrepareLevel(&level);
+  m.velocities.push_back(std::move(level));
+}
+
+Velocity SeaSurface::EvaluateSurfaceVelocity(double x, double y) const {
+  const Impl& m = *impl_;
+  const VelocityLevel *at0 = nullptr, *dz = nullptr;
+  for (const VelocityLevel& l : m.velocities) {
+    if (l.dz) dz = &l;
+    else if (l.z == 0) at0 = &l;
+  }
+  WHVS_CHECK(at0 && dz, "SeaSurface::EvaluateSurfaceVelocity: not prepared at t = ", m.t,
+             " s (call PrepareSurfaceVelocities after SetTime)");
+  const Velocity v0 = m.EvaluateLevel(*at0, x, y);
+  float d[4];
+  m.EvaluateLevel4(*dz, x, y, d);
+  const double eta = m.bound ? d[3] : Height(x, y);  // with bound waves: the interacting waves' eta
+  return {v0.u + eta * d[0], v0.v + eta * d[1], v0.w + eta * d[2]};
+}
+
+void SeaSurface::Impl::EvaluateLevel4(const VelocityLevel& level, double x, double y, float* out) const {
   V4 acc = Zero4();
-  for (int c : m.active) {
-    const std::vector<float>& g = level->grids[c];
+  for (int c : active) {
+    const std::vector<float>& g = level.grids[c];
     if (g.empty()) continue;
-    const Cascade& cs = m.cascades[c];
+    const Cascade& cs = cascades[c];
     const CellPos p = Locate(cs.map, x, y);
     acc = Add4(acc, c == 0 ? Bicubic4(g.data(), cs.map, p) : Bilinear4(g.data(), cs.map, p));
   }
-  alignas(16) float out[4];
-  Store4(out, acc);
+  alignas(16) float o[4];
+  Store4(o, acc);
+  std::copy(o, o + 4, out);
+}
+
+Velocity SeaSurface::Impl::EvaluateLevel(const VelocityLevel& level, double x, double y) const {
+  float out[4];
+  EvaluateLevel4(level, x, y, out);
   return {out[0], out[1], out[2]};
 }
 
@@ -992,6 +1068,24 @@ double SeaSurface::CascadeVariance(int c) const {
   for (const Component& comp : impl_->cascades[c].comps) v += 0.5 * std::norm(comp.a);
   return v;
 }
+
+double SeaSurface::SurfaceVelocityVariance() const {
+  const Impl& m = *impl_;
+  const bool deep = !(m.options.depth > 0) || !std::isfinite(m.options.depth);
+  double v = 0;
+  for (const Cascade& cs : m.cascades)
+    for (const Component& c : cs.comps) {
+      const double t = deep ? 1.0 : std::tanh(c.k * m.options.depth);
+      v += 0.5 * std::norm(c.a) * c.omega * c.omega * (1 / (t * t) + 1);
+    }
+  return v;
+}
+
+double SeaSurface::BoundWaveRetainedFraction() const {
+  return impl_->bound ? impl_->bound_retained : 0.0;
+}
+
+size_t SeaSurface::BoundPairCount() const { return impl_->bound ? impl_->bound->pair_count() : 0; }
 
 size_t SeaSurface::ComponentCount() const {
   size_t n = 0;

@@ -48,7 +48,12 @@ struct SeaOptions {
   double tail_start_kp = 3.0;
   double roughness_b = 0.004;  // saturation level of the short-wave tail (dimensionless)
   double k_cutoff = 350;       // highest wavenumber synthesized, rad/m
-  bool second_order = false;   // add second-order bound waves (coarse cascade; see .cc)
+  bool second_order = false;   // add second-order bound waves (coarse cascade; bound_waves.h)
+  int second_order_waves = 3000;  // the most energetic coarse waves that interact, [1, 65535]
+  // Band limit (0 = none): only free waves with |k| <= band_k_max and w <= band_omega_max (and
+  // bound waves with |K|, |Omega| within them); phases as in the unlimited sea (see .cc).
+  double band_k_max = 0;       // rad/m
+  double band_omega_max = 0;   // rad/s
   // Cascades; empty means the default set (400 m/1024, 29.2 m/1024, 2.3 m/512 with the band
   // edges at 4 and 54 rad/m, rotations 0, 0.61, 1.13 rad).
   std::vector<CascadeOptions> cascades;
@@ -107,7 +112,16 @@ class SeaSurface {
   void PrepareVelocities(const std::vector<double>& depths);
   Velocity EvaluateVelocity(double x, double y, double z) const;
 
-  // Time derivative d eta / dt at the current time (linear, for the kinematic check).
+  // The velocity at the free surface z = eta(x, y), second order in steepness:
+  // u(0) + eta du1/dz(0). With second_order, u(0) includes the bound waves' velocity and the
+  // Taylor term is that of the interacting waves (second_order_waves) only, consistent with
+  // their bound waves (see .cc). Without it this is the linear field continued to z = eta by
+  // one Taylor term, which over-weights short waves on long-wave crests (e^{k eta} - 1 ~ k eta).
+  // Call PrepareSurfaceVelocities after SetTime (not thread-safe, like PrepareVelocities).
+  void PrepareSurfaceVelocities();
+  Velocity EvaluateSurfaceVelocity(double x, double y) const;
+
+  // Time derivative d eta / dt at the current time (with the bound waves when second_order).
   double EvaluateDetaDt(double x, double y) const;
 
   // The realized (discrete) variance of eta summed over all components, and the part of
@@ -126,6 +140,13 @@ class SeaSurface {
   // As Evaluate, with the slopes of cascade c scaled by slope_weight[c] (CascadeCount()
   // entries; heights are not scaled): the renderer's pixel-footprint filter, in one pass.
   SurfaceSample EvaluateFiltered(double x, double y, const float* slope_weight) const;
+  // Variance of the linear surface velocity |u(0)|^2 = u^2 + v^2 + w^2 summed over all
+  // components (m^2 s^-2): the velocity counterpart of DiscreteVariance.
+  double SurfaceVelocityVariance() const;
+  // Second order: the share of the coarse free waves' variance held by the interacting waves
+  // (0 without second order), and the number of bound-wave pairs.
+  double BoundWaveRetainedFraction() const;
+  size_t BoundPairCount() const;
   // Number of synthesized (non-zero) components over all cascades.
   size_t ComponentCount() const;
   // The part of DiscreteVariance held by cascade c (linear components only: the

@@ -514,6 +514,80 @@ TEST(SecondOrder, RandomSeaSkewness) {
   EXPECT_LT(std::sqrt(d2 / N / m2), 0.15);
 }
 
+// Stokes' wave in finite depth (kh = 1.41, ak = 0.05) through the lattice: eta gets
+// k a^2 / 4 cosh kh (2 + cosh 2kh) / sinh^3 kh cos 2 psi, the velocities grad phi2 with
+// phi2 = 3/8 w a^2 cosh 2k(z+h) / sinh^4 kh sin 2 psi, and the velocity at z = eta is
+// u(0) + eta1 du1/dz(0).
+TEST(SecondOrder, FiniteDepthStokesVelocities) {
+  const double k = 30 * kDk0, h = 3.0, a = 0.05 / k, kh = k * h;
+  SeaOptions o = PlaneSea({{a, k, 0, 0.0}}, {}, h);
+  o.second_order = true;
+  SeaSurface sea(o);
+  const double w = std::sqrt(kGravity * k * std::tanh(kh)), t = 0.7, z = -1.0;
+  sea.SetTime(t);
+  sea.PrepareVelocities({z});
+  sea.PrepareSurfaceVelocities();
+  const double e2 = k * a * a / 4 * std::cosh(kh) * (2 + std::cosh(2 * kh)) / std::pow(std::sinh(kh), 3);
+  const double p2 = 3.0 / 8 * w * a * a / std::pow(std::sinh(kh), 4);
+  double err_eta = 0, err_u = 0, err_w = 0, err_s = 0;
+  for (int j = 0; j < 200; ++j) {
+    const double x = j * 0.173, psi = k * x - w * t;
+    const double eta = a * std::cos(psi) + e2 * std::cos(2 * psi);
+    err_eta = std::max(err_eta, std::abs(sea.Height(x, 3.0) - eta));
+    const double u1 = w * a * std::cosh(k * (z + h)) / std::sinh(kh) * std::cos(psi);
+    const double w1 = w * a * std::sinh(k * (z + h)) / std::sinh(kh) * std::sin(psi);
+    const double u2 = p2 * 2 * k * std::cosh(2 * k * (z + h)) * std::cos(2 * psi);
+    const double w2 = p2 * 2 * k * std::sinh(2 * k * (z + h)) * std::sin(2 * psi);
+    const Velocity v = sea.EvaluateVelocity(x, 3.0, z);
+    err_u = std::max(err_u, std::abs(v.u - u1 - u2));
+    err_w = std::max(err_w, std::abs(v.w - w1 - w2));
+    // At z = eta: u1(0) + u2(0) + eta1 du1/dz(0) (eta1 = a cos psi: second order).
+    const double us = w * a / std::tanh(kh) * std::cos(psi) + p2 * 2 * k * std::cosh(2 * kh) * std::cos(2 * psi) +
+                      a * std::cos(psi) * w * a * k * std::cos(psi);
+    err_s = std::max(err_s, std::abs(sea.EvaluateSurfaceVelocity(x, 3.0).u - us));
+  }
+  const double u2_amp = p2 * 2 * k * std::cosh(2 * k * (z + h));
+  std::printf("[ info ] eta2 %.3g m (error %.2g), u2 %.3g m/s (errors u %.2g, w %.2g, at z = eta %.2g)\n", e2, err_eta,
+              u2_amp, err_u, err_w, err_s);
+  EXPECT_LT(err_eta, 0.02 * e2);
+  EXPECT_LT(err_u, 0.02 * u2_amp);
+  EXPECT_LT(err_w, 0.02 * u2_amp);
+  EXPECT_LT(err_s, 0.02 * a * k * w * a / std::tanh(kh) + 0.02 * u2_amp);
+}
+
+// A band-limited sea is the resolved part of the unlimited one: the waves beyond band_k_max
+// (or band_omega_max) are gone, the others unchanged, phases included.
+TEST(SeaSurface, BandLimitKeepsTheResolvedWaves) {
+  const double k1 = 20 * kDk0, k2 = 200 * kDk0, a1 = 0.2, a2 = 0.01;
+  for (const bool by_omega : {false, true}) {
+    SeaOptions o = PlaneSea({{a1, k1, 0, 0.4}, {a2, 0, k2, 1.3}});
+    if (by_omega)
+      o.band_omega_max = std::sqrt(kGravity * 2.0);
+    else
+      o.band_k_max = 2.0;
+    SeaSurface sea(o);
+    sea.SetTime(1.5);
+    EXPECT_NEAR(sea.DiscreteVariance(), 0.5 * a1 * a1, 1e-12);
+    double err = 0;
+    for (int j = 0; j < 100; ++j) {
+      const double x = 0.37 * j, y = 0.11 * j;
+      err = std::max(err, std::abs(sea.Height(x, y) - a1 * std::cos(k1 * x - std::sqrt(kGravity * k1) * 1.5 + 0.4)));
+    }
+    EXPECT_LT(err, 1e-3 * a1) << (by_omega ? "band_omega_max" : "band_k_max");
+  }
+  // The random sea: the limited sea's components are a subset with the same phases, so its
+  // variance is that of the unlimited sea's components in the band.
+  SeaOptions full;
+  full.seed = 5;
+  SeaOptions limited = full;
+  limited.band_k_max = 2.5;
+  const SeaSurface a(full), b(limited);
+  EXPECT_LT(b.DiscreteVariance(), a.DiscreteVariance());
+  EXPECT_GT(b.DiscreteVariance(), 0.9 * a.DiscreteVariance());  // the JONSWAP peak (k_p ~ 0.47 rad/m) is in the band
+  EXPECT_EQ(b.CascadeCount(), a.CascadeCount());
+  EXPECT_LT(b.ComponentCount(), a.ComponentCount());
+}
+
 // The tail: B(k) = k^3 Phi(k) = roughness_b well above k_t, the JONSWAP spectrum below k_t,
 // continuous in between, broad (1 + cos) spreading, nothing above k_cutoff.
 TEST(SeaSurface, SpectrumTail) {

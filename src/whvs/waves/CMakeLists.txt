@@ -7,7 +7,7 @@ if(NOT TARGET PkgConfig::FFTW3)
   pkg_check_modules(FFTW3 REQUIRED IMPORTED_TARGET GLOBAL fftw3)
 endif()
 
-whvs_library(waves SOURCES psd.cc wave_parameters.cc eta_volume.cc spectrum3d.cc
+whvs_library(waves SOURCES psd.cc wave_parameters.cc eta_volume.cc spectrum3d.cc resolved_band.cc
   DEPS whvs_io whvs_core PkgConfig::FFTW3 PkgConfig::FFTW3F)
 
 whvs_test(psd_test psd_test.cc whvs_waves)
