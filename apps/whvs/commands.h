@@ -4,6 +4,8 @@
 
 #include <CLI/CLI.hpp>
 #include <cmath>
+#include <cstdio>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <set>
@@ -12,6 +14,7 @@
 
 #include "whvs/core/error.h"
 #include "whvs/core/logging.h"
+#include "whvs/core/parallel.h"
 
 #include "whvs/pipeline/synth_sequence.h"
 #include "whvs/pipeline/evaluate.h"
@@ -145,5 +148,29 @@ struct StudyOcclusionCommand {
 // Adds `occlusion` (and later studies) to the `study` subcommand; returns the occlusion one.
 CLI::App* setup_study(CLI::App& study, StudyOcclusionCommand& occlusion);
 int run_study_occlusion(StudyOcclusionCommand& cmd);
+
+
+// The work of one process of a command that may run under MPI: returns 0 when `body` returns;
+// an error on one rank of an MPI run ends every rank (the others may be waiting in a
+// collective), an error of a single process propagates as usual.
+inline int RunOnEveryRank(ProcessGroup& group, const std::function<void()>& body) {
+  try {
+    body();
+  } catch (const std::exception& e) {
+    if (group.size() > 1) {
+      std::fprintf(stderr, "whvs: error (rank %d of %d): %s\n", group.rank(), group.size(), e.what());
+      std::fflush(stderr);
+      group.Abort(1);
+    }
+    throw;
+  }
+  group.Finalize();
+  return 0;
+}
+
+// " (N MPI ranks)" for a summary line of an MPI run, "" otherwise.
+inline std::string MpiRanksNote(const ProcessGroup& group) {
+  return group.size() > 1 ? " (" + std::to_string(group.size()) + " MPI ranks)" : "";
+}
 
 }  // namespace whvs::cli

@@ -159,24 +159,13 @@ void CheckReconstructCommand(const ReconstructCommand& c, bool warn) {
 int run_reconstruct(ReconstructCommand& c) {
   if (c.quiet) SetLogLevel(LogLevel::kWarning);
   ProcessGroup& group = ProcessGroup::World();
-  try {
+  return RunOnEveryRank(group, [&] {
     CheckReconstructCommand(c, group.rank() == 0);
     const ReconstructSummary s = RunReconstruct(c.options);
     if (group.rank() == 0)
       std::printf("whvs reconstruct: %s -> %s%s\n%s", c.options.input.c_str(), c.options.out.c_str(),
-                  group.size() > 1 ? (" (" + std::to_string(group.size()) + " MPI ranks)").c_str() : "",
-                  s.Format().c_str());
-  } catch (const std::exception& e) {
-    if (group.size() > 1) {
-      // The other ranks may be waiting in a collective: end them all.
-      std::fprintf(stderr, "whvs: error (rank %d of %d): %s\n", group.rank(), group.size(), e.what());
-      std::fflush(stderr);
-      group.Abort(1);
-    }
-    throw;
-  }
-  group.Finalize();
-  return 0;
+                  MpiRanksNote(group).c_str(), s.Format().c_str());
+  });
 }
 
 }  // namespace whvs::cli

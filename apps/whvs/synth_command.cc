@@ -62,24 +62,13 @@ int run_synth(SynthCommand& c) {
   scene.Check();
   c.options.scene = scene;
   ProcessGroup& group = ProcessGroup::World();
-  try {
+  return RunOnEveryRank(group, [&] {
     const SynthSummary s = RunSynth(c.options);
     if (group.rank() == 0)
       std::printf("whvs synth: scene '%s' (Hs %.2f m, Tp %.2f s, baseline %.3f m) -> %s%s\n%s", scene.name.c_str(),
                   scene.sea.spectrum.hs, scene.sea.spectrum.tp, scene.rig.baseline, c.options.out.c_str(),
-                  group.size() > 1 ? (" (" + std::to_string(group.size()) + " MPI ranks)").c_str() : "",
-                  s.Format().c_str());
-  } catch (const std::exception& e) {
-    if (group.size() > 1) {
-      // The other ranks may be waiting in a collective: end them all.
-      std::fprintf(stderr, "whvs: error (rank %d of %d): %s\n", group.rank(), group.size(), e.what());
-      std::fflush(stderr);
-      group.Abort(1);
-    }
-    throw;
-  }
-  group.Finalize();
-  return 0;
+                  MpiRanksNote(group).c_str(), s.Format().c_str());
+  });
 }
 
 }  // namespace whvs::cli

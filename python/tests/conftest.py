@@ -88,6 +88,16 @@ def reconstruct_run(whvs_bin, synth_run, tmp_path_factory):
     return run, out
 
 
+def mpirun_two_ranks():
+    """The launcher and environment for a two-rank run (skips when mpirun is missing)."""
+    import shutil
+    path = shutil.which("mpirun")
+    if path is None:
+        pytest.skip("mpirun not installed (Debian: openmpi-bin)")
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+    return [path, "--oversubscribe", "-n", "2"], env
+
+
 def run_whvs(whvs_bin, *args):
     r = subprocess.run([whvs_bin, *map(str, args)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr

@@ -7,7 +7,6 @@ setup (stored exactly in OUT.partial/setup.json or broadcast from rank 0) and th
 deterministic seeds as an uninterrupted serial run, so every variable of eta.nc must be equal
 byte for byte (NaNs included), not merely close."""
 import json
-import os
 import pathlib
 import shutil
 import signal
@@ -17,6 +16,7 @@ import time
 import netCDF4
 import numpy as np
 import pytest
+from conftest import mpirun_two_ranks
 
 
 def reconstruct_cmd(whvs_bin, run, out, *extra):
@@ -154,17 +154,9 @@ def test_a_corrupt_image_in_the_middle_is_a_reported_nan_frame(whvs_bin, referen
     assert "000005.png" in summary["failed_frames"][0]["error"]
 
 
-def mpirun():
-    path = shutil.which("mpirun")
-    if path is None:
-        pytest.skip("mpirun not installed (Debian: openmpi-bin)")
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
-    return [path, "--oversubscribe", "-n", "2"], env
-
-
 def test_mpirun_two_ranks_equals_serial_and_resumes_with_one(whvs_bin, reference, tmp_path):
     run, ref = reference
-    launcher, env = mpirun()
+    launcher, env = mpirun_two_ranks()
     out = tmp_path / "rec"
     r = subprocess.run(launcher + reconstruct_cmd(whvs_bin, run, out), capture_output=True, text=True, env=env)
     if r.returncode != 0 and "built without MPI" in r.stderr:

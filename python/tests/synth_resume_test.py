@@ -9,9 +9,7 @@ uninterrupted serial run byte for byte, and the same NetCDF variables and attrib
 files themselves are HDF5 containers, compared by content). run.json differs only in
 frames_resumed and ranks."""
 import json
-import os
 import pathlib
-import shutil
 import signal
 import subprocess
 
@@ -19,7 +17,7 @@ import netCDF4
 import numpy as np
 import pytest
 
-from conftest import small_scene
+from conftest import mpirun_two_ranks, small_scene
 
 FRAMES, FPS = 4, 8
 
@@ -155,17 +153,9 @@ def test_synth_with_other_options_than_its_interrupted_run_is_refused(whvs_bin, 
     assert run["fps"] == FPS and run["frames_resumed"] == 0 and not partial.exists()
 
 
-def mpirun():
-    path = shutil.which("mpirun")
-    if path is None:
-        pytest.skip("mpirun not installed (Debian: openmpi-bin)")
-    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
-    return [path, "--oversubscribe", "-n", "2"], env
-
-
 def test_synth_mpirun_two_ranks_equals_serial_and_resumes_with_one(whvs_bin, reference, tmp_path):
     scene, ref = reference
-    launcher, env = mpirun()
+    launcher, env = mpirun_two_ranks()
     out = tmp_path / "run"
     r = subprocess.run(launcher + synth_cmd(whvs_bin, scene, out), capture_output=True, text=True, env=env)
     if r.returncode != 0 and "built without MPI" in r.stderr:
