@@ -132,13 +132,15 @@ for p in sorted(work.glob("vel_*/summary.json")):
     row = [cell(l, c) for l in levels for c in "uvw"]
     print(f"| {p.parent.name[4:]} | {filt} | {eta} | " + " | ".join(row) + " |")
 print()
-print("| record | truth band k (rad/m) / f (Hz) | unresolved eta variance | unresolved surface-velocity variance | theory |")
-print("|---|---|---|---|---|")
+print("| record | truth band k (rad/m) / f (Hz) | unresolved eta variance | unresolved surface-velocity variance | theory "
+      "| interacting waves' variance share |")
+print("|---|---|---|---|---|---|")
 import xarray as xr
 for p in sorted(list(work.glob("a1/gt/velocity.nc")) + list(work.glob("sea_*/gt/velocity.nc"))):
     a = xr.open_dataset(p).attrs
     print(f"| {p.parent.parent.name} | {a['band_k_max_rad_m']:.2f} / {a['band_f_max_hz']:.2f} | "
-          f"{a['unresolved_eta_variance_fraction']:.4f} | {a['unresolved_velocity_variance_fraction']:.4f} | {a['theory']} |")
+          f"{a['unresolved_eta_variance_fraction']:.4f} | {a['unresolved_velocity_variance_fraction']:.4f} | {a['theory']} "
+          f"| {a.get('second_order_retained_variance_fraction', float('nan')):.3f} |")
 print()
 print("| frame rate (Hz) | grid (m) | k_max (rad/m) | f_max (Hz) | unresolved eta variance | unresolved surface-velocity variance |")
 print("|---|---|---|---|---|---|")

@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <cinttypes>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -325,6 +326,12 @@ std::string FirstDifference(const nlohmann::json& a, const nlohmann::json& b, co
   if (da.size() > 80) da = da.substr(0, 77) + "...";
   if (db.size() > 80) db = db.substr(0, 77) + "...";
   return (prefix.empty() ? "(root)" : prefix) + ": " + da + " (earlier run) vs " + db + " (this run)";
+}
+
+void StopAfterFramesHook(long stop_after_frames, long computed) {
+  if (stop_after_frames <= 0 || computed < stop_after_frames) return;
+  std::fflush(nullptr);
+  std::raise(SIGKILL);
 }
 
 }  // namespace whvs

@@ -204,6 +204,10 @@ class ProgressFile {
   std::filesystem::path path_;
 };
 
+// The hidden test hook --stop-after-frames N of the resumable commands: once `computed` >= N > 0
+// frames are finished, the process dies as a killed job does (SIGKILL, nothing cleaned up).
+void StopAfterFramesHook(long stop_after_frames, long computed);
+
 // Exact doubles in JSON: the bit pattern as 16 hex digits.
 nlohmann::json ExactDouble(double v);
 double FromExactDouble(const nlohmann::json& j);

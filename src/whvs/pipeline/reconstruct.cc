@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <csignal>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -370,11 +369,7 @@ void ReconstructRun::ReconstructBlock() {
     ++computed;
     progress.Advance();
     progress_file.Write(computed, skipped, false);
-    if (o_.stop_after_frames > 0 && computed >= o_.stop_after_frames) {
-      // Test hook (hidden option --stop-after-frames): die as a killed job does, now.
-      std::fflush(nullptr);
-      std::raise(SIGKILL);
-    }
+    StopAfterFramesHook(o_.stop_after_frames, computed);
   }
   progress.Finish();
   progress_file.Write(computed, skipped, true);

@@ -4,7 +4,6 @@
 
 #include <chrono>
 #include <cmath>
-#include <csignal>
 #include <cstdio>
 #include <functional>
 #include <future>
@@ -661,11 +660,7 @@ void SynthRun::CompletePendingFrame(Progress& progress, const ProgressFile& prog
   ++computed_;
   progress.Advance();
   progress_file.Write(computed_, resumed_, false);
-  if (o_.stop_after_frames > 0 && computed_ >= o_.stop_after_frames) {
-    // Test hook (hidden option --stop-after-frames): die as a killed job does, now.
-    std::fflush(nullptr);
-    std::raise(SIGKILL);
-  }
+  StopAfterFramesHook(o_.stop_after_frames, computed_);
 }
 
 // Frame i: rendered, its ground truth computed, its files and record queued (in that order).
