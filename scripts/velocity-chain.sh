@@ -1,23 +1,27 @@
 #!/bin/sh
 # The chain from images to velocities, measured end to end (docs/results.md "From images to
 # velocities"):
-#   1. a synthetic record of the A1 scene (full-resolution images, seed 9201 unless SEED, FRAMES
-#      at FPS on a 0.5 m grid), with its exact velocity truth limited to the band the grid and
-#      frame rate resolve (gt/velocity.nc, `--truth-band resolved`, the default);
+#   1. a synthetic record of the PRESET scene (A1 unless PRESET; full-resolution images unless
+#      SCALE, e.g. SCALE=0.5 for half the pixels across (`whvs synth --image-scale`); seed 9201
+#      unless SEED, FRAMES at FPS on a 0.5 m grid), with its exact velocity truth limited to the
+#      band the grid and frame rate resolve (gt/velocity.nc, `--truth-band resolved`, the default);
 #   2. `whvs reconstruct` with SGBM and WHVS-Net on the ground-truth grid (resumable; MPIRUN
 #      set, e.g. "mpirun -n 2 --allow-run-as-root", spreads the frames over ranks);
 #   3. `whvs spectrum` of every eta against the ground truth's (Hm0, fp);
 #   4. `whvs velocity --truth` from ground-truth, SGBM and WHVS-Net eta: Eqs. 1-3 (the default)
 #      and linear theory, with and without the anti-alias filter, the Wiener filter and the
 #      dispersion-shell filter (and with cells of large eta_std made gaps);
-#   5. the share of the A1 sea's eta and surface-velocity variance that a grid spacing and frame
-#      rate cannot hold (the truth's unresolved fractions, one-frame runs without images);
+#   5. unless BAND=0, the share of the A1 sea's eta and surface-velocity variance that a grid
+#      spacing and frame rate cannot hold (the truth's unresolved fractions, one-frame runs
+#      without images);
 #   6. with SECOND=1 also a second-order sea (bound waves, `"sea": {"second_order": true}`)
 #      without images, NL_FRAMES at NL_FPS, to judge Eqs. 1-3 against a nonlinear truth.
-# Every stage keeps what is finished (rerun the script after an interruption); FORCE=1 redoes
-# the velocity runs. Prints the tables in Markdown.
+# RUNS=core keeps stage 4 to Eqs. 1-3 and linear theory with the default filters. Every stage
+# keeps what is finished (rerun the script after an interruption); FORCE=1 redoes the velocity
+# runs. Prints the tables in Markdown.
 # Usage: scripts/velocity-chain.sh [BUILD_DIR] [WORK_DIR]
-#   env: FRAMES=300 FPS=2 SEED=9201 METHODS="sgbm whvs" SECOND=1 NL_FRAMES=1024 NL_FPS=4
+#   env: PRESET=A1 SCALE=1 FRAMES=300 FPS=2 SEED=9201 METHODS="sgbm whvs" RUNS=all BAND=1
+#        SECOND=0 NL_FRAMES=1024 NL_FPS=4
 set -eu
 BUILD=${1:-build}
 WORK=${2:-runs/velocity-chain}
@@ -28,13 +32,16 @@ FPS=${FPS:-2}
 SEED=${SEED:-9201}
 METHODS=${METHODS:-"sgbm whvs"}
 MPIRUN=${MPIRUN:-}
+PRESET=${PRESET:-A1}
+SCALE=${SCALE:-1}
+RUNS=${RUNS:-all}
 mkdir -p "$WORK"
-REC=$WORK/a1
+REC=$WORK/$(echo "$PRESET" | tr 'A-Z' 'a-z')
 
 echo '{"grid": {"dx": 0.5}}' > "$WORK/scene.json"
 [ -f "$REC/gt/velocity.nc" ] || \
-  $WHVS synth --preset A1 --scene "$WORK/scene.json" --frames "$FRAMES" --fps "$FPS" --seed "$SEED" \
-    --no-rectified --out "$REC" --quiet --overwrite
+  $WHVS synth --preset "$PRESET" --scene "$WORK/scene.json" --frames "$FRAMES" --fps "$FPS" --seed "$SEED" \
+    --image-scale "$SCALE" --no-rectified --out "$REC" --quiet --overwrite
 for m in $METHODS; do
   [ -f "$WORK/eta_$m/eta.nc" ] || \
     $MPIRUN $WHVS reconstruct "$REC" --out "$WORK/eta_$m" --method "$m" --grid-like "$REC/gt/eta.nc" --quiet
@@ -56,6 +63,7 @@ for src in gt $METHODS; do
   if [ "$src" = gt ]; then eta=$REC/gt/eta.nc; else eta=$WORK/eta_$src/eta.nc; fi
   velocity "${src}_nonlinear" "$eta" "$REC"
   velocity "${src}_linear" "$eta" "$REC" --linear --fit-level mean
+  [ "$RUNS" = core ] && continue
   velocity "${src}_nonlinear_no_anti_alias" "$eta" "$REC" --no-anti-alias
   velocity "${src}_nonlinear_dispersion" "$eta" "$REC" --denoise dispersion
   [ "$src" = gt ] && continue
@@ -66,6 +74,7 @@ for src in gt $METHODS; do
 done
 
 for fps in 1 2 4 8; do
+  [ "${BAND:-1}" = 1 ] || break
   for dx in 0.25 0.5 1.0; do
     b=$WORK/band/fps${fps}_dx$dx
     [ -f "$b/gt/velocity.nc" ] && continue
@@ -136,17 +145,18 @@ print("| record | truth band k (rad/m) / f (Hz) | unresolved eta variance | unre
       "| interacting waves' variance share |")
 print("|---|---|---|---|---|---|")
 import xarray as xr
-for p in sorted(list(work.glob("a1/gt/velocity.nc")) + list(work.glob("sea_*/gt/velocity.nc"))):
+for p in sorted(list(work.glob("[ab][123]/gt/velocity.nc")) + list(work.glob("sea_*/gt/velocity.nc"))):
     a = xr.open_dataset(p).attrs
     print(f"| {p.parent.parent.name} | {a['band_k_max_rad_m']:.2f} / {a['band_f_max_hz']:.2f} | "
           f"{a['unresolved_eta_variance_fraction']:.4f} | {a['unresolved_velocity_variance_fraction']:.4f} | {a['theory']} "
           f"| {a.get('second_order_retained_variance_fraction', float('nan')):.3f} |")
-print()
-print("| frame rate (Hz) | grid (m) | k_max (rad/m) | f_max (Hz) | unresolved eta variance | unresolved surface-velocity variance |")
-print("|---|---|---|---|---|---|")
-for fps in (1, 2, 4, 8):
-    for dx in ("0.25", "0.5", "1.0"):
-        a = xr.open_dataset(work / "band" / f"fps{fps}_dx{dx}" / "gt" / "velocity.nc").attrs
-        print(f"| {fps} | {dx} | {a['band_k_max_rad_m']:.2f} | {a['band_f_max_hz']:.2f} | "
-              f"{a['unresolved_eta_variance_fraction']:.4f} | {a['unresolved_velocity_variance_fraction']:.4f} |")
+if (work / "band").is_dir():
+    print()
+    print("| frame rate (Hz) | grid (m) | k_max (rad/m) | f_max (Hz) | unresolved eta variance | unresolved surface-velocity variance |")
+    print("|---|---|---|---|---|---|")
+    for fps in (1, 2, 4, 8):
+        for dx in ("0.25", "0.5", "1.0"):
+            a = xr.open_dataset(work / "band" / f"fps{fps}_dx{dx}" / "gt" / "velocity.nc").attrs
+            print(f"| {fps} | {dx} | {a['band_k_max_rad_m']:.2f} | {a['band_f_max_hz']:.2f} | "
+                  f"{a['unresolved_eta_variance_fraction']:.4f} | {a['unresolved_velocity_variance_fraction']:.4f} |")
 PYEOF

@@ -70,7 +70,7 @@ struct SynthCommand {
   SynthOptions options;       // its flags from SynthOptionTable (pipeline/synth_options.h)
   bool quiet = false;
   // Scene overrides from the command line (empty: the preset's or the scene file's value).
-  std::optional<double> hs, tp, fp, baseline;
+  std::optional<double> hs, tp, fp, baseline, image_scale;
   std::optional<long long> seed;
   std::optional<std::string> occlusion;
   std::optional<double> occlusion_ratio;

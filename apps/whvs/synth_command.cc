@@ -22,6 +22,9 @@ void setup_synth(CLI::App& app, SynthCommand& c) {
   app.add_option("--fp", c.fp, "override: peak frequency, Hz, > 0 (or --tp)");
   app.add_option("--baseline", c.baseline, "override: stereo baseline, m, [0.05, 100]");
   app.add_option("--seed", c.seed, "override: random phases seed, >= 0");
+  app.add_option("--image-scale", c.image_scale,
+                 "override: image resolution x this factor, (0, 4] (focal length, principal point and region alike: "
+                 "the same view at fewer or more pixels)");
   app.add_option("--occlusion", c.occlusion, "override: occlusion pattern (none, localized, distributed)");
   app.add_option("--occlusion-ratio", c.occlusion_ratio,
                  "override: occluded fraction of the region, [0, 0.9] (needs a localized or distributed pattern)");
@@ -38,6 +41,8 @@ int run_synth(SynthCommand& c) {
   if (c.baseline)
     CheckValue("--baseline", *c.baseline, *c.baseline >= 0.05 && *c.baseline <= 100, "a finite length in [0.05, 100] m");
   if (c.seed) WHVS_CHECK(*c.seed >= 0, "--seed: must be >= 0, got ", *c.seed);
+  if (c.image_scale)
+    CheckValue("--image-scale", *c.image_scale, *c.image_scale > 0 && *c.image_scale <= 4, "a finite factor in (0, 4]");
   if (c.occlusion)
     WHVS_CHECK(*c.occlusion == "none" || *c.occlusion == "localized" || *c.occlusion == "distributed",
                "--occlusion: expected none, localized or distributed, got '", *c.occlusion, "'");
@@ -58,6 +63,13 @@ int run_synth(SynthCommand& c) {
                "--occlusion-ratio: the scene has no occlusions (pattern none), so a ratio would do nothing; give "
                "--occlusion localized or distributed too");
     scene.occlusion.ratio = *c.occlusion_ratio;
+  }
+  if (c.image_scale) {
+    try {
+      scene = ScaleImageResolution(scene, *c.image_scale);
+    } catch (const Error& e) {
+      WHVS_THROW("--image-scale: ", e.what());
+    }
   }
   scene.Check();
   c.options.scene = scene;

@@ -38,6 +38,7 @@ SYNTH_VALUES = [
     ("--hs", "-1", "finite height"), ("--hs", "nan", "finite height"), ("--hs", "inf", "finite height"),
     ("--tp", "-1", "finite period"), ("--fp", "nan", "finite frequency"), ("--baseline", "-1", "[0.05, 100] m"),
     ("--occlusion-ratio", "nan", "[0, 0.9]"), ("--seed", "-1", ">= 0"), ("--fps", "nan", "(0, 1000]"),
+    ("--image-scale", "0", "(0, 4]"), ("--image-scale", "nan", "(0, 4]"), ("--image-scale", "0.01", "64 x 64 px"),
 ]
 
 

@@ -126,6 +126,8 @@ StereoRenderer::StereoRenderer(const Scene& scene, const SceneGeometry& geometry
   const auto& l = scene_.light;
   const double el = l.sun_elevation_deg * kDeg, az = l.sun_azimuth_deg * kDeg;
   sun_ = Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+  glint_cos_outer_ = std::cos(1.3 * l.sun_radius_deg * kDeg);
+  glint_cos_inner_ = std::cos(0.7 * l.sun_radius_deg * kDeg);
   clouds_ = MakeCloudTexture(l.seed);
   sky_ = l.sky == "overcast" ? SkyModel::kOvercast : l.sky == "uniform" ? SkyModel::kUniform : SkyModel::kClear;
   if (!scene_.sensor.auto_exposure) exposure_ = scene_.sensor.exposure;
@@ -243,7 +245,8 @@ double StereoRenderer::SkyRadiance(const Eigen::Vector3d& r) const {
   const double elev = std::asin(std::min(rz, 1.0));
   double L = l.sky_zenith + (1.0 - l.sky_zenith) * std::exp(-elev / 0.3);
   const double cos_sun = r.dot(sun_);
-  L += 0.8 * std::exp(-(1.0 - cos_sun) / 0.015);  // aureole around the sun
+  // Aureole around the sun (beyond 1 - cos = 0.6 it is below 1e-17 and left out).
+  if (cos_sun > 0.4) L += 0.8 * std::exp(-(1.0 - cos_sun) / 0.015);
   if (l.cloud_cover > 0 && rz > 1e-3) {
     const double s = l.cloud_height / std::max(rz, 0.02) / l.cloud_scale * (kCloudN / 8.0);
     const double n = CloudTexture(r.x() * s, r.y() * s);
@@ -312,6 +315,7 @@ RayHit StereoRenderer::Cast(const SeaSurface* sea, const Eigen::Vector3d& o, con
     // The walk needs only the sign of the gap: heights, no slopes.
     while (a < t_out + dt2) {
       b = a + dt2;
+      if (sea) sea->Prefetch(o.x() + (b + dt2) * d.x(), o.y() + (b + dt2) * d.y());  // the next step's cells
       fb = gap_height(b);
       if (fb <= 0) {
         bracketed = true;
@@ -438,8 +442,9 @@ double StereoRenderer::ShadeAt(const SeaSurface* sea, const RayHit& hit, const E
                                        : l.water_radiance;
   double L = F * SkyRadiance(r) + (1 - F) * water;
   // Sun glint: the sun disk (soft-edged) seen in the reflected direction (clear sky only).
-  const double cs = r.normalized().dot(sun_), rad = l.sun_radius_deg * kDeg;
-  if (sky_ == SkyModel::kClear && cs > std::cos(1.3 * rad)) L += F * l.sun_radiance * Smoothstep(std::cos(1.3 * rad), std::cos(0.7 * rad), cs);
+  const double cs = r.normalized().dot(sun_);
+  if (sky_ == SkyModel::kClear && cs > glint_cos_outer_)
+    L += F * l.sun_radiance * Smoothstep(glint_cos_outer_, glint_cos_inner_, cs);
   if (l.foam_coverage > 0 && hit.eta_coarse > foam_threshold_) {
     const double sigma = scene_.sea.spectrum.hs / 4.0;
     const double w = Smoothstep(foam_threshold_, foam_threshold_ + 0.5 * sigma, hit.eta_coarse);
@@ -478,6 +483,18 @@ void StereoRenderer::TraceWithGuess(const SeaSurface* sea, const Eigen::Vector3d
     h.object = objects->index[i];
     return h;
   };
+  // A pixel's ray and guessed start (the far field takes the robust Cast, its plane, always).
+  struct PixelStart {
+    Eigen::Vector3d d;
+    bool guessed = false;
+    double t = 0, tmin = 0, tmax = 0;
+  };
+  auto start_of = [&](int u, int v) {
+    PixelStart s;
+    s.d = ray(u, v);
+    s.guessed = s.d.z() < -kFarIncidence && guess(u, v, &s.t, &s.tmin, &s.tmax);
+    return s;
+  };
   long refined = 0, robust = 0;
 #pragma omp parallel for schedule(dynamic, 8) reduction(+ : refined, robust)
   for (int v = 0; v < H; ++v) {
@@ -485,8 +502,19 @@ void StereoRenderer::TraceWithGuess(const SeaSurface* sea, const Eigen::Vector3d
     // between the two pixels is a much closer start than the guess alone (one Newton
     // evaluation instead of two for most pixels).
     double prev_t = NAN, prev_guess = NAN;
+    // Each pixel's guess is made one pixel ahead, so that the cells where the next pixel's
+    // Newton will start are prefetched while this pixel is traced and shaded.
+    PixelStart next = start_of(0, v);
     for (int u = 0; u < W; ++u) {
-      const Eigen::Vector3d d = ray(u, v);
+      const PixelStart cur = next;
+      if (u + 1 < W) {
+        next = start_of(u + 1, v);
+        if (sea && next.guessed && cur.guessed && std::isfinite(prev_t)) {
+          const double tp = prev_t + (next.t - prev_guess);
+          sea->Prefetch(o.x() + tp * next.d.x(), o.y() + tp * next.d.y());
+        }
+      }
+      const Eigen::Vector3d& d = cur.d;
       const size_t i = size_t(v) * W + u;
       RayHit hit;
       if (tobj && tobj[i] < (d.z() < -1e-9 ? (o.z() - crest) / -d.z() : 1e300)) {
@@ -499,9 +527,9 @@ void StereoRenderer::TraceWithGuess(const SeaSurface* sea, const Eigen::Vector3d
         continue;
       }
       bool done = false;
-      double t = 0, tmin = 0, tmax = 0;
-      // The far field takes the robust Cast (its plane) in all cases.
-      const bool guessed = d.z() < -kFarIncidence && guess(u, v, &t, &tmin, &tmax);
+      double t = cur.t;
+      const double tmin = cur.tmin, tmax = cur.tmax;
+      const bool guessed = cur.guessed;
       const double raw_guess = t;
       if (guessed && std::isfinite(prev_t)) t = prev_t + (raw_guess - prev_guess);
       if (guessed) {

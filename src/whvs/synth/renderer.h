@@ -159,6 +159,7 @@ class StereoRenderer {
   SceneGeometry geometry_;
   Rectification rect_;
   Eigen::Vector3d sun_;                       // unit vector towards the sun (sea frame)
+  double glint_cos_outer_ = 1, glint_cos_inner_ = 1;  // cos(1.3 r_sun), cos(0.7 r_sun): the disk's soft edge
   enum class SkyModel { kClear, kOvercast, kUniform };
   SkyModel sky_ = SkyModel::kClear;           // scene.light.sky
   std::vector<float> rays_[2];                // per-pixel unit ray directions (sea frame), xyz

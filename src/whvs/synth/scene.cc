@@ -678,3 +678,32 @@ SceneGeometry BuildSceneGeometry(const Scene& scene) {
 }
 
 }  // namespace whvs
+
+namespace whvs {
+
+Scene ScaleImageResolution(const Scene& scene, double scale) {
+  WHVS_CHECK(std::isfinite(scale) && scale > 0 && scale <= 4, "image scale: must be in (0, 4], got ", scale);
+  Scene out = scene;
+  RigOptions& r = out.rig;
+  auto px = [scale](double u) { return scale * (u + 0.5) - 0.5; };  // a pixel position
+  r.width = int(std::lround(scale * scene.rig.width));
+  r.height = int(std::lround(scale * scene.rig.height));
+  r.focal_px = scale * scene.rig.focal_px;
+  r.principal_offset_px = scale * scene.rig.principal_offset_px;
+  if (scene.rig.cx >= 0) r.cx = px(scene.rig.cx);
+  if (scene.rig.cy >= 0) r.cy = px(scene.rig.cy);
+  RegionOptions& g = out.region;
+  g.u0 = int(std::lround(scale * scene.region.u0));
+  g.v0 = int(std::lround(scale * scene.region.v0));
+  g.u1 = std::min(r.width, int(std::lround(scale * scene.region.u1)));
+  g.v1 = std::min(r.height, int(std::lround(scale * scene.region.v1)));
+  for (double& d : out.sensor.defocus_px) d *= scale;
+  out.sensor.motion_blur_px *= scale;
+  WHVS_CHECK(r.width >= 64 && r.height >= 64 && g.u1 - g.u0 >= 64 && g.v1 - g.v0 >= 64, "image scale ", scale,
+             ": the images would be ", r.width, " x ", r.height, " px and the region ", g.u1 - g.u0, " x ", g.v1 - g.v0,
+             " px; at least 64 x 64 px are needed");
+  out.Check();
+  return out;
+}
+
+}  // namespace whvs

@@ -191,6 +191,14 @@ Scene SceneFromJson(const nlohmann::json& j, const Scene& base = Scene(),
 Scene ReadScene(const std::filesystem::path& file, const Scene& base = Scene());
 nlohmann::json SceneToJson(const Scene& scene);
 
+// The same scene seen at `scale` times the image resolution (0 < scale <= 4): image size,
+// focal length, principal point (pixel-centre convention, u' = scale (u + 0.5) - 0.5), the
+// reconstruction region and the blurs given in pixels scaled, so that every pixel of the
+// scaled images sees what a scale x scale block of the original's sees (same field of view,
+// lens distortion, sea and light). Spray drops keep their size in pixels. Throws when a
+// scaled image or region would be smaller than 64 x 64 px.
+Scene ScaleImageResolution(const Scene& scene, double scale);
+
 // The rig and its pose in the sea frame (Z up, origin below cam0, X along cam0's view).
 struct SceneGeometry {
   StereoRig rig;

@@ -76,6 +76,34 @@ TEST(Scene, GeometryFollowsTheSeaFrameConvention) {
   EXPECT_LT(range, 30);
 }
 
+// A scaled scene's pixel sees along the ray of the matching position of the original image
+// (both cameras, lens distortion included), and its region covers the same sea.
+TEST(Scene, ImageScaleKeepsTheRays) {
+  for (const char* preset : {"A1", "B2", "shore"}) {
+    const Scene s = ScenePreset(preset);
+    const Scene h = ScaleImageResolution(s, 0.5);
+    EXPECT_EQ(h.rig.width, int(std::lround(0.5 * s.rig.width))) << preset;
+    EXPECT_NEAR(h.rig.focal_px, 0.5 * s.rig.focal_px, 1e-12);
+    const SceneGeometry g = BuildSceneGeometry(s), gh = BuildSceneGeometry(h);
+    for (const Eigen::Vector2d px : {Eigen::Vector2d(10, 20), Eigen::Vector2d(600, 500), Eigen::Vector2d(900.5, 30.25)}) {
+      const Eigen::Vector2d orig = (px.array() + 0.5) / 0.5 - 0.5;
+      EXPECT_NEAR((gh.rig.cam0.PixelToRay(px) - g.rig.cam0.PixelToRay(orig)).norm(), 0, 1e-9) << preset;
+      EXPECT_NEAR((gh.rig.cam1.PixelToRay(px) - g.rig.cam1.PixelToRay(orig)).norm(), 0, 1e-9) << preset;
+    }
+    EXPECT_NEAR(h.region.u0, 0.5 * s.region.u0, 0.5);
+    EXPECT_NEAR(h.region.v1, 0.5 * s.region.v1, 0.5);
+  }
+  const Scene a = ScaleImageResolution(ScenePreset("A1"), 2.0);
+  EXPECT_EQ(a.rig.width, 4912);
+  for (double bad : {0.0, -1.0, 4.5, std::nan("")}) EXPECT_THROW(ScaleImageResolution(ScenePreset("A1"), bad), Error);
+  try {
+    ScaleImageResolution(ScenePreset("A1"), 0.02);
+    ADD_FAILURE() << "no error for a tiny image";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("at least 64 x 64 px"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Scene, ObjectsRoundTripThroughJson) {
   Scene s = ScenePreset("A1");
   s.objects = {MakeBox({20, 2, 0.5}, {1, 2, 3}, 30, 0.4, 5), MakeRock({15, -3, 0.2}, {1.5, 1.2, 1.0}, -20, 0.3, 0.2, 6),

@@ -921,6 +921,25 @@ SurfaceSample SeaSurface::EvaluateFiltered(double x, double y, const float* slop
   return {out[0], out[1], out[2]};
 }
 
+void SeaSurface::Prefetch(double x, double y) const {
+#if defined(__SSE2__)
+  const Impl& m = *impl_;
+  for (int c : m.fine) {
+    const Cascade& cs = m.cascades[c];
+    const CellPos p = Locate(cs.map, x, y);
+    const float* g = cs.grid.data();
+    const int64_t x0 = (p.ix & cs.map.mask) * 4, x1 = ((p.ix + 1) & cs.map.mask) * 4;
+    const int64_t r0 = (p.iy & cs.map.mask) * cs.map.n * 4, r1 = ((p.iy + 1) & cs.map.mask) * cs.map.n * 4;
+    _mm_prefetch(reinterpret_cast<const char*>(g + r0 + x0), _MM_HINT_T0);
+    _mm_prefetch(reinterpret_cast<const char*>(g + r0 + x1), _MM_HINT_T0);
+    _mm_prefetch(reinterpret_cast<const char*>(g + r1 + x0), _MM_HINT_T0);
+    _mm_prefetch(reinterpret_cast<const char*>(g + r1 + x1), _MM_HINT_T0);
+  }
+#else
+  (void)x, (void)y;
+#endif
+}
+
 double SeaSurface::Height(double x, double y) const {
   const Impl& m = *impl_;
   float h = 0;

@@ -140,6 +140,10 @@ class SeaSurface {
   // As Evaluate, with the slopes of cascade c scaled by slope_weight[c] (CascadeCount()
   // entries; heights are not scaled): the renderer's pixel-footprint filter, in one pass.
   SurfaceSample EvaluateFiltered(double x, double y, const float* slope_weight) const;
+  // Tells the memory system that (x, y) will be evaluated soon: a software prefetch of the
+  // fine cascades' cells there (their grids are too large for the caches and a pixel's
+  // lookups barely share cells with its neighbours'). Changes no result.
+  void Prefetch(double x, double y) const;
   // Variance of the linear surface velocity |u(0)|^2 = u^2 + v^2 + w^2 summed over all
   // components (m^2 s^-2): the velocity counterpart of DiscreteVariance.
   double SurfaceVelocityVariance() const;
