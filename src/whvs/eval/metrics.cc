@@ -199,6 +199,29 @@ bool ErrorPlaneRemoved(const std::vector<float>& eta, const std::vector<float>& 
   return true;
 }
 
+// The gain and correlation of eta against gt with each frame's means removed (metrics.h).
+void GainMetrics(const std::vector<float>& eta, const std::vector<float>& eta_gt, int nt, size_t plane,
+                 EtaMetrics* m) {
+  double spg = 0, spp = 0, sgg = 0;
+  for (int t = 0; t < nt; ++t) {
+    const float* p = eta.data() + static_cast<size_t>(t) * plane;
+    const float* g = eta_gt.data() + static_cast<size_t>(t) * plane;
+    double mp = 0, mg = 0;
+    long k = 0;
+    for (size_t i = 0; i < plane; ++i)
+      if (std::isfinite(p[i]) && std::isfinite(g[i])) mp += p[i], mg += g[i], ++k;
+    if (k == 0) continue;
+    mp /= k, mg /= k;
+    for (size_t i = 0; i < plane; ++i) {
+      if (!std::isfinite(p[i]) || !std::isfinite(g[i])) continue;
+      const double a = p[i] - mp, b = g[i] - mg;
+      spg += a * b, spp += a * a, sgg += b * b;
+    }
+  }
+  m->gain = sgg > 0 ? spg / sgg : kNaN;
+  m->correlation = sgg > 0 && spp > 0 ? spg / std::sqrt(spp * sgg) : kNaN;
+}
+
 // The RMSE with the error planes removed, and the planes' height at (cx, cy) (mean and rms over
 // the frames with samples) and their rms tilt, into m.
 void PlaneRemovedMetrics(const std::vector<float>& eta, const std::vector<float>& eta_gt, int nt, int ny, int nx,
@@ -311,6 +334,7 @@ EtaMetrics CompareEta(const std::vector<float>& eta, const std::vector<float>& e
   m.mae = sum_ae / n;
   m.rmse = std::sqrt(sum_e2 / n);
   PlaneRemovedMetrics(eta, eta_gt, nt, ny, nx, x, y, centre_x, centre_y, &m);
+  GainMetrics(eta, eta_gt, nt, plane, &m);
   m.r2 = ss_g > 0 ? 1.0 - sum_e2 / ss_g : kNaN;
   m.nrmse = gmax > gmin ? m.rmse / (gmax - gmin) : kNaN;
   m.hs_pred = 4.0 * std::sqrt(ss_p / n);

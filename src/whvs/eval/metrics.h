@@ -57,6 +57,11 @@ struct EtaMetrics {
   double hs_gt = 0;         // m, 4 * std(eta_gt) over the same samples
   double hs_error_pct = 0;  // %, 100 (hs_pred - hs_gt) / hs_gt (signed; NaN if hs_gt = 0)
   long samples = 0;         // number of samples
+  // The wave-height gain: the least-squares slope of eta on gt and their correlation, each
+  // frame's mean (over its samples) removed from both so that a sea-level offset does not count.
+  // gain 1: wave heights neither shrunk nor inflated (noise leaves it at 1 but lowers the
+  // correlation); gain 0.9: the estimate holds 90% of the waves' amplitude. NaN if gt is flat.
+  double gain = 0, correlation = 0;
   // m, the RMSE after removing from each frame the plane a + b x + c y fitted (least squares)
   // to its error eta - gt: the stereo error alone, without the sea-plane (calibration) error,
   // which tilts or lifts a whole frame; NaN where a frame has under 3 samples.

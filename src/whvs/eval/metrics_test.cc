@@ -274,6 +274,29 @@ TEST(CompareEta, RmseWithThePlaneRemovedIsTheStereoErrorAlone) {
   EXPECT_NEAR(same.rmse_plane_removed, 0.0, 1e-9);
 }
 
+// Known answers of the gain: a shrunk estimate (0.9 gt plus a per-frame sea-level offset) has
+// gain 0.9 and correlation 1; adding an error orthogonal to gt (the cosine of another phase,
+// sin against cos over whole periods) keeps the gain at 1 and lowers the correlation to
+// 1 / sqrt(1 + (0.3 / 0.7)^2).
+TEST(CompareEta, GainSeparatesShrinkageFromNoise) {
+  const Grid g = MakeGrid(4, 8, 8);
+  const std::vector<float> gt = PeriodicGt(g, 0.7);
+  std::vector<float> shrunk(gt.size()), noisy(gt.size());
+  for (int t = 0; t < g.nt; ++t)
+    for (int j = 0; j < g.ny; ++j)
+      for (int i = 0; i < g.nx; ++i) {
+        const size_t k = (size_t(t) * g.ny + j) * g.nx + i;
+        shrunk[k] = float(0.9 * gt[k] + 0.05 * (t + 1));
+        noisy[k] = float(gt[k] + 0.3 * std::sin(2 * M_PI * (i + j + t) / 8.0));
+      }
+  const EtaMetrics a = CompareEta(shrunk, gt, g.nt, g.ny, g.nx, g.x, g.y, 0, 10, 1.0);
+  EXPECT_NEAR(a.gain, 0.9, 1e-6);
+  EXPECT_NEAR(a.correlation, 1.0, 1e-6);
+  const EtaMetrics b = CompareEta(noisy, gt, g.nt, g.ny, g.nx, g.x, g.y, 0, 10, 1.0);
+  EXPECT_NEAR(b.gain, 1.0, 1e-6);
+  EXPECT_NEAR(b.correlation, 1.0 / std::sqrt(1.0 + std::pow(0.3 / 0.7, 2)), 1e-6);
+}
+
 TEST(CompareEta, NaNsAreExcluded) {
   const Grid g = MakeGrid(3, 4, 8);
   const std::vector<float> gt0 = PeriodicGt(g, 0.5);

@@ -223,6 +223,7 @@ nlohmann::json RunEvaluate(const EvaluateOptions& o) {
                                     {"tilt_rms_deg", m.plane_tilt_rms_deg}}},
                    {"nrmse", m.nrmse},     {"mae_m", m.mae},   {"bias_m", m.bias},
                    {"hs_pred_m", m.hs_pred}, {"hs_gt_m", m.hs_gt}, {"hs_error_pct", m.hs_error_pct},
+                   {"gain", m.gain},       {"correlation", m.correlation},
                    {"coverage", footprint ? double(covered) / footprint : 0.0},
                    {"radial_r_m", m.radial_r}, {"radial_mae_m", m.radial_mae}};
   if (pr.HasVariable("eta_std")) {
@@ -262,14 +263,20 @@ std::string FormatEvaluation(const nlohmann::json& r) {
     os << buf;
   }
   const auto& e = r["eta"];
+  // A number of eval.json, NaN where absent or null (JSON has no NaN; older files lack newer keys).
+  auto NumberOr = [](const nlohmann::json& j, const char* key) {
+    return j.contains(key) && j[key].is_number() ? double(j[key]) : NAN;
+  };
   std::snprintf(buf, sizeof(buf),
                 "eta                  R2 %.3f, RMSE %.4f m (%.4f m with each frame's error plane removed), NRMSE %.4f, "
-                "MAE %.4f m, Hs %.3f vs %.3f m (%+.1f%%), coverage %.1f%% (%d frames)\n",
+                "MAE %.4f m, Hs %.3f vs %.3f m (%+.1f%%), wave-height gain %.3f (correlation %.3f), coverage %.1f%% "
+                "(%d frames)\n",
                 double(e["r2"]), double(e["rmse_m"]),
                 e.contains("rmse_plane_removed_m") && e["rmse_plane_removed_m"].is_number()
                     ? double(e["rmse_plane_removed_m"]) : NAN,
                 double(e["nrmse"]), double(e["mae_m"]), double(e["hs_pred_m"]),
-                double(e["hs_gt_m"]), double(e["hs_error_pct"]), 100 * double(e["coverage"]), int(e["frames"]));
+                double(e["hs_gt_m"]), double(e["hs_error_pct"]), NumberOr(e, "gain"), NumberOr(e, "correlation"),
+                100 * double(e["coverage"]), int(e["frames"]));
   os << buf;
   if (r.contains("sea_mask")) {
     const auto& m = r["sea_mask"];
