@@ -9,8 +9,9 @@
 #      set, e.g. "mpirun -n 2 --allow-run-as-root", spreads the frames over ranks);
 #   3. `whvs spectrum` of every eta against the ground truth's (Hm0, fp);
 #   4. `whvs velocity --truth` from ground-truth, SGBM and WHVS-Net eta: Eqs. 1-3 (the default)
-#      and linear theory, with and without the anti-alias filter, the Wiener filter and the
-#      dispersion-shell filter (and with cells of large eta_std made gaps);
+#      and linear theory (at z = 0, and continued to z = eta with --linear-taylor), with and
+#      without the anti-alias filter, the Wiener filter and the dispersion-shell filter (and with
+#      cells of large eta_std made gaps);
 #   5. unless BAND=0, the share of the A1 sea's eta and surface-velocity variance that a grid
 #      spacing and frame rate cannot hold (the truth's unresolved fractions, one-frame runs
 #      without images);
@@ -64,6 +65,7 @@ for src in gt $METHODS; do
   velocity "${src}_nonlinear" "$eta" "$REC"
   velocity "${src}_linear" "$eta" "$REC" --linear --fit-level mean
   [ "$RUNS" = core ] && continue
+  velocity "${src}_linear_taylor" "$eta" "$REC" --linear --fit-level mean --linear-taylor
   velocity "${src}_nonlinear_no_anti_alias" "$eta" "$REC" --no-anti-alias
   velocity "${src}_nonlinear_dispersion" "$eta" "$REC" --denoise dispersion
   [ "$src" = gt ] && continue
@@ -71,6 +73,7 @@ for src in gt $METHODS; do
   velocity "${src}_nonlinear_wiener" "$eta" "$REC" --denoise on
   velocity "${src}_nonlinear_dispersion_std_gap" "$eta" "$REC" --denoise dispersion --eta-std-gap 3
   velocity "${src}_linear_dispersion" "$eta" "$REC" --linear --fit-level mean --denoise dispersion
+  velocity "${src}_linear_taylor_dispersion" "$eta" "$REC" --linear --fit-level mean --linear-taylor --denoise dispersion
 done
 
 for fps in 1 2 4 8; do
@@ -97,6 +100,7 @@ if [ "${SECOND:-0}" = 1 ]; then
         --no-images --out "$WORK/sea_$sea" --quiet --overwrite
     velocity "sea_${sea}_nonlinear" "$WORK/sea_$sea/gt/eta.nc" "$WORK/sea_$sea"
     velocity "sea_${sea}_linear" "$WORK/sea_$sea/gt/eta.nc" "$WORK/sea_$sea" --linear --fit-level mean
+    velocity "sea_${sea}_linear_taylor" "$WORK/sea_$sea/gt/eta.nc" "$WORK/sea_$sea" --linear --fit-level mean --linear-taylor
     velocity "sea_${sea}_nonlinear_dispersion" "$WORK/sea_$sea/gt/eta.nc" "$WORK/sea_$sea" --denoise dispersion
   done
 fi

@@ -5,12 +5,12 @@
 # resolution, SGBM and WHVS-Net, Eqs. 1-3 and linear theory with the default filters; then one
 # table over the presets. Resumable like the chain (rerun after an interruption).
 # Usage: scripts/velocity-presets.sh [BUILD_DIR] [WORK_DIR]
-#   env: PRESETS="A1 A2 A3 B1 B2 B3" FRAMES=240 FPS=2 SCALE=0.5 METHODS="sgbm whvs"
+#   env: PRESETS="A1 A2 A3 B1 B2 B3" FRAMES=256 FPS=2 SCALE=0.5 METHODS="sgbm whvs"
 set -eu
 BUILD=${1:-build}
 WORK=${2:-runs/velocity-presets}
 PRESETS=${PRESETS:-"A1 A2 A3 B1 B2 B3"}
-export FRAMES=${FRAMES:-240} FPS=${FPS:-2} SCALE=${SCALE:-0.5} METHODS=${METHODS:-"sgbm whvs"} RUNS=core BAND=0 SECOND=0
+export FRAMES=${FRAMES:-256} FPS=${FPS:-2} SCALE=${SCALE:-0.5} METHODS=${METHODS:-"sgbm whvs"} RUNS=core BAND=0 SECOND=0
 DIR=$(dirname "$0")
 for p in $PRESETS; do
   case $p in A1) seed=9301 ;; A2) seed=9302 ;; A3) seed=9303 ;; B1) seed=9304 ;; B2) seed=9305 ;; *) seed=9306 ;; esac
@@ -38,9 +38,11 @@ for p in presets:
                 continue
             m = json.loads(f.read_text())["metrics"]
             lv = m["levels"]
+            def num(v):
+                return "-" if v is None else f"{v:.3f}"
             def tri(level):
-                return " ".join(f"{lv[level][c]['interior']:.3f}" for c in "uvw") if level in lv else "-"
+                return " ".join(num(lv[level][c]["interior"]) for c in "uvw") if level in lv else "-"
             print(f"| {p} | {src} | {pr['hm0_m'] / ref['hm0_m']:.3f} | {pr['fp_hz'] - ref['fp_hz']:+.4f} | "
-                  f"{'Eqs. 1-3' if theory == 'nonlinear' else 'linear'} | {m['eta']['interior']:.3f} | {tri('surface')} | "
+                  f"{'Eqs. 1-3' if theory == 'nonlinear' else 'linear'} | {num(m['eta']['interior'])} | {tri('surface')} | "
                   f"{tri('z=-0.5')} | {tri('z=-1')} | {tri('z=-2')} |")
 PYEOF

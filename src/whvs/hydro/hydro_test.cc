@@ -129,6 +129,41 @@ TEST(HydroSurface, PlaneWaveSpectralScheme) {
   }
 }
 
+// Linear theory continued to z = eta: for a steep plane wave (ka = 0.1) the exact linear field
+// at the free surface, a omega e^{k eta} (cos, sin), differs from its z = 0 value by k eta (8.5% rms
+// for u, v and 4.9% for w here);
+// one Taylor term leaves (k eta)^2 / 2 < 0.5% beside the time integral's leakage.
+TEST(HydroSurface, LinearTheoryContinuedToTheFreeSurface) {
+  const std::vector<Wave> steep = {{0.2, 0.45, 0.2, 0.3}};
+  const int nt = 1024;
+  const GridRecord eta = MakeSea(steep, nt, 24, 32, 0.25, 0.5);
+  SurfaceVelocityOptions o;
+  o.nonlinear = false;
+  const SurfaceVelocity at_zero = ComputeSurfaceVelocity(eta, o);  // the default: linear theory at z = 0
+  o.linear_at_eta = true;
+  const SurfaceVelocity at_eta = ComputeSurfaceVelocity(eta, o);
+  // Relative RMSE against the exact linear field at z = eta, interior frames and cells.
+  auto rel_at_eta = [&](const GridRecord& f, int comp) {
+    double e2 = 0, r2 = 0;
+    for (int t = 8; t < nt - 8; ++t)
+      for (int j = 4; j < f.ny - 4; ++j)
+        for (int i = 4; i < f.nx - 4; ++i) {
+          const double ex = Exact(steep, comp, i * f.dx, j * f.dy, t * f.dt, eta.at(t, j, i));
+          e2 += std::pow(f.at(t, j, i) - ex, 2), r2 += ex * ex;
+        }
+    return std::sqrt(e2 / r2);
+  };
+  const double leak = LeakageEstimate(steep[0].omega() / (2 * M_PI), nt * 0.25, at_eta.cutoff_hz);
+  for (int c = 0; c < 3; ++c) {
+    const GridRecord& f = c == 0 ? at_eta.ux : c == 1 ? at_eta.uy : at_eta.uz;
+    const GridRecord& g = c == 0 ? at_zero.ux : c == 1 ? at_zero.uy : at_zero.uz;
+    const double e = rel_at_eta(f, c), e0 = rel_at_eta(g, c);
+    std::printf("linear at z = eta comp %d: %.4f (at z = 0: %.4f; leakage %.4f)\n", c, e, e0, leak);
+    EXPECT_LT(e, (c < 2 ? 1.5 * leak : 0.0) + 0.01) << "component " << c;
+    EXPECT_GT(e0, 0.04) << "component " << c;  // the Taylor term matters: ~ k a / sqrt(2) for u, v
+  }
+}
+
 TEST(HydroSurface, PlaneWavePaperScheme) {
   const int nt = 1024;
   const GridRecord eta = MakeSea(kPlane, nt, 24, 32, 0.25, 0.5);

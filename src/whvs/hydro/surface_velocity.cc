@@ -78,10 +78,22 @@ SurfaceVelocity ComputeSurfaceVelocity(const GridRecord& eta_in, const SurfaceVe
 #pragma omp parallel
   {
     std::vector<float> gx(cells), gy(cells), px(cells), py(cells);
+    // Linear theory at z = eta (linear_at_eta): the z = 0 field's derivatives d(U_z)/dx,
+    // d(U_z)/dy and div(U_x, U_y) = laplacian(Phi^s) continue it by one Taylor term,
+    // d(u, v)/dz = grad w and dw/dz = -div(u, v) (irrotational, incompressible).
+    const bool taylor = !o.nonlinear && o.linear_at_eta;
+    std::vector<float> wx(taylor ? cells : 0), wy(wx.size()), pxx(wx.size()), pxy(wx.size()), pyx(wx.size()),
+        pyy(wx.size());
 #pragma omp for schedule(dynamic)
     for (int t = 0; t < nt; ++t) {
       SpatialGradient(eta.frame(t), ny, nx, eta.dx, eta.dy, o.space_derivative, gx.data(), gy.data());
       SpatialGradient(phi_s.frame(t), ny, nx, eta.dx, eta.dy, o.space_derivative, px.data(), py.data());
+      if (taylor) {
+        SpatialGradient(eta_t.frame(t), ny, nx, eta.dx, eta.dy, o.space_derivative, wx.data(), wy.data());
+        SpatialGradient(px.data(), ny, nx, eta.dx, eta.dy, o.space_derivative, pxx.data(), pxy.data());
+        SpatialGradient(py.data(), ny, nx, eta.dx, eta.dy, o.space_derivative, pyx.data(), pyy.data());
+      }
+      const float* e = eta.frame(t);
       const float* et = eta_t.frame(t);
       const uint8_t* m = r.missing.data() + size_t(t) * cells;
       float *ux = r.ux.frame(t), *uy = r.uy.frame(t), *uz = r.uz.frame(t);
@@ -92,6 +104,7 @@ SurfaceVelocity ComputeSurfaceVelocity(const GridRecord& eta_in, const SurfaceVe
         }
         if (!o.nonlinear) {
           ux[c] = px[c], uy[c] = py[c], uz[c] = et[c];
+          if (taylor) ux[c] += e[c] * wx[c], uy[c] += e[c] * wy[c], uz[c] -= e[c] * (pxx[c] + pyy[c]);
           continue;
         }
         const double s2 = double(gx[c]) * gx[c] + double(gy[c]) * gy[c];

@@ -48,13 +48,20 @@ struct SurfaceVelocityOptions {
   double cutoff_fraction = 0.1;  // f_c >= cutoff_fraction * f_p
   int filter_order = 4;          // p of H(f)
   bool nonlinear = true;         // false: linear theory (T = -g eta, U_z = d eta/dt, U = grad Phi^s)
+  // Linear theory only: continue its velocities at z = 0 to the free surface z = eta by one
+  // Taylor term, U(eta) = U(0) + eta dU/dz(0), with dU/dz from the surface field itself (an
+  // irrotational, incompressible flow: d(u, v)/dz = grad w, dw/dz = -div(u, v)), exact to second
+  // order for a linear sea. A nonlinear sea's eta holds bound waves whose linear velocities
+  // already carry most of that term, so there it counts it twice (docs/results.md). false: the
+  // velocities at z = 0 (linear theory's own level).
+  bool linear_at_eta = false;
   void Check() const;            // throws whvs::Error naming the field
   // Sets both derivative schemes from a name: "spectral" or "paper".
   void SetScheme(const std::string& name);
 };
 
 struct SurfaceVelocity {
-  GridRecord ux, uy, uz;          // m/s at z = eta, NaN where eta was missing
+  GridRecord ux, uy, uz;          // m/s at z = eta (linear theory: at z = 0 unless linear_at_eta), NaN where eta was missing
   GridRecord eta_filled;          // eta with the gaps filled (input of the subsurface fit)
   std::vector<uint8_t> missing;   // 1 where eta was NaN, (t, y, x)
   double cutoff_hz = 0;           // f_c used

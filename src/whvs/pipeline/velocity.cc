@@ -190,6 +190,8 @@ void VelocityOptions::Check() const {
   if (!time_derivative.empty()) ParseTimeDerivative(time_derivative, "--time-derivative");
   if (!space_derivative.empty()) ParseSpaceDerivative(space_derivative, "--space-derivative");
   WHVS_CHECK(cutoff_hz >= 0, "--cutoff-hz: must be >= 0 (0 = automatic), got ", cutoff_hz);
+  WHVS_CHECK(linear || !linear_taylor, "--linear-taylor: needs --linear (Eqs. 1-3 give the velocities at z = eta "
+             "already)");
   WHVS_CHECK(denoise == "off" || denoise == "auto" || denoise == "on" || denoise == "dispersion",
              "--denoise: expected auto, on, off or dispersion, got '", denoise, "'");
   WHVS_CHECK(std::isfinite(current_max) && current_max >= 0, "--current-max: must be >= 0 m/s, got ", current_max);
@@ -276,7 +278,11 @@ struct SurfaceStage {
   double band_limit_s = 0;         // time of the anti-alias filter
   DenoiseReport denoise;
   double denoise_s = 0;            // time of the denoising
-  SurfaceVelocity velocity;
+  SurfaceVelocity velocity;        // the surface velocities written and judged: at z = eta
+  // Linear theory with the fit at the mean level (--fit-level mean): the same velocities at
+  // z = 0, which the fit imposes there (empty otherwise: the fit takes `velocity`).
+  std::optional<SurfaceVelocity> at_mean_level;
+  const SurfaceVelocity& FitInput() const { return at_mean_level ? *at_mean_level : velocity; }
 };
 
 SurfaceStage ComputeSurface(const VelocityOptions& o, const ResolvedBand& band, GridRecord* eta) {
@@ -288,6 +294,7 @@ SurfaceStage ComputeSurface(const VelocityOptions& o, const ResolvedBand& band, 
     r.options.space_derivative = ParseSpaceDerivative(o.space_derivative, "--space-derivative");
   r.options.cutoff_hz = o.cutoff_hz;
   r.options.nonlinear = !o.linear;
+  r.options.linear_at_eta = o.linear_taylor;
   if (o.anti_alias) {
     const auto tb = std::chrono::steady_clock::now();
     r.band_limit = BandLimitEta(eta, band.k_max, band.omega_max);
@@ -304,7 +311,18 @@ SurfaceStage ComputeSurface(const VelocityOptions& o, const ResolvedBand& band, 
     r.denoise_s = Seconds(td);
   }
   r.velocity = ComputeSurfaceVelocity(*eta, r.options);
+  if (o.linear && o.linear_taylor && o.solver.fit_level == "mean") {
+    SurfaceVelocityOptions at_zero = r.options;
+    at_zero.linear_at_eta = false;
+    r.at_mean_level = ComputeSurfaceVelocity(*eta, at_zero);
+  }
   return r;
+}
+
+// Where u_s, v_s, w_s are (summary.json surface.level, velocity.nc surface_level).
+std::string SurfaceLevelText(const SurfaceVelocityOptions& o) {
+  if (o.nonlinear) return "z = eta (Eqs. 1-3)";
+  return o.linear_at_eta ? "z = eta (linear theory at z = 0 continued by one Taylor term)" : "z = 0 (linear theory)";
 }
 
 // Times of the stages, s.
@@ -365,6 +383,7 @@ void StartVelocityNc(NetcdfWriter& nc, const VelocityOptions& o, const EtaInput&
   nc.SetAttribute("", "source", std::string("whvs ") + WHVS_VERSION + " velocity");
   nc.SetAttribute("", "input", fs::absolute(o.eta_file).string());
   nc.SetAttribute("", "theory", o.linear ? "linear" : "nonlinear (WHVS-Net Eqs. 1-3)");
+  nc.SetAttribute("", "surface_level", SurfaceLevelText(surface.options));
   nc.SetAttribute("", "time_derivative", ToString(surface.options.time_derivative));
   nc.SetAttribute("", "space_derivative", ToString(surface.options.space_derivative));
   nc.SetAttribute("", "time_integral_cutoff_hz", surface.velocity.cutoff_hz);
@@ -651,6 +670,7 @@ nlohmann::json MakeSummary(const VelocityOptions& o, const EtaInput& in, const S
                {"missing_fraction", double(in.missing) / in.eta.data.size()},
                {"eta_std_gap_fraction", double(in.std_gaps) / in.eta.data.size()}};
   s["surface"] = {{"theory", o.linear ? "linear" : "nonlinear"},
+                  {"level", SurfaceLevelText(surface.options)},
                   {"time_derivative", ToString(surface.options.time_derivative)},
                   {"space_derivative", ToString(surface.options.space_derivative)},
                   {"time_integral_cutoff_hz", surface.velocity.cutoff_hz},
@@ -718,7 +738,7 @@ nlohmann::json RunVelocity(const VelocityOptions& o) {
 
   t0 = std::chrono::steady_clock::now();
   std::unique_ptr<PotentialSolver> solver = PotentialSolver::Create(o.solver);
-  solver->Fit(surface.velocity);
+  solver->Fit(surface.FitInput());
   tm.fit = Seconds(t0);
 
   nlohmann::json s;

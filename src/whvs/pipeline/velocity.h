@@ -58,6 +58,10 @@ struct VelocityOptions {
   std::string time_derivative;                  // override: backward3 | central2 | spectral
   std::string space_derivative;                 // override: central2 | central4 | spectral
   bool linear = false;                          // linear theory instead of Eqs. (1)-(3)
+  // Linear theory: continue the z = 0 surface velocities to z = eta by one Taylor term
+  // (hydro/surface_velocity.h linear_at_eta). Right for a linear sea only: the eta of a real,
+  // nonlinear sea holds bound waves whose linear velocities already carry that term.
+  bool linear_taylor = false;
   double cutoff_hz = 0;                         // time-integral cut-off; 0 = automatic rule
   // Anti-alias filter: low-pass eta to the band the grid and frame rate resolve
   // (waves/resolved_band.h ResolvedBandOf(dx, dy, dt), deep water, 0.8 of the Nyquist limits;

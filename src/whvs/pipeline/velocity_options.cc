@@ -54,6 +54,11 @@ OptionTable<VelocityOptions> MakeVelocityOptionTable() {
            WHVS_FIELD(space_derivative))
       .Add({"linear", "--linear", "linear theory (U_z = d eta/dt, U = grad ∫ -g eta dt) instead of Eqs. (1)-(3)", ""},
            WHVS_FIELD(linear))
+      .Add({"linear_taylor", "--linear-taylor",
+            "with --linear: continue the surface velocities from z = 0 to z = eta by one Taylor term (for a linear "
+            "sea only: a real sea's bound waves already carry it)",
+            ""},
+           WHVS_FIELD(linear_taylor))
       .Add({"cutoff_hz", "--cutoff-hz", "time-integral high-pass cut-off, Hz (0 = max(2/T_record, 0.1 f_p))", ""},
            WHVS_FIELD(cutoff_hz))
       .Add({"anti_alias", "--anti-alias,!--no-anti-alias",
