@@ -13,7 +13,7 @@ TEST(VelocityOptionTable, HasAnOptionForEveryField) {
   // The fields of VelocityOptions in their order; solver: PotentialSolverOptions (lambda is the
   // Python keyword lambda_), then its NetworkSolverOptions (net_*).
   ExpectKeys(VelocityOptionTable(),
-             {"eta", "out", "depths", "scheme", "time_derivative", "space_derivative", "linear", "cutoff_hz", "anti_alias", "denoise",
+             {"eta", "out", "depths", "scheme", "time_derivative", "space_derivative", "linear", "linear_taylor", "cutoff_hz", "anti_alias", "denoise",
               "current_max", "eta_std_gap",
               // solver
               "solver", "lambda_", "fit_level", "eta_iterations", "gcv_frames", "horizontal_weight", "edge_mode",
