@@ -278,7 +278,7 @@ struct SurfaceStage {
   double band_limit_s = 0;         // time of the anti-alias filter
   DenoiseReport denoise;
   double denoise_s = 0;            // time of the denoising
-  SurfaceVelocity velocity;        // the surface velocities written and judged: at z = eta
+  SurfaceVelocity velocity;        // the surface velocities written and judged (their level: SurfaceLevelText)
   // Linear theory with the fit at the mean level (--fit-level mean): the same velocities at
   // z = 0, which the fit imposes there (empty otherwise: the fit takes `velocity`).
   std::optional<SurfaceVelocity> at_mean_level;
