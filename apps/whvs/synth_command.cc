@@ -41,8 +41,6 @@ int run_synth(SynthCommand& c) {
   if (c.baseline)
     CheckValue("--baseline", *c.baseline, *c.baseline >= 0.05 && *c.baseline <= 100, "a finite length in [0.05, 100] m");
   if (c.seed) WHVS_CHECK(*c.seed >= 0, "--seed: must be >= 0, got ", *c.seed);
-  if (c.image_scale)
-    CheckValue("--image-scale", *c.image_scale, *c.image_scale > 0 && *c.image_scale <= 4, "a finite factor in (0, 4]");
   if (c.occlusion)
     WHVS_CHECK(*c.occlusion == "none" || *c.occlusion == "localized" || *c.occlusion == "distributed",
                "--occlusion: expected none, localized or distributed, got '", *c.occlusion, "'");
@@ -64,7 +62,7 @@ int run_synth(SynthCommand& c) {
                "--occlusion localized or distributed too");
     scene.occlusion.ratio = *c.occlusion_ratio;
   }
-  if (c.image_scale) {
+  if (c.image_scale) {  // ScaleImageResolution checks the factor and the resulting sizes
     try {
       scene = ScaleImageResolution(scene, *c.image_scale);
     } catch (const Error& e) {

@@ -271,9 +271,7 @@ std::string FormatEvaluation(const nlohmann::json& r) {
                 "eta                  R2 %.3f, RMSE %.4f m (%.4f m with each frame's error plane removed), NRMSE %.4f, "
                 "MAE %.4f m, Hs %.3f vs %.3f m (%+.1f%%), wave-height gain %.3f (correlation %.3f), coverage %.1f%% "
                 "(%d frames)\n",
-                double(e["r2"]), double(e["rmse_m"]),
-                e.contains("rmse_plane_removed_m") && e["rmse_plane_removed_m"].is_number()
-                    ? double(e["rmse_plane_removed_m"]) : NAN,
+                double(e["r2"]), double(e["rmse_m"]), NumberOr(e, "rmse_plane_removed_m"),
                 double(e["nrmse"]), double(e["mae_m"]), double(e["hs_pred_m"]),
                 double(e["hs_gt_m"]), double(e["hs_error_pct"]), NumberOr(e, "gain"), NumberOr(e, "correlation"),
                 100 * double(e["coverage"]), int(e["frames"]));
