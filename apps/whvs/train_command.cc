@@ -35,6 +35,9 @@ void setup_train(CLI::App& app, TrainCommand& c) {
   app.add_option("--data", c.options->data, "training data: whvs synth runs or folders of them "
                                             "(scripts/make-training-data.py)")->required();
   app.add_option("--val", c.options->val, "held-out validation runs (validation EPE in log.csv, best.pt)");
+  app.add_option("--unlabeled", c.options->unlabeled,
+                 "pairs without ground truth to adapt to (self-supervised): whvs reconstruct --write-rectified runs "
+                 "or folders of them");
   AddOptions(app, train::TrainOptionTable(), *c.options);
   app.get_option("--out")->required();
   AddUntabledTrainOptions(app, c);

@@ -349,6 +349,7 @@ FrameData FrameReconstructor::Process(int i) {
   const cv::Mat keep = masks.left.empty() ? geo_.inside : (geo_.inside & masks.left);
   fd.shares = masks.shares;
   if (o_.write_masks) fd.sea_mask = JudgedMask(keep, masks);
+  if (o_.write_rectified) fd.judged = keep;
   fd.cloud = TriangulateDisparity(fd.disparity, geo_.rect, left, keep, geo_.triangulation);
   RemoveOutliers(&fd.cloud, geo_.triangulation.stride, o_.outliers);
   seconds_.triangulate += Since(t0);
@@ -456,6 +457,7 @@ void FrameReconstructor::GridFrame(FrameData& fd, const ReconstructSetup& setup,
   seconds_.grid += Since(t0);
   outputs->gridded = true;
   outputs->disparity = fd.disparity, outputs->left = fd.left, outputs->right = fd.right;
+  outputs->judged = fd.judged;
   outputs->sigma_d = fd.sigma_d;
   outputs->sea_mask = fd.sea_mask;
   if (o_.write_ply) outputs->points = pts;

@@ -47,6 +47,7 @@ struct FrameData {
   cv::Mat sigma_d;         // its 1-sigma uncertainty, px (stereo/disparity_check.h)
   DisparityCheckSummary check;  // the photometric check's frame summary
   cv::Mat left, right;     // the rectified pair (kept only with write_rectified)
+  cv::Mat judged;          // with write_rectified: rectified left, 255 = in view, outside the masks
   cv::Mat sea_mask;        // with write_masks: rectified left, 255 = sea, 0 = not sea, 128 = not
                            // judged (outside the region, the view or the resolved range)
   SeaMaskShares shares;    // what the pixel cues removed (off_sea: set by Reconstruct)
@@ -71,6 +72,7 @@ struct StageSeconds {
 struct FrameOutputs {
   bool gridded = false;
   cv::Mat disparity, left, right;
+  cv::Mat judged;                       // rectified left, 255 = in view, outside the masks
   cv::Mat sigma_d;                      // the disparity's 1-sigma uncertainty, px
   cv::Mat sea_mask;                     // rectified left (write_masks)
   std::vector<Eigen::Vector3f> points;  // sea frame

@@ -69,6 +69,7 @@ void WriteFrameOutputs(const ReconstructOptions& o, const RectifiedGeometry& g, 
   if (o.write_rectified) {
     WriteImage(partial / "rectified" / "left" / FrameName(i, "png"), out.left);
     WriteImage(partial / "rectified" / "right" / FrameName(i, "png"), out.right);
+    if (!out.judged.empty()) WriteImage(partial / "rectified" / "mask" / FrameName(i, "png"), out.judged);
   }
   if (o.write_ply) WritePly(partial / "points" / FrameName(i, "ply"), out.points);
 }
@@ -80,6 +81,7 @@ void CreateOutputFolders(const ReconstructOptions& o, const RectifiedGeometry& g
   if (o.write_rectified) {
     fs::create_directories(partial / "rectified" / "left");
     fs::create_directories(partial / "rectified" / "right");
+    fs::create_directories(partial / "rectified" / "mask");
   }
 }
 

@@ -38,7 +38,9 @@
 //   disparity_sigma/  with --write-disparity: their 1-sigma uncertainty, px (stereo/disparity_check.h)
 //   points/         per-frame PLY point clouds in the sea frame (--write-ply)
 //   rectified/      per-frame rectified pair, left/ and right/ (--write-rectified); left is
-//                   the reference image of the disparities (cam1 when cam1 is on the left)
+//                   the reference image of the disparities (cam1 when cam1 is on the left);
+//                   mask/: 255 where the left pixel comes from inside the raw image and is
+//                   outside the masks; the pairs `whvs train --unlabeled` learns from
 //   summary.json    timings per stage, valid fractions, planes, frame errors
 #pragma once
 

@@ -20,8 +20,9 @@ namespace {
 
 bool IsRun(const fs::path& p) { return fs::is_directory(p / "gt" / "disparity") && fs::is_directory(p / "rectified"); }
 
-cv::Mat ReadGray(const fs::path& p) {
-  if (!fs::exists(p)) WHVS_THROW(p.string(), ": not found (every frame of gt/disparity needs its rectified images and valid mask)");
+cv::Mat ReadGray(const fs::path& p,
+                 const char* needed = "every frame of gt/disparity needs its rectified images and valid mask") {
+  if (!fs::exists(p)) WHVS_THROW(p.string(), ": not found (", needed, ")");
   cv::Mat m = cv::imread(p.string(), cv::IMREAD_GRAYSCALE);
   if (m.empty()) WHVS_THROW(p.string(), ": cannot read the image (expected an 8-bit PNG)");
   return m;
@@ -151,12 +152,17 @@ void FillSample(const StereoFrame& f, int u0, int v0, const DisparityPlane& base
   for (int y = 0; y < H; ++y) {
     const uint8_t* l = views[0].ptr<uint8_t>(y);
     const uint8_t* r = views[1].ptr<uint8_t>(y);
-    const float* d = f.disparity.ptr<float>(v0 + y);
+    const float* d = f.labeled ? f.disparity.ptr<float>(v0 + y) : nullptr;
     const uint8_t* m = f.valid.ptr<uint8_t>(v0 + y);
     for (int x = 0; x < W; ++x) {
       const int64_t i = static_cast<int64_t>(y) * W + x;
       L[i] = map(l[x], 0);
       R[i] = map(r[x], 1);
+      if (!f.labeled) {  // no truth: the usable pixels
+        V[i] = m[u0 + x] != 0 ? 1.f : 0.f;
+        D[i] = 0.f;
+        continue;
+      }
       const double r = (d[u0 + x] - base.At(u0 + x, v0 + y)) * scale;  // d' (plane_prior.h)
       const bool ok = m[u0 + x] != 0 && r >= 0 && r <= top;
       V[i] = ok ? 1.f : 0.f;
@@ -241,6 +247,75 @@ std::vector<StereoFrame> LoadStereoFrames(const std::vector<fs::path>& folders) 
     for (const auto& r : runs) LoadRun(r, frames);
   }
   if (frames.empty()) WHVS_THROW("no training frames found");
+  return frames;
+}
+
+namespace {
+
+bool IsReconstructRun(const fs::path& p) {
+  return fs::is_directory(p / "rectified" / "left") && fs::is_directory(p / "rectified" / "right");
+}
+
+void LoadUnlabeledRun(const fs::path& run, std::vector<StereoFrame>& out) {
+  const auto ext = ReadExtrinsics(run / "config");
+  std::vector<fs::path> lefts;
+  for (const auto& e : fs::directory_iterator(run / "rectified" / "left"))
+    if (e.path().extension() == ".png") lefts.push_back(e.path());
+  std::sort(lefts.begin(), lefts.end());
+  if (lefts.empty())
+    WHVS_THROW((run / "rectified" / "left").string(),
+               ": no .png image (expected the rectified pairs of whvs reconstruct --write-rectified)");
+  for (const auto& lp : lefts) {
+    const std::string file = lp.filename().string();
+    StereoFrame f;
+    f.labeled = false;
+    f.name = run.filename().string() + "/" + lp.stem().string();
+    f.file = lp;
+    f.left = ReadGray(lp);
+    f.right = ReadGray(run / "rectified" / "right" / file, "every rectified/left image needs its rectified/right view");
+    if (f.right.size() != f.left.size())
+      WHVS_THROW((run / "rectified" / "right" / file).string(), ": ", f.right.cols, "x", f.right.rows,
+                 " differs from its left view's ", f.left.cols, "x", f.left.rows);
+    cv::compare(f.left, 0, f.valid, cv::CMP_GT);
+    const fs::path mask = run / "rectified" / "mask" / file;
+    if (fs::exists(mask)) {
+      const cv::Mat m = ReadGray(mask);
+      if (m.size() != f.left.size())
+        WHVS_THROW(mask.string(), ": ", m.cols, "x", m.rows, " differs from the rectified views' ", f.left.cols, "x",
+                   f.left.rows);
+      f.valid &= m;
+    }
+    f.extrinsics = ext;
+    try {
+      f.plane = EstimateDisparityPlane(f.left, f.right).plane;
+    } catch (const Error& e) {
+      WHVS_THROW(lp.string(), ": the sea-plane disparity cannot be estimated from this pair (", e.what(), ")");
+    }
+    out.push_back(std::move(f));
+  }
+}
+
+}  // namespace
+
+std::vector<StereoFrame> LoadUnlabeledFrames(const std::vector<fs::path>& folders) {
+  std::vector<StereoFrame> frames;
+  for (const auto& folder : folders) {
+    if (!fs::is_directory(folder))
+      WHVS_THROW(folder.string(), ": not a folder (expected a whvs reconstruct --write-rectified run or a folder of them)");
+    if (IsReconstructRun(folder)) {
+      LoadUnlabeledRun(folder, frames);
+      continue;
+    }
+    std::vector<fs::path> runs;
+    for (const auto& e : fs::directory_iterator(folder))
+      if (e.is_directory() && IsReconstructRun(e.path()) && e.path().extension() != ".partial") runs.push_back(e.path());
+    std::sort(runs.begin(), runs.end());
+    if (runs.empty())
+      WHVS_THROW(folder.string(), ": no rectified pairs found (expected rectified/left and rectified/right, as whvs "
+                 "reconstruct --write-rectified writes, in it or in its subfolders)");
+    for (const auto& r : runs) LoadUnlabeledRun(r, frames);
+  }
+  if (frames.empty()) WHVS_THROW("no unlabeled frames found");
   return frames;
 }
 

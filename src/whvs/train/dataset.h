@@ -45,11 +45,12 @@
 namespace whvs::train {
 
 struct StereoFrame {
+  bool labeled = true;         // false: a pair without ground truth (LoadUnlabeledFrames)
   std::string name;            // run/NNNNNN, for messages
   std::filesystem::path file;  // its ground-truth disparity (run/gt/disparity/NNNNNN.pfm), for messages
   cv::Mat left, right;         // CV_8UC1 rectified
-  cv::Mat disparity;           // CV_32FC1, NaN invalid
-  cv::Mat valid;               // CV_8UC1, 255 = visible in both views
+  cv::Mat disparity;           // CV_32FC1, NaN invalid (empty when unlabeled)
+  cv::Mat valid;               // CV_8UC1, 255 = visible in both views (unlabeled: usable, see below)
   std::vector<float> extrinsics;  // [vec(R) row-major, T (m)], cam0 -> cam1
   float disparity_min = 0, disparity_max = 0;  // over valid pixels
   DisparityPlane plane;        // the sea-plane disparity d_p = a u + b v + c (see above)
@@ -59,6 +60,17 @@ struct StereoFrame {
 // is missing or inconsistent (sizes, a disparity without its images, non-finite extrinsics, a
 // run without disparities), or when no frame is found.
 std::vector<StereoFrame> LoadStereoFrames(const std::vector<std::filesystem::path>& folders);
+
+// Pairs without ground truth, for self-supervised training (`whvs train --unlabeled`): every
+// frame of the `whvs reconstruct --write-rectified` runs under `folders` (a run, or a folder of
+// runs): rectified/left|right/NNNNNN.png (left = the reference view), rectified/mask/NNNNNN.png
+// when present (255 = a left pixel from inside the raw image, outside the run's masks),
+// config/ext_R.xml, ext_T.xml. The frame's `valid` is where the crops may draw pixels from:
+// the mask (or, without one, every pixel) where the left view is inside the rectified image
+// (non-zero). Its plane is estimated from the pair (sparse matches), as at inference. Throws
+// whvs::Error naming the file when a view is missing or unreadable, the views differ in size,
+// the plane cannot be estimated, or no frame is found.
+std::vector<StereoFrame> LoadUnlabeledFrames(const std::vector<std::filesystem::path>& folders);
 
 struct CropOptions {
   int height = 256, width = 512;
@@ -78,7 +90,7 @@ struct CropOptions {
 struct Batch {
   torch::Tensor left, right;   // [B, 1, H, W] in [-1, 1]
   torch::Tensor disparity;     // [B, 1, H, W] residual disparity d' (see above), 0 where invalid
-  torch::Tensor valid;         // [B, 1, H, W] float 0/1
+  torch::Tensor valid;         // [B, 1, H, W] float 0/1 (unlabeled frames: the usable pixels, d' = 0)
   torch::Tensor extrinsics;    // [B, 12]
   std::vector<DisparityPlane> base;  // per sample: the plane the right view is warped by
 };

@@ -47,6 +47,11 @@ OptionTable<TrainOptions> MakeTrainOptionTable() {
            WHVS_FIELD(w_decoded))
       .Add({"w_match", "--w-match", "deep supervision weight of the per-scale correlation estimates", ""},
            WHVS_FIELD(w_match))
+      .Add({"w_unlabeled", "--w-unlabeled",
+            "weight of the self-supervised loss of the --unlabeled pairs beside the supervised loss", ""},
+           WHVS_FIELD(w_unlabeled))
+      .Add({"w_smooth", "--w-smooth", "weight of the edge-aware smoothness within the self-supervised loss", ""},
+           WHVS_FIELD(w_smooth))
       .Add({"checkpoint_minutes", "--checkpoint-minutes", "checkpoint interval", ""}, WHVS_FIELD(checkpoint_minutes))
       .Add({"val_every", "--val-every", "validate every N steps", ""}, WHVS_FIELD(val_every))
       .Add({"val_crops", "--val-crops", "validation crops per held-out frame", ""}, WHVS_FIELD(val_crops_per_frame))

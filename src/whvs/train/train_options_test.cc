@@ -11,7 +11,7 @@ TEST(TrainOptionTable, EachOptionReachesTheRecordsUnderItsKey) {
 
 TEST(TrainOptionTable, HasAnOptionForEveryField) {
   // The fields of TrainOptions in their order (crop: CropOptions; net: of WhvsNetOptions the two
-  // bools and the sizes), but data, val (lists of folders) and the network's attention kind (an
+  // bools and the sizes), but data, val, unlabeled (lists of folders) and the network's attention kind (an
   // enum), whose flags the command declares itself.
   ExpectKeys(TrainOptionTable(),
              {"out", "resume", "overwrite", "steps", "batch",
@@ -20,6 +20,7 @@ TEST(TrainOptionTable, HasAnOptionForEveryField) {
               "noise_dn", "occlusion", "occlusion_max_ratio", "occlusion_dn_low", "occlusion_dn_high",
               "occlusion_frame_width", "occlusion_frame_height", "occlusion_fill",
               // the rest
+              "w_unlabeled", "w_smooth",
               "lr", "lr_final_fraction", "weight_decay", "grad_clip", "warmup", "w_decoded", "w_match", "w_refined",
               "init", "loss_alpha", "loss_beta", "checkpoint_minutes", "val_every", "val_crops", "log_every",
               "threads", "max_minutes", "stop_after",

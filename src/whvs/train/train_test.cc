@@ -13,6 +13,7 @@
 #include <fstream>
 #include <iterator>
 #include <random>
+#include <sstream>
 #include <thread>
 
 #include <nlohmann/json.hpp>
@@ -71,6 +72,86 @@ fs::path MakeRun(const fs::path& dir, int frames, uint64_t seed) {
   WriteOpenCvMatrix(dir / "config/ext_R.xml", "ext_R", R);
   WriteOpenCvMatrix(dir / "config/ext_T.xml", "ext_T", T);
   return dir;
+}
+
+// A "whvs reconstruct --write-rectified" run without ground truth: rectified/left|right|mask
+// and config/, W x H textured pairs with the disparity d(v) = 20 + v / 16 and the mask zero on
+// the left quarter.
+fs::path MakeUnlabeledRun(const fs::path& dir, int frames, uint64_t seed, int W = 640, int H = 320) {
+  std::mt19937_64 rng(seed);
+  std::uniform_int_distribution<int> u8(0, 255);
+  for (const char* d : {"rectified/left", "rectified/right", "rectified/mask", "config"}) fs::create_directories(dir / d);
+  for (int f = 0; f < frames; ++f) {
+    cv::Mat tex(H, W + 64, CV_8UC1);
+    for (int v = 0; v < tex.rows; ++v)
+      for (int u = 0; u < tex.cols; ++u) tex.at<uint8_t>(v, u) = static_cast<uint8_t>(u8(rng));
+    cv::GaussianBlur(tex, tex, cv::Size(0, 0), 1.5);
+    cv::normalize(tex, tex, 1, 255, cv::NORM_MINMAX);
+    cv::Mat left(H, W, CV_8UC1), right(H, W, CV_8UC1), mask(H, W, CV_8UC1, cv::Scalar(255));
+    mask.colRange(0, W / 4).setTo(0);
+    for (int v = 0; v < H; ++v)
+      for (int u = 0; u < W; ++u) {
+        left.at<uint8_t>(v, u) = tex.at<uint8_t>(v, u + 64);
+        right.at<uint8_t>(v, u) = tex.at<uint8_t>(v, std::min(u + 64 + 20 + v / 16, W + 63));
+      }
+    char name[16];
+    std::snprintf(name, sizeof name, "%06d.png", f);
+    cv::imwrite((dir / "rectified/left" / name).string(), left);
+    cv::imwrite((dir / "rectified/right" / name).string(), right);
+    cv::imwrite((dir / "rectified/mask" / name).string(), mask);
+  }
+  Eigen::MatrixXd R = Eigen::Matrix3d::Identity(), T(3, 1);
+  T << -1.0, 0.0, 0.0;
+  WriteOpenCvMatrix(dir / "config/ext_R.xml", "ext_R", R);
+  WriteOpenCvMatrix(dir / "config/ext_T.xml", "ext_T", T);
+  return dir;
+}
+
+TEST(TrainTest, UnlabeledPairsLoadWithTheirPlaneAndMask) {
+  const fs::path root = testing::TestDir();
+  MakeUnlabeledRun(root / "real" / "run_a", 2, 3);
+  const auto frames = LoadUnlabeledFrames({root / "real"});
+  ASSERT_EQ(frames.size(), 2u);
+  const StereoFrame& f = frames[0];
+  EXPECT_FALSE(f.labeled);
+  EXPECT_EQ(f.name, "run_a/000000");
+  // The plane estimated from the pair: d = 20 + v / 16 to a fraction of a pixel over the image.
+  for (int v : {0, 160, 319})
+    for (int u : {200, 600}) EXPECT_NEAR(f.plane.At(u, v), 20 + v / 16.0, 0.75) << u << ", " << v;
+  EXPECT_EQ(cv::countNonZero(f.valid.colRange(0, 160)), 0);  // the mask
+  EXPECT_EQ(cv::countNonZero(f.valid.colRange(160, 640)), 480 * 320);
+  // Crops: the usable pixels as `valid`, no target.
+  CropOptions co;
+  co.height = 64, co.width = 128, co.residual_margin = 8, co.min_valid = 0.9;
+  std::mt19937_64 rng(5);
+  const Batch b = SampleBatch(frames, 4, co, rng);
+  EXPECT_GT(b.valid.mean().item<double>(), 0.9);
+  EXPECT_EQ(b.disparity.abs().max().item<double>(), 0.0);
+  // The right crop is warped by the plane less the margin: the residual is ~8 px.
+  const DisparityPlane& base = b.base[0];
+  EXPECT_NEAR(base.At(300, 100) - f.plane.At(300, 100), -8.0, co.plane_jitter + 1e-6);
+}
+
+TEST(TrainTest, UnlabeledFoldersWithoutPairsAreNamed) {
+  const fs::path root = testing::TestDir();
+  fs::create_directories(root / "empty");
+  testing::ExpectError([&] { LoadUnlabeledFrames({root / "empty"}); },
+                       {(root / "empty").string(), "no rectified pairs", "--write-rectified"});
+  testing::ExpectError([&] { LoadUnlabeledFrames({root / "missing"}); }, {(root / "missing").string(), "not a folder"});
+  MakeUnlabeledRun(root / "lonely", 1, 4);
+  fs::remove(root / "lonely/rectified/right/000000.png");
+  testing::ExpectError([&] { LoadUnlabeledFrames({root / "lonely"}); },
+                       {(root / "lonely/rectified/right/000000.png").string(), "not found"});
+  MakeUnlabeledRun(root / "sizes", 1, 4);
+  cv::imwrite((root / "sizes/rectified/right/000000.png").string(), cv::Mat(100, 100, CV_8UC1, cv::Scalar(9)));
+  testing::ExpectError([&] { LoadUnlabeledFrames({root / "sizes"}); },
+                       {(root / "sizes/rectified/right/000000.png").string(), "100x100", "640x320"});
+  MakeUnlabeledRun(root / "flat", 1, 4);
+  const cv::Mat grey(320, 640, CV_8UC1, cv::Scalar(120));
+  cv::imwrite((root / "flat/rectified/left/000000.png").string(), grey);
+  cv::imwrite((root / "flat/rectified/right/000000.png").string(), grey);
+  testing::ExpectError([&] { LoadUnlabeledFrames({root / "flat"}); },
+                       {(root / "flat/rectified/left/000000.png").string(), "sea-plane disparity cannot be estimated"});
 }
 
 model::WhvsNetOptions TinyNet() {
@@ -371,6 +452,59 @@ std::string Slurp(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
   return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
 }
+
+// With --unlabeled, each step adds the self-supervised loss of the unlabeled crops: the log
+// and the records say so, and the run resumes exactly as a supervised one.
+TEST(TrainTest, TrainsWithUnlabeledPairsAndResumesExactly) {
+  const fs::path root = testing::TestDir();
+  MakeRun(root / "train" / "run_000", 2, 7);
+  MakeRun(root / "val" / "run_000", 1, 8);
+  MakeUnlabeledRun(root / "real" / "run_a", 2, 9);
+  TrainOptions o = TinyTraining(root, 2, 1e-3, 2);
+  o.unlabeled = {root / "real"};
+  o.log_every = 2;
+  o.val_crops_per_frame = 2;
+  o.steps = 6;
+  o.out = root / "full";
+  EXPECT_EQ(RunTraining(o).last_step, 6);
+  std::ifstream log(root / "full/log.csv");
+  std::string header, line;
+  std::getline(log, header);
+  EXPECT_EQ(header, "step,lr,loss,train_epe,val_epe,val_bad1,val_far_epe,unlabeled_photometric,"
+                    "unlabeled_smoothness,seconds");
+  int lines = 0;
+  while (std::getline(log, line)) {
+    ++lines;
+    std::vector<double> v;
+    std::stringstream ss(line);
+    for (std::string c; std::getline(ss, c, ',');) v.push_back(c.empty() ? NAN : std::stod(c));
+    ASSERT_EQ(v.size(), 10u) << line;
+    EXPECT_GT(v[7], 0.0) << line;  // photometric (1 - ZNCC) / 2 of a network that has not learnt these pairs
+    EXPECT_LT(v[7], 1.0) << line;
+    EXPECT_GE(v[8], 0.0) << line;
+  }
+  EXPECT_EQ(lines, 3);
+  const auto rec = nlohmann::json::parse(Slurp(root / "full/train.json"));
+  EXPECT_EQ(rec["unlabeled_frames"], 2);
+  EXPECT_EQ(rec["w_unlabeled"], 1.0);
+
+  o.out = root / "parts";
+  o.stop_after = 4;
+  RunTraining(o);
+  o.stop_after = 0;
+  o.resume = true;
+  EXPECT_EQ(RunTraining(o).first_step, 4);
+  auto a = model::LoadWhvsNet((root / "full/checkpoint/model.pt").string());
+  auto b = model::LoadWhvsNet((root / "parts/checkpoint/model.pt").string());
+  double max_diff = 0;
+  auto pb = b->named_parameters();
+  for (const auto& p : a->named_parameters()) max_diff = std::max(max_diff, (p.value() - pb[p.key()]).abs().max().item<double>());
+  EXPECT_EQ(max_diff, 0.0);
+  // A changed weight is refused on resume, like every option.
+  o.w_unlabeled = 2.0;
+  testing::ExpectError([&] { RunTraining(o); }, {"train.w_unlabeled differs", "--w-unlabeled"});
+}
+
 
 // Expects RunTraining(o) to throw a one-line whvs::Error containing every one of `parts`.
 void ExpectOneLineError(const TrainOptions& o, std::initializer_list<std::string> parts) {

@@ -16,6 +16,7 @@
 #include "whvs/core/fs.h"
 #include "whvs/core/logging.h"
 #include "whvs/model/loss.h"
+#include "whvs/model/self_supervised_loss.h"
 #include "whvs/model/threads.h"
 #include "whvs/model/weights_file.h"
 #include "whvs/train/train_options.h"
@@ -73,7 +74,7 @@ std::string FlagOf(const std::string& key) {
       {"net.num_scales", "--scales"}, {"net.reference_channels", "--scales"}, {"net.use_attention", "--no-attention"},
       {"net.use_temporal", "--no-temporal"}, {"net.attention_key_dim", "--key-dim"},
       {"net.attention_kind_eighth", "--attention-eighth"}, {"net.refine_iterations", "--refine-iterations"},
-      {"net.refine_radius", "--refine-radius"}};
+      {"net.refine_radius", "--refine-radius"}, {"w_unlabeled", "--w-unlabeled"}, {"w_smooth", "--w-smooth"}};
   const auto it = flags.find(key);
   return it == flags.end() ? "" : it->second;
 }
@@ -157,6 +158,11 @@ json ToJson(const TrainOptions& o) {
     j["w_refined"] = o.w_refined;
   }
   if (!o.init.empty()) j["init"] = o.init.string();
+  if (!o.unlabeled.empty()) {
+    j["unlabeled"] = paths(o.unlabeled);
+    j["w_unlabeled"] = o.w_unlabeled;
+    j["w_smooth"] = o.w_smooth;
+  }
   if (o.crop.occlusion_probability > 0)
     j["crop"]["occlusion"] = {{"probability", o.crop.occlusion_probability}, {"max_ratio", o.crop.occlusion_max_ratio},
                               {"dn", {o.crop.occlusion_dn_low, o.crop.occlusion_dn_high}},
@@ -168,7 +174,7 @@ json ToJson(const TrainOptions& o) {
 // What must match between a checkpoint and a resumed run (steps and timing may change).
 json ResumeKey(const TrainOptions& o) {
   json j = ToJson(o);
-  for (const char* k : {"steps", "val_every", "val", "data"}) j.erase(k);
+  for (const char* k : {"steps", "val_every", "val", "data", "unlabeled"}) j.erase(k);
   return j;
 }
 
@@ -249,6 +255,8 @@ void TrainOptions::Check() const {
   WHVS_CHECK(crop.occlusion_dn_low >= 0 && crop.occlusion_dn_low <= crop.occlusion_dn_high &&
                  crop.occlusion_dn_high <= 255,
              "train: occlusion grey values: expected 0 <= low <= high <= 255");
+  WHVS_CHECK(w_unlabeled > 0 && w_unlabeled <= 100, "train: --w-unlabeled: expected (0, 100], got ", w_unlabeled);
+  WHVS_CHECK(w_smooth >= 0 && w_smooth <= 100, "train: --w-smooth: expected [0, 100], got ", w_smooth);
   net.Check();
 }
 
@@ -354,6 +362,7 @@ decltype(auto) WithOption(const char* option, const Fn& fn) {
 // The frames training crops are drawn from and the fixed validation crops.
 struct TrainingData {
   std::vector<StereoFrame> frames;
+  std::vector<StereoFrame> unlabeled;  // pairs without truth (--unlabeled)
   std::vector<Batch> val, val_occ;  // val_occ: the same crops with occluders (with occlusion augmentation)
   bool occlusion = false;           // occlusion augmentation (crop.occlusion_probability > 0)
 };
@@ -367,6 +376,13 @@ TrainingData LoadTrainingData(const TrainOptions& o) {
     return f;
   });
   d.occlusion = o.crop.occlusion_probability > 0;
+  if (!o.unlabeled.empty()) {
+    d.unlabeled = WithOption("--unlabeled", [&] {
+      auto f = LoadUnlabeledFrames(o.unlabeled);
+      for (const auto& x : f) CheckCropFits(x, o.crop);
+      return f;
+    });
+  }
   if (!o.val.empty()) {
     WithOption("--val", [&] {
       const auto val_frames = LoadStereoFrames(o.val);
@@ -376,7 +392,8 @@ TrainingData LoadTrainingData(const TrainOptions& o) {
     });
   }
   WHVS_LOG_INFO("train: ", d.frames.size(), " training frames, ", d.val.size(), " validation crops",
-                d.occlusion ? " (and the same with occluders)" : "");
+                d.occlusion ? " (and the same with occluders)" : "",
+                d.unlabeled.empty() ? "" : ", " + std::to_string(d.unlabeled.size()) + " unlabeled pairs");
   return d;
 }
 
@@ -453,6 +470,7 @@ void PrepareOutputFolder(const TrainOptions& o, const TrainingData& data, const 
   if (!IsWhvsOutputFolder(o.out)) WriteOutputMarker(o.out, "train");
   json t = ToJson(o);
   t["training_frames"] = data.frames.size();
+  if (!data.unlabeled.empty()) t["unlabeled_frames"] = data.unlabeled.size();
   t["validation_crops"] = data.val.size();
   t["parameters"] = model::CountParameters(*net);
   t["settings"] = OptionsJson(TrainOptionTable(), o);
@@ -466,7 +484,7 @@ std::ofstream OpenLog(const TrainOptions& o, bool occlusion) {
   std::ofstream logf(o.out / "log.csv", std::ios::app);
   if (new_log)
     logf << "step,lr,loss,train_epe,val_epe,val_bad1,val_far_epe," << (occlusion ? "val_occluded_epe," : "")
-         << "seconds\n";
+         << (o.unlabeled.empty() ? "" : "unlabeled_photometric,unlabeled_smoothness,") << "seconds\n";
   return logf;
 }
 
@@ -484,6 +502,7 @@ class TrainingLoop {
   using Clock = std::chrono::steady_clock;
   static double SecondsSince(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
   void Step(double lr);
+  void UnlabeledStep();
   std::string Validation();
   void WriteLog(double lr, double secs, const std::string& vals);
   void Checkpoint();
@@ -500,6 +519,7 @@ class TrainingLoop {
   Clock::time_point t0_, last_ckpt_;
   double elapsed0_ = 0;                // elapsed seconds of the checkpoint resumed from
   double loss_acc_ = 0, epe_acc_ = 0;  // sums since the last log line
+  double photo_acc_ = 0, smooth_acc_ = 0;  // the unlabeled batches' terms, sums since the last log line
   int acc_n_ = 0;
 };
 
@@ -541,12 +561,27 @@ void TrainingLoop::Step(double lr) {
   auto loss = TrainingLoss(out, b, o_, &epe);
   opt_.zero_grad();
   loss.backward();
+  if (!data_.unlabeled.empty()) UnlabeledStep();  // adds its gradients to the supervised ones
   if (o_.grad_clip > 0) torch::nn::utils::clip_grad_norm_(net_->parameters(), o_.grad_clip);
   opt_.step();
   ++st_.step;
   loss_acc_ += loss.item<double>();
   epe_acc_ += epe;
   ++acc_n_;
+}
+
+// The self-supervised loss of a batch of unlabeled crops, its gradients added to the parameters'
+// (backward on its own graph, so that the supervised graph is freed first); its terms to the sums.
+void TrainingLoop::UnlabeledStep() {
+  CropOptions crop = o_.crop;
+  crop.noise_dn = 0;  // added noise would bury the fine texture the photometric term compares
+  const Batch u = SampleBatch(data_.unlabeled, o_.batch, crop, rng_);
+  auto out = net_->forward(u.left, u.right, u.extrinsics);
+  const auto s = model::ComputeSelfSupervisedLoss(u.left, u.right, out.disparity, u.valid,
+                                                  model::SelfSupervisedLossOptions().smoothness_weight(o_.w_smooth));
+  (o_.w_unlabeled * s.total).backward();
+  photo_acc_ += s.photometric.item<double>();
+  smooth_acc_ += s.smoothness.item<double>();
 }
 
 // Validation at the current step: the log line's validation columns; best.pt when the score improved.
@@ -580,7 +615,14 @@ void TrainingLoop::WriteLog(double lr, double secs, const std::string& vals) {
   char buf[160];
   std::snprintf(buf, sizeof buf, "%lld,%.3g,%.5f,%.4f", static_cast<long long>(st_.step), lr, loss_acc_ / acc_n_,
                 epe_acc_ / acc_n_);
-  log_ << buf << vals << "," << secs << "\n" << std::flush;
+  log_ << buf << vals;
+  if (!data_.unlabeled.empty()) {
+    std::snprintf(buf, sizeof buf, ",%.5f,%.5f", photo_acc_ / acc_n_, smooth_acc_ / acc_n_);
+    log_ << buf;
+    WHVS_LOG_INFO("train: unlabeled photometric ", photo_acc_ / acc_n_, ", smoothness ", smooth_acc_ / acc_n_);
+  }
+  log_ << "," << secs << "\n" << std::flush;
+  photo_acc_ = smooth_acc_ = 0;
   WHVS_LOG_INFO("train: step ", st_.step, "/", o_.steps, " loss ", loss_acc_ / acc_n_, " train EPE ",
                 epe_acc_ / acc_n_, " px, lr ", lr, ", ", secs, " s");
   loss_acc_ = epe_acc_ = 0;

@@ -1,6 +1,6 @@
 // `whvs train`: trains WHVS-Net on synthetic stereo crops (train/dataset.h).
 //
-// Loss: the position-aware weighted L1 of Eqs. 17-18 (model/loss.h) on the full-resolution
+// Supervised loss: the position-aware weighted L1 of Eqs. 17-18 (model/loss.h) on the full-resolution
 // d_pred, plus the same loss on the intermediate estimates (deep supervision):
 //   L = L(d_pred) + w_decoded Σ_s L(d_decoded,s) + w_match Σ_s L(d_match,s)
 //       + w_refined Σ_i L(d_refined,i)   (1/4 refinement iterations, model/refine.h),
@@ -9,6 +9,12 @@
 // window was. The intermediate terms let the correlation features learn from the first
 // steps (a fresh decoder passes d_match through); set both weights to 0 for the paper's
 // final-output-only loss.
+// With unlabeled pairs (`unlabeled`), each step also draws a batch of their crops (same size,
+// the right view warped by the pair's own plane estimate less the margin, gain and gamma
+// jittered as for the synthetic crops, no added noise) and adds w_unlabeled times its self-supervised loss
+// on d_pred (model/self_supervised_loss.h): the real images pull the network towards what
+// explains them, the synthetic truth keeps it from drifting. Validation stays on the synthetic
+// held-out runs.
 // Optimizer: AdamW (weight decay 1e-4), linear warm-up from lr/100 over `warmup` steps, then
 // cosine decay to lr_final_fraction * lr at `steps`; gradient norm clipped at grad_clip.
 // `init`: a fine-tuning start (e.g. a network trained without the refinement stage): the
@@ -26,7 +32,8 @@
 //                 the clean and the occluded validation EPE (the same crops with seeded
 //                 occluders, dataset.h)
 //   log.csv       step, lr, loss, train EPE, validation EPE / Bad1 / far-field EPE,
-//                 [occluded validation EPE,] seconds
+//                 [occluded validation EPE,] [with unlabeled pairs: their photometric and
+//                 smoothness terms,] seconds
 //   train.json    every option, the data folders and frame counts, parameters, the seed, and the
 //                 settings (the options, train/train_options.h)
 #pragma once
@@ -45,6 +52,11 @@ namespace whvs::train {
 struct TrainOptions {
   std::vector<std::filesystem::path> data;  // training runs (folders of whvs synth runs)
   std::vector<std::filesystem::path> val;   // held-out runs for validation
+  // Self-supervised adaptation: pairs without ground truth (LoadUnlabeledFrames). Each step then
+  // adds, to the supervised loss of a synthetic batch, w_unlabeled times the self-supervised
+  // loss (model/self_supervised_loss.h, smoothness weight w_smooth) of a batch of these.
+  std::vector<std::filesystem::path> unlabeled;
+  double w_unlabeled = 1.0, w_smooth = 0.1;
   std::filesystem::path out;
   bool resume = false, overwrite = false;
   long long steps = 20000;

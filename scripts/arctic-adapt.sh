@@ -1,0 +1,70 @@
+#!/usr/bin/env bash
+# Self-supervised adaptation of WHVS-Net to a real sequence (`whvs train --unlabeled`), shown on
+# the shared arctic ship frames, with its two checks:
+#   1. the unlabeled pairs: arctic frames 0-3 reconstructed with SGBM and --write-rectified
+#      (self-calibrated from those four frames only); frames 4 and 5 are never trained on;
+#   2. synthetic training and validation data (scripts/make-training-data.py, generator seeds 1
+#      and 2; 12 and 3 runs), for the supervised part of the loss;
+#   3. two fine-tunings of the shipped model with the same schedule and seed: "adapted" with
+#      --unlabeled (each step a synthetic and an arctic batch), "control" without (the same
+#      synthetic steps alone), so that what the real pairs add is told from more training;
+#   4. scripts/arctic-whvs-compare.py with the shipped, control and adapted models (per frame;
+#      frames 4-5 are the held-out ones);
+#   5. the Table 2 columns of the three models on A1 (seed 9001) and the held-out family
+#      (make-training-data.py --family heldout --seed 9), by scripts/whvsnet-table.sh.
+# Every stage skips what is already done (a stopped run continues with the same command).
+# Usage: scripts/arctic-adapt.sh [BUILD_DIR] [WORK_DIR] [STEPS]   (defaults: build, runs/adapt, 300)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD=${1:-build}
+WORK=${2:-runs/adapt}
+STEPS=${3:-300}
+WHVS="$BUILD/apps/whvs/whvs"
+mkdir -p "$WORK"
+ARCTIC=../shared/data/arctic
+MASKS="--mask0 data/arctic/mask_cam0.png --mask1 data/arctic/mask_cam1.png"
+
+[ -f "$WORK/arctic-0-3/summary.json" ] ||
+  "$WHVS" reconstruct "$ARCTIC" --out "$WORK/arctic-0-3" --overwrite --plane frame --fps 2 $MASKS --write-rectified \
+    --count 4 --quiet
+gen=scripts/make-training-data.py
+[ -f "$WORK/data/train/manifest.json" ] || /usr/bin/python3 $gen --whvs "$WHVS" --out "$WORK/data/train" --runs 12 --frames 3 --seed 1
+[ -f "$WORK/data/val/manifest.json" ] || /usr/bin/python3 $gen --whvs "$WHVS" --out "$WORK/data/val" --runs 3 --frames 2 --seed 2
+[ -f "$WORK/data/heldout/manifest.json" ] ||
+  /usr/bin/python3 $gen --whvs "$WHVS" --out "$WORK/data/heldout" --family heldout --runs 2 --frames 6 --fps 4 --keep-raw --seed 9
+
+COMMON="--data $WORK/data/train --val $WORK/data/val --init models/whvsnet.pt --steps $STEPS --warmup 20 --lr 5e-5
+        --batch 2 --crop 256 512 --occlusion 0.5 --seed 21 --val-every 100 --checkpoint-minutes 3 --quiet"
+train() {  # NAME [extra options]
+  local name=$1
+  shift
+  [ -f "$WORK/$name/best.pt" ] && [ ! -d "$WORK/$name/checkpoint.partial" ] && \
+    grep -q "^$STEPS," "$WORK/$name/log.csv" 2>/dev/null && return 0
+  local resume=""
+  [ -d "$WORK/$name/checkpoint" ] && resume="--resume"
+  # shellcheck disable=SC2086
+  "$WHVS" train $COMMON --out "$WORK/$name" $resume "$@"
+}
+train adapted --unlabeled "$WORK/arctic-0-3"
+train control
+
+for m in shipped control adapted; do
+  model=models/whvsnet.pt
+  [ "$m" = shipped ] || model="$WORK/$m/best.pt"
+  [ -f "$WORK/compare-$m/compare.md" ] || /usr/bin/python3 scripts/arctic-whvs-compare.py "$BUILD" "$WORK/compare-$m" "$model" \
+    > /dev/null
+  echo "### arctic, $m model"
+  cat "$WORK/compare-$m/compare.md"
+  echo
+done
+for m in shipped control adapted; do
+  model=models/whvsnet.pt
+  [ "$m" = shipped ] || model="$WORK/$m/best.pt"
+  [ -f "$WORK/table-$m.md" ] ||
+    PRESETS="A1" RUNS="$WORK/data/heldout/run_000 $WORK/data/heldout/run_001" METHODS="whvs" LABEL="$m " \
+      DATA="$WORK/table-data" scripts/whvsnet-table.sh "$BUILD" "$model" > "$WORK/table-$m.md"
+done
+echo "### Table 2 columns"
+cat "$WORK/table-shipped.md"
+tail -n +3 "$WORK/table-control.md"
+tail -n +3 "$WORK/table-adapted.md"
