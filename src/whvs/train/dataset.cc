@@ -20,6 +20,27 @@ namespace {
 
 bool IsRun(const fs::path& p) { return fs::is_directory(p / "gt" / "disparity") && fs::is_directory(p / "rectified"); }
 
+// Calls load(run) for every run under `folders`: a folder that is a run (is_run), or, sorted, its
+// subfolders that are (a run still being written, NAME.partial, is not a run yet). Throws naming
+// the folder when it is not one (`expected`) or holds no run (`none`).
+template <class IsRunFn, class LoadFn>
+void ForEachRun(const std::vector<fs::path>& folders, const IsRunFn& is_run, const char* expected, const char* none,
+                const LoadFn& load) {
+  for (const auto& folder : folders) {
+    if (!fs::is_directory(folder)) WHVS_THROW(folder.string(), ": not a folder (expected ", expected, ")");
+    if (is_run(folder)) {
+      load(folder);
+      continue;
+    }
+    std::vector<fs::path> runs;
+    for (const auto& e : fs::directory_iterator(folder))
+      if (e.is_directory() && is_run(e.path()) && e.path().extension() != ".partial") runs.push_back(e.path());
+    std::sort(runs.begin(), runs.end());
+    if (runs.empty()) WHVS_THROW(folder.string(), ": ", none);
+    for (const auto& r : runs) load(r);
+  }
+}
+
 cv::Mat ReadGray(const fs::path& p,
                  const char* needed = "every frame of gt/disparity needs its rectified images and valid mask") {
   if (!fs::exists(p)) WHVS_THROW(p.string(), ": not found (", needed, ")");
@@ -230,22 +251,10 @@ cv::Mat DrawCropOcclusion(const CropOptions& o, std::mt19937_64& rng) {
 
 std::vector<StereoFrame> LoadStereoFrames(const std::vector<fs::path>& folders) {
   std::vector<StereoFrame> frames;
-  for (const auto& folder : folders) {
-    if (!fs::is_directory(folder)) WHVS_THROW(folder.string(), ": not a folder (expected a whvs synth run or a folder of runs)");
-    if (IsRun(folder)) {
-      LoadRun(folder, frames);
-      continue;
-    }
-    std::vector<fs::path> runs;
-    for (const auto& e : fs::directory_iterator(folder))
-      // (a run still being written, NAME.partial, is not a run yet)
-      if (e.is_directory() && IsRun(e.path()) && e.path().extension() != ".partial") runs.push_back(e.path());
-    std::sort(runs.begin(), runs.end());
-    if (runs.empty())
-      WHVS_THROW(folder.string(), ": no whvs synth run with rectified images and gt/disparity found (render one with "
-                 "whvs synth, or scripts/make-training-data.py)");
-    for (const auto& r : runs) LoadRun(r, frames);
-  }
+  ForEachRun(folders, IsRun, "a whvs synth run or a folder of runs",
+             "no whvs synth run with rectified images and gt/disparity found (render one with whvs synth, or "
+             "scripts/make-training-data.py)",
+             [&](const fs::path& run) { LoadRun(run, frames); });
   if (frames.empty()) WHVS_THROW("no training frames found");
   return frames;
 }
@@ -299,22 +308,10 @@ void LoadUnlabeledRun(const fs::path& run, std::vector<StereoFrame>& out) {
 
 std::vector<StereoFrame> LoadUnlabeledFrames(const std::vector<fs::path>& folders) {
   std::vector<StereoFrame> frames;
-  for (const auto& folder : folders) {
-    if (!fs::is_directory(folder))
-      WHVS_THROW(folder.string(), ": not a folder (expected a whvs reconstruct --write-rectified run or a folder of them)");
-    if (IsReconstructRun(folder)) {
-      LoadUnlabeledRun(folder, frames);
-      continue;
-    }
-    std::vector<fs::path> runs;
-    for (const auto& e : fs::directory_iterator(folder))
-      if (e.is_directory() && IsReconstructRun(e.path()) && e.path().extension() != ".partial") runs.push_back(e.path());
-    std::sort(runs.begin(), runs.end());
-    if (runs.empty())
-      WHVS_THROW(folder.string(), ": no rectified pairs found (expected rectified/left and rectified/right, as whvs "
-                 "reconstruct --write-rectified writes, in it or in its subfolders)");
-    for (const auto& r : runs) LoadUnlabeledRun(r, frames);
-  }
+  ForEachRun(folders, IsReconstructRun, "a whvs reconstruct --write-rectified run or a folder of them",
+             "no rectified pairs found (expected rectified/left and rectified/right, as whvs reconstruct "
+             "--write-rectified writes, in it or in its subfolders)",
+             [&](const fs::path& run) { LoadUnlabeledRun(run, frames); });
   if (frames.empty()) WHVS_THROW("no unlabeled frames found");
   return frames;
 }
