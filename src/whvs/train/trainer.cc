@@ -574,7 +574,7 @@ void TrainingLoop::Step(double lr) {
 // (backward on its own graph, so that the supervised graph is freed first); its terms to the sums.
 void TrainingLoop::UnlabeledStep() {
   CropOptions crop = o_.crop;
-  crop.noise_dn = 0;  // added noise would bury the fine texture the photometric term compares
+  crop.noise_dn = 0;  // added noise would bury the texture the photometric term compares (occluders stay)
   const Batch u = SampleBatch(data_.unlabeled, o_.batch, crop, rng_);
   auto out = net_->forward(u.left, u.right, u.extrinsics);
   const auto s = model::ComputeSelfSupervisedLoss(u.left, u.right, out.disparity, u.valid,

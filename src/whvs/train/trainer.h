@@ -10,8 +10,9 @@
 // steps (a fresh decoder passes d_match through); set both weights to 0 for the paper's
 // final-output-only loss.
 // With unlabeled pairs (`unlabeled`), each step also draws a batch of their crops (same size,
-// the right view warped by the pair's own plane estimate less the margin, gain and gamma
-// jittered as for the synthetic crops, no added noise) and adds w_unlabeled times its self-supervised loss
+// the right view warped by the pair's own plane estimate less the margin; gain and gamma
+// jittered and, with occlusion augmentation, occluders painted as for the synthetic crops; no
+// added noise) and adds w_unlabeled times its self-supervised loss
 // on d_pred (model/self_supervised_loss.h): the real images pull the network towards what
 // explains them, the synthetic truth keeps it from drifting. Validation stays on the synthetic
 // held-out runs.
