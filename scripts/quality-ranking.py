@@ -9,6 +9,7 @@ Pairs (short records: --frames at --fps, scene at --scale of the default rig's r
   calibration good vs pitch      ext_R rotated by --angle degrees about cam1's x axis (rows misaligned)
   calibration good vs yaw        ext_R rotated by --angle degrees about cam1's y axis (disparity offset)
   SGBM vs WHVS-Net               --method whvs (temporal fusion of t-1, t, t+1 on), and without it
+Every frame is reconstructed with the left-right check (--left-right-every 1).
 Long records (--long-frames at --long-fps, --long-scale; >= 60 s, so that the dispersion-shell
 share is computed): clean vs noisy, SGBM vs WHVS-Net.
 The ground truth itself, as a run, gives the floor that the sea's own motion puts under the
@@ -41,6 +42,8 @@ INDICATORS = [
     ("ZNCC median", "photometric.zncc_median", +1, ".3f"),
     ("ZNCC low share", "photometric.zncc_low_fraction", -1, ".3f"),
     ("σ_d median px", "photometric.sigma_d_median_px", -1, ".3f"),
+    ("left-right median px", "left_right.median_abs_px", -1, ".3f"),
+    ("left-right within 1 px", "left_right.consistent_fraction", +1, ".3f"),
     ("median η_std m", "uncertainty_median_m", -1, ".4f"),
     ("dispersion share", "dispersion.shell_energy_fraction", +1, ".3f"),
 ]
@@ -84,7 +87,7 @@ class Runner:
         out = self.work / name
         if not (out / "eta.nc").exists():
             self.run(f"reconstruct {name}", "reconstruct", source, "--out", out, "--grid-like", truth / "gt" / "eta.nc",
-                     "--overwrite", "--quiet", *options)
+                     "--overwrite", "--quiet", "--left-right-every", 1, *options)
         return out
 
     def evaluate(self, run, truth):

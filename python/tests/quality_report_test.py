@@ -88,6 +88,16 @@ def test_quality_json_matches_an_independent_computation(sgbm_run):
     else:
         assert rec["photometric"] is None
     assert (rec["uncertainty_median_m"] is not None) == has_std
+    # The left-right check on every 10th frame (the default): frames 0 and 10 of the 12, copied;
+    # SGBM run with either view as reference agrees within 1 px on most pixels (a quarter-scale
+    # A1 record: SGBM's sub-pixel steps of 1/16 px, its mismatches a few percent).
+    checked = [i for i, f in enumerate(summary["frames"]) if f.get("left_right") is not None]
+    assert checked == [0, 10]
+    for f, s in zip(frames, summary["frames"]):
+        assert f["left_right"] == s.get("left_right")
+    lr = rec["left_right"]
+    assert lr["frames"] == 2 and lr["consistent_fraction"] > 0.8 and lr["median_abs_px"] < 0.3, lr
+    assert "left-right check" in stdout
 
 
 def test_temporal_noise_agrees_with_the_truth_and_the_sea_floor_is_far_below(whvs_bin, sgbm_run, tmp_path):
@@ -146,6 +156,7 @@ def test_report_shows_the_quality_table(sgbm_run, tmp_path):
     q = json.loads((run / "quality.json").read_text())["record"]
     assert numbers["quality"][0]["record"]["temporal_noise_median_m"] == pytest.approx(q["temporal_noise_median_m"])
     assert f"{q['temporal_noise_median_m']:.4f}" in html
+    assert "left-right within 1 px" in html and f"{100 * q['left_right']['consistent_fraction']:.1f}%" in html
     assert whvs_pkg is not None
 
 

@@ -15,7 +15,8 @@ Each RUN is recognised by its files:
   its input spectrum (gt/spectrum.json) for the 1-D panels;
 - a ``whvs reconstruct`` folder with ``quality.json`` (``whvs eval RUN`` without ``--truth``) -> a
   table of the quality indicators of the record (footprint coverage, std(eta), flagged frames,
-  temporal noise, photometric agreement, eta_std, dispersion-shell share), with or without a truth;
+  temporal noise, photometric agreement, left-right consistency, eta_std, dispersion-shell share),
+  with or without a truth;
 - a ``whvs reconstruct`` folder whose ``eta.nc`` has ``eta_std`` -> fig_uncertainty.png: its median
   map over the record and, given the truth, the share of cells within k sigma of it against k
   beside a Gaussian's (each frame's error plane removed);
@@ -985,6 +986,9 @@ def _load_quality(run_dirs, kinds):
             _get(q, path, "record." + key, null=True)
         if _get(q, path, "record.photometric", dict, null=True) is not None:
             _get(q, path, "record.photometric.zncc_median", null=True)
+        if _get(q, path, "record.left_right", dict, null=True) is not None:
+            _get(q, path, "record.left_right.median_abs_px", null=True)
+            _get(q, path, "record.left_right.consistent_fraction", null=True)
         if _get(q, path, "record.dispersion.computed", bool):
             _get(q, path, "record.dispersion.shell_energy_fraction", null=True)
         else:
@@ -996,17 +1000,20 @@ def _load_quality(run_dirs, kinds):
 def quality_table(quality):
     """The rows of the quality table (header first) of the loaded quality.json files."""
     table = [["run", "frames", "record (s)", "footprint coverage", "std(η) (m)", "frames off [0.75, 1.33]×",
-              "temporal noise (m)", "wave-corrected (m)", "ω_p Δt", "ZNCC median", "median η_std (m)",
-              "dispersion-shell share"]]
+              "temporal noise (m)", "wave-corrected (m)", "ω_p Δt", "ZNCC median", "left-right median (px)",
+              "left-right within 1 px", "median η_std (m)", "dispersion-shell share"]]
     for q in quality:
         rec = q["record"]
-        d, ph = rec["dispersion"], rec.get("photometric") or {}
+        d, ph, lr = rec["dispersion"], rec.get("photometric") or {}, rec.get("left_right") or {}
+        share = lr.get("consistent_fraction")
         cov = rec["footprint_coverage_median"]
         table.append([q["run"].name, f"{rec['frames_reconstructed']} / {rec['frames']}", _fmt(rec["record_s"], ".1f"),
                       _fmt(None if cov is None else 100 * cov, ".1f") + "%", _fmt(rec["std_median_m"], ".4f"),
                       len(rec["std_flagged_frames"]), _fmt(rec["temporal_noise_median_m"], ".4f"),
                       _fmt(rec["temporal_noise_wave_corrected_median_m"], ".4f"), _fmt(rec["omega_p_dt"], ".3f"),
-                      _fmt(ph.get("zncc_median"), ".3f"), _fmt(rec["uncertainty_median_m"], ".4f"),
+                      _fmt(ph.get("zncc_median"), ".3f"), _fmt(lr.get("median_abs_px"), ".3f"),
+                      _fmt(None if share is None else 100 * share, ".1f") + ("%" if share is not None else ""),
+                      _fmt(rec["uncertainty_median_m"], ".4f"),
                       _fmt(d["shell_energy_fraction"], ".3f") if d["computed"] else f"n/a: {d['reason']}"])
     return table
 

@@ -232,32 +232,21 @@ cv::Mat FrameReconstructor::RawDisparity(int j, const cv::Mat* l, const cv::Mat*
     l = &lj, r = &rj;
   }
   const FrameMasks& masks = MasksOf(j, *l, *r);
-  cv::Mat lf, rf;
-  const bool fill = o_.mask_fill && (!masks.left.empty() || !masks.right.empty());
-  MaskFillOptions mf;
-  mf.paint_radius = o_.mask_paint_radius, mf.paint_dn = o_.mask_paint_dn;
-  if (fill) {
-    lf = l->clone(), rf = r->clone();
-    PrepareMaskedPair(&lf, &rf, masks.left, masks.right, mf, nullptr);
-  }
+  std::pair<cv::Mat, cv::Mat> pair = FilledPair(*l, *r, masks.left, masks.right, nullptr);
+  const bool filled = pair.first.data != l->data;
   std::optional<DisparityPlane> guess;
   try {
-    guess = !fill && masks.plane ? masks.plane->plane : EstimateDisparityPlane(fill ? lf : *l, fill ? rf : *r, geo_.band).plane;
+    guess = !filled && masks.plane ? masks.plane->plane : EstimateDisparityPlane(pair.first, pair.second, geo_.band).plane;
     estimator_->SetDisparityGuess(*guess);
   } catch (const Error& e) {
     WHVS_LOG_DEBUG("frame ", j, ": no sea-plane disparity guess (", e.what(), "); shift from the sparse range");
   }
-  if (fill && o_.mask_cross_fill && guess) {
-    mf.cross = true;
-    lf = l->clone(), rf = r->clone();
-    PrepareMaskedPair(&lf, &rf, masks.left, masks.right, mf, &*guess);
-  }
-  if (fill) l = &lf, r = &rf;
+  if (filled && o_.mask_cross_fill && guess) pair = FilledPair(*l, *r, masks.left, masks.right, &*guess);
   // The frame's masks, not only the user's: no attention keys on what is not sea. Set for every
   // frame when they may differ from frame to frame (a frame without its own masks must not
   // keep the previous frame's).
   if (o_.auto_mask || o_.max_height_error > 0) estimator_->SetMasks(masks.left, masks.right);
-  cv::Mat d = estimator_->Compute(*l, *r);
+  cv::Mat d = estimator_->Compute(pair.first, pair.second);
   for (auto it = raw_cache_.begin(); it != raw_cache_.end();) it = it->first < j - 2 ? raw_cache_.erase(it) : std::next(it);
   raw_cache_[j] = d;
   return d;
@@ -271,6 +260,55 @@ cv::Mat FrameReconstructor::Neighbour(int j) {
     WHVS_LOG_WARN("frame ", j, ": not used for temporal fusion (", e.what(), ")");
     return {};
   }
+}
+
+std::pair<cv::Mat, cv::Mat> FrameReconstructor::FilledPair(const cv::Mat& l, const cv::Mat& r, const cv::Mat& mask_l,
+                                                        const cv::Mat& mask_r, const DisparityPlane* plane) const {
+  if (!o_.mask_fill || (mask_l.empty() && mask_r.empty())) return {l, r};
+  MaskFillOptions mf;
+  mf.paint_radius = o_.mask_paint_radius, mf.paint_dn = o_.mask_paint_dn;
+  mf.cross = o_.mask_cross_fill && plane;
+  cv::Mat lf = l.clone(), rf = r.clone();
+  PrepareMaskedPair(&lf, &rf, mask_l, mask_r, mf, mf.cross ? plane : nullptr);
+  return {lf, rf};
+}
+
+namespace {
+cv::Mat Flipped(const cv::Mat& m) {
+  cv::Mat f;
+  if (!m.empty()) cv::flip(m, f, 1);
+  return f;
+}
+}  // namespace
+
+void FrameReconstructor::SetMirrorEstimator(std::unique_ptr<DisparityEstimator> estimator) {
+  mirror_ = std::move(estimator);
+  mirror_->SetMasks(Flipped(geo_.mask_right), Flipped(geo_.mask_left));
+}
+
+cv::Mat FrameReconstructor::RightViewDisparity(int i, const cv::Mat& left, const cv::Mat& right, const FrameMasks& masks) {
+  const MirroredPair m = MirrorPair(left, right);
+  FrameMasks mm;  // the masks of the mirrored pair (what DropMaskedDisparities reads)
+  mm.drop_left = Flipped(masks.drop_right), mm.drop_right = Flipped(masks.drop_left);
+  cv::Mat d;
+  if (plane_prior_ || guided_) {
+    const DisparityPlane plane =
+        MirrorPlane((masks.plane ? *masks.plane : EstimateDisparityPlane(left, right, geo_.band)).plane, left.cols);
+    if (plane_prior_) {
+      d = AddPlaneDisparity(mirror_->Compute(m.left, WarpRightByPlane(m.right, plane)), plane);
+    } else {
+      const cv::Mat ml = Flipped(masks.right), mr = Flipped(masks.left);
+      if (o_.auto_mask || o_.max_height_error > 0) mirror_->SetMasks(ml, mr);
+      mirror_->SetDisparityGuess(plane);
+      const auto pair = FilledPair(m.left, m.right, ml, mr, &plane);
+      d = mirror_->Compute(pair.first, pair.second);
+    }
+  } else {
+    d = mirror_->Compute(m.left, m.right);
+  }
+  WHVS_LOG_DEBUG("frame ", i, ": right view's disparity for the left-right check");
+  DropMaskedDisparities(mm, &d);
+  return RightFromMirrored(d);
 }
 
 cv::Mat FrameReconstructor::DisparityOf(int i, const cv::Mat& left, const cv::Mat& right, const FrameMasks& masks) {
@@ -341,6 +379,11 @@ FrameData FrameReconstructor::Process(int i) {
   fd.disparity = DisparityOf(i, left, right, masks);
   DropMaskedDisparities(masks, &fd.disparity);
   seconds_.disparity += Since(t0);
+  if (mirror_ && i % o_.left_right_every == 0) {
+    t0 = Clock::now();
+    fd.left_right = CompareLeftRight(fd.disparity, RightViewDisparity(i, left, right, masks), geo_.triangulation.region);
+    fd.left_right_seconds = Since(t0);
+  }
   t0 = Clock::now();
   stage_ = FrameFailure::kTriangulation;
   const DisparityCheck check = CheckDisparity(left, right, fd.disparity, geo_.triangulation.region, check_);
@@ -454,6 +497,9 @@ void FrameReconstructor::GridFrame(FrameData& fd, const ReconstructSetup& setup,
   rec->eta = gs.eta;
   rec->eta_std = gs.eta_std;
   rep.check = fd.check;
+  rep.left_right_checked = fd.left_right.has_value();
+  if (fd.left_right) rep.left_right = *fd.left_right;
+  rec->t_left_right = fd.left_right_seconds;
   seconds_.grid += Since(t0);
   outputs->gridded = true;
   outputs->disparity = fd.disparity, outputs->left = fd.left, outputs->right = fd.right;

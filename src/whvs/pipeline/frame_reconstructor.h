@@ -36,6 +36,7 @@
 #include "whvs/pipeline/reconstruct_setup.h"
 #include "whvs/stereo/disparity_check.h"
 #include "whvs/stereo/disparity_estimator.h"
+#include "whvs/stereo/left_right_check.h"
 #include "whvs/stereo/plane_prior.h"
 
 namespace whvs {
@@ -46,6 +47,8 @@ struct FrameData {
   cv::Mat disparity;       // rectified left
   cv::Mat sigma_d;         // its 1-sigma uncertainty, px (stereo/disparity_check.h)
   DisparityCheckSummary check;  // the photometric check's frame summary
+  std::optional<LeftRightSummary> left_right;  // the left-right check, on the frames it runs on
+  double left_right_seconds = 0;                // its time (the frame's data may be made in the calibration pass)
   cv::Mat left, right;     // the rectified pair (kept only with write_rectified)
   cv::Mat judged;          // with write_rectified: rectified left, 255 = in view, outside the masks
   cv::Mat sea_mask;        // with write_masks: rectified left, 255 = sea, 0 = not sea, 128 = not
@@ -89,6 +92,9 @@ class FrameReconstructor {
   // sea plane's disparity; guided: the method searches rows itself with the plane as guess).
   void SetEstimator(std::unique_ptr<DisparityEstimator> estimator, bool plane_prior, bool guided);
   DisparityEstimator& estimator() { return *estimator_; }
+  // A second instance of the frame's method for the left-right check (--left-right-every): it
+  // is given the mirrored pair, so it keeps its own masks and guess.
+  void SetMirrorEstimator(std::unique_ptr<DisparityEstimator> estimator);
 
   FrameData Process(int position);
   // The frame's masks (cached for the frames around the current one); left, right: its
@@ -122,6 +128,14 @@ class FrameReconstructor {
   cv::Mat MovingPixels(int position, cv::Mat* moving_right);
   cv::Mat DisparityOf(int position, const cv::Mat& left, const cv::Mat& right, const FrameMasks& masks);
   cv::Mat RawDisparity(int position, const cv::Mat* left, const cv::Mat* right);
+  // The pair a guided method sees: with --mask-fill the masked pixels prepared, from the other
+  // view through `plane` first with --mask-cross-fill (null: no plane yet); as given otherwise.
+  std::pair<cv::Mat, cv::Mat> FilledPair(const cv::Mat& left, const cv::Mat& right, const cv::Mat& mask_left,
+                                         const cv::Mat& mask_right, const DisparityPlane* plane) const;
+  // The right view's disparity (its pixel grid) by the mirror estimator, searched as the
+  // frame's own map: about the mirrored sea plane, guided by it with the masks mirrored, or
+  // over the same range; masked pixels dropped as for the left map.
+  cv::Mat RightViewDisparity(int position, const cv::Mat& left, const cv::Mat& right, const FrameMasks& masks);
   cv::Mat Neighbour(int position);
   void DropMaskedDisparities(const FrameMasks& masks, cv::Mat* disparity) const;
   cv::Mat JudgedMask(const cv::Mat& keep, const FrameMasks& masks) const;
@@ -141,6 +155,7 @@ class FrameReconstructor {
   const RectifiedGeometry& geo_;
   const DisparityCheckOptions check_;   // ResolvedCheckOptions
   std::unique_ptr<DisparityEstimator> estimator_;
+  std::unique_ptr<DisparityEstimator> mirror_;   // the left-right check's (null: off)
   bool plane_prior_ = false, guided_ = false;
   FrameFailure stage_ = FrameFailure::kOther;
   StageSeconds seconds_;

@@ -63,7 +63,7 @@ fs::path FrameRecordPath(const fs::path& partial, int position) {
 
 void WriteFrameRecord(const fs::path& path, const FrameRecord& r) {
   RecordWriter w(kMagic);
-  w.Put<uint32_t>(3);  // version
+  w.Put<uint32_t>(4);  // version
   w.Put<int32_t>(r.position);
   const FrameReport& f = r.report;
   w.Put<int32_t>(f.index);
@@ -84,7 +84,12 @@ void WriteFrameRecord(const fs::path& path, const FrameRecord& r) {
   const DisparityCheckSummary& c = f.check;
   w.Put<int64_t>(c.pixels);
   for (double v : {c.zncc_median, c.zncc_low_fraction, c.sigma_d_median}) w.Put<double>(v);
-  for (double t : {r.t_rectify, r.t_disparity, r.t_triangulate, r.t_plane, r.t_grid}) w.Put<double>(t);
+  const LeftRightSummary& lr = f.left_right;
+  w.Put<uint8_t>(f.left_right_checked ? 1 : 0);
+  w.Put<int64_t>(lr.pixels);
+  w.Put<int64_t>(lr.compared);
+  for (double v : {lr.median_abs_px, lr.consistent_fraction, lr.unmatched_fraction}) w.Put<double>(v);
+  for (double t : {r.t_rectify, r.t_disparity, r.t_triangulate, r.t_plane, r.t_grid, r.t_left_right}) w.Put<double>(t);
   WHVS_CHECK(r.eta_std.empty() || r.eta_std.size() == r.eta.size(), "frame record: ", r.eta_std.size(),
              " eta_std cells for ", r.eta.size(), " eta cells");
   w.PutFloats(r.eta);
@@ -143,16 +148,21 @@ std::optional<FrameRecord> ReadFrameRecord(const fs::path& path, int expected_po
   uint64_t points = 0, off_plane = 0, n = 0;
   int64_t check_pixels = 0;
   DisparityCheckSummary& c = f.check;
-  bool good = rd.Get(&version) && version == 3 && rd.Get(&position) && rd.Get(&index) && rd.Get(&f.time) &&
+  LeftRightSummary& lr = f.left_right;
+  uint8_t lr_checked = 0;
+  int64_t lr_pixels = 0, lr_compared = 0;
+  bool good = rd.Get(&version) && version == 4 && rd.Get(&position) && rd.Get(&index) && rd.Get(&f.time) &&
               rd.Get(&ok) && rd.Get(&failure) && rd.GetString(&f.error) && rd.Get(&f.plane.n[0]) &&
               rd.Get(&f.plane.n[1]) && rd.Get(&f.plane.n[2]) && rd.Get(&f.plane.d) && rd.Get(&f.plane_rms) &&
               rd.Get(&f.inlier_fraction) && rd.Get(&points) && rd.Get(&off_plane) &&
               rd.Get(&f.valid_grid_fraction) && rd.Get(&f.eta_std) && rd.Get(&f.sea_mask.user) &&
               rd.Get(&f.sea_mask.range) && rd.Get(&f.sea_mask.still) && rd.Get(&f.sea_mask.off_sea) &&
               rd.Get(&f.sea_mask.kept) && rd.Get(&check_pixels) && rd.Get(&c.zncc_median) &&
-              rd.Get(&c.zncc_low_fraction) && rd.Get(&c.sigma_d_median) && rd.Get(&r.t_rectify) &&
+              rd.Get(&c.zncc_low_fraction) && rd.Get(&c.sigma_d_median) && rd.Get(&lr_checked) &&
+              rd.Get(&lr_pixels) && rd.Get(&lr_compared) && rd.Get(&lr.median_abs_px) &&
+              rd.Get(&lr.consistent_fraction) && rd.Get(&lr.unmatched_fraction) && rd.Get(&r.t_rectify) &&
               rd.Get(&r.t_disparity) && rd.Get(&r.t_triangulate) && rd.Get(&r.t_plane) && rd.Get(&r.t_grid) &&
-              rd.Get(&n);
+              rd.Get(&r.t_left_right) && rd.Get(&n);
   if (!good) return fail("unreadable fields (version " + std::to_string(version) + ")");
   if (position != expected_position)
     return fail("holds frame " + std::to_string(position) + ", expected " + std::to_string(expected_position));
@@ -169,6 +179,8 @@ std::optional<FrameRecord> ReadFrameRecord(const fs::path& path, int expected_po
   r.eta_std.resize(size_t(n_std));
   std::memcpy(r.eta_std.data(), buf.data() + eta_end + sizeof(uint64_t), size_t(n_std) * sizeof(float));
   c.pixels = long(check_pixels);
+  f.left_right_checked = lr_checked != 0;
+  lr.pixels = long(lr_pixels), lr.compared = long(lr_compared);
   r.position = position;
   f.index = index;
   f.ok = ok != 0;

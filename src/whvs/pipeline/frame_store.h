@@ -38,6 +38,7 @@
 #include "whvs/core/progress.h"
 #include "whvs/geometry/plane.h"
 #include "whvs/stereo/disparity_check.h"
+#include "whvs/stereo/left_right_check.h"
 
 namespace whvs {
 
@@ -80,6 +81,8 @@ struct FrameReport {
   double eta_std = 0;                   // over valid cells
   SeaMaskShares sea_mask;
   DisparityCheckSummary check;          // the photometric check of the frame's disparity map
+  bool left_right_checked = false;      // the left-right check ran on this frame (--left-right-every)
+  LeftRightSummary left_right;          // its summary (stereo/left_right_check.h)
 };
 
 // The frames' shares averaged over those reconstructed (ok).
@@ -107,6 +110,7 @@ struct FrameRecord {
   FrameReport report;
   FrameFailure failure = FrameFailure::kNone;
   double t_rectify = 0, t_disparity = 0, t_triangulate = 0, t_plane = 0, t_grid = 0;  // s
+  double t_left_right = 0;   // s, the left-right check
   std::vector<float> eta;    // ny * nx, row-major, NaN = no value
   std::vector<float> eta_std;  // ny * nx, 1-sigma uncertainty of eta (m), or empty (a failed frame)
 };

@@ -46,6 +46,9 @@ TEST(FrameStore, RecordRoundTripsBitForBit) {
   r.report.ok = false;
   r.failure = FrameFailure::kUnreadableImage;
   r.report.error = "cam1/000017.png: cannot read image (expected PNG/TIFF/JPEG)";
+  r.report.left_right_checked = true;
+  r.report.left_right = {5000, 4800, 0.3125, 0.875, 0.04};
+  r.t_left_right = 0.7;
   WriteFrameRecord(FrameRecordPath(d, 17), r);
   EXPECT_EQ(FrameRecordPath(d, 17).filename(), "000017.rec");
   const auto back = ReadFrameRecord(FrameRecordPath(d, 17), 17, 1000);
@@ -58,6 +61,13 @@ TEST(FrameStore, RecordRoundTripsBitForBit) {
   EXPECT_EQ(back->report.plane.d, r.report.plane.d);
   EXPECT_EQ(back->report.plane.n, r.report.plane.n);
   EXPECT_EQ(back->t_disparity, 0.8);
+  EXPECT_EQ(back->t_left_right, 0.7);
+  EXPECT_TRUE(back->report.left_right_checked);
+  EXPECT_EQ(back->report.left_right.pixels, 5000);
+  EXPECT_EQ(back->report.left_right.compared, 4800);
+  EXPECT_EQ(back->report.left_right.median_abs_px, 0.3125);
+  EXPECT_EQ(back->report.left_right.consistent_fraction, 0.875);
+  EXPECT_EQ(back->report.left_right.unmatched_fraction, 0.04);
   ASSERT_EQ(back->eta.size(), r.eta.size());
   EXPECT_EQ(std::memcmp(back->eta.data(), r.eta.data(), r.eta.size() * sizeof(float)), 0);  // NaNs included
   fs::remove_all(d);

@@ -67,11 +67,10 @@ void CheckCube(const NetcdfReader& r, const char* var, size_t nt, size_t ny, siz
              r.path().string(), ": variable '", var, "' must be (time, y, x) = (", nt, ", ", ny, ", ", nx, ")");
 }
 
-// summary.json's frames[i]["photometric"] per frame of eta.nc (matched by "index", else by
-// position); null where a frame has none.
-std::vector<nlohmann::json> ReadPhotometric(const fs::path& file, int nt) {
-  WHVS_CHECK(fs::exists(file), file.string(), ": not found (a `whvs reconstruct` folder holds summary.json)");
-  const nlohmann::json s = ReadJson(file);
+// summary.json's frames[i][key] per frame of eta.nc (matched by "index", else by position);
+// null where a frame has none.
+std::vector<nlohmann::json> ReadFrameObjects(const nlohmann::json& s, const fs::path& file, int nt,
+                                             const std::string& key) {
   WHVS_CHECK(s.is_object() && s.contains("frames") && s["frames"].is_array(), file.string(),
              ": expected an object with a \"frames\" list");
   std::vector<nlohmann::json> out(nt, nullptr);
@@ -84,9 +83,9 @@ std::vector<nlohmann::json> ReadPhotometric(const fs::path& file, int nt) {
       WHVS_CHECK(f["index"].is_number_integer(), file.string(), ": frames[", k, "].index is not an integer");
       i = f["index"].get<long>();
     }
-    if (i < 0 || i >= nt || !f.contains("photometric") || f["photometric"].is_null()) continue;
-    WHVS_CHECK(f["photometric"].is_object(), file.string(), ": frames[", k, "].photometric is not an object");
-    out[i] = f["photometric"];
+    if (i < 0 || i >= nt || !f.contains(key) || f[key].is_null()) continue;
+    WHVS_CHECK(f[key].is_object(), file.string(), ": frames[", k, "].", key, " is not an object");
+    out[i] = f[key];
   }
   return out;
 }
@@ -232,8 +231,8 @@ nlohmann::json Dispersion(const QualityInput& in, const QualityReportOptions& o,
   return j;
 }
 
-// Median of each numeric field of the frames' photometric objects (null when none has one).
-nlohmann::json PhotometricMedians(const std::vector<nlohmann::json>& photometric) {
+// Median of each numeric field of the frames' objects (null when none has one).
+nlohmann::json FieldMedians(const std::vector<nlohmann::json>& photometric) {
   std::map<std::string, std::vector<double>> values;
   for (const auto& p : photometric)
     if (p.is_object())
@@ -274,7 +273,8 @@ nlohmann::json RecordSummary(const QualityInput& in, const nlohmann::json& frame
           {"temporal_noise_wave_corrected_median_m", Num(Median(Field(frames, "temporal_noise_wave_corrected_m")))},
           {"uncertainty_median_m", Num(uncertainty)},
           {"temporal_noise_over_uncertainty", Num(noise / uncertainty)},
-          {"photometric", PhotometricMedians(in.photometric)}};
+          {"photometric", FieldMedians(in.photometric)},
+          {"left_right", FieldMedians(in.left_right)}};
 }
 
 // What the report's numbers are, as quality.json says.
@@ -322,7 +322,11 @@ QualityInput ReadQualityInput(const fs::path& run) {
                                       [](float e) { return std::isfinite(e); }));
   }
   if (r.HasAttribute("eta", "units")) in.length_unit = r.AttributeString("eta", "units");
-  in.photometric = ReadPhotometric(run / "summary.json", in.nt);
+  const fs::path summary = run / "summary.json";
+  WHVS_CHECK(fs::exists(summary), summary.string(), ": not found (a `whvs reconstruct` folder holds summary.json)");
+  const nlohmann::json s = ReadJson(summary);
+  in.photometric = ReadFrameObjects(s, summary, in.nt, "photometric");
+  in.left_right = ReadFrameObjects(s, summary, in.nt, "left_right");
   return in;
 }
 
@@ -343,6 +347,7 @@ nlohmann::json AssessQuality(const QualityInput& in, const QualityReportOptions&
                    {"uncertainty_median_m", nullptr}});
     f.update(TemporalResidual(in, ok, it));
     f["photometric"] = it < int(in.photometric.size()) ? in.photometric[it] : nlohmann::json(nullptr);
+    f["left_right"] = it < int(in.left_right.size()) ? in.left_right[it] : nlohmann::json(nullptr);
     frames.push_back(f);
   }
   const double median_std = Median(Field(frames, "std_m"));
@@ -396,6 +401,15 @@ std::string FormatQualityReport(const nlohmann::json& q) {
     os << "\n";
   } else {
     os << "n/a (summary.json has no per-frame photometric record)\n";
+  }
+  os << "left-right check     ";
+  if (r["left_right"].is_object()) {
+    const nlohmann::json& lr = r["left_right"];
+    os << "median |d_l - d_r| " << num(lr["median_abs_px"], 3) << " px, within 1 px "
+       << num(lr["consistent_fraction"], 1, 100) << "%, unmatched " << num(lr["unmatched_fraction"], 1, 100)
+       << "%, median of " << lr["frames"] << " frame(s)\n";
+  } else {
+    os << "n/a (no frame checked: reconstruct with --left-right-every N)\n";
   }
   os << "uncertainty          ";
   if (r["uncertainty_median_m"].is_number())

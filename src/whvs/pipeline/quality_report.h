@@ -18,6 +18,8 @@
 //    what is left of a wave is the fraction (1 - cos^4(w dt / 2)) ~ (w dt)^2 / 2 of its
 //    uncorrected contribution;
 //  - photometric agreement: summary.json frames[i]["photometric"] copied (null when absent);
+//  - left-right consistency: summary.json frames[i]["left_right"] copied (null on the frames the
+//    check did not run on: `whvs reconstruct --left-right-every N` runs it on every Nth);
 //  - uncertainty: the median of eta.nc's eta_std(time, y, x) (per-cell 1 sigma) over the
 //    frame's cells with data (null when the file has no eta_std).
 // Over the record: the medians of the above, and, for a record of at least
@@ -61,6 +63,7 @@ struct QualityInput {
   std::vector<int> status;                 // per frame: 1 = reconstructed
   std::string length_unit = "m";           // eta's units ("m", or "1" for baseline units)
   std::vector<nlohmann::json> photometric; // per frame: summary.json's object, or null
+  std::vector<nlohmann::json> left_right;  // per frame: summary.json's "left_right", or null
 };
 
 // Reads RUN/eta.nc and RUN/summary.json; throws whvs::Error naming the file.

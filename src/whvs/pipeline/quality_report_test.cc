@@ -182,6 +182,10 @@ void WriteRun(const fs::path& run, bool with_std) {
   for (int it = 0; it < kT; ++it) {
     nlohmann::json f = {{"index", it}, {"time", 0.5 * it}};
     if (with_std) f["photometric"] = {{"zncc_median", 0.8 + 0.05 * it}, {"zncc_low_fraction", 0.1}};
+    if (with_std && it % 2 == 0)  // the left-right check on every 2nd frame
+      f["left_right"] = {{"median_abs_px", 0.2 + 0.4 * it}, {"consistent_fraction", 0.9 - 0.1 * it}};
+    else
+      f["left_right"] = nullptr;
     frames.push_back(f);
   }
   WriteJson(run / "summary.json", {{"frames", frames}});
@@ -209,11 +213,17 @@ TEST(QualityReport, RunFolderGivesKnownFootprintStdPhotometryAndUncertainty) {
   EXPECT_NEAR(q["frames"][2]["photometric"]["zncc_median"].get<double>(), 0.9, 1e-12);
   EXPECT_NEAR(r["photometric"]["zncc_median"].get<double>(), 0.875, 1e-12);
   EXPECT_EQ(r["photometric"]["frames"], kT);
+  EXPECT_TRUE(q["frames"][1]["left_right"].is_null());
+  EXPECT_NEAR(q["frames"][2]["left_right"]["median_abs_px"].get<double>(), 1.0, 1e-12);
+  EXPECT_EQ(r["left_right"]["frames"], 2);  // frames 0 and 2: the medians are the means of two values
+  EXPECT_NEAR(r["left_right"]["median_abs_px"].get<double>(), 0.6, 1e-12);
+  EXPECT_NEAR(r["left_right"]["consistent_fraction"].get<double>(), 0.8, 1e-12);
   // Frame 1: r = 0.1 - (0.1 + 0.1) / 2 = 0 on the left half (the checkerboard does not move).
   EXPECT_NEAR(q["frames"][1]["temporal_noise_m"].get<double>(), 0.0, 1e-7);
   EXPECT_EQ(q["frames"][1]["temporal_cells"], 32);
   const std::string text = FormatQualityReport(q);
   EXPECT_NE(text.find("not computed: record 2.0 s (4 frames) < 60 s"), std::string::npos) << text;
+  EXPECT_NE(text.find("left-right check     median |d_l - d_r| 0.600 px, within 1 px 80.0%"), std::string::npos) << text;
 }
 
 TEST(QualityReport, WithoutPhotometryOrEtaStdThoseAreNull) {
@@ -225,6 +235,8 @@ TEST(QualityReport, WithoutPhotometryOrEtaStdThoseAreNull) {
   EXPECT_TRUE(q["record"]["photometric"].is_null());
   EXPECT_TRUE(q["record"]["uncertainty_median_m"].is_null());
   EXPECT_TRUE(q["frames"][0]["photometric"].is_null());
+  EXPECT_TRUE(q["record"]["left_right"].is_null());
+  EXPECT_NE(FormatQualityReport(q).find("left-right check     n/a"), std::string::npos);
   EXPECT_TRUE(q["frames"][0]["uncertainty_median_m"].is_null());
 }
 

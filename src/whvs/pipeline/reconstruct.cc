@@ -116,6 +116,7 @@ void ReconstructOptions::Check() const {
   WHVS_CHECK(motion_window >= 0, "motion_window: must be >= 0 px, got ", motion_window);
   WHVS_CHECK(still_zncc > -1 && still_zncc <= 1, "still_zncc: must be in (-1, 1], got ", still_zncc);
   WHVS_CHECK(std::isfinite(motion_gap) && motion_gap > 0, "motion_gap: must be > 0 s, got ", motion_gap);
+  WHVS_CHECK(left_right_every >= 0, "--left-right-every: expected a frame count >= 0 (0 = off), got ", left_right_every);
   WHVS_CHECK(off_sea.block >= 0 && off_sea.block_sigmas > 0 && off_sea.point_sigmas > 0,
              "off_sea_block, off_sea_block_sigmas, off_sea_point_sigmas: must be >= 0, > 0, > 0");
   sequence.Check();
@@ -132,6 +133,25 @@ DisparityCheckOptions ResolvedCheckOptions(const ReconstructOptions& o) {
   c.scale = o.uncertainty_scale > 0 ? o.uncertainty_scale : FindDisparityMethod(o.disparity.method).uncertainty_scale;
   return c;
 }
+
+namespace {
+// The summary's line of the left-right check: the medians over the frames it ran on ("" when none).
+std::string LeftRightLine(const std::vector<FrameReport>& frames) {
+  std::vector<double> med, share;
+  for (const auto& f : frames)
+    if (f.ok && f.left_right_checked && std::isfinite(f.left_right.median_abs_px))
+      med.push_back(f.left_right.median_abs_px), share.push_back(f.left_right.consistent_fraction);
+  if (med.empty()) return "";
+  auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
+  char buf[256];
+  std::snprintf(buf, sizeof(buf), "left-right check     %zu frame(s): median |d_l - d_r| %.2f px, %.1f%% within 1 px\n",
+                med.size(), median(med), 100 * median(share));
+  return buf;
+}
+}  // namespace
 
 std::string ReconstructSummary::Format() const {
   std::ostringstream os;
@@ -162,6 +182,7 @@ std::string ReconstructSummary::Format() const {
                   100 * m.kept, 100 * m.user, 100 * m.range, 100 * m.still, 100 * m.off_sea);
     os << buf;
   }
+  os << LeftRightLine(frames);
   double s_min = 1e300, s_max = 0, s_sum = 0;
   for (const auto& f : frames)
     if (f.ok) s_min = std::min(s_min, f.eta_std), s_max = std::max(s_max, f.eta_std), s_sum += f.eta_std;
@@ -305,6 +326,12 @@ void ReconstructRun::SetUpFrames() {
   setup_.disparity = d;
   frames_->SetEstimator(DisparityEstimator::Create(d), setup_.plane_prior, guided);
   frames_->estimator().SetMasks(geometry_.mask_left, geometry_.mask_right);  // WHVS-Net: no keys on masked pixels
+  if (o_.left_right_every > 0) {
+    // The right view's map where the region's matches may fall: its rows, every column.
+    DisparityOptions mirrored = d;
+    mirrored.roi = geometry_.band;
+    frames_->SetMirrorEstimator(DisparityEstimator::Create(mirrored));
+  }
 }
 
 // The calibration pass (each rank the pass frames in its block) and, from its records, the sea

@@ -94,6 +94,10 @@ struct ReconstructOptions {
   // eta.nc's eta_std, summary.json's "photometric".
   DisparityCheckOptions check;         // check.scale: set from uncertainty_scale
   double uncertainty_scale = 0;         // the calibration of eta_std; 0 = the method's (disparity_method.h)
+  // The left-right check (stereo/left_right_check.h) on the frames at positions 0, N, 2N, ...:
+  // the method once more on the mirrored pair, summary.json's "left_right"; 0 = off. It costs one
+  // more disparity map per frame checked.
+  int left_right_every = 10;
   std::filesystem::path mask;           // optional cam0 mask image (0 = not sea), raw geometry
   std::filesystem::path mask1;          // optional cam1 mask image, raw geometry: a left pixel whose
                                         // match lands there is dropped (and no features there)
@@ -144,6 +148,7 @@ struct ReconstructSummary {
   std::vector<FrameReport> frames;
   // Mean seconds per frame of each stage (t_rectify includes reading the images).
   double t_rectify = 0, t_disparity = 0, t_triangulate = 0, t_plane = 0, t_grid = 0;
+  double t_left_right = 0;              // the left-right check, per frame of the record
   double seconds = 0;
   std::string Format() const;
 };

@@ -111,7 +111,7 @@ void StartEtaFile(NetcdfWriter& nc, const AssemblyInputs& a, const ReconstructSu
 // The records in order into eta.nc and the summary; the stage seconds summed.
 struct RecordTotals {
   std::vector<FrameFailure> failures;
-  double rectify = 0, disparity = 0, triangulate = 0, plane = 0, grid = 0;
+  double rectify = 0, disparity = 0, triangulate = 0, plane = 0, grid = 0, left_right = 0;
 };
 
 RecordTotals WriteFrames(NetcdfWriter& nc, const AssemblyInputs& a, ReconstructSummary* summary) {
@@ -139,7 +139,7 @@ RecordTotals WriteFrames(NetcdfWriter& nc, const AssemblyInputs& a, ReconstructS
     nc.WriteSlab("failure", {size_t(i)}, {1}, fl.data());
     t.failures.push_back(rep.ok ? FrameFailure::kNone : r->failure);
     t.rectify += r->t_rectify, t.disparity += r->t_disparity, t.triangulate += r->t_triangulate;
-    t.plane += r->t_plane, t.grid += r->t_grid;
+    t.plane += r->t_plane, t.grid += r->t_grid, t.left_right += r->t_left_right;
     summary->frames.push_back(rep);
   }
   return t;
@@ -181,6 +181,7 @@ void SetStageSeconds(const AssemblyInputs& a, const RecordTotals& t, Reconstruct
   summary->t_triangulate = (pass[2] + t.triangulate) / n_rect;
   summary->t_plane = (pass[3] + t.plane) / n;
   summary->t_grid = t.grid / n;
+  summary->t_left_right = t.left_right / n;
   summary->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - a.started).count();
 }
 
@@ -208,6 +209,15 @@ nlohmann::json PhotometricJson(const DisparityCheckSummary& c) {
           {"sigma_d_median_px", num(c.sigma_d_median)}};
 }
 
+// The frame's left-right check (stereo/left_right_check.h); null when it did not run.
+nlohmann::json LeftRightJson(const FrameReport& f) {
+  if (!f.left_right_checked) return nullptr;
+  auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+  const LeftRightSummary& s = f.left_right;
+  return {{"pixels", s.pixels}, {"compared", s.compared}, {"median_abs_px", num(s.median_abs_px)},
+          {"consistent_fraction", num(s.consistent_fraction)}, {"unmatched_fraction", num(s.unmatched_fraction)}};
+}
+
 nlohmann::json FramesJson(const ReconstructSummary& summary, const std::vector<FrameFailure>& failures) {
   nlohmann::json frames = nlohmann::json::array();
   for (size_t k = 0; k < summary.frames.size(); ++k) {
@@ -217,7 +227,7 @@ nlohmann::json FramesJson(const ReconstructSummary& summary, const std::vector<F
                          {"off_plane_points", f.off_plane_points},
                          {"plane", {f.plane.n.x(), f.plane.n.y(), f.plane.n.z(), f.plane.d}},
                          {"plane_rms", f.plane_rms}, {"sea_mask", SeaMaskJson(f.sea_mask)},
-                         {"photometric", PhotometricJson(f.check)}};
+                         {"photometric", PhotometricJson(f.check)}, {"left_right", LeftRightJson(f)}};
     if (!f.ok) fj["error"] = f.error, fj["failure"] = FrameFailureName(failures[k]);
     frames.push_back(fj);
   }
@@ -251,7 +261,7 @@ void WriteSummaryJson(const AssemblyInputs& a, const ReconstructSummary& summary
   j["sea_mask"] = SeaMaskJson(MeanSeaMask(summary.frames));
   j["seconds_per_frame"] = {{"rectify", summary.t_rectify}, {"disparity", summary.t_disparity},
                             {"triangulate", summary.t_triangulate}, {"plane", summary.t_plane},
-                            {"grid", summary.t_grid}};
+                            {"grid", summary.t_grid}, {"left_right", summary.t_left_right}};
   j["seconds"] = summary.seconds;
   j["ranks"] = a.ranks;
   j["frames_resumed"] = ResumedFrames(a.run.partial, a.ranks);

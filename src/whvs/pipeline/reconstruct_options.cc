@@ -227,7 +227,11 @@ void AddPoints(Table& t) {
       .Add(Info("texture_sigma", "", "photometric check: px, the blur removed to keep the views' fine texture"),
            WHVS_FIELD(check.texture_sigma))
       .Add(Info("zncc_window", "", "photometric check: px (odd), the window of the fine-texture ZNCC"),
-           WHVS_FIELD(check.zncc_window));
+           WHVS_FIELD(check.zncc_window))
+      .Add(Info("left_right_every", "--left-right-every",
+                "left-right check: every Nth frame's method is run once more with the right view as reference "
+                "(mirrored pair) and the maps compared (summary.json \"left_right\"; 0 = off)"),
+           WHVS_FIELD(left_right_every));
 }
 
 // The self-calibration of the extrinsics (geometry/self_calibration.h); its baseline is --baseline.

@@ -12,6 +12,7 @@
 #include "whvs/io/image.h"
 #include "whvs/io/netcdf.h"
 #include <opencv2/imgproc.hpp>
+#include <nlohmann/json.hpp>
 #include "whvs/pipeline/synth_sequence.h"
 #include "whvs/synth/test_scenes.h"
 
@@ -116,6 +117,7 @@ TEST(Reconstruct, SgbmRecoversTheSyntheticSea) {
   o.overwrite = true;
   o.grid_like = SynthRun() / "gt" / "eta.nc";
   o.write_disparity = true;
+  o.left_right_every = 2;
   const ReconstructSummary s = RunReconstruct(o);
   ASSERT_EQ(s.frames.size(), 3u);
   for (const auto& f : s.frames) EXPECT_TRUE(f.ok) << f.error;
@@ -133,6 +135,23 @@ TEST(Reconstruct, SgbmRecoversTheSyntheticSea) {
   EXPECT_TRUE(fs::exists(o.out / "disparity" / "000002.pfm"));
   EXPECT_TRUE(fs::exists(o.out / "summary.json"));
   EXPECT_TRUE(fs::exists(o.out / "planes.txt"));
+  // The left-right check on frames 0 and 2 (every 2nd): SGBM run on the mirrored pair finds the
+  // same matches to within a pixel on most of the region.
+  std::ifstream in(o.out / "summary.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_TRUE(j["frames"][1]["left_right"].is_null());
+  for (int k : {0, 2}) {
+    const nlohmann::json& lr = j["frames"][k]["left_right"];
+    ASSERT_TRUE(lr.is_object()) << k;
+    std::printf("[ info ] frame %d left-right: median %.3f px, within 1 px %.3f, unmatched %.3f\n", k,
+                lr["median_abs_px"].get<double>(), lr["consistent_fraction"].get<double>(),
+                lr["unmatched_fraction"].get<double>());
+    // Measured 0.96 of the compared within 1 px, median 0.07 px (SGBM's 1/16 px steps), 0.6% unmatched.
+    EXPECT_GT(lr["consistent_fraction"].get<double>(), 0.85);
+    EXPECT_LT(lr["median_abs_px"].get<double>(), 0.25);
+    EXPECT_LT(lr["unmatched_fraction"].get<double>(), 0.1);
+  }
+  EXPECT_GT(j["seconds_per_frame"]["left_right"].get<double>(), 0);
 }
 
 TEST(Reconstruct, SelfCalibratesWithoutExtrinsics) {

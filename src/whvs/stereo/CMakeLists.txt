@@ -2,7 +2,7 @@
 # methods and their options (disparity_method.h), the OpenCV SGBM/BM baselines, and the
 # sparse-match search-range estimate.
 whvs_library(stereo
-  SOURCES disparity_estimator.cc disparity_method.cc sgbm_estimator.cc bm_estimator.cc rectified_pair.cc photometric.cc plane_prior.cc disparity_check.cc
+  SOURCES disparity_estimator.cc disparity_method.cc sgbm_estimator.cc bm_estimator.cc rectified_pair.cc photometric.cc plane_prior.cc disparity_check.cc left_right_check.cc
   DEPS whvs_core whvs_camera Eigen3::Eigen ${OpenCV_LIBS})
 if(WHVS_BUILD_MODEL)
   # The "whvs" method: WHVS-Net (src/whvs/model) behind the same interface.
@@ -15,3 +15,4 @@ endif()
 whvs_test(stereo_test stereo_test.cc whvs_stereo whvs_synth)
 whvs_test(plane_prior_test plane_prior_test.cc whvs_stereo)
 whvs_test(disparity_check_test disparity_check_test.cc whvs_stereo)
+whvs_test(left_right_check_test left_right_check_test.cc whvs_stereo)
