@@ -14,6 +14,7 @@
 #      (make-training-data.py --family heldout --seed 9), by scripts/whvsnet-table.sh.
 # Every stage skips what is already done (a stopped run continues with the same command).
 # Usage: scripts/arctic-adapt.sh [BUILD_DIR] [WORK_DIR] [STEPS]   (defaults: build, runs/adapt, 300)
+# ADAPT_OPTIONS: more `whvs train` options of the adapted run (e.g. "--w-left-right 0.1").
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${1:-build}
@@ -45,7 +46,8 @@ train() {  # NAME [extra options]
   # shellcheck disable=SC2086
   "$WHVS" train $COMMON --out "$WORK/$name" $resume "$@"
 }
-train adapted --unlabeled "$WORK/arctic-0-3"
+# shellcheck disable=SC2086
+train adapted --unlabeled "$WORK/arctic-0-3" ${ADAPT_OPTIONS:-}
 train control
 
 for m in shipped control adapted; do

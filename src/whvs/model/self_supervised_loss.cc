@@ -107,4 +107,42 @@ SelfSupervisedLoss ComputeSelfSupervisedLoss(const torch::Tensor& left, const to
   return out;
 }
 
+std::pair<torch::Tensor, torch::Tensor> MirroredInputs(const torch::Tensor& left, const torch::Tensor& right) {
+  return {torch::flip(right, {3}), torch::flip(left, {3})};
+}
+
+torch::Tensor LeftRightConsistency(const torch::Tensor& d, const torch::Tensor& dr, const torch::Tensor& usable,
+                                   double max_error_px) {
+  WHVS_CHECK(d.dim() == 4 && d.size(1) == 1 && dr.sizes() == d.sizes(),
+             "left-right consistency: expected both disparities of the same shape [B, 1, H, W]");
+  WHVS_CHECK(max_error_px > 0, "left-right consistency: max_error_px must be > 0, got ", max_error_px);
+  const int64_t W = d.size(3);
+  const auto e = d - WarpByDisparity(dr, d);
+  torch::Tensor counted;
+  {
+    torch::NoGradGuard ng;
+    const auto target = torch::arange(W, d.options()).view({1, 1, 1, W}) - d;
+    auto ok = (target >= 0) & (target <= W - 1) & (e.abs() < max_error_px) & torch::isfinite(e);
+    if (usable.defined()) ok = ok & (usable > 0.5);
+    counted = ok.to(torch::kFloat32);
+  }
+  return ((e * e + 1e-4).sqrt() * counted).sum() / counted.sum().clamp_min(1.0);
+}
+
+torch::Tensor TemporalConsistency(const torch::Tensor& prev, const torch::Tensor& cur, const torch::Tensor& next,
+                                  const torch::Tensor& usable, double max_error_px) {
+  WHVS_CHECK(cur.dim() == 4 && cur.size(1) == 1 && prev.sizes() == cur.sizes() && next.sizes() == cur.sizes(),
+             "temporal consistency: expected three disparities of the same shape [B, 1, H, W]");
+  WHVS_CHECK(max_error_px > 0, "temporal consistency: max_error_px must be > 0, got ", max_error_px);
+  const auto r = cur - 0.5 * (prev + next);
+  torch::Tensor counted;
+  {
+    torch::NoGradGuard ng;
+    auto ok = (r.abs() < max_error_px) & torch::isfinite(r);
+    if (usable.defined()) ok = ok & (usable > 0.5);
+    counted = ok.to(torch::kFloat32);
+  }
+  return ((r * r + 1e-4).sqrt() * counted).sum() / counted.sum().clamp_min(1.0);
+}
+
 }  // namespace whvs::model

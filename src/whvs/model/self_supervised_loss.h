@@ -22,6 +22,26 @@
 // edge_scale), where |grad left| is the central-difference gradient of the left image.
 //
 // total = photometric + smoothness_weight * smoothness. Both terms are differentiable in d.
+//
+// Left-right consistency (LeftRightConsistency, a separate term). The right view's map d_r on
+// its own pixel grid is the network's output on the mirrored pair (MirroredInputs: left' =
+// flip(right), right' = flip(left), flipped about the vertical axis), flipped back: a method
+// that takes the left view as reference then takes the right one, with the usual sign of
+// disparity (stereo/left_right_check.h). For the residual input, the mirrored pair of (left,
+// right warped by the base plane) holds the residual d'_r of the warped right view, so both
+// maps are residuals of the same base and e(u) = d(u) - d_r(u - d(u)) (bilinear) is zero where
+// they agree. The term is the mean of sqrt(e^2 + 0.01^2) over the usable pixels whose match is
+// inside the image and whose |e| < max_error_px: beyond, the pixel is occluded in one view or
+// mismatched in one of the maps, and is not asked to agree (occlusion-aware).
+//
+// Temporal consistency (TemporalConsistency, a separate term) for a rig that stands still over
+// the sea (platform, pier, shore; not a ship, whose view moves between frames): the maps of three
+// frames in a row at the same pixels, residuals of one base plane, give
+// r = d(t) - (d(t - dt) + d(t + dt)) / 2: the maps' errors that change from frame to frame, plus
+// the sea's own change, (1 - cos w dt) of the disparity amplitude of a wave of angular
+// frequency w (the term pulls that much towards maps too smooth in time: 4.5% at w dt = 0.3, 15%
+// at 0.55). The term is the mean of sqrt(r^2 + 0.01^2) over the pixels usable in all three
+// frames with |r| < max_error_px (beyond: an occluder or a mismatch in one frame).
 #pragma once
 
 #include <torch/torch.h>
@@ -55,5 +75,18 @@ torch::Tensor BandPassTexture(const torch::Tensor& image, double sigma_fine, dou
 SelfSupervisedLoss ComputeSelfSupervisedLoss(const torch::Tensor& left, const torch::Tensor& right,
                                              const torch::Tensor& disparity, const torch::Tensor& usable,
                                              const SelfSupervisedLossOptions& options = {});
+
+// (flip(right), flip(left)) along W: the pair whose left-reference map is the right view's, flipped.
+std::pair<torch::Tensor, torch::Tensor> MirroredInputs(const torch::Tensor& left, const torch::Tensor& right);
+
+// disparity: the left view's map; right_disparity: the right view's on its own grid (the mirrored
+// pair's output flipped back along W); usable as above. A scalar (0 when no pixel counts).
+torch::Tensor LeftRightConsistency(const torch::Tensor& disparity, const torch::Tensor& right_disparity,
+                                   const torch::Tensor& usable, double max_error_px = 3.0);
+
+// prev, cur, next: the maps of frames t - dt, t, t + dt ([B, 1, H, W], one base plane); usable:
+// where all three frames have usable pixels (or undefined). A scalar (0 when no pixel counts).
+torch::Tensor TemporalConsistency(const torch::Tensor& prev, const torch::Tensor& cur, const torch::Tensor& next,
+                                  const torch::Tensor& usable, double max_error_px = 3.0);
 
 }  // namespace whvs::model

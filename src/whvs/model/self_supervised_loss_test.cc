@@ -114,6 +114,63 @@ TEST(SelfSupervisedLoss, PlanesAreSmoothBumpsAreNot) {
   EXPECT_NEAR(s, 4.0 / (32 * 62) + 4.0 / (30 * 64), 1e-5);
 }
 
+// The mirrored pair of left(u) = right(u - 3) has the same disparity: flip(right)(u) =
+// flip(left)(u - 3), so the photometric term of the mirrored inputs is minimal at 3 px.
+TEST(SelfSupervisedLoss, TheMirroredPairHasTheRightViewsDisparity) {
+  torch::Tensor left, right;
+  Pair(64, 160, 3, &left, &right);
+  const auto [ml, mr] = MirroredInputs(left, right);
+  const auto rho = ComputeSelfSupervisedLoss(ml, mr, torch::full({1, 1, 64, 160}, 3.f), {},
+                                             SelfSupervisedLossOptions().keep(1.0))
+                       .rho;
+  EXPECT_LT(rho.narrow(3, 20, 124).max().item<double>(), 1e-4);
+  EXPECT_NEAR(ml[0][0][5][10].item<float>(), right[0][0][5][149].item<float>(), 0);
+}
+
+// Maps that agree give the Charbonnier floor (0.01 px); a 1 px disagreement gives 1 px; a
+// disagreement beyond max_error (occlusion, a mismatch) is not counted; the gradient lowers
+// the left map where it is too large.
+TEST(SelfSupervisedLoss, LeftRightConsistencyOfKnownMaps) {
+  const int64_t H = 8, W = 200;
+  auto x = torch::arange(W, torch::kFloat32).view({1, 1, 1, W}).expand({1, 1, H, W});
+  const auto dr = (5 + 0.01 * x).contiguous();     // the right view's map d_r(x)
+  const auto d = ((5 + 0.01 * x) / 1.01).contiguous();  // d(u) = d_r(u - d(u)) exactly
+  EXPECT_NEAR(LeftRightConsistency(d, dr, {}).item<double>(), 0.01, 1e-4);
+  EXPECT_NEAR(LeftRightConsistency(d + 1, dr, {}).item<double>(), 1.0, 0.02);  // e = 1 + 0.01: d_r has slope 0.01
+  auto half = d.clone();
+  half.narrow(3, 100, 100).add_(5);  // 5 px > max_error 3: left out
+  EXPECT_NEAR(LeftRightConsistency(half, dr, {}).item<double>(), 0.01, 1e-4);
+  auto usable = torch::zeros({1, 1, H, W});
+  usable.narrow(3, 0, 100).fill_(1);
+  EXPECT_NEAR(LeftRightConsistency(d + torch::where(x >= 100, 1.0, 0.0), dr, usable).item<double>(), 0.01, 1e-4);
+  auto dl = (d + 0.5).detach().requires_grad_(true);
+  LeftRightConsistency(dl, dr, {}).backward();
+  EXPECT_GT(dl.grad().narrow(3, 10, W - 10).min().item<double>(), 0);  // pushed down, towards agreement (matches inside)
+  EXPECT_THROW(LeftRightConsistency(d, dr.narrow(3, 0, 10), {}), Error);
+}
+
+// A map linear in time has no second difference (the floor 0.01 px); noise of sigma px on the
+// centre frame alone gives E|r| = sigma sqrt(2/pi); an outlier beyond max_error is left out.
+TEST(SelfSupervisedLoss, TemporalConsistencyOfKnownMaps) {
+  const auto base = torch::rand({2, 1, 32, 48}) * 10;
+  const auto step = torch::rand({2, 1, 32, 48});
+  EXPECT_NEAR(TemporalConsistency(base - step, base, base + step, {}).item<double>(), 0.01, 1e-4);
+  torch::manual_seed(3);
+  const auto noise = torch::randn({2, 1, 32, 48}) * 0.5;
+  EXPECT_NEAR(TemporalConsistency(base - step, base + noise, base + step, {}).item<double>(), 0.5 * std::sqrt(2 / M_PI),
+              0.03);
+  auto outlier = base.clone();
+  outlier.narrow(3, 0, 24).add_(10);
+  EXPECT_NEAR(TemporalConsistency(base, outlier, base, {}).item<double>(), 0.01, 1e-4);
+  auto usable = torch::ones({2, 1, 32, 48});
+  usable.narrow(3, 24, 24).zero_();
+  EXPECT_NEAR(TemporalConsistency(base, base + 1, base, usable).item<double>(), 1.0, 1e-3);
+  auto cur = (base + 1).detach().requires_grad_(true);
+  TemporalConsistency(base, cur, base, {}).backward();
+  EXPECT_GT(cur.grad().min().item<double>(), 0);
+  EXPECT_THROW(TemporalConsistency(base, base.narrow(3, 0, 8), base, {}), Error);
+}
+
 TEST(SelfSupervisedLoss, BadShapesAndOptionsAreRefused) {
   auto a = torch::zeros({1, 1, 16, 16});
   auto b = torch::zeros({1, 1, 16, 8});

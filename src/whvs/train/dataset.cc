@@ -295,6 +295,9 @@ void LoadUnlabeledRun(const fs::path& run, std::vector<StereoFrame>& out) {
       f.valid &= m;
     }
     f.extrinsics = ext;
+    f.run = run.string();
+    const std::string stem = lp.stem().string();
+    if (!stem.empty() && stem.size() < 18 && std::all_of(stem.begin(), stem.end(), ::isdigit)) f.index = std::stol(stem);
     try {
       f.plane = EstimateDisparityPlane(f.left, f.right).plane;
     } catch (const Error& e) {
@@ -356,6 +359,43 @@ Batch SampleBatch(const std::vector<StereoFrame>& frames, int n, const CropOptio
     }
   }
   return batch;
+}
+
+std::vector<int> TemporalCentres(const std::vector<StereoFrame>& frames) {
+  std::vector<int> centres;
+  auto follows = [&](size_t a, size_t b) {
+    return frames[a].run == frames[b].run && frames[a].index >= 0 && frames[b].index == frames[a].index + 1;
+  };
+  for (size_t k = 1; k + 1 < frames.size(); ++k)
+    if (!frames[k].labeled && follows(k - 1, k) && follows(k, k + 1)) centres.push_back(int(k));
+  return centres;
+}
+
+std::array<Batch, 3> SampleTemporalTriplets(const std::vector<StereoFrame>& frames, const std::vector<int>& centres,
+                                            int n, const CropOptions& o, std::mt19937_64& rng) {
+  WHVS_CHECK(!centres.empty(), "temporal term: no three frames in a row in the unlabeled runs");
+  std::array<Batch, 3> out{Allocate(n, o), Allocate(n, o), Allocate(n, o)};
+  for (int b = 0; b < n; ++b) {
+    for (int attempt = 0;; ++attempt) {
+      const int c = centres[std::uniform_int_distribution<size_t>(0, centres.size() - 1)(rng)];
+      const StereoFrame& f = frames[c];
+      CheckCropFits(f, o);
+      const int u0 = std::uniform_int_distribution<int>(0, f.left.cols - o.width)(rng);
+      const int v0 = std::uniform_int_distribution<int>(0, f.left.rows - o.height)(rng);
+      double valid = 1;
+      for (int k = -1; k <= 1; ++k) valid = std::min(valid, CropValid(frames[c + k], u0, v0, o));
+      if (valid < o.min_valid && attempt < 100) continue;
+      if (valid <= 0) {
+        if (attempt >= 10000) WHVS_THROW("temporal term: no crop with usable pixels in all three frames around ", f.name);
+        continue;
+      }
+      DisparityPlane base = f.plane;
+      base.c += std::uniform_real_distribution<double>(-o.plane_jitter, o.plane_jitter)(rng) - o.residual_margin;
+      for (int k = 0; k < 3; ++k) FillSample(frames[c - 1 + k], u0, v0, base, o, out[k], b, nullptr);
+      break;
+    }
+  }
+  return out;
 }
 
 Batch FixedCrop(const StereoFrame& f, int u0, int v0, const DisparityPlane& base, const CropOptions& o, int64_t occlusion_seed,

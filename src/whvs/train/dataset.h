@@ -32,6 +32,7 @@
 // do with a known mask), so the network also learns textureless patches.
 #pragma once
 
+#include <array>
 #include <filesystem>
 #include <random>
 #include <string>
@@ -54,6 +55,8 @@ struct StereoFrame {
   std::vector<float> extrinsics;  // [vec(R) row-major, T (m)], cam0 -> cam1
   float disparity_min = 0, disparity_max = 0;  // over valid pixels
   DisparityPlane plane;        // the sea-plane disparity d_p = a u + b v + c (see above)
+  std::string run;             // unlabeled: the run folder it came from
+  long index = -1;             // unlabeled: its frame number (the file name NNNNNN; -1 when not a number)
 };
 
 // Every frame of the runs under `folders`. Throws whvs::Error naming the file when something
@@ -87,6 +90,12 @@ struct CropOptions {
   double occlusion_fill_probability = 0.0;  // of the occluded crops: filled smoothly, not painted
 };
 
+// The temporal term of `whvs train --unlabeled` (model/self_supervised_loss.h
+// TemporalConsistency) needs three frames of one run in a row: the positions in `frames` of
+// the unlabeled frames whose run also holds the frames numbered one before and one after
+// (frames[k - 1], frames[k + 1], as LoadUnlabeledFrames orders them).
+std::vector<int> TemporalCentres(const std::vector<StereoFrame>& frames);
+
 struct Batch {
   torch::Tensor left, right;   // [B, 1, H, W] in [-1, 1]
   torch::Tensor disparity;     // [B, 1, H, W] residual disparity d' (see above), 0 where invalid
@@ -99,6 +108,14 @@ struct Batch {
 // when one is smaller than the crop or no crop with valid pixels is found in 10000 draws.
 Batch SampleBatch(const std::vector<StereoFrame>& frames, int batch_size, const CropOptions& options,
                   std::mt19937_64& rng);
+
+// Crops of three frames in a row at one place each: for each sample a centre from `centres`
+// (TemporalCentres), a place where each of the three frames has at least min_valid usable
+// pixels (relaxed after 100 draws as SampleBatch), and the centre frame's plane less the margin,
+// its offset jittered, as the base of all three (so their residuals are comparable pixel by
+// pixel); no photometric augmentation, no occluders. Returns the batches of frames t - 1, t, t + 1.
+std::array<Batch, 3> SampleTemporalTriplets(const std::vector<StereoFrame>& frames, const std::vector<int>& centres,
+                                            int batch_size, const CropOptions& options, std::mt19937_64& rng);
 
 // One crop at a given place, right view warped by `base`, no augmentation (validation). With `occlusion_seed`
 // >= 0 the crop gets the occluders of that seed (same generator and ranges as the

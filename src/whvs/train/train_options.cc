@@ -52,6 +52,14 @@ OptionTable<TrainOptions> MakeTrainOptionTable() {
            WHVS_FIELD(w_unlabeled))
       .Add({"w_smooth", "--w-smooth", "weight of the edge-aware smoothness within the self-supervised loss", ""},
            WHVS_FIELD(w_smooth))
+      .Add({"w_left_right", "--w-left-right",
+            "weight of the left-right consistency within the self-supervised loss (the crops mirrored give the "
+            "right view's map; 0 = off)", ""},
+           WHVS_FIELD(w_left_right))
+      .Add({"w_temporal", "--w-temporal",
+            "weight of the temporal consistency within the self-supervised loss: three frames in a row, for a rig "
+            "that stands still over the sea, not a ship (0 = off)", ""},
+           WHVS_FIELD(w_temporal))
       .Add({"checkpoint_minutes", "--checkpoint-minutes", "checkpoint interval", ""}, WHVS_FIELD(checkpoint_minutes))
       .Add({"val_every", "--val-every", "validate every N steps", ""}, WHVS_FIELD(val_every))
       .Add({"val_crops", "--val-crops", "validation crops per held-out frame", ""}, WHVS_FIELD(val_crops_per_frame))

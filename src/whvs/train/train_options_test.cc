@@ -20,7 +20,7 @@ TEST(TrainOptionTable, HasAnOptionForEveryField) {
               "noise_dn", "occlusion", "occlusion_max_ratio", "occlusion_dn_low", "occlusion_dn_high",
               "occlusion_frame_width", "occlusion_frame_height", "occlusion_fill",
               // the rest
-              "w_unlabeled", "w_smooth",
+              "w_unlabeled", "w_smooth", "w_left_right", "w_temporal",
               "lr", "lr_final_fraction", "weight_decay", "grad_clip", "warmup", "w_decoded", "w_match", "w_refined",
               "init", "loss_alpha", "loss_beta", "checkpoint_minutes", "val_every", "val_crops", "log_every",
               "threads", "max_minutes", "stop_after",

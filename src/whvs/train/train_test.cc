@@ -132,6 +132,18 @@ TEST(TrainTest, UnlabeledPairsLoadWithTheirPlaneAndMask) {
   EXPECT_NEAR(base.At(300, 100) - f.plane.At(300, 100), -8.0, co.plane_jitter + 1e-6);
 }
 
+// Triplets of the temporal term: three consecutive numbers of one run, no gap, no run change.
+TEST(TrainTest, TemporalCentresAreFramesWithBothNeighbours) {
+  std::vector<StereoFrame> f;
+  for (auto [run, index] : std::vector<std::pair<std::string, long>>{
+           {"a", 0}, {"a", 1}, {"a", 2}, {"a", 3}, {"a", 5}, {"a", 6}, {"b", 7}, {"b", 8}, {"b", 9}, {"c", -1}}) {
+    StereoFrame x;
+    x.labeled = false, x.run = run, x.index = index;
+    f.push_back(x);
+  }
+  EXPECT_EQ(TemporalCentres(f), (std::vector<int>{1, 2, 7}));
+}
+
 TEST(TrainTest, UnlabeledFoldersWithoutPairsAreNamed) {
   const fs::path root = testing::TestDir();
   fs::create_directories(root / "empty");
@@ -453,15 +465,18 @@ std::string Slurp(const fs::path& p) {
   return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
 }
 
-// With --unlabeled, each step adds the self-supervised loss of the unlabeled crops: the log
-// and the records say so, and the run resumes exactly as a supervised one.
+// With --unlabeled, each step adds the self-supervised loss of the unlabeled crops (with the
+// left-right and temporal terms on): the log and the records say so, and the run resumes
+// exactly as a supervised one.
 TEST(TrainTest, TrainsWithUnlabeledPairsAndResumesExactly) {
   const fs::path root = testing::TestDir();
   MakeRun(root / "train" / "run_000", 2, 7);
   MakeRun(root / "val" / "run_000", 1, 8);
-  MakeUnlabeledRun(root / "real" / "run_a", 2, 9);
+  MakeUnlabeledRun(root / "real" / "run_a", 3, 9);
   TrainOptions o = TinyTraining(root, 2, 1e-3, 2);
   o.unlabeled = {root / "real"};
+  o.w_left_right = 0.1;
+  o.w_temporal = 0.1;
   o.log_every = 2;
   o.val_crops_per_frame = 2;
   o.steps = 6;
@@ -471,22 +486,29 @@ TEST(TrainTest, TrainsWithUnlabeledPairsAndResumesExactly) {
   std::string header, line;
   std::getline(log, header);
   EXPECT_EQ(header, "step,lr,loss,train_epe,val_epe,val_bad1,val_far_epe,unlabeled_photometric,"
-                    "unlabeled_smoothness,seconds");
+                    "unlabeled_smoothness,unlabeled_left_right,unlabeled_temporal,seconds");
   int lines = 0;
   while (std::getline(log, line)) {
     ++lines;
     std::vector<double> v;
     std::stringstream ss(line);
     for (std::string c; std::getline(ss, c, ',');) v.push_back(c.empty() ? NAN : std::stod(c));
-    ASSERT_EQ(v.size(), 10u) << line;
+    ASSERT_EQ(v.size(), 12u) << line;
     EXPECT_GT(v[7], 0.0) << line;  // photometric (1 - ZNCC) / 2 of a network that has not learnt these pairs
     EXPECT_LT(v[7], 1.0) << line;
     EXPECT_GE(v[8], 0.0) << line;
+    // Left-right and temporal terms: at least the 0.01 px floor, below the 3 px cut.
+    EXPECT_GE(v[9], 0.01) << line;
+    EXPECT_LT(v[9], 3.0) << line;
+    EXPECT_GE(v[10], 0.01) << line;
+    EXPECT_LT(v[10], 3.0) << line;
   }
   EXPECT_EQ(lines, 3);
   const auto rec = nlohmann::json::parse(Slurp(root / "full/train.json"));
-  EXPECT_EQ(rec["unlabeled_frames"], 2);
+  EXPECT_EQ(rec["unlabeled_frames"], 3);
+  EXPECT_EQ(rec["temporal_triplets"], 1);  // frames 0, 1, 2 of one run
   EXPECT_EQ(rec["w_unlabeled"], 1.0);
+  EXPECT_EQ(rec["settings"]["w_left_right"], 0.1);
 
   o.out = root / "parts";
   o.stop_after = 4;
@@ -503,6 +525,13 @@ TEST(TrainTest, TrainsWithUnlabeledPairsAndResumesExactly) {
   // A changed weight is refused on resume, like every option.
   o.w_unlabeled = 2.0;
   testing::ExpectError([&] { RunTraining(o); }, {"train.w_unlabeled differs", "--w-unlabeled"});
+  // The temporal term needs three frames in a row.
+  MakeUnlabeledRun(root / "pairs" / "run_b", 2, 10);
+  TrainOptions t = TinyTraining(root, 2, 1e-3, 2);
+  t.unlabeled = {root / "pairs"};
+  t.w_temporal = 0.1;
+  t.out = root / "no_triplets";
+  testing::ExpectError([&] { RunTraining(t); }, {"--w-temporal", "no three frames in a row"});
 }
 
 

@@ -74,7 +74,8 @@ std::string FlagOf(const std::string& key) {
       {"net.num_scales", "--scales"}, {"net.reference_channels", "--scales"}, {"net.use_attention", "--no-attention"},
       {"net.use_temporal", "--no-temporal"}, {"net.attention_key_dim", "--key-dim"},
       {"net.attention_kind_eighth", "--attention-eighth"}, {"net.refine_iterations", "--refine-iterations"},
-      {"net.refine_radius", "--refine-radius"}, {"w_unlabeled", "--w-unlabeled"}, {"w_smooth", "--w-smooth"}};
+      {"net.refine_radius", "--refine-radius"}, {"w_unlabeled", "--w-unlabeled"}, {"w_smooth", "--w-smooth"},
+      {"w_left_right", "--w-left-right"}, {"w_temporal", "--w-temporal"}};
   const auto it = flags.find(key);
   return it == flags.end() ? "" : it->second;
 }
@@ -162,6 +163,8 @@ json ToJson(const TrainOptions& o) {
     j["unlabeled"] = paths(o.unlabeled);
     j["w_unlabeled"] = o.w_unlabeled;
     j["w_smooth"] = o.w_smooth;
+    j["w_left_right"] = o.w_left_right;
+    j["w_temporal"] = o.w_temporal;
   }
   if (o.crop.occlusion_probability > 0)
     j["crop"]["occlusion"] = {{"probability", o.crop.occlusion_probability}, {"max_ratio", o.crop.occlusion_max_ratio},
@@ -257,6 +260,8 @@ void TrainOptions::Check() const {
              "train: occlusion grey values: expected 0 <= low <= high <= 255");
   WHVS_CHECK(w_unlabeled > 0 && w_unlabeled <= 100, "train: --w-unlabeled: expected (0, 100], got ", w_unlabeled);
   WHVS_CHECK(w_smooth >= 0 && w_smooth <= 100, "train: --w-smooth: expected [0, 100], got ", w_smooth);
+  WHVS_CHECK(w_left_right >= 0 && w_left_right <= 100, "train: --w-left-right: expected [0, 100], got ", w_left_right);
+  WHVS_CHECK(w_temporal >= 0 && w_temporal <= 100, "train: --w-temporal: expected [0, 100], got ", w_temporal);
   net.Check();
 }
 
@@ -363,6 +368,7 @@ decltype(auto) WithOption(const char* option, const Fn& fn) {
 struct TrainingData {
   std::vector<StereoFrame> frames;
   std::vector<StereoFrame> unlabeled;  // pairs without truth (--unlabeled)
+  std::vector<int> temporal_centres;   // unlabeled frames with both neighbours (the temporal term)
   std::vector<Batch> val, val_occ;  // val_occ: the same crops with occluders (with occlusion augmentation)
   bool occlusion = false;           // occlusion augmentation (crop.occlusion_probability > 0)
 };
@@ -382,6 +388,10 @@ TrainingData LoadTrainingData(const TrainOptions& o) {
       for (const auto& x : f) CheckCropFits(x, o.crop);
       return f;
     });
+    d.temporal_centres = TemporalCentres(d.unlabeled);
+    WHVS_CHECK(o.w_temporal == 0 || !d.temporal_centres.empty(),
+               "train: --w-temporal: the --unlabeled runs hold no three frames in a row (consecutive numbers "
+               "NNNNNN in one run's rectified/left)");
   }
   if (!o.val.empty()) {
     WithOption("--val", [&] {
@@ -471,6 +481,7 @@ void PrepareOutputFolder(const TrainOptions& o, const TrainingData& data, const 
   json t = ToJson(o);
   t["training_frames"] = data.frames.size();
   if (!data.unlabeled.empty()) t["unlabeled_frames"] = data.unlabeled.size();
+  if (!data.unlabeled.empty()) t["temporal_triplets"] = data.temporal_centres.size();
   t["validation_crops"] = data.val.size();
   t["parameters"] = model::CountParameters(*net);
   t["settings"] = OptionsJson(TrainOptionTable(), o);
@@ -484,7 +495,8 @@ std::ofstream OpenLog(const TrainOptions& o, bool occlusion) {
   std::ofstream logf(o.out / "log.csv", std::ios::app);
   if (new_log)
     logf << "step,lr,loss,train_epe,val_epe,val_bad1,val_far_epe," << (occlusion ? "val_occluded_epe," : "")
-         << (o.unlabeled.empty() ? "" : "unlabeled_photometric,unlabeled_smoothness,") << "seconds\n";
+         << (o.unlabeled.empty() ? "" : "unlabeled_photometric,unlabeled_smoothness,unlabeled_left_right,unlabeled_temporal,")
+         << "seconds\n";
   return logf;
 }
 
@@ -519,7 +531,7 @@ class TrainingLoop {
   Clock::time_point t0_, last_ckpt_;
   double elapsed0_ = 0;                // elapsed seconds of the checkpoint resumed from
   double loss_acc_ = 0, epe_acc_ = 0;  // sums since the last log line
-  double photo_acc_ = 0, smooth_acc_ = 0;  // the unlabeled batches' terms, sums since the last log line
+  double photo_acc_ = 0, smooth_acc_ = 0, lr_acc_ = 0, temporal_acc_ = 0;  // the unlabeled terms, sums since the last log line
   int acc_n_ = 0;
 };
 
@@ -572,6 +584,9 @@ void TrainingLoop::Step(double lr) {
 
 // The self-supervised loss of a batch of unlabeled crops, its gradients added to the parameters'
 // (backward on its own graph, so that the supervised graph is freed first); its terms to the sums.
+// With w_left_right the same crops mirrored give the right view's map for the left-right term;
+// with w_temporal, crops of three frames in a row give the temporal term
+// (model/self_supervised_loss.h).
 void TrainingLoop::UnlabeledStep() {
   CropOptions crop = o_.crop;
   crop.noise_dn = 0;  // added noise would bury the texture the photometric term compares (occluders stay)
@@ -579,9 +594,26 @@ void TrainingLoop::UnlabeledStep() {
   auto out = net_->forward(u.left, u.right, u.extrinsics);
   const auto s = model::ComputeSelfSupervisedLoss(u.left, u.right, out.disparity, u.valid,
                                                   model::SelfSupervisedLossOptions().smoothness_weight(o_.w_smooth));
-  (o_.w_unlabeled * s.total).backward();
+  torch::Tensor total = s.total;
+  if (o_.w_left_right > 0) {
+    const auto [ml, mr] = model::MirroredInputs(u.left, u.right);
+    const auto right_map = torch::flip(net_->forward(ml, mr, u.extrinsics).disparity, {3});
+    const auto lr = model::LeftRightConsistency(out.disparity, right_map, u.valid);
+    total = total + o_.w_left_right * lr;
+    lr_acc_ += lr.item<double>();
+  }
+  (o_.w_unlabeled * total).backward();
   photo_acc_ += s.photometric.item<double>();
   smooth_acc_ += s.smoothness.item<double>();
+  if (o_.w_temporal > 0) {  // its own graph: three more forward passes
+    const auto tri = SampleTemporalTriplets(data_.unlabeled, data_.temporal_centres, o_.batch, o_.crop, rng_);
+    torch::Tensor maps[3];
+    for (int k = 0; k < 3; ++k) maps[k] = net_->forward(tri[k].left, tri[k].right, tri[k].extrinsics).disparity;
+    const auto usable = tri[0].valid * tri[1].valid * tri[2].valid;
+    const auto t = model::TemporalConsistency(maps[0], maps[1], maps[2], usable);
+    (o_.w_unlabeled * o_.w_temporal * t).backward();
+    temporal_acc_ += t.item<double>();
+  }
 }
 
 // Validation at the current step: the log line's validation columns; best.pt when the score improved.
@@ -616,13 +648,18 @@ void TrainingLoop::WriteLog(double lr, double secs, const std::string& vals) {
   std::snprintf(buf, sizeof buf, "%lld,%.3g,%.5f,%.4f", static_cast<long long>(st_.step), lr, loss_acc_ / acc_n_,
                 epe_acc_ / acc_n_);
   log_ << buf << vals;
-  if (!data_.unlabeled.empty()) {
-    std::snprintf(buf, sizeof buf, ",%.5f,%.5f", photo_acc_ / acc_n_, smooth_acc_ / acc_n_);
+  if (!data_.unlabeled.empty()) {  // a term whose weight is 0 is not computed: its column stays empty
+    std::snprintf(buf, sizeof buf, ",%.5f,%.5f,", photo_acc_ / acc_n_, smooth_acc_ / acc_n_);
     log_ << buf;
-    WHVS_LOG_INFO("train: unlabeled photometric ", photo_acc_ / acc_n_, ", smoothness ", smooth_acc_ / acc_n_);
+    if (o_.w_left_right > 0) log_ << lr_acc_ / acc_n_;
+    log_ << ",";
+    if (o_.w_temporal > 0) log_ << temporal_acc_ / acc_n_;
+    WHVS_LOG_INFO("train: unlabeled photometric ", photo_acc_ / acc_n_, ", smoothness ", smooth_acc_ / acc_n_,
+                  o_.w_left_right > 0 ? ", left-right " + std::to_string(lr_acc_ / acc_n_) : "",
+                  o_.w_temporal > 0 ? ", temporal " + std::to_string(temporal_acc_ / acc_n_) : "");
   }
   log_ << "," << secs << "\n" << std::flush;
-  photo_acc_ = smooth_acc_ = 0;
+  photo_acc_ = smooth_acc_ = lr_acc_ = temporal_acc_ = 0;
   WHVS_LOG_INFO("train: step ", st_.step, "/", o_.steps, " loss ", loss_acc_ / acc_n_, " train EPE ",
                 epe_acc_ / acc_n_, " px, lr ", lr, ", ", secs, " s");
   loss_acc_ = epe_acc_ = 0;

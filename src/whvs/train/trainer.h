@@ -58,6 +58,10 @@ struct TrainOptions {
   // loss (model/self_supervised_loss.h, smoothness weight w_smooth) of a batch of these.
   std::vector<std::filesystem::path> unlabeled;
   double w_unlabeled = 1.0, w_smooth = 0.1;
+  // Within the self-supervised loss: the left-right term (the crops mirrored: one more forward
+  // pass) and, for a rig that stands still over the sea, the temporal term (three frames in a
+  // row of one run: three more); 0 = not computed.
+  double w_left_right = 0.0, w_temporal = 0.0;
   std::filesystem::path out;
   bool resume = false, overwrite = false;
   long long steps = 20000;
