@@ -143,7 +143,7 @@ FrameRecord PassRecord(const ReconstructOptions& o, int i, FrameReconstructor& f
   StageSeconds& sec = frames.seconds();
   const StageSeconds before = sec;
   try {
-    FrameData fd = frames.Process(i);
+    FrameData fd = frames.Process(i, !cache->empty());
     const auto t0 = Clock::now();
     pr.report.plane = FitPlane(fd.cloud.points, o.plane_fit).plane;
     sec.plane += Since(t0);

@@ -354,7 +354,7 @@ cv::Mat FrameReconstructor::JudgedMask(const cv::Mat& keep, const FrameMasks& ma
   return out;
 }
 
-FrameData FrameReconstructor::Process(int i) {
+FrameData FrameReconstructor::Process(int i, bool left_right) {
   FrameData fd;
   auto t0 = Clock::now();
   cv::Mat left, right;
@@ -379,7 +379,7 @@ FrameData FrameReconstructor::Process(int i) {
   fd.disparity = DisparityOf(i, left, right, masks);
   DropMaskedDisparities(masks, &fd.disparity);
   seconds_.disparity += Since(t0);
-  if (mirror_ && i % o_.left_right_every == 0) {
+  if (left_right && mirror_ && i % o_.left_right_every == 0) {
     t0 = Clock::now();
     fd.left_right = CompareLeftRight(fd.disparity, RightViewDisparity(i, left, right, masks), geo_.triangulation.region);
     fd.left_right_seconds = Since(t0);

@@ -96,7 +96,9 @@ class FrameReconstructor {
   // is given the mirrored pair, so it keeps its own masks and guess.
   void SetMirrorEstimator(std::unique_ptr<DisparityEstimator> estimator);
 
-  FrameData Process(int position);
+  // left_right: run the left-right check when the frame is one of --left-right-every's (the
+  // calibration pass skips it for the frames whose data it does not keep).
+  FrameData Process(int position, bool left_right = true);
   // The frame's masks (cached for the frames around the current one); left, right: its
   // rectified pair.
   const FrameMasks& MasksOf(int position, const cv::Mat& left, const cv::Mat& right);
