@@ -364,7 +364,8 @@ Batch SampleBatch(const std::vector<StereoFrame>& frames, int n, const CropOptio
 std::vector<int> TemporalCentres(const std::vector<StereoFrame>& frames) {
   std::vector<int> centres;
   auto follows = [&](size_t a, size_t b) {
-    return frames[a].run == frames[b].run && frames[a].index >= 0 && frames[b].index == frames[a].index + 1;
+    return frames[a].run == frames[b].run && frames[a].index >= 0 && frames[b].index == frames[a].index + 1 &&
+           frames[a].left.size() == frames[b].left.size();
   };
   for (size_t k = 1; k + 1 < frames.size(); ++k)
     if (!frames[k].labeled && follows(k - 1, k) && follows(k, k + 1)) centres.push_back(int(k));

@@ -93,7 +93,7 @@ struct CropOptions {
 // The temporal term of `whvs train --unlabeled` (model/self_supervised_loss.h
 // TemporalConsistency) needs three frames of one run in a row: the positions in `frames` of
 // the unlabeled frames whose run also holds the frames numbered one before and one after
-// (frames[k - 1], frames[k + 1], as LoadUnlabeledFrames orders them).
+// (frames[k - 1], frames[k + 1], as LoadUnlabeledFrames orders them), all three of one size.
 std::vector<int> TemporalCentres(const std::vector<StereoFrame>& frames);
 
 struct Batch {

@@ -139,9 +139,12 @@ TEST(TrainTest, TemporalCentresAreFramesWithBothNeighbours) {
            {"a", 0}, {"a", 1}, {"a", 2}, {"a", 3}, {"a", 5}, {"a", 6}, {"b", 7}, {"b", 8}, {"b", 9}, {"c", -1}}) {
     StereoFrame x;
     x.labeled = false, x.run = run, x.index = index;
+    x.left = cv::Mat(4, 8, CV_8UC1);
     f.push_back(x);
   }
   EXPECT_EQ(TemporalCentres(f), (std::vector<int>{1, 2, 7}));
+  f[3].left = cv::Mat(4, 9, CV_8UC1);  // frame a/3 of another size: a/2 has no next frame of its size
+  EXPECT_EQ(TemporalCentres(f), (std::vector<int>{1, 7}));
 }
 
 TEST(TrainTest, UnlabeledFoldersWithoutPairsAreNamed) {
