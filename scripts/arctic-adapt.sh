@@ -14,7 +14,8 @@
 #      (make-training-data.py --family heldout --seed 9), by scripts/whvsnet-table.sh.
 # Every stage skips what is already done (a stopped run continues with the same command).
 # Usage: scripts/arctic-adapt.sh [BUILD_DIR] [WORK_DIR] [STEPS]   (defaults: build, runs/adapt, 300)
-# ADAPT_OPTIONS: more `whvs train` options of the adapted run (e.g. "--w-left-right 0.1").
+# ADAPT_OPTIONS: more `whvs train` options of the adapted run (e.g. "--w-left-right 0": without the
+# left-right term).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${1:-build}

@@ -61,7 +61,7 @@ struct TrainOptions {
   // Within the self-supervised loss: the left-right term (the crops mirrored: one more forward
   // pass) and, for a rig that stands still over the sea, the temporal term (three frames in a
   // row of one run: three more); 0 = not computed.
-  double w_left_right = 0.0, w_temporal = 0.0;
+  double w_left_right = 0.1, w_temporal = 0.0;
   std::filesystem::path out;
   bool resume = false, overwrite = false;
   long long steps = 20000;
