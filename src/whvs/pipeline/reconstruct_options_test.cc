@@ -86,6 +86,7 @@ const Fields kReconstruct = {
     {"gridding", kNested},
     {"check", kNested},
     {"uncertainty_scale", "uncertainty_scale"},
+    {"left_right_every", "left_right_every"},
     {"mask", "mask0"},
     {"mask1", "mask1"},
     {"mask_fill", "mask_fill"},
