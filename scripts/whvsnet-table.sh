@@ -10,7 +10,7 @@
 # peak resident memory of the whole reconstruct process (/usr/bin/time). Prints Markdown.
 # Usage: scripts/whvsnet-table.sh [BUILD_DIR] [MODEL] [FRAMES] [FPS] [SEEDS]
 #        (defaults: build, models/whvsnet.pt, 6 frames at 4 Hz, seed 9001)
-#   env: PRESETS="A1 B1" (or "A1 A2 A3 B1 B2 B3"), RUNS="" (extra synth runs),
+#   env: PRESETS="A1 B1" (or "A1 A2 A3 B1 B2 B3", or "" for RUNS alone), RUNS="" (extra synth runs),
 #        METHODS="whvs whvs_notemporal sgbm_full sgbm_plane bm" (the rows to run; also
 #        whvs_fp32, whvs_bf16: WHVS-Net with --precision fp32 / bf16), LABEL (a
 #        prefix of the WHVS-Net rows' method names, e.g. an ablation's), DATA (a directory
@@ -32,7 +32,7 @@ mkdir -p "$DATA"
 echo "| preset | seed | method | EPE px | far EPE px | Bad1 % | D1 % | σ_t px | η R² | η RMSE m | η RMSE, plane removed, m | Hs error % | disparity s/frame | peak memory GB |"
 echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 jobs=()
-for preset in ${PRESETS:-A1 B1}; do
+for preset in ${PRESETS-A1 B1}; do
   for seed in $SEEDS; do
     run="$DATA/${preset}_$seed"
     [ -f "$run/gt/eta.nc" ] || "$WHVS" synth --preset "$preset" --seed "$seed" --frames "$FRAMES" --fps "$FPS" --out "$run" --no-velocity --no-preview --quiet >/dev/null

@@ -221,7 +221,7 @@ OffSeaResult FrameReconstructor::JudgeOffSea(const std::vector<Eigen::Vector3f>&
 // PrepareMaskedPixels). With --mask-cross-fill, masked pixels whose sea-plane match is kept
 // in the other view show that view's pixel first (plane_prior.h CrossFillMaskedPixels); the
 // plane is the guess of the smoothly filled pair.
-cv::Mat FrameReconstructor::RawDisparity(int j, const cv::Mat* l, const cv::Mat* r) {
+FrameReconstructor::RawResult FrameReconstructor::RawDisparity(int j, const cv::Mat* l, const cv::Mat* r) {
   if (auto it = raw_cache_.find(j); it != raw_cache_.end()) return it->second;
   cv::Mat lj, rj;
   if (!l) {
@@ -232,45 +232,44 @@ cv::Mat FrameReconstructor::RawDisparity(int j, const cv::Mat* l, const cv::Mat*
     l = &lj, r = &rj;
   }
   const FrameMasks& masks = MasksOf(j, *l, *r);
-  std::pair<cv::Mat, cv::Mat> pair = FilledPair(*l, *r, masks.left, masks.right, nullptr);
-  const bool filled = pair.first.data != l->data;
-  std::optional<DisparityPlane> guess;
+  PreparedPair pair = FilledPair(*l, *r, masks.left, masks.right, nullptr);
+  RawResult out;
   try {
-    guess = !filled && masks.plane ? masks.plane->plane : EstimateDisparityPlane(pair.first, pair.second, geo_.band).plane;
-    estimator_->SetDisparityGuess(*guess);
+    out.guess = !pair.filled && masks.plane ? masks.plane->plane : EstimateDisparityPlane(pair.left, pair.right, geo_.band).plane;
+    estimator_->SetDisparityGuess(*out.guess);
   } catch (const Error& e) {
     WHVS_LOG_DEBUG("frame ", j, ": no sea-plane disparity guess (", e.what(), "); shift from the sparse range");
   }
-  if (filled && o_.mask_cross_fill && guess) pair = FilledPair(*l, *r, masks.left, masks.right, &*guess);
+  if (pair.filled && o_.mask_cross_fill && out.guess) pair = FilledPair(*l, *r, masks.left, masks.right, &*out.guess);
   // The frame's masks, not only the user's: no attention keys on what is not sea. Set for every
   // frame when they may differ from frame to frame (a frame without its own masks must not
   // keep the previous frame's).
   if (o_.auto_mask || o_.max_height_error > 0) estimator_->SetMasks(masks.left, masks.right);
-  cv::Mat d = estimator_->Compute(pair.first, pair.second);
+  out.disparity = estimator_->Compute(pair.left, pair.right);
   for (auto it = raw_cache_.begin(); it != raw_cache_.end();) it = it->first < j - 2 ? raw_cache_.erase(it) : std::next(it);
-  raw_cache_[j] = d;
-  return d;
+  raw_cache_[j] = out;
+  return out;
 }
 
 cv::Mat FrameReconstructor::Neighbour(int j) {
   if (j < 0 || j >= int(seq_.frames.size())) return {};
   try {
-    return RawDisparity(j, nullptr, nullptr);
+    return RawDisparity(j, nullptr, nullptr).disparity;
   } catch (const Error& e) {
     WHVS_LOG_WARN("frame ", j, ": not used for temporal fusion (", e.what(), ")");
     return {};
   }
 }
 
-std::pair<cv::Mat, cv::Mat> FrameReconstructor::FilledPair(const cv::Mat& l, const cv::Mat& r, const cv::Mat& mask_l,
-                                                        const cv::Mat& mask_r, const DisparityPlane* plane) const {
-  if (!o_.mask_fill || (mask_l.empty() && mask_r.empty())) return {l, r};
+FrameReconstructor::PreparedPair FrameReconstructor::FilledPair(const cv::Mat& l, const cv::Mat& r, const cv::Mat& mask_l,
+                                                                const cv::Mat& mask_r, const DisparityPlane* plane) const {
+  if (!o_.mask_fill || (mask_l.empty() && mask_r.empty())) return {l, r, false};
   MaskFillOptions mf;
   mf.paint_radius = o_.mask_paint_radius, mf.paint_dn = o_.mask_paint_dn;
   mf.cross = o_.mask_cross_fill && plane;
-  cv::Mat lf = l.clone(), rf = r.clone();
-  PrepareMaskedPair(&lf, &rf, mask_l, mask_r, mf, mf.cross ? plane : nullptr);
-  return {lf, rf};
+  PreparedPair p{l.clone(), r.clone(), true};
+  PrepareMaskedPair(&p.left, &p.right, mask_l, mask_r, mf, mf.cross ? plane : nullptr);
+  return p;
 }
 
 namespace {
@@ -286,23 +285,24 @@ void FrameReconstructor::SetMirrorEstimator(std::unique_ptr<DisparityEstimator> 
   mirror_->SetMasks(Flipped(geo_.mask_right), Flipped(geo_.mask_left));
 }
 
-cv::Mat FrameReconstructor::RightViewDisparity(int i, const cv::Mat& left, const cv::Mat& right, const FrameMasks& masks) {
+cv::Mat FrameReconstructor::RightViewDisparity(int i, const cv::Mat& left, const cv::Mat& right, const FrameMasks& masks,
+                                               const std::optional<DisparityPlane>& frame_plane) {
   const MirroredPair m = MirrorPair(left, right);
   FrameMasks mm;  // the masks of the mirrored pair (what DropMaskedDisparities reads)
   mm.drop_left = Flipped(masks.drop_right), mm.drop_right = Flipped(masks.drop_left);
+  const std::optional<DisparityPlane> plane =
+      frame_plane ? std::optional<DisparityPlane>(MirrorPlane(*frame_plane, left.cols)) : std::nullopt;
   cv::Mat d;
-  if (plane_prior_ || guided_) {
-    const DisparityPlane plane =
-        MirrorPlane((masks.plane ? *masks.plane : EstimateDisparityPlane(left, right, geo_.band)).plane, left.cols);
-    if (plane_prior_) {
-      d = AddPlaneDisparity(mirror_->Compute(m.left, WarpRightByPlane(m.right, plane)), plane);
-    } else {
-      const cv::Mat ml = Flipped(masks.right), mr = Flipped(masks.left);
-      if (o_.auto_mask || o_.max_height_error > 0) mirror_->SetMasks(ml, mr);
-      mirror_->SetDisparityGuess(plane);
-      const auto pair = FilledPair(m.left, m.right, ml, mr, &plane);
-      d = mirror_->Compute(pair.first, pair.second);
-    }
+  if (plane_prior_) {
+    WHVS_CHECK(plane, "left-right check of frame ", i, ": the plane-prior search has no sea plane");
+    d = AddPlaneDisparity(mirror_->Compute(m.left, WarpRightByPlane(m.right, *plane)), *plane);
+  } else if (guided_) {
+    // As RawDisparity: the masks mirrored, the plane (when the frame had one) as the guess.
+    const cv::Mat ml = Flipped(masks.right), mr = Flipped(masks.left);
+    if (o_.auto_mask || o_.max_height_error > 0) mirror_->SetMasks(ml, mr);
+    if (plane) mirror_->SetDisparityGuess(*plane);
+    const PreparedPair pair = FilledPair(m.left, m.right, ml, mr, plane ? &*plane : nullptr);
+    d = mirror_->Compute(pair.left, pair.right);
   } else {
     d = mirror_->Compute(m.left, m.right);
   }
@@ -311,14 +311,18 @@ cv::Mat FrameReconstructor::RightViewDisparity(int i, const cv::Mat& left, const
   return RightFromMirrored(d);
 }
 
-cv::Mat FrameReconstructor::DisparityOf(int i, const cv::Mat& left, const cv::Mat& right, const FrameMasks& masks) {
+cv::Mat FrameReconstructor::DisparityOf(int i, const cv::Mat& left, const cv::Mat& right, const FrameMasks& masks,
+                                        std::optional<DisparityPlane>* plane) {
   if (plane_prior_) {
     const DisparityPlaneFit fit = masks.plane ? *masks.plane : EstimateDisparityPlane(left, right, geo_.band);
+    if (plane) *plane = fit.plane;
     return AddPlaneDisparity(estimator_->Compute(left, WarpRightByPlane(right, fit.plane)), fit.plane);
   }
   if (guided_) {
-    const cv::Mat cur = RawDisparity(i, &left, &right);
-    return estimator_->temporal() ? estimator_->Fuse(Neighbour(i - 1), cur, Neighbour(i + 1)) : cur.clone();
+    const RawResult cur = RawDisparity(i, &left, &right);
+    if (plane) *plane = cur.guess;
+    return estimator_->temporal() ? estimator_->Fuse(Neighbour(i - 1), cur.disparity, Neighbour(i + 1))
+                                  : cur.disparity.clone();
   }
   return estimator_->Compute(left, right);
 }
@@ -376,12 +380,14 @@ FrameData FrameReconstructor::Process(int i, bool left_right) {
     fd.right = right;
   }
   const FrameMasks& masks = MasksOf(i, left, right);
-  fd.disparity = DisparityOf(i, left, right, masks);
+  std::optional<DisparityPlane> plane;
+  fd.disparity = DisparityOf(i, left, right, masks, &plane);
   DropMaskedDisparities(masks, &fd.disparity);
   seconds_.disparity += Since(t0);
   if (left_right && mirror_ && i % o_.left_right_every == 0) {
     t0 = Clock::now();
-    fd.left_right = CompareLeftRight(fd.disparity, RightViewDisparity(i, left, right, masks), geo_.triangulation.region);
+    fd.left_right =
+        CompareLeftRight(fd.disparity, RightViewDisparity(i, left, right, masks, plane), geo_.triangulation.region);
     fd.left_right_seconds = Since(t0);
   }
   t0 = Clock::now();

@@ -128,16 +128,30 @@ class FrameReconstructor {
   // The moving pixels of the rectified left (returned) and right views; empty when the frame
   // has no neighbour in time.
   cv::Mat MovingPixels(int position, cv::Mat* moving_right);
-  cv::Mat DisparityOf(int position, const cv::Mat& left, const cv::Mat& right, const FrameMasks& masks);
-  cv::Mat RawDisparity(int position, const cv::Mat* left, const cv::Mat* right);
+  // The frame's disparity map; *plane (when given) gets the sea-plane disparity its search
+  // was made about (plane prior) or guided by (empty: none, e.g. a full-range search).
+  cv::Mat DisparityOf(int position, const cv::Mat& left, const cv::Mat& right, const FrameMasks& masks,
+                      std::optional<DisparityPlane>* plane);
+  // A guided method's map of one frame before temporal fusion, and the plane that guided it.
+  struct RawResult {
+    cv::Mat disparity;
+    std::optional<DisparityPlane> guess;
+  };
+  RawResult RawDisparity(int position, const cv::Mat* left, const cv::Mat* right);
   // The pair a guided method sees: with --mask-fill the masked pixels prepared, from the other
-  // view through `plane` first with --mask-cross-fill (null: no plane yet); as given otherwise.
-  std::pair<cv::Mat, cv::Mat> FilledPair(const cv::Mat& left, const cv::Mat& right, const cv::Mat& mask_left,
-                                         const cv::Mat& mask_right, const DisparityPlane* plane) const;
+  // view through `plane` first with --mask-cross-fill (null: no plane yet); as given otherwise
+  // (filled false: the views are the caller's).
+  struct PreparedPair {
+    cv::Mat left, right;
+    bool filled = false;
+  };
+  PreparedPair FilledPair(const cv::Mat& left, const cv::Mat& right, const cv::Mat& mask_left,
+                          const cv::Mat& mask_right, const DisparityPlane* plane) const;
   // The right view's disparity (its pixel grid) by the mirror estimator, searched as the
-  // frame's own map: about the mirrored sea plane, guided by it with the masks mirrored, or
-  // over the same range; masked pixels dropped as for the left map.
-  cv::Mat RightViewDisparity(int position, const cv::Mat& left, const cv::Mat& right, const FrameMasks& masks);
+  // frame's own map was: about the mirrored `plane` (the one DisparityOf gave), guided by it
+  // with the masks mirrored, or over the same range; masked pixels dropped as for the left map.
+  cv::Mat RightViewDisparity(int position, const cv::Mat& left, const cv::Mat& right, const FrameMasks& masks,
+                             const std::optional<DisparityPlane>& plane);
   cv::Mat Neighbour(int position);
   void DropMaskedDisparities(const FrameMasks& masks, cv::Mat* disparity) const;
   cv::Mat JudgedMask(const cv::Mat& keep, const FrameMasks& masks) const;
@@ -164,7 +178,7 @@ class FrameReconstructor {
   std::mutex focus_mutex_;
   std::vector<double> focus_sigmas_;  // per rectified pair: > 0 right blurred, < 0 left blurred
   // Raw disparities of the frames around the current one (temporal fusion needs t-1, t+1).
-  std::map<int, cv::Mat> raw_cache_;
+  std::map<int, RawResult> raw_cache_;
   std::map<int, std::pair<cv::Mat, cv::Mat>> raw_images_;  // 8-bit raw cam0, cam1
   std::deque<int> raw_order_;                               // their positions, oldest first
   std::map<int, FrameMasks> masks_;

@@ -34,7 +34,7 @@ namespace {
 // either has no value or x is outside).
 float RightAt(const float* row, int width, double x) {
   if (!(x >= 0) || x > width - 1) return NAN;
-  const int x0 = std::min(int(x), width - 2 < 0 ? 0 : width - 2);
+  const int x0 = std::min(int(x), std::max(0, width - 2));  // x = width - 1 interpolates to b
   const double w = x - x0;
   const float a = row[x0], b = width > 1 ? row[x0 + 1] : a;
   if (!std::isfinite(a) || (w > 0 && !std::isfinite(b))) return NAN;
