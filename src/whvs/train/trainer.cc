@@ -62,22 +62,22 @@ std::string OneLine(std::string s) {
   return s;
 }
 
-// The command-line flag of an option of ResumeKey (dotted JSON path), "" when it has none.
+// The command-line flag of an option of ResumeKey (dotted JSON path), "" when it has none: the
+// flag TrainOptionTable declares for it (found by the path's last name, or by `table_key` where
+// train.json names it otherwise), or one of the flags the command declares itself.
 std::string FlagOf(const std::string& key) {
-  static const std::map<std::string, std::string> flags = {
-      {"batch", "--batch"}, {"crop.height", "--crop"}, {"crop.width", "--crop"},
-      {"crop.residual_margin", "--residual-margin"}, {"crop.plane_jitter", "--plane-jitter"}, {"crop.occlusion", "--occlusion"},
-      {"crop.occlusion.probability", "--occlusion"}, {"crop.occlusion.max_ratio", "--occlusion-max-ratio"},
-      {"crop.occlusion.fill_probability", "--occlusion-fill"}, {"lr", "--lr"}, {"weight_decay", "--weight-decay"},
-      {"warmup", "--warmup"}, {"w_decoded", "--w-decoded"}, {"w_match", "--w-match"}, {"w_refined", "--w-refined"},
-      {"seed", "--seed"}, {"val_crops_per_frame", "--val-crops"}, {"init", "--init"},
-      {"net.num_scales", "--scales"}, {"net.reference_channels", "--scales"}, {"net.use_attention", "--no-attention"},
-      {"net.use_temporal", "--no-temporal"}, {"net.attention_key_dim", "--key-dim"},
-      {"net.attention_kind_eighth", "--attention-eighth"}, {"net.refine_iterations", "--refine-iterations"},
-      {"net.refine_radius", "--refine-radius"}, {"w_unlabeled", "--w-unlabeled"}, {"w_smooth", "--w-smooth"},
-      {"w_left_right", "--w-left-right"}, {"w_temporal", "--w-temporal"}};
-  const auto it = flags.find(key);
-  return it == flags.end() ? "" : it->second;
+  static const std::map<std::string, std::string> table_key = {
+      {"crop.occlusion", "occlusion"},          {"crop.occlusion.probability", "occlusion"},
+      {"crop.occlusion.max_ratio", "occlusion_max_ratio"}, {"crop.occlusion.fill_probability", "occlusion_fill"},
+      {"val_crops_per_frame", "val_crops"},     {"net.num_scales", "scales"},
+      {"net.reference_channels", "scales"},     {"net.attention_key_dim", "key_dim"}};
+  static const std::map<std::string, std::string> command_flag = {
+      {"crop.height", "--crop"}, {"crop.width", "--crop"}, {"net.attention_kind_eighth", "--attention-eighth"}};
+  if (const auto it = command_flag.find(key); it != command_flag.end()) return it->second;
+  const auto alias = table_key.find(key);
+  const std::string name = alias != table_key.end() ? alias->second : key.substr(key.rfind('.') + 1);
+  const Option<TrainOptions>* o = TrainOptionTable().Find(name);
+  return o && !o->info.flag.empty() ? OptionFlagName(o->info) : "";
 }
 
 // "option train.KEY differs (checkpoint WAS, now NOW), set by --FLAG".
