@@ -35,18 +35,9 @@ gen=scripts/make-training-data.py
 [ -f "$WORK/data/heldout/manifest.json" ] ||
   /usr/bin/python3 $gen --whvs "$WHVS" --out "$WORK/data/heldout" --family heldout --runs 2 --frames 6 --fps 4 --keep-raw --seed 9
 
-COMMON="--data $WORK/data/train --val $WORK/data/val --init models/whvsnet.pt --steps $STEPS --warmup 20 --lr 5e-5
-        --batch 2 --crop 256 512 --occlusion 0.5 --seed 21 --val-every 100 --checkpoint-minutes 3 --quiet"
-train() {  # NAME [extra options]
-  local name=$1
-  shift
-  [ -f "$WORK/$name/best.pt" ] && [ ! -d "$WORK/$name/checkpoint.partial" ] && \
-    grep -q "^$STEPS," "$WORK/$name/log.csv" 2>/dev/null && return 0
-  local resume=""
-  [ -d "$WORK/$name/checkpoint" ] && resume="--resume"
-  # shellcheck disable=SC2086
-  "$WHVS" train $COMMON --out "$WORK/$name" $resume "$@"
-}
+# shellcheck source=scripts/adapt-train.sh
+. scripts/adapt-train.sh
+train() { adapt_train "$WHVS" "$WORK" "$STEPS" "$@"; }  # NAME [more whvs train options]
 # shellcheck disable=SC2086
 train adapted --unlabeled "$WORK/arctic-0-3" ${ADAPT_OPTIONS:-}
 train control

@@ -1,0 +1,62 @@
+#!/usr/bin/env bash
+# Self-supervised adaptation of WHVS-Net to a record from a rig that stands still, with and
+# without the temporal term of `whvs train --unlabeled` (--w-temporal), judged where the truth
+# is known:
+#   1. the unlabeled record: a sequence of the held-out family (scripts/make-training-data.py
+#      --family heldout, generator seed 10: a rig and a look no training draw has; 8 frames at
+#      4 Hz), reconstructed with SGBM and --write-rectified as a user would, its truth unused;
+#   2. the synthetic training and validation data of scripts/arctic-adapt.sh (generator seeds 1
+#      and 2), for the supervised part of the loss, and its held-out runs (seed 9: the same
+#      family, other seas, rigs and looks);
+#   3. three fine-tunings of the shipped model with the schedule of scripts/adapt-train.sh:
+#      "control" (the synthetic steps alone, as arctic-adapt.sh's), "spatial" (and the record's
+#      photometric, smoothness and left-right terms), "temporal" (and --w-temporal);
+#   4. the Table 2 columns of the shipped model and of the three on the record itself (its
+#      truth) and on the two held-out runs, by scripts/whvsnet-table.sh.
+# Every stage skips what is already done (a stopped run continues with the same command).
+# Usage: scripts/temporal-adapt.sh [BUILD_DIR] [WORK_DIR] [STEPS] [W_TEMPORAL]
+#        (defaults: build, runs/temporal, 300, 0.1). WORK_DIR/data and WORK_DIR/control may be
+#        scripts/arctic-adapt.sh's (links to them): what is there is reused.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD=${1:-build}
+WORK=${2:-runs/temporal}
+STEPS=${3:-300}
+W_TEMPORAL=${4:-0.1}
+WHVS="$BUILD/apps/whvs/whvs"
+mkdir -p "$WORK"
+gen=scripts/make-training-data.py
+[ -f "$WORK/data/train/manifest.json" ] || /usr/bin/python3 $gen --whvs "$WHVS" --out "$WORK/data/train" --runs 12 --frames 3 --seed 1
+[ -f "$WORK/data/val/manifest.json" ] || /usr/bin/python3 $gen --whvs "$WHVS" --out "$WORK/data/val" --runs 3 --frames 2 --seed 2
+[ -f "$WORK/data/heldout/manifest.json" ] ||
+  /usr/bin/python3 $gen --whvs "$WHVS" --out "$WORK/data/heldout" --family heldout --runs 2 --frames 6 --fps 4 --keep-raw --seed 9
+[ -f "$WORK/record/manifest.json" ] ||
+  /usr/bin/python3 $gen --whvs "$WHVS" --out "$WORK/record" --family heldout --runs 1 --frames 8 --fps 4 --keep-raw --seed 10
+RECORD="$WORK/record-seed10"  # a name of its own in the tables (the generator calls it run_000)
+[ -e "$RECORD" ] || ln -s record/run_000 "$RECORD"
+[ -f "$WORK/unlabeled/summary.json" ] ||
+  "$WHVS" reconstruct "$RECORD" --out "$WORK/unlabeled" --overwrite --fps 4 --write-rectified --quiet
+
+# shellcheck source=scripts/adapt-train.sh
+. scripts/adapt-train.sh
+train() { adapt_train "$WHVS" "$WORK" "$STEPS" "$@"; }  # NAME [more whvs train options]
+train control
+train spatial --unlabeled "$WORK/unlabeled"
+train temporal --unlabeled "$WORK/unlabeled" --w-temporal "$W_TEMPORAL"
+
+for m in shipped control spatial temporal; do
+  model=models/whvsnet.pt
+  [ "$m" = shipped ] || model="$WORK/$m/best.pt"
+  if [ ! -f "$WORK/table-$m.md" ]; then
+    PRESETS="" RUNS="$RECORD $WORK/data/heldout/run_000 $WORK/data/heldout/run_001" METHODS="whvs" LABEL="$m " \
+      scripts/whvsnet-table.sh "$BUILD" "$model" > "$WORK/table-$m.md.partial"
+    mv "$WORK/table-$m.md.partial" "$WORK/table-$m.md"
+  fi
+done
+echo "### Table 2 columns (record-seed10: the adapted record; run_000, run_001: other records of its family)"
+cat "$WORK/table-shipped.md"
+tail -n +3 "$WORK/table-control.md"
+tail -n +3 "$WORK/table-spatial.md"
+tail -n +3 "$WORK/table-temporal.md"
+echo "### the unlabeled terms at the end of training (log.csv)"
+for m in spatial temporal; do echo "$m: $(head -1 "$WORK/$m/log.csv")"; echo "$m: $(tail -1 "$WORK/$m/log.csv")"; done
