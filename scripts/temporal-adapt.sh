@@ -3,8 +3,10 @@
 # without the temporal term of `whvs train --unlabeled` (--w-temporal), judged where the truth
 # is known:
 #   1. the unlabeled record: a sequence of the held-out family (scripts/make-training-data.py
-#      --family heldout, generator seed 10: a rig and a look no training draw has; 8 frames at
-#      4 Hz), reconstructed with SGBM and --write-rectified as a user would, its truth unused;
+#      --family heldout, generator seed 10: a rig and a look no training draw has, a young sea of
+#      Tp 2.85 s; 12 frames at 8 Hz, so that omega_p dt = 0.28, within the temporal term's
+#      omega_p dt <~ 0.3), reconstructed with SGBM and --write-rectified as a user would, its
+#      truth unused;
 #   2. the synthetic training and validation data of scripts/arctic-adapt.sh (generator seeds 1
 #      and 2), for the supervised part of the loss, and its held-out runs (seed 9: the same
 #      family, other seas, rigs and looks);
@@ -31,11 +33,11 @@ gen=scripts/make-training-data.py
 [ -f "$WORK/data/heldout/manifest.json" ] ||
   /usr/bin/python3 $gen --whvs "$WHVS" --out "$WORK/data/heldout" --family heldout --runs 2 --frames 6 --fps 4 --keep-raw --seed 9
 [ -f "$WORK/record/manifest.json" ] ||
-  /usr/bin/python3 $gen --whvs "$WHVS" --out "$WORK/record" --family heldout --runs 1 --frames 8 --fps 4 --keep-raw --seed 10
+  /usr/bin/python3 $gen --whvs "$WHVS" --out "$WORK/record" --family heldout --runs 1 --frames 12 --fps 8 --keep-raw --seed 10
 RECORD="$WORK/record-seed10"  # a name of its own in the tables (the generator calls it run_000)
 [ -e "$RECORD" ] || ln -s record/run_000 "$RECORD"
 [ -f "$WORK/unlabeled/summary.json" ] ||
-  "$WHVS" reconstruct "$RECORD" --out "$WORK/unlabeled" --overwrite --fps 4 --write-rectified --quiet
+  "$WHVS" reconstruct "$RECORD" --out "$WORK/unlabeled" --overwrite --fps 8 --write-rectified --quiet
 
 # shellcheck source=scripts/adapt-train.sh
 . scripts/adapt-train.sh

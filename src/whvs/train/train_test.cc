@@ -510,7 +510,7 @@ TEST(TrainTest, TrainsWithUnlabeledPairsAndResumesExactly) {
   const auto rec = nlohmann::json::parse(Slurp(root / "full/train.json"));
   EXPECT_EQ(rec["unlabeled_frames"], 3);
   EXPECT_EQ(rec["temporal_triplets"], 1);  // frames 0, 1, 2 of one run
-  EXPECT_EQ(rec["w_unlabeled"], 1.0);
+  EXPECT_EQ(rec["w_unlabeled"], 0.5);
   EXPECT_EQ(rec["settings"]["w_left_right"], 0.1);
 
   o.out = root / "parts";

@@ -57,7 +57,7 @@ struct TrainOptions {
   // adds, to the supervised loss of a synthetic batch, w_unlabeled times the self-supervised
   // loss (model/self_supervised_loss.h, smoothness weight w_smooth) of a batch of these.
   std::vector<std::filesystem::path> unlabeled;
-  double w_unlabeled = 1.0, w_smooth = 0.1;
+  double w_unlabeled = 0.5, w_smooth = 0.1;
   // Within the self-supervised loss: the left-right term (the crops mirrored: one more forward
   // pass) and, for a rig that stands still over the sea, the temporal term (three frames in a
   // row of one run: three more); 0 = not computed.
