@@ -1,5 +1,18 @@
 # Sourced by the adaptation scripts (scripts/arctic-adapt.sh, scripts/temporal-adapt.sh): their
-# one fine-tuning schedule, resumable.
+# synthetic data and their one fine-tuning schedule, resumable.
+#
+# adapt_data WHVS WORK: the synthetic data (scripts/make-training-data.py), each set made unless
+# its manifest is there: WORK/data/train (generator seed 1, 12 runs of 3 frames) and
+# WORK/data/val (seed 2, 3 runs of 2 frames) for the supervised part of the loss and its
+# validation, WORK/data/heldout (the held-out family, seed 9, 2 runs of 6 frames at 4 Hz with
+# raw images) for the Table 2 columns.
+adapt_data() {
+  local whvs=$1 data=$2/data gen=scripts/make-training-data.py
+  [ -f "$data/train/manifest.json" ] || /usr/bin/python3 $gen --whvs "$whvs" --out "$data/train" --runs 12 --frames 3 --seed 1
+  [ -f "$data/val/manifest.json" ] || /usr/bin/python3 $gen --whvs "$whvs" --out "$data/val" --runs 3 --frames 2 --seed 2
+  [ -f "$data/heldout/manifest.json" ] ||
+    /usr/bin/python3 $gen --whvs "$whvs" --out "$data/heldout" --family heldout --runs 2 --frames 6 --fps 4 --keep-raw --seed 9
+}
 #
 # adapt_train WHVS WORK STEPS NAME [whvs train options...]: fine-tunes the shipped model into
 # WORK/NAME for STEPS steps (lr 5e-5 after a 20-step warm-up, batch 2, 256 x 512 crops,

@@ -29,14 +29,10 @@ MASKS="--mask0 data/arctic/mask_cam0.png --mask1 data/arctic/mask_cam1.png"
 [ -f "$WORK/arctic-0-3/summary.json" ] ||
   "$WHVS" reconstruct "$ARCTIC" --out "$WORK/arctic-0-3" --overwrite --plane frame --fps 2 $MASKS --write-rectified \
     --count 4 --quiet
-gen=scripts/make-training-data.py
-[ -f "$WORK/data/train/manifest.json" ] || /usr/bin/python3 $gen --whvs "$WHVS" --out "$WORK/data/train" --runs 12 --frames 3 --seed 1
-[ -f "$WORK/data/val/manifest.json" ] || /usr/bin/python3 $gen --whvs "$WHVS" --out "$WORK/data/val" --runs 3 --frames 2 --seed 2
-[ -f "$WORK/data/heldout/manifest.json" ] ||
-  /usr/bin/python3 $gen --whvs "$WHVS" --out "$WORK/data/heldout" --family heldout --runs 2 --frames 6 --fps 4 --keep-raw --seed 9
-
 # shellcheck source=scripts/adapt-train.sh
 . scripts/adapt-train.sh
+adapt_data "$WHVS" "$WORK"
+
 train() { adapt_train "$WHVS" "$WORK" "$STEPS" "$@"; }  # NAME [more whvs train options]
 # shellcheck disable=SC2086
 train adapted --unlabeled "$WORK/arctic-0-3" ${ADAPT_OPTIONS:-}

@@ -14,7 +14,8 @@
 #      "control" (the synthetic steps alone, as arctic-adapt.sh's), "spatial" (and the record's
 #      photometric, smoothness and left-right terms), "temporal" (and --w-temporal);
 #   4. the Table 2 columns of the shipped model and of the three on the record itself (its
-#      truth) and on the two held-out runs, by scripts/whvsnet-table.sh.
+#      truth) and on the two held-out runs, and of the plane-prior SGBM on the record, by
+#      scripts/whvsnet-table.sh.
 # Every stage skips what is already done (a stopped run continues with the same command).
 # Usage: scripts/temporal-adapt.sh [BUILD_DIR] [WORK_DIR] [STEPS] [W_TEMPORAL]
 #        (defaults: build, runs/temporal, 300, 0.1). WORK_DIR/data and WORK_DIR/control may be
@@ -27,20 +28,16 @@ STEPS=${3:-300}
 W_TEMPORAL=${4:-0.1}
 WHVS="$BUILD/apps/whvs/whvs"
 mkdir -p "$WORK"
-gen=scripts/make-training-data.py
-[ -f "$WORK/data/train/manifest.json" ] || /usr/bin/python3 $gen --whvs "$WHVS" --out "$WORK/data/train" --runs 12 --frames 3 --seed 1
-[ -f "$WORK/data/val/manifest.json" ] || /usr/bin/python3 $gen --whvs "$WHVS" --out "$WORK/data/val" --runs 3 --frames 2 --seed 2
-[ -f "$WORK/data/heldout/manifest.json" ] ||
-  /usr/bin/python3 $gen --whvs "$WHVS" --out "$WORK/data/heldout" --family heldout --runs 2 --frames 6 --fps 4 --keep-raw --seed 9
+# shellcheck source=scripts/adapt-train.sh
+. scripts/adapt-train.sh
+adapt_data "$WHVS" "$WORK"
 [ -f "$WORK/record/manifest.json" ] ||
-  /usr/bin/python3 $gen --whvs "$WHVS" --out "$WORK/record" --family heldout --runs 1 --frames 12 --fps 8 --keep-raw --seed 10
+  /usr/bin/python3 scripts/make-training-data.py --whvs "$WHVS" --out "$WORK/record" --family heldout --runs 1 --frames 12 --fps 8 --keep-raw --seed 10
 RECORD="$WORK/record-seed10"  # a name of its own in the tables (the generator calls it run_000)
 [ -e "$RECORD" ] || ln -s record/run_000 "$RECORD"
 [ -f "$WORK/unlabeled/summary.json" ] ||
   "$WHVS" reconstruct "$RECORD" --out "$WORK/unlabeled" --overwrite --fps 8 --write-rectified --quiet
 
-# shellcheck source=scripts/adapt-train.sh
-. scripts/adapt-train.sh
 train() { adapt_train "$WHVS" "$WORK" "$STEPS" "$@"; }  # NAME [more whvs train options]
 train control
 train spatial --unlabeled "$WORK/unlabeled"
@@ -55,10 +52,15 @@ for m in shipped control spatial temporal; do
     mv "$WORK/table-$m.md.partial" "$WORK/table-$m.md"
   fi
 done
+if [ ! -f "$WORK/table-sgbm.md" ]; then
+  PRESETS="" RUNS="$RECORD" METHODS="sgbm_plane" scripts/whvsnet-table.sh "$BUILD" > "$WORK/table-sgbm.md.partial"
+  mv "$WORK/table-sgbm.md.partial" "$WORK/table-sgbm.md"
+fi
 echo "### Table 2 columns (record-seed10: the adapted record; run_000, run_001: other records of its family)"
 cat "$WORK/table-shipped.md"
 tail -n +3 "$WORK/table-control.md"
 tail -n +3 "$WORK/table-spatial.md"
 tail -n +3 "$WORK/table-temporal.md"
+tail -n +3 "$WORK/table-sgbm.md"
 echo "### the unlabeled terms at the end of training (log.csv)"
 for m in spatial temporal; do echo "$m: $(head -1 "$WORK/$m/log.csv")"; echo "$m: $(tail -1 "$WORK/$m/log.csv")"; done
