@@ -1,5 +1,7 @@
 #include "whvs/synth/renderer.h"
 
+#include <omp.h>
+
 #include <algorithm>
 #include <cmath>
 #include <random>
@@ -107,6 +109,14 @@ double ValueNoise(double x, double y, double cell, uint64_t seed) {
   };
   return (at(ix, iy) * (1 - ax) + at(ix + 1, iy) * ax) * (1 - ay) + (at(ix, iy + 1) * (1 - ax) + at(ix + 1, iy + 1) * ax) * ay;
 }
+
+// Sea hits of one thread's row waiting to be shaded together (StereoRenderer::ShadeLanes).
+struct ShadeQueue {
+  int n = 0;
+  size_t index[StereoRenderer::kShadeLanes];
+  RayHit hit[StereoRenderer::kShadeLanes];
+  Eigen::Vector3d dir[StereoRenderer::kShadeLanes];
+};
 
 // The flat sea Z = 0 through the same interface as SeaSurface (sea == nullptr).
 struct Surface {
@@ -238,24 +248,47 @@ double TurbidityPatch(double x, double y, uint64_t seed) {
 }
 
 double StereoRenderer::SkyRadiance(const Eigen::Vector3d& r) const {
-  const auto& l = scene_.light;
-  const double rz = std::max(r.z(), 0.0);
-  if (sky_ == SkyModel::kUniform) return 1.0;
-  if (sky_ == SkyModel::kOvercast) return 1.0 + 2.0 * std::min(rz / std::max(r.norm(), 1e-12), 1.0);
-  const double elev = std::asin(std::min(rz, 1.0));
-  double L = l.sky_zenith + (1.0 - l.sky_zenith) * std::exp(-elev / 0.3);
-  const double cos_sun = r.dot(sun_);
-  // Aureole around the sun (beyond 1 - cos = 0.6 it is below 1e-17 and left out).
-  if (cos_sun > 0.4) L += 0.8 * std::exp(-(1.0 - cos_sun) / 0.015);
-  if (l.cloud_cover > 0 && rz > 1e-3) {
-    const double s = l.cloud_height / std::max(rz, 0.02) / l.cloud_scale * (kCloudN / 8.0);
-    const double n = CloudTexture(r.x() * s, r.y() * s);
-    const double edge = 1.0 - l.cloud_cover;
-    const double c = Smoothstep(edge - 0.08, edge + 0.08, n) * Smoothstep(0.0, 0.06, rz);
-    const double shade = 0.75 + 0.5 * CloudTexture(r.x() * s * 3.1 + 17.0, r.y() * s * 3.1 + 5.0);
-    L = L * (1 - c) + c * l.cloud_brightness * shade;
-  }
+  double L;
+  SkyRadianceLanes(&r, 1, &L);
   return L;
+}
+
+void StereoRenderer::SkyRadianceLanes(const Eigen::Vector3d* r, int lanes, double* L) const {
+  const auto& l = scene_.light;
+  double rz[kShadeLanes];
+  for (int k = 0; k < lanes; ++k) rz[k] = std::max(r[k].z(), 0.0);
+  if (sky_ == SkyModel::kUniform) {
+    for (int k = 0; k < lanes; ++k) L[k] = 1.0;
+    return;
+  }
+  if (sky_ == SkyModel::kOvercast) {
+    for (int k = 0; k < lanes; ++k) L[k] = 1.0 + 2.0 * std::min(rz[k] / std::max(r[k].norm(), 1e-12), 1.0);
+    return;
+  }
+  double elev[kShadeLanes];
+  for (int k = 0; k < lanes; ++k) elev[k] = std::asin(std::min(rz[k], 1.0));
+  for (int k = 0; k < lanes; ++k) L[k] = l.sky_zenith + (1.0 - l.sky_zenith) * std::exp(-elev[k] / 0.3);
+  // Aureole around the sun (beyond 1 - cos = 0.6 it is below 1e-17 and left out).
+  for (int k = 0; k < lanes; ++k) {
+    const double cos_sun = r[k].dot(sun_);
+    if (cos_sun > 0.4) L[k] += 0.8 * std::exp(-(1.0 - cos_sun) / 0.015);
+  }
+  if (!(l.cloud_cover > 0)) return;
+  // Both texture lookups of every lane first, so that their cache misses overlap.
+  float n[kShadeLanes], tex[kShadeLanes];
+  for (int k = 0; k < lanes; ++k) {
+    if (!(rz[k] > 1e-3)) continue;
+    const double s = l.cloud_height / std::max(rz[k], 0.02) / l.cloud_scale * (kCloudN / 8.0);
+    n[k] = CloudTexture(r[k].x() * s, r[k].y() * s);
+    tex[k] = CloudTexture(r[k].x() * s * 3.1 + 17.0, r[k].y() * s * 3.1 + 5.0);
+  }
+  const double edge = 1.0 - l.cloud_cover;
+  for (int k = 0; k < lanes; ++k) {
+    if (!(rz[k] > 1e-3)) continue;
+    const double c = Smoothstep(edge - 0.08, edge + 0.08, double(n[k])) * Smoothstep(0.0, 0.06, rz[k]);
+    const double shade = 0.75 + 0.5 * tex[k];
+    L[k] = L[k] * (1 - c) + c * l.cloud_brightness * shade;
+  }
 }
 
 RayHit StereoRenderer::Cast(const SeaSurface* sea, const Eigen::Vector3d& o, const Eigen::Vector3d& d) const {
@@ -409,57 +442,127 @@ double StereoRenderer::Shade(const SeaSurface* sea, const RayHit& hit, const Eig
 
 double StereoRenderer::ShadeAt(const SeaSurface* sea, const RayHit& hit, const Eigen::Vector3d& view_dir,
                                double time, double pixel_angle) const {
+  const RayHit* h = &hit;
+  const Eigen::Vector3d* d = &view_dir;
+  double L;
+  ShadeLanes(sea, &h, &d, 1, time, pixel_angle, &L);
+  return L;
+}
+
+bool StereoRenderer::ShadedAtOnePoint(const SeaSurface* sea, const Eigen::Vector3d& view_dir,
+                                      double pixel_angle) const {
+  return !(sea && pixel_angle > 0 && -view_dir.z() < kGrazingShade);
+}
+
+void StereoRenderer::ShadeLanes(const SeaSurface* sea, const RayHit* const* hits, const Eigen::Vector3d* const* view_dirs,
+                                int lanes, double time, double pixel_angle, double* out) const {
+  WHVS_CHECK(lanes >= 1 && lanes <= kShadeLanes, "StereoRenderer::ShadeLanes: 1 to ", kShadeLanes, " lanes, got ", lanes);
   const auto& l = scene_.light;
-  const Eigen::Vector3d v = -view_dir;  // towards the camera
   // Pixel footprint filtering of the short waves: a pixel integrates over a patch of about
   // F = (t / f) / sqrt(cos incidence) metres, which averages out the slopes of waves much
   // shorter than F. The fine cascades' slopes are weighted by 1 / (1 + (F k_c / pi)^2), k_c
   // the geometric-mean wavenumber of each cascade's band (slope energy is flat in log k
   // there), instead of being point-sampled (which aliases into sparkle in the far field).
   // The geometry (hit point, ground truth) is not filtered.
-  double sx = hit.sample.eta_x, sy = hit.sample.eta_y;
-  if (sea && pixel_angle > 0 && !hit.filtered && sea->CascadeCount() <= 8) {
-    float w[8];
-    FootprintWeights(hit.t, view_dir, pixel_angle, w);
-    for (int c = 1; c < sea->CascadeCount(); ++c) {
-      if (w[c] > 0.98f) continue;
-      const SurfaceSample fine = sea->EvaluateCascade(c, hit.point.x(), hit.point.y());
-      sx -= (1 - w[c]) * fine.eta_x;
-      sy -= (1 - w[c]) * fine.eta_y;
+  double sx[kShadeLanes], sy[kShadeLanes];
+  for (int k = 0; k < lanes; ++k) {
+    const RayHit& hit = *hits[k];
+    sx[k] = hit.sample.eta_x, sy[k] = hit.sample.eta_y;
+    if (sea && pixel_angle > 0 && !hit.filtered && sea->CascadeCount() <= 8) {
+      float w[8];
+      FootprintWeights(hit.t, *view_dirs[k], pixel_angle, w);
+      for (int c = 1; c < sea->CascadeCount(); ++c) {
+        if (w[c] > 0.98f) continue;
+        const SurfaceSample fine = sea->EvaluateCascade(c, hit.point.x(), hit.point.y());
+        sx[k] -= (1 - w[c]) * fine.eta_x;
+        sy[k] -= (1 - w[c]) * fine.eta_y;
+      }
     }
   }
-  Eigen::Vector3d n(-sx, -sy, 1.0);
-  n.normalize();
-  double c = n.dot(v);
-  if (c < 1e-3) c = 1e-3;  // grazing/back-facing facet (sub-pixel occlusion): treat as grazing
-  Eigen::Vector3d r = 2 * c * n - v;
-  if (r.z() < 0) r.z() = -r.z();  // reflected ray into the water: second reflection off the surface
-  const double F = Fresnel(c);
-  // Turbid water: brighter and patchy, a function of the surface point (stereo-consistent).
-  const double water = l.turbidity > 0 ? l.water_radiance *
-                                             (1 + 2 * l.turbidity * (TurbidityPatch(hit.point.x(), hit.point.y(), l.seed) - 0.5)) *
-                                             (1 + l.turbidity)
-                                       : l.water_radiance;
-  double L = F * SkyRadiance(r) + (1 - F) * water;
+  // Each step over all lanes before the next: the lanes' long chains (square roots,
+  // divisions, libm calls, texture loads) overlap. Every lane computes exactly what one
+  // pixel alone would.
+  Eigen::Vector3d r[kShadeLanes];
+  double F[kShadeLanes];
+  for (int k = 0; k < lanes; ++k) {
+    const Eigen::Vector3d v = -*view_dirs[k];  // towards the camera
+    Eigen::Vector3d n(-sx[k], -sy[k], 1.0);
+    n.normalize();
+    double c = n.dot(v);
+    if (c < 1e-3) c = 1e-3;  // grazing/back-facing facet (sub-pixel occlusion): treat as grazing
+    r[k] = 2 * c * n - v;
+    if (r[k].z() < 0) r[k].z() = -r[k].z();  // reflected ray into the water: second reflection off the surface
+    F[k] = Fresnel(c);
+  }
+  double sky[kShadeLanes];
+  SkyRadianceLanes(r, lanes, sky);
+  for (int k = 0; k < lanes; ++k) {
+    const RayHit& hit = *hits[k];
+    // Turbid water: brighter and patchy, a function of the surface point (stereo-consistent).
+    const double water = l.turbidity > 0 ? l.water_radiance *
+                                               (1 + 2 * l.turbidity * (TurbidityPatch(hit.point.x(), hit.point.y(), l.seed) - 0.5)) *
+                                               (1 + l.turbidity)
+                                         : l.water_radiance;
+    out[k] = F[k] * sky[k] + (1 - F[k]) * water;
+  }
   // Sun glint: the sun disk (soft-edged) seen in the reflected direction (clear sky only).
-  const double cs = r.normalized().dot(sun_);
-  if (sky_ == SkyModel::kClear && cs > glint_cos_outer_)
-    L += F * l.sun_radiance * Smoothstep(glint_cos_outer_, glint_cos_inner_, cs);
-  if (l.foam_coverage > 0 && hit.eta_coarse > foam_threshold_) {
+  if (sky_ == SkyModel::kClear)
+    for (int k = 0; k < lanes; ++k) {
+      const double cs = r[k].normalized().dot(sun_);
+      if (cs > glint_cos_outer_) out[k] += F[k] * l.sun_radiance * Smoothstep(glint_cos_outer_, glint_cos_inner_, cs);
+    }
+  if (!(l.foam_coverage > 0)) return;
+  for (int k = 0; k < lanes; ++k) {
+    const RayHit& hit = *hits[k];
+    if (!(hit.eta_coarse > foam_threshold_)) continue;
     const double sigma = scene_.sea.spectrum.hs / 4.0;
     const double w = Smoothstep(foam_threshold_, foam_threshold_ + 0.5 * sigma, hit.eta_coarse);
     const double fx = (hit.point.x() - foam_speed_x_ * time) / 0.8 * 16.0;
     const double fy = (hit.point.y() - foam_speed_y_ * time) / 0.8 * 16.0;
     const double tex = Smoothstep(0.35, 0.65, CloudTexture(fx, fy));
     const double a = w * tex;
-    L = L * (1 - a) + a * 1.1;
+    out[k] = out[k] * (1 - a) + a * 1.1;
   }
-  return L;
 }
 
 namespace {
 constexpr double kSmoothJump = 0.012;   // max relative spread of the 4 neighbour distances
 constexpr double kMinIncidence = 0.05;  // min |f'| = |d_z - grad(eta) . d_xy| (about 3 degrees)
+
+// A cell of TraceGrid's robust-cast lattice: whether its pixels may start from the bilinear
+// guess of its four corners, and the range of hit distances a refined hit must fall in.
+struct LatticeCell {
+  bool ok = false;
+  double tmin = 0, tmax = 0;
+};
+
+// The (LW - 1) x (LH - 1) cells of a lattice of hit distances lt, flat-sea distances lflat
+// and usable corners lok (LW x LH, row-major): a cell is ok when its four corners are usable
+// and their distances spread by at most kSmoothJump plus twice the flat sea's spread; its
+// range is the corners' [min, max] widened by that allowance beyond kSmoothJump.
+std::vector<LatticeCell> LatticeCells(const std::vector<float>& lt, const std::vector<float>& lflat,
+                                      const std::vector<uint8_t>& lok, int LW, int LH) {
+  std::vector<LatticeCell> cells(size_t(LW - 1) * (LH - 1));
+  for (int j = 0; j + 1 < LH; ++j)
+    for (int i = 0; i + 1 < LW; ++i) {
+      const size_t q00 = size_t(j) * LW + i, q10 = q00 + 1, q01 = q00 + LW, q11 = q01 + 1;
+      LatticeCell& cell = cells[size_t(j) * (LW - 1) + i];
+      if (!(lok[q00] && lok[q10] && lok[q01] && lok[q11])) continue;
+      const double t00 = lt[q00], t10 = lt[q10], t01 = lt[q01], t11 = lt[q11];
+      const double tmin = std::min(std::min(t00, t10), std::min(t01, t11));
+      const double tmax = std::max(std::max(t00, t10), std::max(t01, t11));
+      const double f00 = lflat[q00], f10 = lflat[q10], f01 = lflat[q01], f11 = lflat[q11];
+      const double flat_spread = (std::max(std::max(f00, f10), std::max(f01, f11)) -
+                                  std::min(std::min(f00, f10), std::min(f01, f11))) /
+                                 std::min(std::min(f00, f10), std::min(f01, f11));
+      const double allowed = kSmoothJump + 2 * (std::isfinite(flat_spread) ? flat_spread : 0.0);
+      if (tmax - tmin > allowed * tmin) continue;
+      cell.ok = true;
+      cell.tmin = tmin * (1 - allowed + kSmoothJump);
+      cell.tmax = tmax * (1 + allowed - kSmoothJump);
+    }
+  return cells;
+}
 }  // namespace
 
 template <class RayFn, class GuessFn, class PixelFn>
@@ -606,26 +709,21 @@ void StereoRenderer::TraceGrid(const SeaSurface* sea, const Eigen::Vector3d& o, 
   // Guess: bilinear interpolation of the lattice, where the four neighbours all hit with
   // comfortable incidence and their spread is at most kSmoothJump plus twice what the flat
   // sea would give between them (near the horizon, neighbouring rays 6 px apart differ by
-  // ~1% in distance on a flat sea already).
+  // ~1% in distance on a flat sea already). The test and the accepted range [tmin, tmax]
+  // belong to a lattice cell, so they are made once per cell (LatticeCell).
+  const std::vector<LatticeCell> cells = LatticeCells(lt, lflat, lok, LW, LH);
   auto guess = [&](int u, int v, double* t, double* tmin, double* tmax) {
     const int j = std::min(v / kLattice, LH - 2), i = std::min(u / kLattice, LW - 2);
+    const LatticeCell& cell = cells[size_t(j) * (LW - 1) + i];
+    if (!cell.ok) return false;
     const size_t q00 = size_t(j) * LW + i, q10 = q00 + 1, q01 = q00 + LW, q11 = q01 + 1;
-    if (!(lok[q00] && lok[q10] && lok[q01] && lok[q11])) return false;
     const int u0 = lattice_u(i), u1 = lattice_u(i + 1), v0 = lattice_v(j), v1 = lattice_v(j + 1);
     const double fx = u1 > u0 ? double(u - u0) / (u1 - u0) : 0.0;
     const double fy = v1 > v0 ? double(v - v0) / (v1 - v0) : 0.0;
     const double t00 = lt[q00], t10 = lt[q10], t01 = lt[q01], t11 = lt[q11];
-    *tmin = std::min(std::min(t00, t10), std::min(t01, t11));
-    *tmax = std::max(std::max(t00, t10), std::max(t01, t11));
-    const double f00 = lflat[q00], f10 = lflat[q10], f01 = lflat[q01], f11 = lflat[q11];
-    const double flat_spread = (std::max(std::max(f00, f10), std::max(f01, f11)) -
-                                std::min(std::min(f00, f10), std::min(f01, f11))) /
-                               std::min(std::min(f00, f10), std::min(f01, f11));
-    const double allowed = kSmoothJump + 2 * (std::isfinite(flat_spread) ? flat_spread : 0.0);
-    if (*tmax - *tmin > allowed * *tmin) return false;
     *t = (t00 * (1 - fx) + t10 * fx) * (1 - fy) + (t01 * (1 - fx) + t11 * fx) * fy;
-    *tmin *= 1 - allowed + kSmoothJump;  // widen the accepted range alike
-    *tmax *= 1 + allowed - kSmoothJump;
+    *tmin = cell.tmin;
+    *tmax = cell.tmax;
     return true;
   };
   TraceWithGuess(sea, o, W, H, ray, guess, on_pixel, tmap, tolerance, pixel_angle, objects, sea_map);
@@ -648,12 +746,31 @@ cv::Mat StereoRenderer::Render(const SeaSurface* sea, int cam, long frame_index,
   const auto& sn = scene_.sensor;
   const bool optics = scene_.light.spray_density > 0 || sn.defocus_px[cam] > 0 || sn.motion_blur_px > 0;
   const ObjectView* objects = TraceObjects(cam, o, W, H, ray, pixel_angle);
+  auto store = [&](size_t i, double L) { radiance_[i] = optics ? float(L) : float(L * vig[i]); };
+  // Sea hits shaded at one point wait in their thread's queue and are shaded kShadeLanes at
+  // a time (ShadeLanes); each row is traced by one thread in order, and its end empties the
+  // queue.
+  std::vector<ShadeQueue> queues(std::max(1, omp_get_max_threads()));
+  auto flush = [&](ShadeQueue& q) {
+    if (q.n == 0) return;
+    const RayHit* hits[kShadeLanes];
+    const Eigen::Vector3d* dirs[kShadeLanes];
+    for (int k = 0; k < q.n; ++k) hits[k] = &q.hit[k], dirs[k] = &q.dir[k];
+    double L[kShadeLanes];
+    ShadeLanes(sea, hits, dirs, q.n, time, pixel_angle, L);
+    for (int k = 0; k < q.n; ++k) store(q.index[k], L[k]);
+    q.n = 0;
+  };
   auto on_pixel = [&](int u, int v, const RayHit& hit, const Eigen::Vector3d& d) {
     const size_t i = size_t(v) * W + u;
-    const double L = !hit.hit           ? SkyRadiance(d)
-                     : hit.object >= 0 ? double(objects->radiance[i])
-                                       : Shade(sea, hit, d, time, pixel_angle);
-    radiance_[i] = optics ? float(L) : float(L * vig[i]);
+    ShadeQueue& q = queues[omp_get_thread_num()];
+    if (hit.hit && hit.object < 0 && ShadedAtOnePoint(sea, d, pixel_angle)) {
+      q.index[q.n] = i, q.hit[q.n] = hit, q.dir[q.n] = d;
+      if (++q.n == kShadeLanes) flush(q);
+    } else {
+      store(i, !hit.hit ? SkyRadiance(d) : hit.object >= 0 ? double(objects->radiance[i]) : Shade(sea, hit, d, time, pixel_angle));
+    }
+    if (u == W - 1) flush(q);
   };
   // Images: a residual of 5 mm before the last Newton step leaves the hit within ~0.1 mm of
   // the surface along the ray, far below a pixel footprint, with mostly one evaluation.

@@ -187,6 +187,40 @@ inline void CatmullRomWeights(float t, float w[4]) {
 }
 
 // Interpolated 4-float cell value (grid of 4 n^2 floats).
+#if defined(__SSE2__)
+// The four Catmull-Rom weights of CatmullRomWeights in one vector, each lane computed with
+// the same operations in the same order (the same floats).
+inline __m128 CatmullRomWeights4(float t) {
+  const float t2 = t * t, t3 = t2 * t;
+  const __m128 a = _mm_mul_ps(_mm_set1_ps(t3), _mm_setr_ps(-1, 3, -3, 1));
+  const __m128 b = _mm_mul_ps(_mm_set1_ps(t2), _mm_setr_ps(2, -5, 4, -1));
+  const __m128 c = _mm_setr_ps(-t, 0, t, 0);
+  const __m128 d = _mm_setr_ps(0, 2, 0, 0);
+  return _mm_mul_ps(_mm_set1_ps(0.5f), _mm_add_ps(_mm_add_ps(_mm_add_ps(a, b), c), d));
+}
+
+// Bicubic4 with the weights broadcast once and the 16 taps unrolled (same sums, same order).
+inline V4 Bicubic4(const float* g, const GridMap& m, const CellPos& p) {
+  const __m128 wx = CatmullRomWeights4(p.tx), wy = CatmullRomWeights4(p.ty);
+  const __m128 x0 = _mm_shuffle_ps(wx, wx, 0x00), x1 = _mm_shuffle_ps(wx, wx, 0x55);
+  const __m128 x2 = _mm_shuffle_ps(wx, wx, 0xAA), x3 = _mm_shuffle_ps(wx, wx, 0xFF);
+  const __m128 y[4] = {_mm_shuffle_ps(wy, wy, 0x00), _mm_shuffle_ps(wy, wy, 0x55), _mm_shuffle_ps(wy, wy, 0xAA),
+                       _mm_shuffle_ps(wy, wy, 0xFF)};
+  const int64_t c0 = ((p.ix - 1) & m.mask) * 4, c1 = (p.ix & m.mask) * 4;
+  const int64_t c2 = ((p.ix + 1) & m.mask) * 4, c3 = ((p.ix + 2) & m.mask) * 4;
+  const int64_t stride = int64_t(m.n) * 4;
+  __m128 acc = _mm_setzero_ps();
+  for (int j = 0; j < 4; ++j) {
+    const float* row = g + ((p.iy + j - 1) & m.mask) * stride;
+    __m128 r = _mm_mul_ps(_mm_loadu_ps(row + c0), x0);
+    r = _mm_add_ps(r, _mm_mul_ps(_mm_loadu_ps(row + c1), x1));
+    r = _mm_add_ps(r, _mm_mul_ps(_mm_loadu_ps(row + c2), x2));
+    r = _mm_add_ps(r, _mm_mul_ps(_mm_loadu_ps(row + c3), x3));
+    acc = _mm_add_ps(acc, _mm_mul_ps(r, y[j]));
+  }
+  return {acc};
+}
+#else
 inline V4 Bicubic4(const float* g, const GridMap& m, const CellPos& p) {
   float wx[4], wy[4];
   CatmullRomWeights(p.tx, wx);
@@ -202,6 +236,7 @@ inline V4 Bicubic4(const float* g, const GridMap& m, const CellPos& p) {
   }
   return acc;
 }
+#endif
 
 inline V4 Bilinear4(const float* g, const GridMap& m, const CellPos& p) {
   const int64_t x0 = (p.ix & m.mask) * 4, x1 = ((p.ix + 1) & m.mask) * 4;
