@@ -14,4 +14,4 @@ whvs_test(sensor_effects_test sensor_effects_test.cc whvs_synth)
 
 # The renderer's per-pixel loops (cascade interpolation, shading) at -O3: the fixed-count
 # loops over cells and cascades are unrolled. No fast-math, so the images are the same.
-set_source_files_properties(sea_surface.cc renderer.cc PROPERTIES COMPILE_OPTIONS "$<$<CONFIG:Release>:-O3>")
+set_source_files_properties(sea_surface.cc renderer.cc sensor_effects.cc PROPERTIES COMPILE_OPTIONS "$<$<CONFIG:Release>:-O3>")

@@ -966,9 +966,14 @@ void SeaSurface::Prefetch(double x, double y) const {
     const int64_t x0 = (p.ix & cs.map.mask) * 4, x1 = ((p.ix + 1) & cs.map.mask) * 4;
     const int64_t r0 = (p.iy & cs.map.mask) * cs.map.n * 4, r1 = ((p.iy + 1) & cs.map.mask) * cs.map.n * 4;
     _mm_prefetch(reinterpret_cast<const char*>(g + r0 + x0), _MM_HINT_T0);
-    _mm_prefetch(reinterpret_cast<const char*>(g + r0 + x1), _MM_HINT_T0);
     _mm_prefetch(reinterpret_cast<const char*>(g + r1 + x0), _MM_HINT_T0);
-    _mm_prefetch(reinterpret_cast<const char*>(g + r1 + x1), _MM_HINT_T0);
+    // The cell to the right is in the same 64-byte line three times in four (rows are a
+    // multiple of 64 bytes apart, so both rows split alike).
+    const auto line = [](const float* q) { return reinterpret_cast<uintptr_t>(q) >> 6; };
+    if (line(g + r0 + x0) != line(g + r0 + x1)) {
+      _mm_prefetch(reinterpret_cast<const char*>(g + r0 + x1), _MM_HINT_T0);
+      _mm_prefetch(reinterpret_cast<const char*>(g + r1 + x1), _MM_HINT_T0);
+    }
   }
 #else
   (void)x, (void)y;

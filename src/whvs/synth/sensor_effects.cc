@@ -18,6 +18,16 @@ using synth_random::Uniform01;
 constexpr double kDropRadiusMin = 0.7, kDropRadiusMax = 3.0;     // px
 constexpr double kDropRadianceMin = 0.3, kDropRadianceMax = 1.5;  // x the horizon sky
 
+// clamp(lround(dn), 0, max_code) without the libm call: lround rounds half away from zero,
+// so every dn < 0.5 (and NaN) gives 0, and dn >= 0 gives its integer part plus one when the
+// exact fraction dn - k is at least 1/2.
+inline long RoundToCode(double dn, long max_code) {
+  if (!(dn >= 0)) return 0;
+  if (dn >= double(max_code)) return max_code;
+  const long k = static_cast<long>(dn);
+  return k + (dn - static_cast<double>(k) >= 0.5);
+}
+
 // The per-pixel encoding loop of EncodeSensor, writing pixels of type T.
 template <typename T>
 void EncodePixels(const cv::Mat& radiance, const SensorEncoding& e, const std::vector<double>& lut, cv::Mat* image) {
@@ -40,7 +50,7 @@ void EncodePixels(const cv::Mat& radiance, const SensorEncoding& e, const std::v
       const int k = std::min(int(x), kLut - 1);
       const double enc = lut[k] + (x - k) * (lut[k + 1] - lut[k]);
       const double dn = enc + read * Gaussian(base ^ (2 * i + 1));
-      row[u] = static_cast<T>(std::clamp(std::lround(dn), 0l, max_code) << shift);
+      row[u] = static_cast<T>(RoundToCode(dn, max_code) << shift);
     }
   }
 }
