@@ -94,8 +94,18 @@ class StereoRenderer {
   // Sky radiance in the direction r (sea frame; horizon = 1) of the scene's sky model.
   double SkyRadiance(const Eigen::Vector3d& r) const;
 
+  // The radiance of the sea at hit (Cast's result, not an object) seen along view_dir at
+  // `time` (foam advection), its slopes filtered to a pixel of pixel_angle rad (0: unfiltered).
+  double ShadeAt(const SeaSurface* sea, const RayHit& hit, const Eigen::Vector3d& view_dir, double time,
+                 double pixel_angle) const;
   // The most pixels ShadeLanes shades together.
   static constexpr int kShadeLanes = 4;
+  // ShadeAt of 1 to kShadeLanes sea hits at once (out[k] for hits[k], view_dirs[k]), each
+  // value the same as ShadeAt's: the pixels' computations are interleaved step by step, so
+  // that their long chains (square roots, divisions, libm calls, texture loads) overlap.
+  // Throws whvs::Error for another lane count.
+  void ShadeLanes(const SeaSurface* sea, const RayHit* const* hits, const Eigen::Vector3d* const* view_dirs,
+                  int lanes, double time, double pixel_angle, double* out) const;
 
   // Counters of the last traced image: pixels refined from the lattice by Newton, and
   // pixels that needed the full robust cast (lattice points, discontinuities, grazing).
@@ -153,15 +163,9 @@ class StereoRenderer {
   // pixel_angle: angular size of a pixel (rad), for the footprint filter of the short waves.
   double Shade(const SeaSurface* sea, const RayHit& hit, const Eigen::Vector3d& view_dir, double time,
                double pixel_angle) const;
-  // The radiance model above at one point (Shade averages it over grazing footprints).
-  double ShadeAt(const SeaSurface* sea, const RayHit& hit, const Eigen::Vector3d& view_dir, double time,
-                 double pixel_angle) const;
-  // Whether Shade is ShadeAt at the hit itself for this view (not a grazing footprint).
+  // Whether Shade is ShadeAt at the hit itself for this view (not a grazing footprint; Shade
+  // averages ShadeAt over those).
   bool ShadedAtOnePoint(const SeaSurface* sea, const Eigen::Vector3d& view_dir, double pixel_angle) const;
-  // ShadeAt of 1 to kShadeLanes sea hits at once (out[k] for hits[k], view_dirs[k]), each
-  // value the same as ShadeAt's: the pixels' computations are interleaved step by step.
-  void ShadeLanes(const SeaSurface* sea, const RayHit* const* hits, const Eigen::Vector3d* const* view_dirs,
-                  int lanes, double time, double pixel_angle, double* out) const;
   // SkyRadiance of 1 to kShadeLanes directions at once (same values).
   void SkyRadianceLanes(const Eigen::Vector3d* r, int lanes, double* out) const;
   float CloudTexture(double x, double y) const;  // fBm in [0, 1], periodic, bilinear

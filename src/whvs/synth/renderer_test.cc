@@ -3,6 +3,7 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
+#include "whvs/core/error.h"
 #include "whvs/synth/renderer.h"
 #include "whvs/synth/test_scenes.h"
 
@@ -345,6 +346,58 @@ TEST(RendererObjects, PresetsLeaveMostOfTheRegionToTheNearSea) {
     EXPECT_GT(sd[0], 8) << name;
     EXPECT_GT(mean[0], 40) << name;
     EXPECT_LT(mean[0], 230) << name;
+  }
+}
+
+// ShadeLanes shades up to kShadeLanes pixels at once; each lane must be exactly the pixel
+// shaded alone (ShadeAt), whatever its neighbours in the batch, its position and the lane
+// count: hits with and without foam, filtered and unfiltered slopes, in every sky model.
+TEST(Renderer, ShadingLanesAreIndependentPixels) {
+  for (const char* sky : {"clear", "overcast", "uniform"}) {
+    Scene s = testing::ScaledScene("A1", 0.25);
+    s.light.sky = sky;
+    s.light.foam_coverage = 0.3;
+    s.light.turbidity = 0.3;
+    const SceneGeometry g = BuildSceneGeometry(s);
+    const Rectification r = ComputeRectification(g.rig);
+    SeaSurface sea(s.sea);
+    const double time = 2.3;
+    sea.SetTime(time);
+    StereoRenderer renderer(s, g, r);
+    const double pixel_angle = 1.0 / g.rig.cam0.K(0, 0);
+    const Eigen::Vector3d o = g.cam0_centre;
+    std::vector<RayHit> hits;
+    std::vector<Eigen::Vector3d> dirs;
+    int foamy = 0;
+    for (int j = 0; j < 4; ++j)
+      for (int i = 0; i < 5; ++i) {
+        const Eigen::Vector3d d = (Eigen::Vector3d(12.0 + 3.1 * i, -6.0 + 3.7 * j, 0.0) - o).normalized();
+        RayHit h = renderer.Cast(&sea, o, d);
+        ASSERT_TRUE(h.hit && !h.far);
+        h.filtered = (i + j) % 3 == 0;  // these keep their point-sampled slopes
+        foamy += h.eta_coarse > 0.0;
+        hits.push_back(h);
+        dirs.push_back(d);
+      }
+    EXPECT_GT(foamy, 0);
+    std::vector<double> alone(hits.size());
+    for (size_t k = 0; k < hits.size(); ++k) alone[k] = renderer.ShadeAt(&sea, hits[k], dirs[k], time, pixel_angle);
+    // Batches of 1-4 lanes over a permuted order of the hits.
+    const size_t order[] = {7, 0, 19, 3, 12, 5, 16, 1, 9, 14, 2, 18, 6, 11, 4, 17, 8, 13, 10, 15};
+    for (int lanes = 1; lanes <= StereoRenderer::kShadeLanes; ++lanes)
+      for (size_t first = 0; first + lanes <= hits.size(); first += lanes) {
+        const RayHit* h[StereoRenderer::kShadeLanes];
+        const Eigen::Vector3d* d[StereoRenderer::kShadeLanes];
+        double out[StereoRenderer::kShadeLanes];
+        for (int k = 0; k < lanes; ++k) h[k] = &hits[order[first + k]], d[k] = &dirs[order[first + k]];
+        renderer.ShadeLanes(&sea, h, d, lanes, time, pixel_angle, out);
+        for (int k = 0; k < lanes; ++k) EXPECT_EQ(out[k], alone[order[first + k]]) << sky << ", lane " << k << " of " << lanes;
+      }
+    const RayHit* h[StereoRenderer::kShadeLanes + 1] = {};
+    const Eigen::Vector3d* d[StereoRenderer::kShadeLanes + 1] = {};
+    double out[StereoRenderer::kShadeLanes + 1];
+    EXPECT_THROW(renderer.ShadeLanes(&sea, h, d, 0, time, pixel_angle, out), Error);
+    EXPECT_THROW(renderer.ShadeLanes(&sea, h, d, StereoRenderer::kShadeLanes + 1, time, pixel_angle, out), Error);
   }
 }
 
