@@ -406,7 +406,7 @@ void StereoRenderer::FootprintWeights(double t, const Eigen::Vector3d& view_dir,
 
 double StereoRenderer::Shade(const SeaSurface* sea, const RayHit& hit, const Eigen::Vector3d& view_dir,
                              double time, double pixel_angle) const {
-  if (sea && pixel_angle > 0 && -view_dir.z() < kGrazingShade) {
+  if (!ShadedAtOnePoint(sea, view_dir, pixel_angle)) {
     // Grazing views (never in the Table 1 presets, whose rays all meet the sea at |d_z| >
     // 0.1) and the far field: the pixel's footprint is t / (f |d_z|) long along the view. The
     // mean of kFarSamples points spread along it, each shaded with the slopes filtered to its

@@ -186,7 +186,6 @@ inline void CatmullRomWeights(float t, float w[4]) {
   w[3] = 0.5f * (t3 - t2);
 }
 
-// Interpolated 4-float cell value (grid of 4 n^2 floats).
 #if defined(__SSE2__)
 // The four Catmull-Rom weights of CatmullRomWeights in one vector, each lane computed with
 // the same operations in the same order (the same floats).
@@ -199,7 +198,8 @@ inline __m128 CatmullRomWeights4(float t) {
   return _mm_mul_ps(_mm_set1_ps(0.5f), _mm_add_ps(_mm_add_ps(_mm_add_ps(a, b), c), d));
 }
 
-// Bicubic4 with the weights broadcast once and the 16 taps unrolled (same sums, same order).
+// Interpolated 4-float cell value (grid of 4 n^2 floats): the weights broadcast once and the
+// 16 taps unrolled, the same sums in the same order as the generic version below.
 inline V4 Bicubic4(const float* g, const GridMap& m, const CellPos& p) {
   const __m128 wx = CatmullRomWeights4(p.tx), wy = CatmullRomWeights4(p.ty);
   const __m128 x0 = _mm_shuffle_ps(wx, wx, 0x00), x1 = _mm_shuffle_ps(wx, wx, 0x55);
@@ -221,6 +221,7 @@ inline V4 Bicubic4(const float* g, const GridMap& m, const CellPos& p) {
   return {acc};
 }
 #else
+// Interpolated 4-float cell value (grid of 4 n^2 floats).
 inline V4 Bicubic4(const float* g, const GridMap& m, const CellPos& p) {
   float wx[4], wy[4];
   CatmullRomWeights(p.tx, wx);
